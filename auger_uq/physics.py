@@ -1,0 +1,470 @@
+"""The continuum model of auger sampling as pure functions of physical quantities.
+
+Every function takes and returns floats in SI units and is written so that it
+runs both as plain Python (the reference solver, :mod:`auger_uq.solver`) and
+inside numba-compiled kernels (the batch solver, :mod:`auger_uq.batch`): they
+are decorated with :func:`numba.extending.register_jitable`, which leaves the
+Python function untouched and lets compiled code inline it. There is one
+implementation of the physics.
+
+The independent variable of the transient model is the depth h = v t [m]; the
+state is (u, x) with u = u_i / v [-] and x = int_0^h u dh [m], so that the
+sampled column height is h_i = h - x and zeta(h) = h_i / h.
+
+Choices made where the paper is inconsistent (see ``docs/model.md``):
+
+1. Helix angle: tan(beta) = b / (2 pi rbar) with rbar = r_i + eta/2 (eq. L1);
+   this reproduces Table 1's beta (6.97 / 6.80 deg), the caption's small-angle
+   formula does not.
+2. Flow angle: theta = atan2(u_xi, u_s), in (pi/2, pi) in normal drilling
+   (eq. tau1 writes the principal arctan, with which the steady state of
+   section 5 has no solution).
+3. sigma_2 = p + rho g b cos^2(beta) + mu sigma_1 sin(theta) xi / eta (eq.
+   sigma2 writes "+ tau_1^xi xi/eta"; this sign is the one that yields the
+   paper's k1, k2 of eq. unidyna1def, so the transient relaxes onto the steady
+   state).
+4. Janssen length lambda: eq. pre_dis decays over b, eq. integral over 2b; it
+   is a parameter here (default b).
+5. I_0 is an input (the formula 0.206/sqrt(psi cos beta) does not give the
+   quoted 0.42 / 0.58).
+6. Tension at the start: sigma_1 = p + p_c can be negative for the first
+   micrometres (P < 0). The inertial number uses max(sigma_1, 0), so mu takes
+   its sigma_1 -> 0+ limit mu_2 there; the stresses themselves stay linear in
+   sigma_1 (no clipping), so the constant-mu friction stays linear in P.
+
+References
+----------
+Feng, Huang, Pang, Huang & Liu, J. Fluid Mech. 935, A26 (2022), sections 2-5.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba.extending import register_jitable
+
+# ---------------------------------------------------------------------------
+# Geometry and kinematics (section 2, eqs. L1, L3, areas, mu_n)
+
+
+@register_jitable
+def helix_geometry(r_i: float, eta: float, pitch: float) -> tuple:
+    """Mean radius, helix angle, layer width and cross-sections of the channels.
+
+    Parameters
+    ----------
+    r_i : float
+        Coring-tube radius [m].
+    eta : float
+        Flowing-layer thickness [m].
+    pitch : float
+        Flight pitch b [m].
+
+    Returns
+    -------
+    rbar, beta, xi, S_o, S_i, S_b : float
+        Mean radius of the layer [m], helix angle [rad], layer width b cos(beta)
+        [m], external, internal and bottom cross-sections [m^2].
+
+    References
+    ----------
+    Eq. L1 with rbar = r_i + eta/2 (section 3.2) and eq. areas.
+    """
+    rbar = r_i + 0.5 * eta
+    beta = math.atan(pitch / (2.0 * math.pi * rbar))
+    xi = pitch * math.cos(beta)
+    s_o = xi * eta
+    s_i = math.pi * r_i * r_i
+    s_b = s_i + s_o / math.sin(beta)
+    return rbar, beta, xi, s_o, s_i, s_b
+
+
+@register_jitable
+def normal_velocity(omega: float, rbar: float, beta: float, v: float) -> float:
+    """u_xi = omega rbar sin(beta) - v cos(beta) [m/s], fixed by the drive (eq. mu_n)."""
+    return omega * rbar * math.sin(beta) - v * math.cos(beta)
+
+
+@register_jitable
+def streamwise_velocity(
+    u_i: float, v: float, omega: float, rbar: float, beta: float, s_i: float, s_o: float
+) -> float:
+    """u_s from the kinematic constraint (eq. volumeconservation) [m/s].
+
+    u_s = (S_i/S_o) u_i + v cos^2(beta)/sin(beta) - omega rbar cos(beta).
+    """
+    cb = math.cos(beta)
+    return (s_i / s_o) * u_i + v * cb * cb / math.sin(beta) - omega * rbar * cb
+
+
+@register_jitable
+def janssen_integral_factor(length: float, janssen_length: float) -> float:
+    """J = int_0^l p ds / P = l / (1 - exp(-l/lambda)) - lambda [m] (eqs. pre_dis, integral).
+
+    Evaluated without cancellation: a series for l << lambda, ``expm1`` otherwise.
+    """
+    z = length / janssen_length
+    if z < 1e-3:
+        return janssen_length * z * (0.5 + z / 12.0 - z * z * z / 720.0)
+    return length / (-math.expm1(-z)) - janssen_length
+
+
+# ---------------------------------------------------------------------------
+# Friction (eqs. granularfriction to friction)
+
+
+@register_jitable
+def mu_of_inertial_number(i_num: float, mu_s: float, mu_2: float, i_0: float) -> float:
+    """mu(I) = mu_s + (mu_2 - mu_s) / (I_0/I + 1) [-] (eq. granularfriction)."""
+    return mu_s + (mu_2 - mu_s) * i_num / (i_0 + i_num)
+
+
+@register_jitable
+def inertial_number(speed: float, sigma_1: float, rho: float, n_band: float) -> float:
+    """I = |u| / (N sqrt(sigma_1/rho)) [-]; the grain diameter cancels.
+
+    sigma_1 <= 0 (tension, first micrometres only) gives I = inf, i.e. mu = mu_2.
+    """
+    if sigma_1 <= 0.0:
+        return math.inf
+    return speed / (n_band * math.sqrt(sigma_1 / rho))
+
+
+@register_jitable
+def _excess_friction_integral(
+    pressure: float,
+    length: float,
+    janssen_length: float,
+    p_c: float,
+    a_coef: float,
+    d_mu: float,
+    nodes: np.ndarray,
+    weights: np.ndarray,
+) -> float:
+    """int_0^l G(sigma_1(s)) ds with G = (mu(I) - mu_s) sigma_1 [N/m].
+
+    sigma_1(s) = p_c + P (1 - exp(-(l - s)/lambda)) / D, D = 1 - exp(-l/lambda),
+    and G(sigma) = d_mu sigma / (1 + a sqrt(sigma)) with a = I_0 N / (|u| sqrt(rho)).
+
+    For P >= 0 the integral is split as l G(sigma_inf) plus a remainder that,
+    written in q = sqrt(sigma) and then w = ln(q + 1/a), has an integrand free
+    of singularities near the interval (the poles at q = -1/a and q = -q_inf
+    move to -inf and to distance pi); Gauss-Legendre on ``nodes``/``weights``
+    (on [-1, 1]) then converges geometrically. For P < 0 (tension at the
+    start) plain Gauss-Legendre in s is used.
+    """
+    if length <= 0.0:
+        return 0.0
+    z = length / janssen_length
+    dd = -math.expm1(-z)  # D
+    if pressure < 0.0:
+        total = 0.0
+        half = 0.5 * length
+        for k in range(nodes.shape[0]):
+            s = half * (nodes[k] + 1.0)
+            p = pressure * (-math.expm1(-(length - s) / janssen_length)) / dd
+            sig = p + p_c
+            sq = math.sqrt(sig) if sig > 0.0 else 0.0
+            total += weights[k] * d_mu * sig / (1.0 + a_coef * sq)
+        return total * half
+    sig_inf = p_c + pressure / dd
+    q_inf = math.sqrt(sig_inf)
+    g_inf = d_mu * sig_inf / (1.0 + a_coef * q_inf)
+    q_top = math.sqrt(p_c)
+    q_bot = math.sqrt(p_c + pressure)
+    inv_a = 1.0 / a_coef
+    w_top = math.log(q_top + inv_a)
+    w_bot = math.log(q_bot + inv_a)
+    half = 0.5 * (w_bot - w_top)
+    mid = 0.5 * (w_bot + w_top)
+    rem = 0.0
+    for k in range(nodes.shape[0]):
+        q = math.exp(mid + half * nodes[k]) - inv_a
+        num = q + q_inf + a_coef * q * q_inf
+        rem += weights[k] * q * num / (q + q_inf)
+    rem *= -2.0 * d_mu * half * inv_a / (1.0 + a_coef * q_inf)
+    return length * g_inf + janssen_length * rem
+
+
+@register_jitable
+def friction_force(
+    pressure: float,
+    length: float,
+    janssen_length: float,
+    p_c: float,
+    c_theta: float,
+    speed: float,
+    xi: float,
+    eta: float,
+    beta: float,
+    rho: float,
+    gravity: float,
+    pitch: float,
+    mu_s: float,
+    mu_0: float,
+    mu_2: float,
+    i_0: float,
+    n_band: float,
+    use_mu_i: bool,
+    nodes: np.ndarray,
+    weights: np.ndarray,
+) -> tuple:
+    """Friction force Fr on the flowing layer and the integral Phi = int tau_1/ (-c) ds.
+
+    Parameters
+    ----------
+    pressure : float
+        Bottom pressure P [Pa].
+    length : float
+        Immersed channel length l = h / sin(beta) [m].
+    janssen_length : float
+        Decay length lambda of the Janssen profile [m].
+    p_c : float
+        Centrifugal pressure rho eta u_h^2 / rbar [Pa].
+    c_theta : float
+        cos(theta) + mu_0 sin(theta) [-].
+    speed : float
+        |u| = sqrt(u_s^2 + u_xi^2) [m/s].
+    use_mu_i : bool
+        mu(I) along the channel (True) or the constant ``mu_s`` (False).
+
+    Returns
+    -------
+    fr : float
+        Fr [N] (eq. friction).
+    phi : float
+        int_0^l mu sigma_1 ds [N/m]; the torque is -r_o xi cos(theta + beta) phi.
+
+    Notes
+    -----
+    With tau_1^s = -cos(theta) mu sigma_1, tau_3 = -mu_0 p, tau_2 = -mu_0 sigma_2,
+    tau_4 = -mu_0 p and sigma_2 = p + rho g b cos^2(beta) + mu sigma_1 sin(theta) xi/eta:
+    -Fr = xi c_theta Phi + (xi + 2 eta) mu_0 J P + eta mu_0 rho g b cos^2(beta) l.
+    For constant mu this is eq. prediction7 (times S_o) with the paper's k1, k2.
+
+    References
+    ----------
+    Eqs. granularfriction, tau1, lateralpressure, centrifugalforce, pre_dis,
+    sigma2, tau2, friction; eq. unidyna1def for the constant-mu check.
+    """
+    jj = janssen_integral_factor(length, janssen_length)
+    phi = mu_s * (jj * pressure + length * p_c)
+    if use_mu_i and mu_2 > mu_s:
+        a_coef = i_0 * n_band / (speed * math.sqrt(rho))
+        phi += _excess_friction_integral(
+            pressure, length, janssen_length, p_c, a_coef, mu_2 - mu_s, nodes, weights
+        )
+    cb = math.cos(beta)
+    minus_fr = (
+        xi * c_theta * phi
+        + (xi + 2.0 * eta) * mu_0 * jj * pressure
+        + eta * mu_0 * rho * gravity * pitch * cb * cb * length
+    )
+    return -minus_fr, phi
+
+
+# ---------------------------------------------------------------------------
+# The transient model (section 3.5: eqs. us_ui, pressure, massrate, unidyna)
+
+
+@register_jitable
+def model_state(
+    h: float,
+    u: float,
+    x: float,
+    v: float,
+    omega: float,
+    r_i: float,
+    pitch: float,
+    rho: float,
+    mu_s: float,
+    mu_0: float,
+    mu_2: float,
+    eta: float,
+    i_0: float,
+    n_band: float,
+    gravity: float,
+    janssen_length: float,
+    use_mu_i: bool,
+    nodes: np.ndarray,
+    weights: np.ndarray,
+    p_guess: float,
+) -> tuple:
+    """Closure of the transient model at depth h: the bottom pressure and its companions.
+
+    Parameters
+    ----------
+    h : float
+        Depth v t [m].
+    u : float
+        u_i / v [-].
+    x : float
+        int_0^h u dh [m]; the sampled column is h_i = h - x.
+    v, omega : float
+        Penetration speed [m/s] and rotation rate [rad/s].
+    p_guess : float
+        Starting value of the pressure iteration [Pa] (mu(I) only).
+
+    Returns
+    -------
+    dudh : float
+        du/dh [1/m] (eq. unidyna divided by v^2).
+    pressure : float
+        P [Pa] (eq. pressure, solved for P since Fr depends on P).
+    fr : float
+        Fr [N].
+    phi : float
+        int_0^l mu sigma_1 ds [N/m], for :func:`resisting_torque`.
+    u_s : float
+        Streamwise velocity [m/s].
+    theta : float
+        Flow angle atan2(u_xi, u_s) [rad].
+    ok : bool
+        False when the pressure equation has no positive-slope root (runaway).
+    """
+    rbar, beta, xi, s_o, s_i, _ = helix_geometry(r_i, eta, pitch)
+    sb = math.sin(beta)
+    cb = math.cos(beta)
+    u_i = u * v
+    u_s = streamwise_velocity(u_i, v, omega, rbar, beta, s_i, s_o)
+    u_xi = normal_velocity(omega, rbar, beta, v)
+    theta = math.atan2(u_xi, u_s)
+    c_theta = math.cos(theta) + mu_0 * math.sin(theta)
+    u_h = u_xi * sb - u_s * cb
+    p_c = rho * eta * u_h * u_h / rbar
+    speed = math.sqrt(u_s * u_s + u_xi * u_xi)
+    length = h / sb
+    h_i = h - x
+    # R(P) = P a0 - h_i [rho S_o (h g + v u_s / sin b) - Fr(P)] - (h / sin b) C2'
+    a0 = h_i * s_o + h * s_i / sb
+    c2 = (h / sb) * rho * s_i * (h_i * gravity - v * v * u * (1.0 - u))
+    b0 = h_i * rho * s_o * (h * gravity + v * u_s / sb)
+
+    # Linear part (exact for constant mu): -Fr = k_lin P + f0 [+ xi c_theta * excess(P)]
+    jj = janssen_integral_factor(length, janssen_length)
+    k_lin = xi * c_theta * mu_s * jj + (xi + 2.0 * eta) * mu_0 * jj
+    f0 = xi * c_theta * mu_s * length * p_c + eta * mu_0 * rho * gravity * pitch * cb * cb * length
+    slope = a0 - h_i * k_lin
+    ok = slope > 0.0
+    pressure = (b0 + h_i * f0 + c2) / slope
+    if use_mu_i and mu_2 > mu_s and ok:
+        a_coef = i_0 * n_band / (speed * math.sqrt(rho))
+        d_mu = mu_2 - mu_s
+        coef = h_i * xi * c_theta
+
+        def resid(p):
+            ex = _excess_friction_integral(
+                p, length, janssen_length, p_c, a_coef, d_mu, nodes, weights
+            )
+            return p * slope - (b0 + h_i * f0 + c2) - coef * ex
+
+        # Secant iteration from the previous pressure and the constant-mu one.
+        p0 = p_guess if math.isfinite(p_guess) else pressure
+        p1 = pressure
+        r0 = resid(p0)
+        r1 = resid(p1)
+        for _ in range(60):
+            if r1 == r0 or r1 == 0.0:
+                break
+            p2 = p1 - r1 * (p1 - p0) / (r1 - r0)
+            p0, r0 = p1, r1
+            p1 = p2
+            r1 = resid(p1)
+            if abs(p1 - p0) <= 1e-14 * abs(p1) + 1e-300:
+                break
+        pressure = p1
+    fr, phi = friction_force(
+        pressure, length, janssen_length, p_c, c_theta, speed, xi, eta, beta, rho,
+        gravity, pitch, mu_s, mu_0, mu_2, i_0, n_band, use_mu_i, nodes, weights,
+    )
+    dudh = gravity / (v * v) - (pressure / rho + v * v * u * (1.0 - u)) / (v * v * h_i)
+    return dudh, pressure, fr, phi, u_s, theta, ok
+
+
+@register_jitable
+def resisting_torque(phi: float, theta: float, beta: float, xi: float, r_o: float) -> float:
+    """Torque T of the flowing layer on the flight [N m] (eq. force).
+
+    With eta_hat = s_hat x xi_hat, eta_hat x tau_1 = mu sigma_1 (sin(theta) s_hat -
+    cos(theta) xi_hat), and the axial components s_hat.k = sin(beta),
+    xi_hat.k = cos(beta): T = -r_o xi cos(theta + beta) int mu sigma_1 ds.
+    """
+    return -r_o * xi * math.cos(theta + beta) * phi
+
+
+# ---------------------------------------------------------------------------
+# The steady state (section 5: eqs. prediction11, prediction14)
+
+
+@register_jitable
+def domain_parameter(mu_bar: float, mu_0: float, eta: float, pitch: float, beta: float) -> float:
+    """L = (mu_0/mu_bar)(1 + 2 eta / (b cos(beta))) [-], the right side of eq. prediction11 negated.
+
+    A steady root exists iff L < 1; the steady line falls iff L < cos(beta) - mu_0 sin(beta).
+    """
+    return (mu_0 / mu_bar) * (1.0 + 2.0 * eta / (pitch * math.cos(beta)))
+
+
+@register_jitable
+def steady_angle(mu_bar: float, mu_0: float, eta: float, pitch: float, beta: float) -> float:
+    """theta_s of eq. prediction11 on (pi/2, pi) [rad]; NaN when there is no root (L >= 1).
+
+    cos(theta) + mu_0 sin(theta) = sqrt(1 + mu_0^2) cos(theta - atan(mu_0)) = -L
+    gives theta_s = atan(mu_0) + arccos(-L / sqrt(1 + mu_0^2)) in closed form.
+    """
+    big_l = domain_parameter(mu_bar, mu_0, eta, pitch, beta)
+    if not big_l < 1.0:
+        return math.nan
+    return math.atan(mu_0) + math.acos(-big_l / math.sqrt(1.0 + mu_0 * mu_0))
+
+
+@register_jitable
+def steady_slope(theta_s: float, beta: float, s_o: float, s_i: float) -> float:
+    """Slope of the steady line, d zeta_s / d gamma = -(S_o cos b / S_i)(cot b + cot theta_s)."""
+    return -(s_o * math.cos(beta) / s_i) * (1.0 / math.tan(beta) + 1.0 / math.tan(theta_s))
+
+
+@register_jitable
+def steady_efficiency(
+    gamma: float, mu_bar: float, mu_0: float, eta: float, r_i: float, pitch: float
+) -> float:
+    """zeta_s = Gamma of eq. prediction14 [-]; NaN when eq. prediction11 has no root.
+
+    Parameters
+    ----------
+    gamma : float
+        Speed ratio omega b / (2 pi v) [-].
+    mu_bar : float
+        Steady friction coefficient [-] (mu_s for both friction laws: in the
+        steady state sigma_1 grows with depth, so I -> 0 and mu(I) -> mu_s).
+    mu_0 : float
+        Wall friction [-].
+    eta : float
+        Layer thickness [m].
+    r_i, pitch : float
+        Tube radius and pitch [m].
+
+    References
+    ----------
+    Eqs. prediction11 and prediction14.
+    """
+    _, beta, _, s_o, s_i, _ = helix_geometry(r_i, eta, pitch)
+    theta_s = steady_angle(mu_bar, mu_0, eta, pitch, beta)
+    if math.isnan(theta_s):
+        return math.nan
+    return 1.0 + steady_slope(theta_s, beta, s_o, s_i) * (gamma - 1.0)
+
+
+@register_jitable
+def domain_code(mu_bar: float, mu_0: float, eta: float, pitch: float, beta: float) -> int:
+    """0 inside the domain, 1 with no steady root (runaway), 2 where the line rises (zeta > 1).
+
+    The codes are those of :class:`auger_uq.status.Status`.
+    """
+    big_l = domain_parameter(mu_bar, mu_0, eta, pitch, beta)
+    if not big_l < 1.0:
+        return 1
+    if not big_l < math.cos(beta) - mu_0 * math.sin(beta):
+        return 2
+    return 0

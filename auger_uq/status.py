@@ -1,0 +1,47 @@
+"""Per-sample status codes shared by the solvers, the UQ engine and the datasets.
+
+A failed or out-of-domain model evaluation is data, never an exception: every
+solver returns one of these integer codes per sample, and every dataset stores
+them (variable ``status``) together with the meaning table below in its
+attributes.
+"""
+
+from __future__ import annotations
+
+from enum import IntEnum
+
+
+class Status(IntEnum):
+    """Outcome of one model evaluation."""
+
+    OK = 0
+    """Solved; the result is finite and inside the model's domain."""
+    NO_STEADY_ROOT = 1
+    """Eq. prediction11 has no root (L >= 1): the transient model runs away."""
+    RISING_LINE = 2
+    """theta_s >= pi - beta: the steady line rises and zeta settles above 1."""
+    CHOKING = 3
+    """gamma <= 1: the choking regime the paper excludes."""
+    INVALID_INPUT = 4
+    """A non-physical input (negative friction, eta outside (0, a), ...)."""
+    INTEGRATION_FAILED = 5
+    """The integrator exceeded its step budget or did not converge."""
+    RUNAWAY = 6
+    """Detected during the solve: pressure or zeta beyond physical bounds."""
+    STEP_BUDGET = 7
+    """An explicit method exceeded its step or time budget (stiff regime)."""
+
+
+STATUS_MEANINGS: dict[int, str] = {int(s): s.name.lower() for s in Status}
+"""Code -> short name, stored as a dataset attribute (``flag_values``/``flag_meanings``)."""
+
+
+def flag_attrs() -> dict[str, object]:
+    """CF ``flag_values`` / ``flag_meanings`` attributes for a status variable."""
+    codes = sorted(STATUS_MEANINGS)
+    return {
+        "flag_values": codes,
+        "flag_meanings": " ".join(STATUS_MEANINGS[c] for c in codes),
+        "long_name": "model evaluation status",
+        "units": "1",
+    }
