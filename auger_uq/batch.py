@@ -1,0 +1,487 @@
+"""Batch solver: many samples at once, compiled, with error control per sample.
+
+Each sample is integrated on its own by a compiled 3-stage Radau IIA method
+(order 5, L-stable, stiffly accurate) with its own step-size control, so a
+hard sample never borrows the error budget of easy ones. The samples are
+spread over threads with :func:`numba.prange`. The physics is the same code as
+the reference solver (:mod:`auger_uq.physics`, compiled by numba).
+
+Error control is aimed at what zeta needs: zeta = 1 - x(H)/H, so the
+integral x = int u dh is controlled tightly (``atol_x``), while the fast,
+strongly damped component u = u_i/v gets a looser tolerance (``atol_u``):
+its local errors decay within a step and enter zeta only through x. The
+accuracy of this choice is measured against the reference solver at rtol 1e-10
+by ``benchmarks/bench_solver.py``.
+
+References
+----------
+Hairer & Wanner, Solving Ordinary Differential Equations II, 2nd ed., Springer
+1996, section IV.8 (Radau IIA, simplified Newton, error estimate).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+from . import physics as ph
+from .params import FRICTION_LAWS, G_EARTH, Geometry, InputError, soil_preset
+from .status import Status
+
+_S6 = math.sqrt(6.0)
+_C = np.array([(4.0 - _S6) / 10.0, (4.0 + _S6) / 10.0, 1.0])
+_A = np.array(
+    [
+        [(88.0 - 7.0 * _S6) / 360.0, (296.0 - 169.0 * _S6) / 1800.0, (-2.0 + 3.0 * _S6) / 225.0],
+        [(296.0 + 169.0 * _S6) / 1800.0, (88.0 + 7.0 * _S6) / 360.0, (-2.0 - 3.0 * _S6) / 225.0],
+        [(16.0 - _S6) / 36.0, (16.0 + _S6) / 36.0, 1.0 / 9.0],
+    ]
+)
+# Embedded error estimate of Hairer & Wanner (IV.8.19-20): err = (gamma0/h I - J)^-1 (f0 + E.Z/h)
+_E = np.array([-13.0 - 7.0 * _S6, -13.0 + 7.0 * _S6, -1.0]) / 3.0
+_GAMMA0 = 3.0 + 3.0 ** (2.0 / 3.0) - 3.0 ** (1.0 / 3.0)
+_NEWTON_MAXITER = 7
+
+
+@dataclass(frozen=True)
+class BatchOptions:
+    """Numerical settings of the batch solver.
+
+    Parameters
+    ----------
+    rtol : float
+        Relative tolerance on both components.
+    atol_u : float
+        Absolute tolerance on u = u_i / v [-].
+    atol_x : float
+        Absolute tolerance on x = int u dh, as a fraction of the depth H [-].
+    start_depth : float
+        Regularisation depth h0 [m] (as in the reference solver).
+    n_quadrature : int
+        Gauss-Legendre nodes of the mu(I) friction integral.
+    janssen_length : float or None
+        Janssen decay length [m]; None means the pitch.
+    max_steps : int
+        Step budget per sample; beyond it the status is INTEGRATION_FAILED.
+    """
+
+    rtol: float = 1e-4
+    atol_u: float = 1e-2
+    atol_x: float = 1e-8
+    start_depth: float = 1e-7
+    n_quadrature: int = 6
+    janssen_length: float | None = None
+    max_steps: int = 100_000
+
+
+@dataclass
+class BatchResult:
+    """Per-sample results of :func:`solve_batch` (arrays of length N)."""
+
+    zeta: np.ndarray
+    zeta_steady: np.ndarray
+    status: np.ndarray
+    n_steps: np.ndarray
+    n_rhs: np.ndarray
+    u_i_over_v_end: np.ndarray
+
+
+@numba.njit(cache=True)
+def _dudh(h, u, x, prm, use_mu_i, nodes, weights, p_guess):
+    r = ph.model_state(h, u, x, prm[0], prm[1], prm[2], prm[3], prm[4], prm[5], prm[6],
+                       prm[7], prm[8], prm[9], prm[10], prm[11], prm[12], use_mu_i, nodes,
+                       weights, p_guess)
+    dudh = r[0]
+    pressure = r[1]
+    if not r[6]:
+        dudh = math.nan
+    return dudh, pressure
+
+
+@numba.njit(cache=True)
+def _lu_solve(m, b):
+    """Solve m z = b for a small dense system by Gaussian elimination with partial pivoting."""
+    n = b.shape[0]
+    a = m.copy()
+    z = b.copy()
+    for k in range(n):
+        piv = k
+        big = abs(a[k, k])
+        for i in range(k + 1, n):
+            if abs(a[i, k]) > big:
+                big = abs(a[i, k])
+                piv = i
+        if piv != k:
+            for j in range(n):
+                tmp = a[k, j]
+                a[k, j] = a[piv, j]
+                a[piv, j] = tmp
+            tmp = z[k]
+            z[k] = z[piv]
+            z[piv] = tmp
+        for i in range(k + 1, n):
+            f = a[i, k] / a[k, k]
+            for j in range(k, n):
+                a[i, j] -= f * a[k, j]
+            z[i] -= f * z[k]
+    for k in range(n - 1, -1, -1):
+        s = z[k]
+        for j in range(k + 1, n):
+            s -= a[k, j] * z[j]
+        z[k] = s / a[k, k]
+    return z
+
+
+@numba.njit(cache=True)
+def _solve_one(prm, use_mu_i, depth, h0, rtol, atol_u, atol_x, max_steps, nodes, weights):
+    """Radau IIA integration of one sample; returns (zeta, status, steps, rhs, u_end)."""
+    # prm: v, omega, r_i, pitch, rho, mu_s, mu_0, mu_2, eta, I_0, n_band, g, lambda
+    pitch = prm[3]
+    eta = prm[8]
+    rbar, beta, xi, s_o, s_i, s_b = ph.helix_geometry(prm[2], eta, pitch)
+    code = ph.domain_code(prm[5], prm[6], eta, pitch, beta)
+    if code == 1:
+        return math.nan, 1, 0, 0, math.nan
+    a_mat = np.empty((3, 3))
+    c = np.empty(3)
+    e = np.empty(3)
+    for i in range(3):
+        c[i] = _C[i]
+        e[i] = _E[i]
+        for j in range(3):
+            a_mat[i, j] = _A[i, j]
+    t = h0
+    u = 0.0
+    x = 0.0
+    p_last = math.nan
+    atx = atol_x * depth
+    n_rhs = 0
+    f0, p_last = _dudh(t, u, x, prm, use_mu_i, nodes, weights, p_last)
+    n_rhs += 1
+    if not math.isfinite(f0):
+        return math.nan, 6, 0, n_rhs, math.nan
+    step = min(1e-2 * h0, depth - t)
+    z = np.zeros(6)
+    fz = np.zeros(6)
+    mat = np.empty((6, 6))
+    rhs6 = np.empty(6)
+    mat2 = np.empty((2, 2))
+    z_prev = np.zeros(6)
+    prev_step = 1.0
+    have_prev = False
+    n_steps = 0
+    rejected = False
+    first = True
+    newton_tol = max(1e-3, min(0.03, math.sqrt(rtol)))
+    while t < depth:
+        if n_steps >= max_steps:
+            return math.nan, 5, n_steps, n_rhs, math.nan
+        if t + step > depth or (depth - (t + step)) < 1e-12 * depth:
+            step = depth - t
+        # Jacobian of (du/dh, dx/dh) = (F(h, u, x), u) by forward differences in u and x.
+        du = 1e-7 * max(1.0, abs(u))
+        fu, _ = _dudh(t, u + du, x, prm, use_mu_i, nodes, weights, p_last)
+        dx = 1e-7 * max(1e-3 * depth, abs(x)) + 1e-12
+        fx, _ = _dudh(t, u, x + dx, prm, use_mu_i, nodes, weights, p_last)
+        n_rhs += 2
+        j_uu = (fu - f0) / du
+        j_ux = (fx - f0) / dx
+        accepted = False
+        while not accepted:
+            if step < 1e-14 * max(t, 1e-12):
+                return math.nan, 5, n_steps, n_rhs, math.nan
+            # I - h (A kron J), with J = [[j_uu, j_ux], [1, 0]]
+            for i in range(3):
+                for j in range(3):
+                    ha = step * a_mat[i, j]
+                    mat[2 * i, 2 * j] = -ha * j_uu
+                    mat[2 * i, 2 * j + 1] = -ha * j_ux
+                    mat[2 * i + 1, 2 * j] = -ha
+                    mat[2 * i + 1, 2 * j + 1] = 0.0
+                mat[2 * i, 2 * i] += 1.0
+                mat[2 * i + 1, 2 * i + 1] += 1.0
+            if have_prev:
+                # Extrapolate the last step's collocation polynomial (P(0) = 0,
+                # P(c_i) = Z_i) to the new stage points; subtract Z_3 = y_new - y_old.
+                for j in range(3):
+                    tau = 1.0 + c[j] * step / prev_step
+                    for comp in range(2):
+                        val = 0.0
+                        for i in range(3):
+                            li = tau / c[i]
+                            for kk in range(3):
+                                if kk != i:
+                                    li *= (tau - c[kk]) / (c[i] - c[kk])
+                            val += z_prev[2 * i + comp] * li
+                        z[2 * j + comp] = val - z_prev[4 + comp]
+            else:
+                for k in range(6):
+                    z[k] = 0.0
+            converged = False
+            dz_old = -1.0
+            rate = 1.0
+            n_iter = 0
+            p_stage = p_last
+            bad = False
+            for it in range(_NEWTON_MAXITER):
+                n_iter = it + 1
+                for i in range(3):
+                    ui = u + z[2 * i]
+                    xi_ = x + z[2 * i + 1]
+                    fz[2 * i], p_stage = _dudh(t + c[i] * step, ui, xi_, prm, use_mu_i, nodes,
+                                               weights, p_stage)
+                    fz[2 * i + 1] = ui
+                n_rhs += 3
+                ok = True
+                for k in range(6):
+                    if not math.isfinite(fz[k]):
+                        ok = False
+                if not ok:
+                    bad = True
+                    break
+                for i in range(3):
+                    r0 = -z[2 * i]
+                    r1 = -z[2 * i + 1]
+                    for j in range(3):
+                        r0 += step * a_mat[i, j] * fz[2 * j]
+                        r1 += step * a_mat[i, j] * fz[2 * j + 1]
+                    rhs6[2 * i] = r0
+                    rhs6[2 * i + 1] = r1
+                dzv = _lu_solve(mat, rhs6)
+                nrm = 0.0
+                for i in range(3):
+                    su = atol_u + rtol * abs(u)
+                    sx = atx + rtol * abs(x)
+                    nrm += (dzv[2 * i] / su) ** 2 + (dzv[2 * i + 1] / sx) ** 2
+                nrm = math.sqrt(nrm / 6.0)
+                if dz_old > 0.0:
+                    rate = nrm / dz_old
+                if dz_old > 0.0 and (rate >= 1.0 or
+                                     rate ** (_NEWTON_MAXITER - it) / (1.0 - rate) * nrm
+                                     > newton_tol):
+                    if rate >= 1.0:
+                        break
+                for k in range(6):
+                    z[k] += dzv[k]
+                if nrm == 0.0 or (dz_old > 0.0 and rate / (1.0 - rate) * nrm < newton_tol):
+                    converged = True
+                    break
+                dz_old = nrm
+            if bad or not converged:
+                step *= 0.5
+                rejected = True
+                continue
+            u_new = u + z[4]
+            x_new = x + z[5]
+            # error estimate
+            ze0 = (e[0] * z[0] + e[1] * z[2] + e[2] * z[4]) / step
+            ze1 = (e[0] * z[1] + e[1] * z[3] + e[2] * z[5]) / step
+            g0h = _GAMMA0 / step
+            mat2[0, 0] = g0h - j_uu
+            mat2[0, 1] = -j_ux
+            mat2[1, 0] = -1.0
+            mat2[1, 1] = g0h
+            b0 = f0 + ze0
+            b1 = u + ze1
+            det = mat2[0, 0] * mat2[1, 1] - mat2[0, 1] * mat2[1, 0]
+            err0 = (b0 * mat2[1, 1] - mat2[0, 1] * b1) / det
+            err1 = (mat2[0, 0] * b1 - mat2[1, 0] * b0) / det
+            su = atol_u + rtol * max(abs(u), abs(u_new))
+            sx = atx + rtol * max(abs(x), abs(x_new))
+            err_norm = math.sqrt(0.5 * ((err0 / su) ** 2 + (err1 / sx) ** 2))
+            if err_norm > 1.0 and (first or rejected):
+                fe, _ = _dudh(t, u + err0, x + err1, prm, use_mu_i, nodes, weights, p_last)
+                n_rhs += 1
+                if math.isfinite(fe):
+                    b0 = fe + ze0
+                    b1 = (u + err0) + ze1
+                    err0 = (b0 * mat2[1, 1] - mat2[0, 1] * b1) / det
+                    err1 = (mat2[0, 0] * b1 - mat2[1, 0] * b0) / det
+                    err_norm = math.sqrt(0.5 * ((err0 / su) ** 2 + (err1 / sx) ** 2))
+            safety = 0.9 * (2 * _NEWTON_MAXITER + 1) / (2 * _NEWTON_MAXITER + n_iter)
+            if err_norm > 1.0:
+                step *= max(0.2, safety * err_norm ** -0.25)
+                rejected = True
+                continue
+            accepted = True
+            for k in range(6):
+                z_prev[k] = z[k]
+            prev_step = step
+            have_prev = True
+            t_new = t + step
+            f_new, p_new = _dudh(t_new, u_new, x_new, prm, use_mu_i, nodes, weights, p_stage)
+            n_rhs += 1
+            if not math.isfinite(f_new) or abs(p_new) > 1.0e6:
+                return math.nan, 6, n_steps, n_rhs, math.nan
+            t = t_new
+            u = u_new
+            x = x_new
+            f0 = f_new
+            p_last = p_new
+            n_steps += 1
+            if err_norm == 0.0:
+                factor = 10.0
+            else:
+                factor = min(10.0, safety * err_norm ** -0.25)
+            if rejected:
+                factor = min(1.0, factor)
+            step *= factor
+            rejected = False
+            first = False
+    zeta = (depth - x) / depth
+    if abs(zeta) > 20.0:
+        return zeta, 6, n_steps, n_rhs, u
+    return zeta, code, n_steps, n_rhs, u
+
+
+@numba.njit(parallel=True, cache=True)
+def _solve_many(prm, use_mu_i, depth, h0, rtol, atol_u, atol_x, max_steps, nodes, weights,
+                todo):
+    n = prm.shape[0]
+    zeta = np.full(n, np.nan)
+    status = np.zeros(n, dtype=np.int64)
+    steps = np.zeros(n, dtype=np.int64)
+    nrhs = np.zeros(n, dtype=np.int64)
+    u_end = np.full(n, np.nan)
+    for k in numba.prange(n):
+        if not todo[k]:
+            continue
+        zk, sk, nk, rk, uk = _solve_one(prm[k], use_mu_i, depth[k], h0, rtol, atol_u, atol_x,
+                                        max_steps, nodes, weights)
+        zeta[k] = zk
+        status[k] = sk
+        steps[k] = nk
+        nrhs[k] = rk
+        u_end[k] = uk
+    return zeta, status, steps, nrhs, u_end
+
+
+PER_SAMPLE_FIELDS: tuple[str, ...] = (
+    "gamma", "rpm", "mu_s", "mu_0", "mu_2", "eta", "I_0", "rho", "gravity", "depth",
+)
+
+
+def solve_batch(
+    gamma: np.ndarray | float,
+    *,
+    soil: str | np.ndarray = "II",
+    rpm: np.ndarray | float = 120.0,
+    mu_s: np.ndarray | float | None = None,
+    mu_0: np.ndarray | float | None = None,
+    mu_2: np.ndarray | float | None = None,
+    eta: np.ndarray | float | None = None,
+    I_0: np.ndarray | float | None = None,  # noqa: N803 - the paper's symbol
+    rho: np.ndarray | float | None = None,
+    gravity: np.ndarray | float = G_EARTH,
+    depth: np.ndarray | float = 1.0,
+    friction: str = "mu_i",
+    geometry: Geometry | None = None,
+    options: BatchOptions | None = None,
+) -> BatchResult:
+    """Solve N samples at once; every argument may be a scalar or an array of length N.
+
+    Parameters
+    ----------
+    gamma : array_like
+        Speed ratio omega b / (2 pi v) [-] (eq. L3).
+    soil : {"I", "II"} or array of them
+        Preset supplying every soil parameter not given explicitly.
+    rpm : array_like
+        Rotation rate [rev/min].
+    mu_s, mu_0, mu_2, I_0 : array_like, optional
+        Friction parameters [-]; None takes the preset's.
+    eta : array_like, optional
+        Flowing-layer thickness [m].
+    rho : array_like, optional
+        Bulk density [kg/m^3].
+    gravity : array_like
+        g [m/s^2].
+    depth : array_like
+        Target depth H [m].
+    friction : {"mu_i", "constant"}
+        Friction law (for all samples).
+    geometry : Geometry, optional
+        Drill geometry.
+    options : BatchOptions, optional
+        Numerical settings.
+
+    Returns
+    -------
+    BatchResult
+        ``status`` per sample (:class:`auger_uq.status.Status` codes): bad rows get
+        INVALID_INPUT or CHOKING and NaN instead of raising; samples outside the
+        model's domain get NO_STEADY_ROOT (not integrated) or RISING_LINE (integrated,
+        zeta > 1).
+    """
+    if friction not in FRICTION_LAWS:
+        raise InputError(f"friction must be one of {list(FRICTION_LAWS)}, got {friction!r}")
+    geometry = geometry or Geometry()
+    options = options or BatchOptions()
+    gamma = np.atleast_1d(np.asarray(gamma, dtype=float))
+    n = gamma.size
+    soil_arr = np.broadcast_to(np.asarray(soil, dtype=object), (n,))
+    cols = {}
+    for name in ("mu_s", "mu_0", "mu_2", "eta", "I_0", "rho"):
+        given = locals()[name]
+        if given is None:
+            cols[name] = _from_preset(soil_arr, name)
+        else:
+            cols[name] = np.broadcast_to(np.asarray(given, dtype=float), (n,)).copy()
+    rpm_a = np.broadcast_to(np.asarray(rpm, dtype=float), (n,))
+    g_a = np.broadcast_to(np.asarray(gravity, dtype=float), (n,))
+    depth_a = np.broadcast_to(np.asarray(depth, dtype=float), (n,)).astype(float)
+    n_band = _from_preset(soil_arr, "n_band")
+    cols["rho"] = np.where(np.isnan(n_band), np.nan, cols["rho"])
+    status = np.full(n, int(Status.OK), dtype=np.int64)
+    a = geometry.groove_depth
+    with np.errstate(invalid="ignore"):
+        invalid = ~(
+            (cols["rho"] > 0) & (cols["mu_s"] > 0) & (cols["mu_0"] > 0) & (cols["mu_2"] > 0)
+            & (cols["mu_2"] >= cols["mu_s"]) & (cols["eta"] > 0) & (cols["eta"] < a)
+            & (cols["I_0"] > 0) & (g_a > 0) & (depth_a > 0) & (rpm_a > 0)
+            & np.isfinite(gamma)
+        )
+        choking = ~invalid & ~(gamma > 1.0)
+    status[invalid] = int(Status.INVALID_INPUT)
+    status[choking] = int(Status.CHOKING)
+    todo = status == int(Status.OK)
+    omega = rpm_a * 2.0 * np.pi / 60.0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        v = omega * geometry.pitch / (2.0 * np.pi * gamma)
+    lam = options.janssen_length or geometry.pitch
+    prm = np.column_stack([
+        v, omega, np.full(n, geometry.r_i), np.full(n, geometry.pitch), cols["rho"],
+        cols["mu_s"], cols["mu_0"], cols["mu_2"], cols["eta"], cols["I_0"], n_band, g_a,
+        np.full(n, lam),
+    ]).astype(float)
+    prm[~todo] = np.nan
+    nodes, weights = np.polynomial.legendre.leggauss(options.n_quadrature)
+    zeta, st, steps, nrhs, u_end = _solve_many(
+        prm, friction == "mu_i", depth_a, options.start_depth, options.rtol, options.atol_u,
+        options.atol_x, options.max_steps, nodes, weights, todo,
+    )
+    status[todo] = st[todo]
+    zeta_s = np.full(n, np.nan)
+    for k in np.flatnonzero(todo):
+        zeta_s[k] = ph.steady_efficiency(gamma[k], cols["mu_s"][k], cols["mu_0"][k],
+                                         cols["eta"][k], geometry.r_i, geometry.pitch)
+    return BatchResult(zeta=zeta, zeta_steady=zeta_s, status=status, n_steps=steps,
+                       n_rhs=nrhs, u_i_over_v_end=u_end)
+
+
+def _unique_soils(soil_arr: np.ndarray) -> list[str]:
+    return sorted({str(s) for s in soil_arr})
+
+
+def _from_preset(soil_arr: np.ndarray, name: str) -> np.ndarray:
+    """Preset values per row; NaN (-> INVALID_INPUT) for an unknown soil name."""
+    out = np.full(soil_arr.shape[0], np.nan)
+    for s in _unique_soils(soil_arr):
+        try:
+            out[soil_arr.astype(str) == s] = getattr(soil_preset(s), name)
+        except InputError:
+            pass
+    return out
