@@ -107,7 +107,9 @@ class Soil:
         _positive("mu_2", self.mu_2, "")
         if not self.mu_2 >= self.mu_s:
             raise InputError(f"mu_2 must be >= mu_s = {self.mu_s:g}, got {self.mu_2:g}")
-        if not (0.0 < self.eta < a):
+        # a = r_o - r_i is 0.0020000000000000018 in floating point: eta = 0.002 (= a) must
+        # still be rejected, hence the isclose.
+        if not (0.0 < self.eta < a) or math.isclose(self.eta, a, rel_tol=1e-9):
             raise InputError(f"eta must be in (0, {a:g}) m (the groove depth), got {self.eta:g}")
         _positive("I_0", self.I_0, "")
         _positive("n_band", self.n_band, "")

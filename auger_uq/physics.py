@@ -383,6 +383,28 @@ def model_state(
 
 
 @register_jitable
+def inner_start_ratio(gamma: float, beta: float, s_o: float, s_i: float) -> float:
+    """u_i/v of the start solution as h -> 0 [-] (regularises the singular start).
+
+    For h -> 0 gravity (relative size g h / v^2) and friction (proportional to l)
+    vanish against the momentum fluxes, and eqs. pressure and unidyna become
+    self-similar in ln h: h du/dh = F(u). Its attracting fixed point u* (with
+    x = u* h, h_i = (1 - u*) h) is the smaller root of
+
+        u^2 - (1 + K) u + cot^2(beta) (gamma - 1) = 0,  K = S_i / (S_o sin(beta)),
+
+    obtained from P = -rho v^2 u (1 - u) (du/dh = 0 at h_i -> 0) and the
+    leading order of eq. pressure. Starting at h0 on (u*, u* h0) instead of
+    (0, 0) removes the O(u* h0 / H) memory of the start from zeta. u* > 1
+    (gamma above 1 + K tan^2(beta)) means the model starts with h_i < 0.
+    """
+    big_k = s_i / (s_o * math.sin(beta))
+    c = (gamma - 1.0) / (math.tan(beta) ** 2)
+    b = 1.0 + big_k
+    return 2.0 * c / (b + math.sqrt(b * b - 4.0 * c))
+
+
+@register_jitable
 def resisting_torque(phi: float, theta: float, beta: float, xi: float, r_o: float) -> float:
     """Torque T of the flowing layer on the flight [N m] (eq. force).
 

@@ -7,9 +7,12 @@ depth H, and returns zeta at H, the steady-state prediction and, on request,
 the profiles along depth.
 
 The start is singular (1/m_i, 1/t at h = 0). It is regularised by starting at
-h0 (default 1e-7 m) with u_i = 0, x = 0 and the masses of a column of height
-h0; the memory of the start decays within a few multiples of h0, so zeta does
-not depend on h0 (tested: 100x changes in h0 move zeta by < 1e-7).
+h0 (default 1e-7 m) on the h -> 0 asymptotic solution of the model,
+u_i/v = u*, x = u* h0 (:func:`auger_uq.physics.inner_start_ratio`), with the
+removed mass m_rem = rho S_i u* h0 that closes the mass balance. Starting
+instead from u_i = 0, x = 0 leaves a memory of O(u* h0) in x, i.e. up to
+~2e-7 in zeta at h0 = 1e-7 m; from the asymptotic start zeta moves by
+< 1e-9 when h0 goes from 1e-7 m to 1e-9 m or 1e-11 m (tests/test_solver.py).
 
 References
 ----------
@@ -204,7 +207,8 @@ def solve(
         return [dudh, y[0], soil.rho * s_o * u_up / (math.sin(beta) * v)]
 
     h0 = options.start_depth
-    y0 = [0.0, 0.0, 0.0]
+    u_start = ph.inner_start_ratio(gamma, beta, s_o, s_i)
+    y0 = [u_start, u_start * h0, soil.rho * s_i * u_start * h0]
     h_eval = _depth_grid(h0, depth) if profiles else None
     try:
         sol = solve_ivp(rhs, (h0, depth), y0, method=options.method, rtol=options.rtol,
