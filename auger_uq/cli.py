@@ -1,0 +1,210 @@
+"""Command line interface: ``auger-uq <subcommand> ...``.
+
+One function builds the parser (:func:`build_parser`), each subcommand adds its
+own sub-parser (``_add_<name>_parser``) and has one handler (``cmd_<name>``)
+that takes the parsed namespace and returns the exit status. A new subcommand is
+one more ``_add_..._parser`` call in :func:`build_parser` plus its handler.
+
+Exit status: 0 when the model was evaluated (whatever its ``status``: a model
+evaluation outside the model's domain is a result, reported in the output),
+2 for bad input (one line on stderr naming the parameter and its valid range,
+never a traceback).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from collections.abc import Callable, Sequence
+
+from .params import (
+    FRICTION_LAWS,
+    G_EARTH,
+    SOIL_NAMES,
+    Drive,
+    InputError,
+    soil_preset,
+)
+from .solver import Solution, solve
+
+PROG = "auger-uq"
+
+SOLVE_KEYS: tuple[str, ...] = (
+    "zeta",
+    "zeta_steady",
+    "theta_steady_deg",
+    "theta_end_deg",
+    "u_i_over_v_end",
+    "status",
+)
+"""Keys of ``auger-uq solve --json`` output, in order."""
+
+# Soil field -> command-line option, to name the option in error messages.
+_SOIL_OPTIONS: dict[str, str] = {
+    "rho": "--rho",
+    "mu_s": "--mu-s",
+    "mu_0": "--mu-0",
+    "mu_2": "--mu-2",
+    "eta": "--eta",
+    "I_0": "--I-0",
+    "gamma": "--gamma",
+    "rpm": "--rpm",
+    "gravity": "--gravity",
+    "depth": "--depth",
+}
+
+
+class _UsageError(Exception):
+    """A command-line usage error (bad option, bad value); exit status 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """ArgumentParser whose errors are one line on stderr and exit status 2.
+
+    argparse's default prints the whole usage block; here :meth:`error` raises
+    :class:`_UsageError`, which :func:`main` turns into one line. Sub-parsers
+    inherit this class (``add_subparsers`` uses the parent's class).
+    """
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        raise _UsageError(f"{self.prog}: error: {message}")
+
+
+def _number(valid: str) -> Callable[[str], float]:
+    """argparse ``type`` for a finite float; ``valid`` names the range in the error."""
+
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"expected a number {valid}, got {text!r}"
+            ) from None
+        if not math.isfinite(value):
+            raise argparse.ArgumentTypeError(f"expected a finite number {valid}, got {text!r}")
+        return value
+
+    return parse
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``auger-uq`` parser with one sub-parser per subcommand."""
+    parser = _Parser(
+        prog=PROG,
+        description="Sampling efficiency of auger drilling (Feng et al., J. Fluid Mech. 2022).",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    _add_solve_parser(sub)
+    return parser
+
+
+def _add_solve_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    p = sub.add_parser(
+        "solve",
+        help="solve the transient model for one drive and soil",
+        description="Integrate the transient model to the target depth and print zeta, "
+        "the steady-state prediction zeta_s (eq. prediction14) and the status.",
+    )
+    one = p.add_argument_group("single solve")
+    one.add_argument("--soil", choices=SOIL_NAMES, help="Table 1 soil preset (required)")
+    one.add_argument("--gamma", type=_number("> 1"),
+                     help="speed ratio omega b / (2 pi v) (eq. L3), > 1 (required)")
+    one.add_argument("--rpm", type=_number("> 0"), default=120.0,
+                     help="rotation rate [rev/min] (default 120)")
+    p.add_argument("--friction", choices=FRICTION_LAWS, default="mu_i",
+                   help="mu(I) along the channel or constant mu = mu_s (default mu_i)")
+    p.add_argument("--gravity", type=_number("> 0"), default=G_EARTH,
+                   help=f"gravity [m/s^2] (default {G_EARTH}; Moon 1.62, Mars 3.71)")
+    p.add_argument("--depth", type=_number("> 0"), default=1.0,
+                   help="target depth H [m] (default 1.0)")
+    soil = p.add_argument_group("soil overrides (default: the preset's Table 1 value)")
+    soil.add_argument("--rho", type=_number("> 0"), help="bulk density [kg/m^3], > 0")
+    soil.add_argument("--mu-s", dest="mu_s", type=_number("> 0"),
+                      help="static friction coefficient of mu(I), > 0")
+    soil.add_argument("--mu-0", dest="mu_0", type=_number("> 0"),
+                      help="grain-wall friction coefficient, > 0")
+    soil.add_argument("--mu-2", dest="mu_2", type=_number(">= mu_s"),
+                      help="limiting friction coefficient of mu(I), >= mu_s")
+    soil.add_argument("--eta", type=_number("in (0, 0.002) m"),
+                      help="flowing-layer thickness [m], in (0, groove depth 0.002)")
+    soil.add_argument("--I-0", dest="I_0", type=_number("> 0"),
+                      help="inertial-number scale of mu(I), > 0")
+    p.add_argument("--json", action="store_true",
+                   help="print one JSON object with keys " + ", ".join(SOLVE_KEYS))
+    p.set_defaults(handler=cmd_solve)
+    return p
+
+
+def _require(args: argparse.Namespace, *names: str) -> None:
+    missing = [f"--{n.replace('_', '-')}" for n in names if getattr(args, n) is None]
+    if missing:
+        raise _UsageError(f"{PROG} {args.command}: error: the following arguments are "
+                          f"required: {', '.join(missing)}")
+
+
+def solution_record(sol: Solution) -> dict[str, float | str | None]:
+    """The ``solve`` output as a dict with keys :data:`SOLVE_KEYS` (NaN -> None)."""
+
+    def num(x: float) -> float | None:
+        return float(x) if math.isfinite(x) else None
+
+    return {
+        "zeta": num(sol.zeta),
+        "zeta_steady": num(sol.zeta_steady),
+        "theta_steady_deg": num(math.degrees(sol.theta_steady)),
+        "theta_end_deg": num(math.degrees(sol.theta_end)),
+        "u_i_over_v_end": num(sol.u_i_over_v_end),
+        "status": sol.status.name.lower(),
+    }
+
+
+def cmd_solve(args: argparse.Namespace) -> int:
+    """Handler of ``auger-uq solve``."""
+    _require(args, "soil", "gamma")
+    soil = soil_preset(args.soil).with_(
+        rho=args.rho, mu_s=args.mu_s, mu_0=args.mu_0, mu_2=args.mu_2, eta=args.eta, I_0=args.I_0
+    )
+    drive = Drive.from_gamma(args.gamma, rpm=args.rpm)
+    sol = solve(soil, drive, friction=args.friction, gravity=args.gravity, depth=args.depth)
+    record = solution_record(sol)
+    if args.json:
+        print(json.dumps(record, allow_nan=False))
+    else:
+        width = max(map(len, SOLVE_KEYS))
+        for key, value in record.items():
+            text = "nan" if value is None else value if isinstance(value, str) else f"{value:.10g}"
+            print(f"{key:<{width}}  {text}")
+    return 0
+
+
+def _input_error_line(command: str | None, err: InputError) -> str:
+    """One line for an :class:`InputError`, naming the command-line option too."""
+    message = str(err).splitlines()[0] if str(err) else "invalid input"
+    field = message.split(" ", 1)[0]
+    option = _SOIL_OPTIONS.get(field)
+    where = f"{PROG} {command}" if command else PROG
+    return f"{where}: error: {option}: {message}" if option else f"{where}: error: {message}"
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``auger-uq``; returns the exit status (0 ok, 2 bad input)."""
+    parser = build_parser()
+    command: str | None = None
+    try:
+        args = parser.parse_args(argv)
+        command = args.command
+        return int(args.handler(args))
+    except _UsageError as err:
+        print(str(err).splitlines()[0], file=sys.stderr)
+        return 2
+    except InputError as err:
+        print(_input_error_line(command, err), file=sys.stderr)
+        return 2
+    except SystemExit as exc:  # --help prints and exits through argparse
+        return exc.code if isinstance(exc.code, int) else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
