@@ -145,46 +145,65 @@ def _excess_friction_integral(
     """int_0^l G(sigma_1(s)) ds with G = (mu(I) - mu_s) sigma_1 [N/m].
 
     sigma_1(s) = p_c + P (1 - exp(-(l - s)/lambda)) / D, D = 1 - exp(-l/lambda),
-    and G(sigma) = d_mu sigma / (1 + a sqrt(sigma)) with a = I_0 N / (|u| sqrt(rho)).
+    and G(sigma) = d_mu sigma / (1 + a sqrt(max(sigma, 0))) with
+    a = I_0 N / (|u| sqrt(rho)) (mu = mu_2 where sigma_1 <= 0, see module notes).
 
-    For P >= 0 the integral is split as l G(sigma_inf) plus a remainder that,
-    written in q = sqrt(sigma) and then w = ln(q + 1/a), has an integrand free
-    of singularities near the interval (the poles at q = -1/a and q = -q_inf
-    move to -inf and to distance pi); Gauss-Legendre on ``nodes``/``weights``
-    (on [-1, 1]) then converges geometrically. For P < 0 (tension at the
-    start) plain Gauss-Legendre in s is used.
+    Substituting s -> sigma (ds = lambda dsigma / (sigma - sigma_inf), with
+    sigma_inf = p_c + P / D) and splitting off G(sigma_inf) gives
+    l G(sigma_inf) + lambda int (G(sigma) - G(sigma_inf)) / (sigma - sigma_inf) dsigma
+    between sigma_1(0) = p_c + P and sigma_1(l) = p_c.
+
+    - sigma_inf >= 0 (always for P >= 0; for P < 0 on long channels): the
+      remainder, in q = sqrt(sigma) and then w = ln(q + 1/a), has an integrand
+      free of singularities near the interval (the poles at q = -1/a and
+      q = -q_inf move to -inf and to distance pi).
+    - sigma_inf < 0 (P < 0: tension near the bottom, or any P < 0 on a short
+      channel): the remainder is exactly d_mu where sigma < 0, so the integral is
+      d_mu int sigma_1 ds - 2 lambda d_mu a int q^4 / ((1 + a q)(q^2 + c)) dq over
+      the part with sigma > 0, c = -sigma_inf; the kink at sigma = 0 is exact.
+
+    Gauss-Legendre on ``nodes``/``weights`` (on [-1, 1]) in w then converges
+    geometrically; the w-interval and q are formed with log1p/expm1 so that
+    short intervals (short channels, small a) keep full precision.
     """
     if length <= 0.0:
         return 0.0
     z = length / janssen_length
     dd = -math.expm1(-z)  # D
-    if pressure < 0.0:
-        total = 0.0
-        half = 0.5 * length
-        for k in range(nodes.shape[0]):
-            s = half * (nodes[k] + 1.0)
-            p = pressure * (-math.expm1(-(length - s) / janssen_length)) / dd
-            sig = p + p_c
-            sq = math.sqrt(sig) if sig > 0.0 else 0.0
-            total += weights[k] * d_mu * sig / (1.0 + a_coef * sq)
-        return total * half
     sig_inf = p_c + pressure / dd
-    q_inf = math.sqrt(sig_inf)
-    g_inf = d_mu * sig_inf / (1.0 + a_coef * q_inf)
-    q_top = math.sqrt(p_c)
-    q_bot = math.sqrt(p_c + pressure)
+    sig_bot = p_c + pressure
+    q_top = math.sqrt(p_c) if p_c > 0.0 else 0.0
     inv_a = 1.0 / a_coef
-    w_top = math.log(q_top + inv_a)
-    w_bot = math.log(q_bot + inv_a)
-    half = 0.5 * (w_bot - w_top)
-    mid = 0.5 * (w_bot + w_top)
-    rem = 0.0
+    if sig_inf >= 0.0:
+        q_inf = math.sqrt(sig_inf)
+        g_inf = d_mu * sig_inf / (1.0 + a_coef * q_inf)
+        q_bot = math.sqrt(sig_bot)
+        den = q_bot + q_top
+        dq = pressure / den if den > 0.0 else 0.0  # q_bot - q_top
+        base = q_top + inv_a
+        half = 0.5 * math.log1p(dq / base)  # (w_bot - w_top) / 2
+        rem = 0.0
+        for k in range(nodes.shape[0]):
+            q = q_top + base * math.expm1(half * (nodes[k] + 1.0))
+            num = q + q_inf + a_coef * q * q_inf
+            rem += weights[k] * q * num / (q + q_inf)
+        rem *= -2.0 * d_mu * half * inv_a / (1.0 + a_coef * q_inf)
+        return length * g_inf + janssen_length * rem
+    c = -sig_inf
+    q_lo = math.sqrt(sig_bot) if sig_bot > 0.0 else 0.0
+    den = q_top + q_lo
+    dq = (p_c - max(sig_bot, 0.0)) / den if den > 0.0 else 0.0  # q_top - q_lo
+    base = q_lo + inv_a
+    half = 0.5 * math.log1p(dq / base)  # (w_top - w_lo) / 2
+    corr = 0.0
     for k in range(nodes.shape[0]):
-        q = math.exp(mid + half * nodes[k]) - inv_a
-        num = q + q_inf + a_coef * q * q_inf
-        rem += weights[k] * q * num / (q + q_inf)
-    rem *= -2.0 * d_mu * half * inv_a / (1.0 + a_coef * q_inf)
-    return length * g_inf + janssen_length * rem
+        q = q_lo + base * math.expm1(half * (nodes[k] + 1.0))
+        q2 = q * q
+        corr += weights[k] * q2 * q2 / (q2 + c)
+    # a * int q^4/((1+aq)(q^2+c)) dq = int q^4/(q^2+c) dw  (dq = (q + 1/a) dw)
+    corr *= half
+    jj = janssen_integral_factor(length, janssen_length)
+    return d_mu * (pressure * jj + length * p_c) - 2.0 * janssen_length * d_mu * corr
 
 
 @register_jitable
