@@ -282,9 +282,7 @@ class TruncatedNormal(Distribution):
         return np.clip(self.mu + self.sigma * z, self.lower, self.upper)
 
     def to_chaospy(self) -> chaospy.Distribution:
-        return chaospy.TruncNormal(
-            lower=self.lower, upper=self.upper, mu=self.mu, sigma=self.sigma
-        )
+        return chaospy.TruncNormal(lower=self.lower, upper=self.upper, mu=self.mu, sigma=self.sigma)
 
     def _mass(self) -> float:
         """Probability of [lower, upper] under the parent normal (tail-accurate)."""
@@ -499,7 +497,7 @@ class UncertainInput:
         )
 
 
-def _check_inputs(inputs: Sequence[UncertainInput]) -> None:
+def check_inputs(inputs: Sequence[UncertainInput]) -> None:
     if len(inputs) == 0:
         raise ValueError("inputs: need at least one UncertainInput")
     for item in inputs:
@@ -510,9 +508,7 @@ def _check_inputs(inputs: Sequence[UncertainInput]) -> None:
         raise ValueError(f"inputs: parameter names must be unique, got {names}")
 
 
-def from_unit_hypercube(
-    inputs: Sequence[UncertainInput], u: ArrayLike
-) -> NDArray[np.float64]:
+def from_unit_hypercube(inputs: Sequence[UncertainInput], u: ArrayLike) -> NDArray[np.float64]:
     """Map unit-hypercube points to physical values column by column with each ``ppf``.
 
     Parameters
@@ -527,7 +523,7 @@ def from_unit_hypercube(
     ndarray, shape (sample, parameter)
         Physical values [units of each input].
     """
-    _check_inputs(inputs)
+    check_inputs(inputs)
     u = np.asarray(u, dtype=float)
     if u.ndim != 2 or u.shape[1] != len(inputs):
         raise ValueError(f"u: expected shape (sample, {len(inputs)}), got {u.shape}")
@@ -550,7 +546,7 @@ def to_salib_problem(inputs: Sequence[UncertainInput]) -> dict[str, Any]:
     dict
         ``{"num_vars": k, "names": [...], "bounds": [[0, 1]] * k}``.
     """
-    _check_inputs(inputs)
+    check_inputs(inputs)
     return {
         "num_vars": len(inputs),
         "names": [i.name for i in inputs],
@@ -571,5 +567,5 @@ def to_chaospy_joint(inputs: Sequence[UncertainInput]) -> chaospy.Distribution:
         Variable ``q{j}`` of chaospy polynomials is column ``j`` of the
         (sample, parameter) designs.
     """
-    _check_inputs(inputs)
+    check_inputs(inputs)
     return chaospy.J(*[i.distribution.to_chaospy() for i in inputs])

@@ -1,0 +1,608 @@
+"""Polynomial chaos expansions via chaospy: projection or regression, degree by LOO error.
+
+The basis is chaospy's orthonormal expansion of the joint input distribution
+(``chaospy.generate_expansion(..., normed=True)``, total-degree truncation).
+Coefficients are obtained either by
+
+* ``"projection"``: spectral projection on a full tensor Gauss quadrature
+  (``chaospy.generate_quadrature(q, joint, rule="gaussian")`` with
+  ``q = max(degrees) + 1``, coefficients by ``chaospy.fit_quadrature``); or
+* ``"regression"``: point collocation, ordinary least squares on a scrambled
+  Sobol' (or i.i.d.) sample of the inputs.
+
+The degree is chosen per output among ``degrees`` by the leave-one-out (LOO)
+error, in closed form from the hat-matrix diagonal ``h_ii``:
+``eps_LOO = mean_i (r_i / (1 - h_ii))^2 / Var[y]`` (Blatman & Sudret 2010,
+eq. 31). For projection, the same formula is applied to the weighted least-
+squares problem that spectral projection solves on the quadrature nodes
+(``h_ii = w_i psi_i^T G^-1 psi_i``, ``G = Psi^T W Psi``, residuals weighted by
+``w_i``). The lowest degree whose LOO error is within ``LOO_RTOL`` of the best
+(or below ``LOO_ATOL``) is kept.
+
+Sobol' indices follow from the coefficients ``c_alpha`` of the orthonormal
+basis (Sudret 2008, eqs. 41-43): ``D = sum_{alpha != 0} c_alpha^2``;
+``S1_i`` sums ``c_alpha^2 / D`` over multi-indices with only ``alpha_i > 0``,
+``ST_i`` over those with ``alpha_i > 0``, ``S2_ij`` over those with exactly
+``alpha_i, alpha_j > 0``. Mean ``c_0`` and standard deviation ``sqrt(D)`` are
+closed form; quantiles come from sampling the surrogate with a seed.
+Confidence half-widths of the indices (regression only) come from refitting on
+bootstrap resamples of the design at the chosen degree (Marelli & Sudret 2018).
+
+References
+----------
+Blatman, G., Sudret, B. (2010). An adaptive algorithm to build up sparse
+polynomial chaos expansions for stochastic finite element analysis.
+Probab. Eng. Mech. 25, 183-197.
+
+Sudret, B. (2008). Global sensitivity analysis using polynomial chaos
+expansions. Reliab. Eng. Syst. Saf. 93, 964-979.
+
+Marelli, S., Sudret, B. (2018). An active-learning algorithm that combines
+sparse polynomial chaos expansions and bootstrap-based error estimates.
+Struct. Saf. 75, 67-74.
+
+Feinberg, J., Langtangen, H. P. (2015). Chaospy: An open source tool for
+designing methods of uncertainty quantification. J. Comput. Sci. 11, 46-57.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Literal, get_args
+
+import chaospy
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy import linalg, stats
+from scipy.stats import qmc
+
+from .diagnostics import flag_unreliable
+from .distributions import UncertainInput, from_unit_hypercube, to_chaospy_joint
+
+__all__ = [
+    "PCEMethod",
+    "PCEResult",
+    "PCESampling",
+    "PCESettings",
+    "QUANTILES",
+    "fit_pce",
+    "pce_design",
+    "sobol_from_coefficients",
+]
+
+PCEMethod = Literal["regression", "projection"]
+PCE_METHODS: tuple[str, ...] = get_args(PCEMethod)
+PCESampling = Literal["sobol", "random"]
+PCE_SAMPLINGS: tuple[str, ...] = get_args(PCESampling)
+
+QUANTILES: tuple[float, ...] = (0.05, 0.5, 0.95)
+"""Probability levels of the reported quantiles [-]."""
+LOO_RTOL = 0.05
+"""Parsimony: keep the lowest degree with LOO error <= (1 + LOO_RTOL) * best."""
+LOO_ATOL = 1e-14
+"""LOO errors below this are treated as exact [-]."""
+_CHUNK = 4096
+
+
+@dataclass(frozen=True)
+class PCESettings:
+    """Settings of the polynomial chaos surrogate.
+
+    Parameters
+    ----------
+    method : {"regression", "projection"}
+        Least-squares point collocation, or spectral projection on Gauss
+        quadrature of order ``max(degrees) + 1`` (full tensor grid,
+        ``(max(degrees) + 2)^k`` nodes).
+    degrees : tuple of int
+        Candidate total degrees; the LOO error picks one per output.
+    n_samples : int
+        Regression design size (a power of two for ``sampling="sobol"``);
+        ignored by projection.
+    sampling : {"sobol", "random"}
+        Regression design: scrambled Sobol' points or i.i.d. draws.
+    n_bootstrap : int
+        Bootstrap refits for the index confidence intervals (regression;
+        0 disables them, the half-widths are then NaN).
+    conf_level : float
+        Confidence level of the half-widths, in (0, 1).
+    n_surrogate_samples : int
+        Surrogate evaluations for the quantiles.
+    max_loo_error : float
+        Indices of a fit whose LOO error exceeds this are flagged unreliable.
+    """
+
+    method: PCEMethod = "regression"
+    degrees: tuple[int, ...] = (1, 2, 3, 4, 5)
+    n_samples: int = 512
+    sampling: PCESampling = "sobol"
+    n_bootstrap: int = 100
+    conf_level: float = 0.95
+    n_surrogate_samples: int = 2**14
+    max_loo_error: float = 0.01
+
+    def __post_init__(self) -> None:
+        if self.method not in PCE_METHODS:
+            raise ValueError(
+                f"PCESettings.method: must be one of {PCE_METHODS}, got {self.method!r}"
+            )
+        if self.sampling not in PCE_SAMPLINGS:
+            raise ValueError(
+                f"PCESettings.sampling: must be one of {PCE_SAMPLINGS}, got {self.sampling!r}"
+            )
+        degrees = tuple(self.degrees)
+        if (
+            len(degrees) == 0
+            or any(isinstance(d, bool) or not isinstance(d, int) or d < 0 for d in degrees)
+            or list(degrees) != sorted(set(degrees))
+        ):
+            raise ValueError(
+                f"PCESettings.degrees: must be increasing ints >= 0, got {self.degrees!r}"
+            )
+        object.__setattr__(self, "degrees", degrees)
+        if not (isinstance(self.n_samples, int) and self.n_samples >= 2):
+            raise ValueError(f"PCESettings.n_samples: must be an int >= 2, got {self.n_samples!r}")
+        if self.sampling == "sobol" and self.n_samples & (self.n_samples - 1):
+            raise ValueError(
+                f"PCESettings.n_samples: must be a power of two for sampling='sobol', "
+                f"got {self.n_samples}"
+            )
+        if not (
+            isinstance(self.n_bootstrap, int) and (self.n_bootstrap == 0 or self.n_bootstrap >= 2)
+        ):
+            raise ValueError(
+                f"PCESettings.n_bootstrap: must be 0 or an int >= 2, got {self.n_bootstrap!r}"
+            )
+        if not 0.0 < self.conf_level < 1.0:
+            raise ValueError(f"PCESettings.conf_level: must be in (0, 1), got {self.conf_level!r}")
+        if not (isinstance(self.n_surrogate_samples, int) and self.n_surrogate_samples >= 2):
+            raise ValueError(
+                "PCESettings.n_surrogate_samples: must be an int >= 2, "
+                f"got {self.n_surrogate_samples!r}"
+            )
+        if not self.max_loo_error > 0.0:
+            raise ValueError(f"PCESettings.max_loo_error: must be > 0, got {self.max_loo_error!r}")
+
+
+def pce_design(
+    inputs: Sequence[UncertainInput], settings: PCESettings, seed: int | np.random.Generator
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Design points and weights for :func:`fit_pce`.
+
+    Parameters
+    ----------
+    inputs : sequence of UncertainInput
+    settings : PCESettings
+    seed : int or numpy.random.Generator
+        Seed of the regression sample (unused by projection).
+
+    Returns
+    -------
+    x : ndarray, shape (sample, parameter)
+        Design [units of each input].
+    weights : ndarray, shape (sample,)
+        Quadrature weights (projection) or ``1/n`` (regression) [-].
+    """
+    if settings.method == "projection":
+        order = max(settings.degrees) + 1
+        nodes, weights = chaospy.generate_quadrature(
+            order, to_chaospy_joint(inputs), rule="gaussian"
+        )
+        return np.ascontiguousarray(np.asarray(nodes, dtype=float).T), np.asarray(weights, float)
+    n, k = settings.n_samples, len(inputs)
+    if settings.sampling == "sobol":
+        unit = qmc.Sobol(d=k, scramble=True, rng=seed).random_base2(int(math.log2(n)))
+    else:
+        unit = np.random.default_rng(seed).random((n, k))
+    return from_unit_hypercube(inputs, unit), np.full(n, 1.0 / n)
+
+
+@dataclass(frozen=True)
+class OrthonormalBasis:
+    """chaospy's orthonormal total-degree expansion of independent inputs.
+
+    The polynomials are those of ``chaospy.generate_expansion(degree, joint,
+    normed=True)`` in the same order (``chaospy.glexindex``, graded, reverse):
+    products of the univariate orthonormal expansions of the marginals,
+    evaluated here as such products (fast for many points).
+
+    Attributes
+    ----------
+    univariate : tuple of numpoly.ndpoly
+        Per input, its ``degree + 1`` univariate orthonormal polynomials.
+    alpha : ndarray of int, shape (P, k)
+        Multi-index of each basis polynomial.
+    """
+
+    univariate: tuple[chaospy.ndpoly, ...]
+    alpha: NDArray[np.int64]
+
+    def __call__(self, x: ArrayLike) -> NDArray[np.float64]:
+        """Basis matrix Psi, shape (sample, P), at ``x`` of shape (sample, parameter)."""
+        x = np.asarray(x, dtype=float)
+        if x.ndim != 2 or x.shape[1] != self.alpha.shape[1]:
+            raise ValueError(f"x: expected shape (sample, {self.alpha.shape[1]}), got {x.shape}")
+        psi = np.ones((x.shape[0], self.alpha.shape[0]))
+        for d, poly in enumerate(self.univariate):
+            values = np.asarray(poly(x[:, d]), dtype=float).reshape(len(poly), -1)
+            psi *= np.broadcast_to(values.T, (x.shape[0], len(poly)))[:, self.alpha[:, d]]
+        return psi
+
+
+def orthonormal_basis(inputs: Sequence[UncertainInput], degree: int) -> OrthonormalBasis:
+    """chaospy's orthonormal expansion of total degree ``degree`` for ``inputs``.
+
+    Parameters
+    ----------
+    inputs : sequence of UncertainInput
+    degree : int
+        Maximum total degree.
+
+    Returns
+    -------
+    OrthonormalBasis
+    """
+    joint = to_chaospy_joint(inputs)
+    univariate = tuple(
+        chaospy.generate_expansion(degree, inp.distribution.to_chaospy(), normed=True)
+        for inp in inputs
+    )
+    alpha = chaospy.glexindex(
+        start=0,
+        stop=degree + 1,
+        dimensions=len(joint),
+        graded=True,
+        reverse=True,
+        cross_truncation=1.0,
+    )
+    return OrthonormalBasis(univariate=univariate, alpha=np.asarray(alpha, dtype=np.int64))
+
+
+def sobol_from_coefficients(
+    coefficients: ArrayLike, alpha: ArrayLike
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """S1, ST and S2 from coefficients of an orthonormal PCE (Sudret 2008, eqs. 41-43).
+
+    Parameters
+    ----------
+    coefficients : array_like, shape (P,) or (P, output)
+        Coefficients of the orthonormal basis [units of the output].
+    alpha : array_like of int, shape (P, k)
+        Multi-indices.
+
+    Returns
+    -------
+    S1, ST : ndarray, shape (output, k)
+    S2 : ndarray, shape (output, k, k)
+        Symmetric, NaN on the diagonal. Zero variance gives zeros.
+    """
+    c = np.asarray(coefficients, dtype=float)
+    c = c[:, None] if c.ndim == 1 else c
+    active = np.asarray(alpha) > 0
+    n_active = active.sum(axis=1)
+    c2 = c**2
+    variance = c2[n_active > 0].sum(axis=0)
+    scale = np.divide(1.0, variance, out=np.zeros_like(variance), where=variance > 0.0)
+    s1 = ((active & (n_active == 1)[:, None]).T.astype(float) @ c2).T * scale[:, None]
+    st = (active.T.astype(float) @ c2).T * scale[:, None]
+    pair = (active[:, :, None] & active[:, None, :]) & (n_active == 2)[:, None, None]
+    s2 = np.einsum("pij,po->oij", pair.astype(float), c2) * scale[:, None, None]
+    k = active.shape[1]
+    s2[:, np.arange(k), np.arange(k)] = np.nan
+    return s1, st, s2
+
+
+@dataclass(frozen=True)
+class PCEResult:
+    """PCE surrogates of several outputs; leading axis is the output.
+
+    Attributes
+    ----------
+    S1, S1_conf, ST, ST_conf : ndarray, shape (output, k)
+        Indices from the coefficients and bootstrap half-widths (NaN for
+        projection or ``n_bootstrap=0``) [-].
+    S2, S2_conf : ndarray, shape (output, k, k)
+        Symmetric, NaN on the diagonal [-].
+    S1_unreliable, ST_unreliable : ndarray of bool, shape (output, k)
+        :func:`auger_uq.uq.diagnostics.flag_unreliable`, or the LOO error
+        above ``max_loo_error``.
+    mean, std : ndarray, shape (output,)
+        Closed-form moments of the surrogate [units of the output].
+    quantiles : ndarray, shape (output, len(QUANTILES))
+        From ``n_surrogate_samples`` surrogate evaluations [units of output].
+    degree : ndarray of int, shape (output,)
+        Chosen total degree; -1 if no candidate could be fitted (all other
+        fields NaN).
+    loo_error : ndarray, shape (output,)
+        Relative LOO error of the chosen degree [-].
+    loo_by_degree : ndarray, shape (output, len(degrees))
+        Relative LOO error of every candidate (inf: not fittable) [-].
+    n_used : ndarray of int, shape (output,)
+        Design points used (valid ones).
+    coefficients : ndarray, shape (output, P)
+        Coefficients on ``basis`` (0 beyond the chosen degree).
+    alpha : ndarray of int, shape (P, k)
+        Multi-indices of ``basis``.
+    basis : OrthonormalBasis
+        Orthonormal basis of degree ``max(degrees)``.
+    """
+
+    S1: NDArray[np.float64]
+    S1_conf: NDArray[np.float64]
+    ST: NDArray[np.float64]
+    ST_conf: NDArray[np.float64]
+    S2: NDArray[np.float64]
+    S2_conf: NDArray[np.float64]
+    S1_unreliable: NDArray[np.bool_]
+    ST_unreliable: NDArray[np.bool_]
+    mean: NDArray[np.float64]
+    std: NDArray[np.float64]
+    quantiles: NDArray[np.float64]
+    degree: NDArray[np.int64]
+    loo_error: NDArray[np.float64]
+    loo_by_degree: NDArray[np.float64]
+    n_used: NDArray[np.int64]
+    coefficients: NDArray[np.float64]
+    alpha: NDArray[np.int64]
+    basis: OrthonormalBasis
+
+    def predict(self, x: ArrayLike) -> NDArray[np.float64]:
+        """Evaluate the surrogates.
+
+        Parameters
+        ----------
+        x : array_like, shape (sample, parameter)
+            Input values [units of each input].
+
+        Returns
+        -------
+        ndarray, shape (sample, output)
+        """
+        return self.basis(x) @ self.coefficients.T
+
+
+def _solve_gram(
+    gram: NDArray[np.float64], rhs: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], NDArray[np.float64]] | None:
+    """Cholesky factor of the Gram matrix and the normal-equation solution; None if singular.
+
+    The basis is orthonormal, so the Gram matrix of a good design is close to
+    the identity and the normal equations are well conditioned; a pivot ratio
+    below 1e-7 (condition number above ~1e14) counts as rank deficient.
+    """
+    try:
+        chol = linalg.cholesky(gram, lower=True)
+    except linalg.LinAlgError:
+        return None
+    pivots = np.diag(chol)
+    if not pivots.min() > 1e-7 * pivots.max():
+        return None
+    return chol, linalg.cho_solve((chol, True), rhs)
+
+
+def _hat_diagonal(
+    chol: NDArray[np.float64], psi: NDArray[np.float64], w: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """``h_ii = w_i psi_i^T G^-1 psi_i`` with ``G = Psi^T W Psi = chol chol^T``."""
+    b = linalg.solve_triangular(chol, psi.T, lower=True)
+    return w * np.einsum("ij,ij->j", b, b)
+
+
+def _loo_error(
+    psi: NDArray[np.float64],
+    y: NDArray[np.float64],
+    coef: NDArray[np.float64],
+    h: NDArray[np.float64],
+    w: NDArray[np.float64],
+) -> NDArray[np.float64]:
+    """Relative LOO error per output (Blatman & Sudret 2010, eq. 31); ``w`` sums to 1.
+
+    ``sum_i w_i (r_i / (1 - h_ii))^2 / Var_w[y]``; ``inf`` where some
+    ``h_ii`` is 1 (a point the fit interpolates: LOO undefined) or where the
+    output is constant but not fitted exactly.
+    """
+    if np.any(h >= 1.0 - 1e-10):
+        return np.full(y.shape[1], np.inf)
+    resid = (y - psi @ coef) / (1.0 - h)[:, None]
+    err = w @ resid**2
+    var = w @ (y - w @ y) ** 2
+    return np.divide(err, var, out=np.where(err > LOO_ATOL, np.inf, 0.0), where=var > 0.0)
+
+
+def _bootstrap_conf(
+    psi: NDArray[np.float64],
+    y: NDArray[np.float64],
+    alpha: NDArray[np.int64],
+    n_bootstrap: int,
+    z: float,
+    rng: np.random.Generator,
+) -> list[NDArray[np.float64]] | None:
+    """Half-widths ``z * std`` of S1, ST, S2 over least-squares refits on bootstrap resamples."""
+    m = psi.shape[0]
+    draws = []
+    for _ in range(n_bootstrap):
+        counts = np.bincount(rng.integers(0, m, m), minlength=m).astype(float)
+        psi_c = psi * counts[:, None]
+        sol = _solve_gram(psi.T @ psi_c, psi_c.T @ y)
+        if sol is not None:
+            draws.append(sobol_from_coefficients(sol[1], alpha))
+    if len(draws) < 2:
+        return None
+    return [z * np.stack([d[i] for d in draws]).std(axis=0, ddof=1) for i in range(3)]
+
+
+def fit_pce(
+    x: ArrayLike,
+    y: ArrayLike,
+    inputs: Sequence[UncertainInput],
+    settings: PCESettings,
+    *,
+    weights: ArrayLike | None = None,
+    valid: ArrayLike | None = None,
+    seed: int | np.random.Generator = 0,
+    quantiles: Sequence[float] = QUANTILES,
+) -> PCEResult:
+    """Fit one PCE per output column, choosing each degree by its LOO error.
+
+    Parameters
+    ----------
+    x : array_like, shape (sample, parameter)
+        Design from :func:`pce_design` [units of each input].
+    y : array_like, shape (sample,) or (sample, output)
+        Model outputs [any units]; invalid entries are never read.
+    inputs : sequence of UncertainInput
+    settings : PCESettings
+    weights : array_like, shape (sample,), optional
+        Quadrature weights; required for projection.
+    valid : array_like of bool, shape (sample,) or (sample, output), optional
+        Regression uses the valid points only; projection needs every node
+        valid (an output with an invalid node gets degree -1 and NaN).
+    seed : int or numpy.random.Generator
+        Seeds the bootstrap and the quantile sampling (``seed=0`` is a seed).
+    quantiles : sequence of float
+        Probability levels [-].
+
+    Returns
+    -------
+    PCEResult
+
+    Notes
+    -----
+    Regression coefficients solve the normal equations of ordinary least
+    squares; projection coefficients are ``c_alpha = sum_i w_i y_i
+    psi_alpha(x_i)`` on the Gauss nodes (the spectral projection, identical to
+    ``chaospy.fit_quadrature`` for an orthonormal basis). A candidate degree
+    with at least as many terms as valid points, or a singular Gram matrix,
+    is skipped (LOO error ``inf``).
+    """
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(y, dtype=float)
+    y = y[:, None] if y.ndim == 1 else y
+    if x.ndim != 2 or x.shape[1] != len(inputs) or y.ndim != 2 or y.shape[0] != x.shape[0]:
+        raise ValueError(
+            f"x, y: expected shapes (n, {len(inputs)}) and (n, output), got {x.shape} and {y.shape}"
+        )
+    n, k = x.shape
+    n_out = y.shape[1]
+    valid_arr = np.ones(y.shape, bool) if valid is None else np.asarray(valid, dtype=bool)
+    valid_arr = np.broadcast_to(valid_arr[:, None] if valid_arr.ndim == 1 else valid_arr, y.shape)
+    if not np.all(np.isfinite(y[valid_arr])):
+        raise ValueError("y: entries marked valid must be finite; mark failed points in `valid`")
+    projection = settings.method == "projection"
+    if projection and weights is None:
+        raise ValueError("weights: quadrature weights are required for method='projection'")
+    w_all = np.full(n, 1.0 / n) if weights is None else np.asarray(weights, dtype=float)
+    if w_all.shape != (n,) or not np.all(w_all > 0.0):
+        raise ValueError(f"weights: expected {n} positive values, got shape {w_all.shape}")
+    rng_boot, rng_quant = np.random.default_rng(seed).spawn(2)
+    degrees = settings.degrees
+    basis = orthonormal_basis(inputs, max(degrees))
+    alpha = basis.alpha
+    total = alpha.sum(axis=1)
+    psi_all = basis(x)
+
+    coefs = np.full((n_out, alpha.shape[0]), np.nan)
+    loo = np.full((n_out, len(degrees)), np.inf)
+    chosen = np.full(n_out, -1, dtype=np.int64)
+    conf = {name: np.full((n_out, k), np.nan) for name in ("S1", "ST")}
+    conf["S2"] = np.full((n_out, k, k), np.nan)
+    groups: dict[bytes, list[int]] = {}
+    for j in range(n_out):  # outputs sharing a validity mask share their linear algebra
+        groups.setdefault(np.packbits(valid_arr[:, j]).tobytes(), []).append(j)
+    z = float(stats.norm.ppf(0.5 + settings.conf_level / 2.0))
+    for cols in groups.values():
+        rows = valid_arr[:, cols[0]]
+        if projection and not rows.all():
+            continue
+        psi_g, yg = psi_all[rows], y[np.ix_(rows, cols)]
+        w = w_all[rows] / w_all[rows].sum()
+        psi_w = psi_g * w[:, None]
+        gram, rhs = psi_g.T @ psi_w, psi_w.T @ yg
+        fits = {}
+        for d_idx, degree in enumerate(degrees):
+            terms = total <= degree
+            if terms.sum() >= rows.sum():
+                continue
+            sol = _solve_gram(gram[np.ix_(terms, terms)], rhs[terms])
+            if sol is None:
+                continue
+            chol, c = sol
+            if projection:
+                c = rhs[terms]
+            fits[degree] = c
+            h = _hat_diagonal(chol, psi_g[:, terms], w)
+            loo[cols, d_idx] = _loo_error(psi_g[:, terms], yg, c, h, w)
+        for pos, j in enumerate(cols):
+            finite = np.isfinite(loo[j])
+            if not finite.any():
+                continue
+            best = loo[j][finite].min()
+            ok = finite & (loo[j] <= max(best * (1.0 + LOO_RTOL), LOO_ATOL))
+            chosen[j] = degrees[int(np.argmax(ok))]
+            coefs[j] = 0.0
+            coefs[j, total <= chosen[j]] = fits[int(chosen[j])][:, pos]
+        if projection or settings.n_bootstrap == 0:
+            continue
+        for degree in sorted({int(chosen[j]) for j in cols if chosen[j] >= 0}):
+            sub = [pos for pos, j in enumerate(cols) if chosen[j] == degree]
+            terms = total <= degree
+            half = _bootstrap_conf(
+                psi_g[:, terms], yg[:, sub], alpha[terms], settings.n_bootstrap, z, rng_boot
+            )
+            if half is not None:
+                out = [cols[pos] for pos in sub]
+                conf["S1"][out], conf["ST"][out], conf["S2"][out] = half
+
+    fitted = chosen >= 0
+    safe = np.where(fitted[:, None], coefs, 0.0)
+    s1, st, s2 = sobol_from_coefficients(safe.T, alpha)
+    mean = safe[:, np.flatnonzero(total == 0)[0]].copy()
+    std = np.sqrt((safe[:, total > 0] ** 2).sum(axis=1))
+    quant = _surrogate_quantiles(
+        basis, safe, inputs, settings.n_surrogate_samples, rng_quant, quantiles
+    )
+    for arr in (s1, st, s2, mean, std, quant):
+        arr[~fitted] = np.nan
+    position = {degree: i for i, degree in enumerate(degrees)}
+    loo_best = np.array([loo[j, position[d]] if d >= 0 else np.nan for j, d in enumerate(chosen)])
+    s1_bad, st_bad = flag_unreliable(s1, conf["S1"], st, conf["ST"])
+    too_rough = ~(loo_best <= settings.max_loo_error)
+    return PCEResult(
+        S1=s1,
+        S1_conf=conf["S1"],
+        ST=st,
+        ST_conf=conf["ST"],
+        S2=s2,
+        S2_conf=conf["S2"],
+        S1_unreliable=s1_bad | too_rough[:, None],
+        ST_unreliable=st_bad | too_rough[:, None],
+        mean=mean,
+        std=std,
+        quantiles=quant,
+        degree=chosen,
+        loo_error=loo_best,
+        loo_by_degree=loo,
+        n_used=valid_arr.sum(axis=0).astype(np.int64),
+        coefficients=coefs,
+        alpha=alpha,
+        basis=basis,
+    )
+
+
+def _surrogate_quantiles(
+    basis: OrthonormalBasis,
+    coefs: NDArray[np.float64],
+    inputs: Sequence[UncertainInput],
+    n_samples: int,
+    rng: np.random.Generator,
+    levels: Sequence[float],
+) -> NDArray[np.float64]:
+    """Empirical quantiles of the surrogates on ``n_samples`` i.i.d. input draws."""
+    unit = rng.random((n_samples, len(inputs)))
+    x = from_unit_hypercube(inputs, unit)
+    values = np.concatenate(
+        [basis(x[s : s + _CHUNK]) @ coefs.T for s in range(0, n_samples, _CHUNK)]
+    )
+    return np.quantile(values, np.asarray(levels, dtype=float), axis=0).T
