@@ -1,0 +1,38 @@
+"""Shared fixtures: the paper's soils and a memoised reference solve.
+
+The reference solver costs 20 ms to several seconds per call; several tests
+look at the same solution (e.g. the Soil-II profiles at 72/144/288 mm/min), so
+solutions are memoised for the session by their arguments.
+"""
+
+from __future__ import annotations
+
+from functools import cache
+
+import pytest
+
+from auger_uq.params import SOIL_I, SOIL_II, Drive, Soil
+from auger_uq.solver import Solution, SolverOptions, solve
+
+SOILS = {"I": SOIL_I, "II": SOIL_II}
+
+
+@cache
+def _solve(soil: Soil, gamma: float, rpm: float, friction: str, gravity: float,
+           options: SolverOptions | None, profiles: bool) -> Solution:
+    return solve(soil, Drive.from_gamma(gamma, rpm=rpm), friction=friction, gravity=gravity,
+                 options=options, profiles=profiles)
+
+
+def cached_solve(soil: Soil | str, gamma: float, *, rpm: float = 120.0,
+                 friction: str = "mu_i", gravity: float = 9.81,
+                 options: SolverOptions | None = None, profiles: bool = False) -> Solution:
+    """Memoised :func:`auger_uq.solver.solve` at speed ratio ``gamma`` (do not mutate)."""
+    soil = SOILS[soil] if isinstance(soil, str) else soil
+    return _solve(soil, float(gamma), float(rpm), friction, float(gravity), options, profiles)
+
+
+@pytest.fixture
+def csolve():
+    """The memoised solver :func:`cached_solve`."""
+    return cached_solve
