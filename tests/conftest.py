@@ -9,8 +9,6 @@ from __future__ import annotations
 
 from functools import cache
 
-import pytest
-
 from auger_uq.params import SOIL_I, SOIL_II, Drive, Soil
 from auger_uq.solver import Solution, SolverOptions, solve
 
@@ -31,8 +29,3 @@ def cached_solve(soil: Soil | str, gamma: float, *, rpm: float = 120.0,
     soil = SOILS[soil] if isinstance(soil, str) else soil
     return _solve(soil, float(gamma), float(rpm), friction, float(gravity), options, profiles)
 
-
-@pytest.fixture
-def csolve():
-    """The memoised solver :func:`cached_solve`."""
-    return cached_solve

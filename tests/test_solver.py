@@ -1,0 +1,309 @@
+"""The reference transient solver against the paper's claims and its own numerics.
+
+Numbers asserted here were measured with this code (rtol 1e-10 unless LOOSE);
+each bound states what it was measured at. Paper claims are those of sections
+4-5 of Feng et al. (2022) as listed in /work/shared/MODEL_NOTES.md.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from conftest import SOILS, cached_solve
+
+from auger_uq import physics as ph
+from auger_uq.params import G_EARTH, G_MARS, G_MOON, SOIL_II, Drive
+from auger_uq.solver import SolverOptions, solve, steady_state
+from auger_uq.status import Status
+
+LOOSE = SolverOptions(rtol=1e-8, atol=1e-11)
+"""Tolerances of the sweeps (zeta moves by < 3e-10 from rtol 1e-10 at these points)."""
+
+GAMMAS = tuple(float(g) for g in np.geomspace(1.05, 300.0, 8))
+"""Log grid over the range asked of the model: 1.05, 2.36, 5.28, ..., 133.7, 300."""
+
+
+def theta_profile(sol) -> np.ndarray:
+    """theta(h) [rad] from the tan(theta) profile; theta is in (pi/2, pi) while drilling."""
+    return math.pi + np.arctan(sol.profiles["tan_theta"])
+
+
+# ---------------------------------------------------------------------------
+# Reference values and statuses
+
+
+def test_reference_case_soil_ii_gamma_16_constant_mu() -> None:
+    sol = cached_solve("II", 16.0, friction="constant")
+    assert sol.status == Status.OK
+    assert sol.zeta == pytest.approx(0.376550367, abs=1e-8)
+    assert sol.zeta_steady == pytest.approx(0.288741001, abs=1e-8)
+    # MODEL_NOTES: the transient gives about 0.87 / 0.38 / 0.05 at gamma 4 / 16 / 32
+    assert cached_solve("II", 4.0, friction="constant").zeta == pytest.approx(0.87, abs=0.005)
+    assert cached_solve("II", 32.0, friction="constant").zeta == pytest.approx(0.05, abs=0.005)
+
+
+def test_no_steady_root_is_reported_without_integrating() -> None:
+    soil = SOIL_II.with_(mu_0=0.55, mu_s=0.48, eta=0.158e-2)
+    for friction in ("constant", "mu_i"):
+        sol = solve(soil, Drive.from_gamma(4.0), friction=friction)
+        assert sol.status == Status.NO_STEADY_ROOT
+        assert math.isnan(sol.zeta) and math.isnan(sol.zeta_steady)
+        assert sol.n_rhs == 0
+
+
+@pytest.mark.parametrize(("friction", "zeta_expected"), [("constant", 3.411), ("mu_i", 2.992)])
+def test_rising_line_settles_above_one(friction: str, zeta_expected: float) -> None:
+    # MODEL_NOTES: zeta_s = 3.36, transient 3.3 / 2.9; the rounded inputs give zeta_s = 3.451
+    # (see test_physics.test_rising_line_example), and 3.411 / 2.992 here: the same ratios
+    # zeta / zeta_s (0.99 and 0.87) as the notes' 3.3/3.36 and 2.9/3.36.
+    soil = SOIL_II.with_(mu_s=0.582, mu_0=0.497, eta=0.075e-2)
+    sol = solve(soil, Drive.from_gamma(39.0), friction=friction, options=LOOSE)
+    assert sol.status == Status.RISING_LINE
+    assert sol.zeta_steady == pytest.approx(3.451, abs=1e-3)
+    assert sol.zeta == pytest.approx(zeta_expected, abs=2e-3)
+    assert sol.u_i_over_v_end < 0.0  # the tube takes in more than the drilled volume
+
+
+# ---------------------------------------------------------------------------
+# The whole gamma range: every point solves, inside the domain
+
+
+@pytest.mark.parametrize("name", ["I", "II"])
+@pytest.mark.parametrize("gravity", [G_EARTH, G_MARS, G_MOON])
+@pytest.mark.parametrize("friction", [
+    "constant", pytest.param("mu_i", marks=pytest.mark.slow)])
+def test_gamma_sweep_solves(name: str, gravity: float, friction: str) -> None:
+    sols = [cached_solve(name, g, friction=friction, gravity=gravity, options=LOOSE)
+            for g in GAMMAS]
+    assert [s.status for s in sols] == [Status.OK] * len(GAMMAS)
+    zeta = np.array([s.zeta for s in sols])
+    for s in sols:
+        assert all(math.isfinite(x) for x in
+                   (s.zeta, s.zeta_steady, s.theta_steady, s.theta_end, s.u_i_over_v_end))
+        assert math.pi / 2 < s.theta_end < math.pi
+        assert s.mass_balance_error < 1e-9
+    assert np.all(np.diff(zeta) < 0.0)  # zeta falls with gamma
+    assert np.all(zeta < 1.0)
+    soil = SOILS[name]
+    zeta_s = [ph.steady_efficiency(g, soil.mu_s, soil.mu_0, soil.eta, 0.0155, 0.012)
+              for g in GAMMAS]
+    np.testing.assert_allclose([s.zeta_steady for s in sols], zeta_s, rtol=1e-14)
+    if gravity > G_MOON:
+        assert np.all(zeta > 0.0)
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "known model defect: for gamma above 1 + S_i tan^2(beta)/(S_o sin(beta)) (8.24 for Soil-II, "
+    "32.2 for Soil-I) the start has u_i > v, i.e. a negative column h_i < 0; on the Moon it "
+    "does not recover by H, zeta < 0 with status OK (no h_i >= 0 constraint in the model)"))
+def test_zeta_is_never_negative_on_the_moon() -> None:
+    sol = cached_solve("II", GAMMAS[6], friction="constant", gravity=G_MOON, options=LOOSE)
+    assert sol.status == Status.OK
+    assert sol.zeta >= 0.0  # measured: -0.0105
+
+
+@pytest.mark.parametrize("name", ["I", "II"])
+@pytest.mark.parametrize("gravity", [G_EARTH, G_MOON])
+def test_negative_column_at_the_start_above_the_critical_gamma(name: str, gravity) -> None:
+    """Document where h_i < 0 appears: exactly where the inner start ratio u* exceeds 1."""
+    soil = SOILS[name]
+    _, beta, _, s_o, s_i, _ = ph.helix_geometry(0.0155, soil.eta, 0.012)
+    gamma_c = 1.0 + s_i * math.tan(beta) ** 2 / (s_o * math.sin(beta))
+    assert gamma_c == pytest.approx({"I": 32.21, "II": 8.24}[name], abs=0.005)
+    for gamma in (0.8 * gamma_c, 1.25 * gamma_c):
+        assert (ph.inner_start_ratio(gamma, beta, s_o, s_i) > 1.0) == (gamma > gamma_c)
+        sol = cached_solve(name, gamma, friction="constant", gravity=gravity, options=LOOSE,
+                           profiles=True)
+        h_i = sol.depth * sol.profiles["zeta"]
+        assert (h_i.min() < 0.0) == (gamma > gamma_c)
+
+
+# ---------------------------------------------------------------------------
+# Numerical independence: start regularisation and tolerances
+
+INDEPENDENCE_CASES = [
+    ("I", 4.0, "constant", G_EARTH),
+    ("II", 4.0, "mu_i", G_EARTH),
+    ("II", 16.0, "mu_i", G_EARTH),
+    ("I", 40.0, "mu_i", G_EARTH),
+    pytest.param("II", 59.6, "mu_i", G_EARTH, marks=pytest.mark.slow),
+    pytest.param("II", 300.0, "constant", G_EARTH, marks=pytest.mark.slow),
+    ("II", 16.0, "mu_i", G_MOON),
+]
+
+
+@pytest.mark.parametrize(("name", "gamma", "friction", "gravity"), INDEPENDENCE_CASES)
+def test_zeta_independent_of_start_depth(name, gamma, friction, gravity) -> None:
+    base = cached_solve(name, gamma, friction=friction, gravity=gravity)
+    deeper = cached_solve(name, gamma, friction=friction, gravity=gravity,
+                          options=SolverOptions(start_depth=1e-9))
+    assert base.status == deeper.status == Status.OK
+    assert abs(deeper.zeta - base.zeta) < 1e-7  # measured <= 2e-10 (56 cases)
+
+
+@pytest.mark.parametrize(("name", "gamma", "friction", "gravity"), INDEPENDENCE_CASES)
+def test_zeta_independent_of_tolerances(name, gamma, friction, gravity) -> None:
+    base = cached_solve(name, gamma, friction=friction, gravity=gravity)
+    tight = cached_solve(name, gamma, friction=friction, gravity=gravity,
+                         options=SolverOptions(rtol=1e-11, atol=1e-14))
+    assert tight.status == Status.OK
+    assert abs(tight.zeta - base.zeta) < 1e-7  # measured <= 3e-10
+
+
+def test_zero_start_would_break_start_depth_independence(monkeypatch) -> None:
+    """The bound above is not slack: the former start u_i = 0, x = 0 at h0 violates it."""
+    monkeypatch.setattr(ph, "inner_start_ratio", lambda *args: 0.0)
+    d = Drive.from_gamma(4.0)
+    z7 = solve(SOIL_II, d, friction="constant").zeta
+    z9 = solve(SOIL_II, d, friction="constant", options=SolverOptions(start_depth=1e-9)).zeta
+    assert abs(z9 - z7) > 1e-7  # measured 1.10e-7
+
+
+# ---------------------------------------------------------------------------
+# Mass balance (eqs. inmassrate, outmassrate, massconservation)
+
+
+@pytest.mark.parametrize(("name", "gamma", "friction"), [
+    ("I", 4.0, "constant"), ("II", 10.0, "mu_i"), ("II", 20.0, "mu_i"), ("I", 133.74, "constant"),
+])
+def test_mass_balance_along_the_whole_path(name, gamma, friction) -> None:
+    sol = cached_solve(name, gamma, friction=friction, profiles=True)
+    assert sol.mass_balance_error < 1e-9
+    err = sol.profiles["mass_balance_error"]
+    assert err.size == sol.depth.size > 500
+    assert np.all(err < 1e-9)
+
+
+# ---------------------------------------------------------------------------
+# Approach to the steady state (section 5)
+
+
+@pytest.mark.parametrize("gamma", [4.0, 6.0, 8.0, 12.0, 16.0])
+def test_theta_reaches_theta_s_soil_i(gamma: float) -> None:
+    sol = cached_solve("I", gamma, friction="constant")
+    # measured 0.0144 deg (gamma 4) to 0.0188 deg (gamma 16) at H = 1 m
+    assert abs(math.degrees(sol.theta_end - sol.theta_steady)) < 0.05
+
+
+@pytest.mark.parametrize(("gamma", "gap_at_h"), [(4.0, 0.080), (16.0, 0.201)])
+def test_theta_gap_shrinks_with_depth_soil_ii(gamma: float, gap_at_h: float) -> None:
+    sol = cached_solve("II", gamma, friction="constant", profiles=True)
+    gap = np.degrees(theta_profile(sol) - sol.theta_steady)
+    depths = [0.05, 0.1, 0.25, 0.5, 0.75, 1.0]
+    at = np.array([gap[np.argmin(abs(sol.depth - h))] for h in depths])
+    assert np.all(at > 0.0)
+    assert np.all(np.diff(at) < 0.0)  # 1.36 -> 0.080 deg (gamma 4), 1.60 -> 0.201 (gamma 16)
+    assert at[-1] == pytest.approx(gap_at_h, abs=2e-3)
+
+
+@pytest.mark.parametrize("gamma", [1.05, 2.0, 4.0, 6.0, 8.0])
+def test_zeta_on_the_steady_line_at_small_gamma_soil_i(gamma: float) -> None:
+    sol = cached_solve("I", gamma, friction="constant")
+    assert abs(sol.zeta - sol.zeta_steady) < 2e-3  # measured 1.24e-3 at gamma 8
+
+
+@pytest.mark.parametrize("friction", ["constant", "mu_i"])
+def test_gravity_changes_the_transient_not_the_steady_line(friction: str) -> None:
+    earth = cached_solve("II", 16.0, friction=friction, gravity=G_EARTH)
+    moon = cached_solve("II", 16.0, friction=friction, gravity=G_MOON)
+    assert earth.zeta_steady == moon.zeta_steady
+    assert earth.theta_steady == moon.theta_steady
+    # measured 0.3766 vs 0.3287 (constant), 0.3465 vs 0.2594 (mu_i)
+    assert earth.zeta - moon.zeta > 0.04
+    theta_s, zeta_s, status = steady_state(SOIL_II, 16.0)
+    assert (theta_s, zeta_s, status) == (earth.theta_steady, earth.zeta_steady, Status.OK)
+
+
+# ---------------------------------------------------------------------------
+# zeta(gamma) at the three rotation rates of the experiments (fig. expcomparison)
+
+RPM_GAMMAS = (2.7, 4.0, 8.0, 16.0, 32.0, 64.0, 128.0, 190.0)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("name", "friction", "bound"), [
+    ("I", "constant", 0.01),   # measured 0.0014 (gamma 64)
+    ("I", "mu_i", 0.01),       # measured 0.0039 (gamma 64)
+    ("II", "constant", 0.04),  # measured 0.0126 (gamma 16)
+    ("II", "mu_i", 0.04),      # measured 0.0316 (gamma 16)
+])
+def test_curves_at_80_120_160_rpm_nearly_collapse(name, friction, bound) -> None:
+    """At fixed gamma the steady state does not depend on rpm; only the transient does.
+
+    The paper shows the three rpm for Soil-I, where they overlap within 0.004; for
+    Soil-II (only 120 rpm in the paper) the spread reaches 0.032 at gamma 16.
+    Both bounds are far below the 10 % experimental uncertainty of zeta.
+    """
+    zeta = np.array([[cached_solve(name, g, rpm=rpm, friction=friction, options=LOOSE).zeta
+                      for g in RPM_GAMMAS] for rpm in (80.0, 120.0, 160.0)])
+    assert np.all(np.isfinite(zeta))
+    assert np.all(np.diff(zeta, axis=1) < 0.0)  # zeta falls with gamma at every rpm
+    spread = zeta.max(axis=0) - zeta.min(axis=0)
+    assert spread.max() < bound
+    assert spread.max() > 0.1 * bound  # the rpm does matter in the transient
+
+
+# ---------------------------------------------------------------------------
+# Profiles along depth: Soil-II, 120 rpm, v = 72, 144, 288 mm/min (figs. IOvel, liu-2, liu-3)
+
+SPEEDS_MM_MIN = (72.0, 144.0, 288.0)
+
+
+@pytest.fixture(scope="module")
+def soil_ii_profiles():
+    out = []
+    for v_mm in SPEEDS_MM_MIN:
+        gamma = Drive(v_mm / 60e3, 4.0 * math.pi).gamma()  # 20, 10, 5
+        out.append(cached_solve("II", gamma, friction="mu_i", profiles=True))
+    return out
+
+
+def test_profile_speed_ratios() -> None:
+    gammas = [Drive(v / 60e3, 4.0 * math.pi).gamma() for v in SPEEDS_MM_MIN]
+    np.testing.assert_allclose(gammas, [20.0, 10.0, 5.0], rtol=1e-14)
+
+
+def test_pressure_grows_linearly_in_the_steady_state(soil_ii_profiles) -> None:
+    slopes = []
+    for sol in soil_ii_profiles:
+        h, p = sol.depth, sol.profiles["pressure"]
+        m = (h >= 0.5) & (h <= 1.0)
+        coef = np.polyfit(h[m], p[m], 1)
+        resid = p[m] - np.polyval(coef, h[m])
+        r2 = 1.0 - (resid**2).sum() / ((p[m] - p[m].mean()) ** 2).sum()
+        assert r2 > 0.999  # measured 0.99943 / 0.9999988 / 0.9999999
+        assert p[-1] > 0.0
+        slopes.append(coef[0])
+    assert np.all(np.diff(slopes) > 0.0)  # measured 2560, 10445, 14715 Pa/m
+
+
+def test_friction_dips_negative_then_grows(soil_ii_profiles) -> None:
+    fr_end = []
+    for sol in soil_ii_profiles:
+        h, fr = sol.depth, sol.profiles["friction_force"]
+        i_min = int(np.argmin(fr))
+        assert fr[i_min] < 0.0 and h[i_min] < 0.05  # minimum at 7.5 / 9.4 / 12.5 mm
+        assert np.all(np.diff(fr[i_min:]) > 0.0)
+        fr_end.append(fr[-1])
+    assert np.all(np.diff(fr_end) < 0.0)  # smaller at larger v: 0.182, 0.091, 0.040 N
+
+
+def test_torque_grows_with_depth_and_speed(soil_ii_profiles) -> None:
+    t_end = []
+    for sol in soil_ii_profiles:
+        h, torque = sol.depth, sol.profiles["torque"]
+        assert np.all(np.diff(torque[h > 0.01]) > 0.0)
+        t_end.append(torque[-1])
+    assert np.all(np.diff(t_end) > 0.0)  # measured 3.83, 11.48, 15.73 N m at H
+
+
+def test_velocities_settle_faster_at_larger_speed(soil_ii_profiles) -> None:
+    settle = []
+    for sol in soil_ii_profiles:
+        u = sol.profiles["u_i_over_v"]
+        off = np.nonzero(abs(u - u[-1]) > 0.01 * abs(u[-1]))[0]
+        settle.append(sol.depth[off[-1]])
+        assert np.all(sol.profiles["u_s_over_v"][sol.depth > 0.01] < 0.0)  # grains go up
+    assert np.all(np.diff(settle) < 0.0)  # within 1 %: 0.77, 0.55, 0.47 m
