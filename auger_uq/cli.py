@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import re
 import sys
 from collections.abc import Callable, Sequence
 
@@ -67,6 +68,12 @@ class _Parser(argparse.ArgumentParser):
     :class:`_UsageError`, which :func:`main` turns into one line. Sub-parsers
     inherit this class (``add_subparsers`` uses the parent's class).
     """
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        # argparse (3.11) takes "-1e-4" for an option flag, which would hide the range check
+        # of e.g. "--eta -1e-4"; recognise signed decimals with exponents as values.
+        self._negative_number_matcher = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-inf$")
 
     def error(self, message: str) -> None:  # type: ignore[override]
         raise _UsageError(f"{self.prog}: error: {message}")
