@@ -75,10 +75,16 @@ def test_design_seeds_are_explicit() -> None:
         saltelli_design(ISHIGAMI, 16, 0), saltelli_design(ISHIGAMI, 16, 0)
     )
     assert not np.array_equal(saltelli_design(ISHIGAMI, 16, 0), saltelli_design(ISHIGAMI, 16, 1))
-    np.random.seed(123)  # global state must not matter
-    first = sobol_indices(ishigami(saltelli_design(ISHIGAMI, 64, 3)), ISHIGAMI, 64, seed=0)
-    np.random.seed(456)
-    second = sobol_indices(ishigami(saltelli_design(ISHIGAMI, 64, 3)), ISHIGAMI, 64, seed=0)
+    # SALib's analyze falls back to numpy's global state for a falsy seed (0 included):
+    # moving the global state must not change anything with seed=0
+    saved = np.random.get_state()  # noqa: NPY002
+    try:
+        np.random.seed(123)  # noqa: NPY002 - deliberately perturbing the legacy global state
+        first = sobol_indices(ishigami(saltelli_design(ISHIGAMI, 64, 3)), ISHIGAMI, 64, seed=0)
+        np.random.seed(456)  # noqa: NPY002
+        second = sobol_indices(ishigami(saltelli_design(ISHIGAMI, 64, 3)), ISHIGAMI, 64, seed=0)
+    finally:
+        np.random.set_state(saved)  # noqa: NPY002
     np.testing.assert_array_equal(first.S1_conf, second.S1_conf)
 
 

@@ -2,7 +2,7 @@
 
 Dimensions and coordinates
 --------------------------
-``method``        ``"sobol"`` (Saltelli/SALib) or ``"pce"`` (chaospy surrogate)
+``uq_method``     ``"sobol"`` (Saltelli/SALib) or ``"pce"`` (chaospy surrogate)
 ``with_noise``    bool: False for zeta, True for zeta_obs (measurement noise applied)
 ``gamma``         speed ratio of the drive [-]
 ``parameter``     input names (e.g. mu_s, mu_0, eta, I_0, noise), with auxiliary
@@ -41,9 +41,9 @@ __all__ = [
     "save_dataset",
 ]
 
-_IDX = ("method", "with_noise", "gamma", "parameter")
+_IDX = ("uq_method", "with_noise", "gamma", "parameter")
 COORDINATES: dict[str, tuple[str, str]] = {
-    "method": ("1", "estimation method (sobol: Saltelli sampling with SALib; pce: chaospy)"),
+    "uq_method": ("1", "estimation method (sobol: Saltelli sampling with SALib; pce: chaospy)"),
     "with_noise": ("1", "measurement noise applied (True: zeta_obs, False: noise-free zeta)"),
     "gamma": ("1", "speed ratio gamma = omega b / (2 pi v)"),
     "parameter": ("1", "uncertain input"),
@@ -75,14 +75,14 @@ VARIABLES: dict[str, tuple[tuple[str, ...], str, str]] = {
         "1",
         "Sobol' and PCE total indices differ beyond their uncertainty",
     ),
-    "n_evaluations": (("method",), "1", "design points evaluated"),
+    "n_evaluations": (("uq_method",), "1", "design points evaluated"),
     "n_solves": (
-        ("method",),
+        ("uq_method",),
         "1",
         "model solves performed (rows differing only in noise reuse one)",
     ),
-    "n_failed": (("method", "gamma"), "1", "design points outside the domain or failed"),
-    "valid_fraction": (("method", "gamma"), "1", "fraction of valid design points"),
+    "n_failed": (("uq_method", "gamma"), "1", "design points outside the domain or failed"),
+    "valid_fraction": (("uq_method", "gamma"), "1", "fraction of valid design points"),
     "sobol_blocks_used": (
         ("gamma",),
         "1",
@@ -174,7 +174,7 @@ def build_dataset(
         raise ValueError(f"data: missing variables {missing}, unknown variables {extra}")
     variable_attrs = variable_attrs or {}
     coord_vars: dict[str, xr.Variable] = {}
-    for name in ("method", "with_noise", "gamma", "parameter", "quantile"):
+    for name in ("uq_method", "with_noise", "gamma", "parameter", "quantile"):
         coord_vars[name] = xr.Variable(name, np.asarray(coords[name]))
     coord_vars["parameter_2"] = xr.Variable("parameter_2", np.asarray(coords["parameter"]))
     for name in ("parameter_units", "parameter_long_name", "parameter_nominal"):

@@ -8,10 +8,18 @@ zeta. What happens to invalid samples is an explicit, recorded choice:
     complete Saltelli blocks (base sample j with its A, B, AB_i and BA_i rows
     all valid), separately per gamma; PCE regression is fitted on the valid
     points only; spectral projection cannot drop quadrature nodes, so a gamma
-    with an invalid node gets no PCE (degree -1, NaN). Unbiased when failures
-    are independent of the inputs; otherwise the indices describe zeta on the
-    sub-population inside the domain, to be read with the indices of the
-    validity indicator.
+    with an invalid node gets no PCE (degree -1, NaN). With failures
+    independent of the inputs both are unbiased for the indices of zeta.
+    With failures that depend on the inputs the two methods answer different
+    questions: the retained Saltelli blocks are base samples (A_j, B_j) whose
+    mixed points all lie in the domain, i.e. (exactly when the domain is a box
+    in input space) the indices under the input distribution truncated to the
+    domain; the PCE is fitted inside the domain but its moments and indices
+    integrate it over the full input distribution, extrapolating into the
+    invalid region. PCE indices are therefore flagged unreliable when more
+    than :data:`MAX_EXTRAPOLATED_FRACTION` of the PCE design is invalid, and
+    ``methods_disagree`` shows where the difference matters. Read both with
+    the indices of the validity indicator.
 ``"fill"``
     zeta of invalid samples is replaced by a declared ``fill_value`` (e.g. 0:
     "nothing sampled") and every sample is used: the indices are those of the
@@ -31,12 +39,21 @@ from typing import Literal, get_args
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["DOMAIN_TREATMENTS", "DomainTreatment", "apply_domain_treatment", "check_treatment"]
+__all__ = [
+    "DOMAIN_TREATMENTS",
+    "MAX_EXTRAPOLATED_FRACTION",
+    "DomainTreatment",
+    "apply_domain_treatment",
+    "check_treatment",
+]
 
 DomainTreatment = Literal["complete_blocks", "fill", "raise"]
 DOMAIN_TREATMENTS: tuple[str, ...] = get_args(DomainTreatment)
 
 VALIDITY_RULE = "a sample is valid when status == 0 and zeta is finite"
+
+MAX_EXTRAPOLATED_FRACTION = 0.01
+"""With "complete_blocks", PCE indices are flagged unreliable above this invalid fraction [-]."""
 
 
 def check_treatment(domain: str, fill_value: float | None) -> None:

@@ -26,7 +26,13 @@ from ..status import flag_attrs
 from .dataset import build_dataset
 from .diagnostics import UNRELIABLE_RULE, methods_disagree
 from .distributions import UncertainInput, check_inputs
-from .domain import VALIDITY_RULE, DomainTreatment, apply_domain_treatment, check_treatment
+from .domain import (
+    MAX_EXTRAPOLATED_FRACTION,
+    VALIDITY_RULE,
+    DomainTreatment,
+    apply_domain_treatment,
+    check_treatment,
+)
 from .evaluation import MapLike, Model, evaluate
 from .noise import NOISE_NAME, NoiseModel, noise_input
 from .pce import QUANTILES, PCESettings, fit_pce, pce_design
@@ -213,7 +219,7 @@ def run_uq(
     s_mean, s_std, s_quant = _sample_moments(ys_used[ab_rows], use_s[ab_rows], QUANTILES)
 
     def grid(sobol_arr: NDArray, pce_arr: NDArray) -> NDArray:
-        """(output, ...) pair -> (method, with_noise, gamma, ...)."""
+        """(output, ...) pair -> (uq_method, with_noise, gamma, ...)."""
         both = np.stack([sobol_arr, pce_arr])
         return both.reshape(2, n_w, n_gamma, *both.shape[2:])
 
@@ -224,6 +230,11 @@ def run_uq(
     disagree = methods_disagree(res_s.ST, res_s.ST_conf, res_p.ST, res_p.ST_conf, DISAGREE_ATOL)
     n_failed = np.stack([(~ev_s.valid).sum(axis=0), (~ev_p.valid).sum(axis=0)]).astype(np.int64)
     n_rows = np.array([xs.shape[0], xp.shape[0]], dtype=np.int64)
+    extrapolated = np.zeros(n_w * n_gamma, dtype=bool)
+    if domain == "complete_blocks":  # PCE integrates its extrapolation over invalid inputs
+        extrapolated = np.tile(n_failed[1] / n_rows[1] > MAX_EXTRAPOLATED_FRACTION, n_w)
+    pce_s1_bad = res_p.S1_unreliable | extrapolated[:, None]
+    pce_st_bad = res_p.ST_unreliable | extrapolated[:, None]
     data = {
         "S1": grid(res_s.S1, res_p.S1),
         "S1_conf": grid(res_s.S1_conf, res_p.S1_conf),
@@ -231,8 +242,8 @@ def run_uq(
         "ST_conf": grid(res_s.ST_conf, res_p.ST_conf),
         "S2": grid(res_s.S2, res_p.S2),
         "S2_conf": grid(res_s.S2_conf, res_p.S2_conf),
-        "S1_unreliable": grid(res_s.S1_unreliable, res_p.S1_unreliable),
-        "ST_unreliable": grid(res_s.ST_unreliable, res_p.ST_unreliable),
+        "S1_unreliable": grid(res_s.S1_unreliable, pce_s1_bad),
+        "ST_unreliable": grid(res_s.ST_unreliable, pce_st_bad),
         "zeta_mean": grid(s_mean, res_p.mean),
         "zeta_std": grid(s_std, res_p.std),
         "zeta_quantile": grid(s_quant, res_p.quantiles),
@@ -258,7 +269,7 @@ def run_uq(
         "pce_status": ev_p.status,
     }
     coords = {
-        "method": ["sobol", "pce"],
+        "uq_method": ["sobol", "pce"],
         "with_noise": np.array(with_noise, dtype=bool),
         "gamma": gamma_arr,
         "parameter": [i.name for i in all_inputs],
@@ -278,9 +289,13 @@ def run_uq(
                "NaN everywhere when second order was not requested"},
         "S2_conf": {"comment": "as S1_conf and S2"},
         "S1_unreliable": {"comment": "see the global attribute unreliable_rule; pce also when "
-                          "pce_loo_error > max_loo_error"},
+                          "pce_loo_error > max_loo_error, and with domain_treatment "
+                          "complete_blocks when more than "
+                          f"{MAX_EXTRAPOLATED_FRACTION} of the PCE design is invalid (the "
+                          "surrogate is integrated over the invalid region it extrapolates to)"},
         "ST_unreliable": {"comment": "as S1_unreliable"},
-        "zeta_mean": {"comment": "sobol: sample mean over the usable A and B rows; pce: c_0"},
+        "zeta_mean": {"comment": "sobol: sample mean over the usable A and B rows; pce: c_0 "
+                      "(over the full input distribution)"},
         "zeta_std": {"comment": "sobol: sample std (ddof=1) over the usable A and B rows; pce: "
                      "sqrt of the sum of squared non-constant coefficients"},
         "zeta_quantile": {"comment": "sobol: empirical over the usable A and B rows; pce: "
