@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 
 import numpy as np
 import pytest
@@ -79,6 +79,15 @@ def test_executor_map_gives_the_same_evaluation() -> None:
     np.testing.assert_array_equal(serial.zeta, parallel.zeta)
     np.testing.assert_array_equal(serial.status, parallel.status)
     assert serial.zeta_obs is None and serial.n_saved == 0
+
+
+def test_process_pool_map_pickles_model_and_chunks() -> None:
+    design = saltelli_design([*INPUTS, noise_input()], 16, seed=2)
+    serial = evaluate(CountingModel(), design, noise=NoiseModel(0.1))
+    with ProcessPoolExecutor(2) as pool:
+        parallel = evaluate(CountingModel(), design, noise=NoiseModel(0.1), map=pool.map)
+    np.testing.assert_array_equal(serial.zeta_obs, parallel.zeta_obs)
+    assert parallel.n_saved == 2 * 16
 
 
 def test_non_finite_output_is_invalid_even_with_status_ok() -> None:

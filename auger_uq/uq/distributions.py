@@ -51,6 +51,13 @@ def _finite(cls: str, name: str, value: object) -> float:
     return float(value)
 
 
+def _as_float(obj: object, name: str) -> float:
+    """Validate field ``name`` of a frozen dataclass as a finite number and store it as float."""
+    value = _finite(type(obj).__name__, name, getattr(obj, name))
+    object.__setattr__(obj, name, value)
+    return value
+
+
 def _check_unit(u: ArrayLike) -> NDArray[np.float64]:
     """Return ``u`` as a float array, raising ValueError unless every value is in [0, 1]."""
     arr = np.asarray(u, dtype=float)
@@ -163,8 +170,8 @@ class Uniform(Distribution):
     upper: float
 
     def __post_init__(self) -> None:
-        lo = _finite("Uniform", "lower", self.lower)
-        hi = _finite("Uniform", "upper", self.upper)
+        lo = _as_float(self, "lower")
+        hi = _as_float(self, "upper")
         if not hi > lo:
             raise ValueError(f"Uniform.upper: must be greater than lower={lo:g}, got {hi:g}")
 
@@ -204,8 +211,8 @@ class Normal(Distribution):
     sigma: float
 
     def __post_init__(self) -> None:
-        _finite("Normal", "mu", self.mu)
-        if not _finite("Normal", "sigma", self.sigma) > 0.0:
+        _as_float(self, "mu")
+        if not _as_float(self, "sigma") > 0.0:
             raise ValueError(f"Normal.sigma: must be > 0, got {self.sigma:g}")
 
     def ppf(self, u: ArrayLike) -> NDArray[np.float64]:
@@ -254,11 +261,11 @@ class TruncatedNormal(Distribution):
     upper: float
 
     def __post_init__(self) -> None:
-        _finite("TruncatedNormal", "mu", self.mu)
-        if not _finite("TruncatedNormal", "sigma", self.sigma) > 0.0:
+        _as_float(self, "mu")
+        if not _as_float(self, "sigma") > 0.0:
             raise ValueError(f"TruncatedNormal.sigma: must be > 0, got {self.sigma:g}")
-        lo = _finite("TruncatedNormal", "lower", self.lower)
-        hi = _finite("TruncatedNormal", "upper", self.upper)
+        lo = _as_float(self, "lower")
+        hi = _as_float(self, "upper")
         if not hi > lo:
             raise ValueError(
                 f"TruncatedNormal.upper: must be greater than lower={lo:g}, got {hi:g}"
@@ -339,8 +346,8 @@ class LogUniform(Distribution):
     upper: float
 
     def __post_init__(self) -> None:
-        lo = _finite("LogUniform", "lower", self.lower)
-        hi = _finite("LogUniform", "upper", self.upper)
+        lo = _as_float(self, "lower")
+        hi = _as_float(self, "upper")
         if not lo > 0.0:
             raise ValueError(f"LogUniform.lower: must be > 0, got {lo:g}")
         if not hi > lo:
@@ -384,8 +391,8 @@ class LogNormal(Distribution):
     sigma_log: float
 
     def __post_init__(self) -> None:
-        _finite("LogNormal", "mu_log", self.mu_log)
-        if not _finite("LogNormal", "sigma_log", self.sigma_log) > 0.0:
+        _as_float(self, "mu_log")
+        if not _as_float(self, "sigma_log") > 0.0:
             raise ValueError(f"LogNormal.sigma_log: must be > 0, got {self.sigma_log:g}")
 
     def ppf(self, u: ArrayLike) -> NDArray[np.float64]:
@@ -452,6 +459,7 @@ class UncertainInput:
                 f"{self.name}.distribution: must be a Distribution, got {self.distribution!r}"
             )
         nominal = _finite(self.name, "nominal", self.nominal)
+        object.__setattr__(self, "nominal", nominal)
         lo, hi = self.distribution.support
         if not lo <= nominal <= hi:
             raise ValueError(
