@@ -62,8 +62,8 @@ def test_noise_kinds() -> None:
     np.testing.assert_allclose(
         NoiseModel(0.05, "additive").apply(zeta, e), [[0.55, 1.05], [0.1, 0.3]], rtol=1e-15
     )
-    assert NoiseModel() == NoiseModel(sigma=0.10, kind="multiplicative")
-    with pytest.raises(ValueError, match=r"kind: must be one of \('multiplicative', 'additive'\)"):
+    assert NoiseModel() == NoiseModel(sigma=0.10, form="multiplicative")
+    with pytest.raises(ValueError, match=r"form: must be one of \('multiplicative', 'additive'\)"):
         NoiseModel(0.1, "relative")  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="sigma"):
         NoiseModel(-0.1)

@@ -240,6 +240,7 @@ def test_same_seed_same_result_bootstrap_depends_on_seed() -> None:
         ({"degrees": (3, 2)}, "degrees: must be increasing"),
         ({"degrees": ()}, "degrees"),
         ({"n_samples": 100}, "power of two"),
+        ({"n_samples": 1}, "n_samples: must be None or an int >= 2"),
         ({"n_bootstrap": 1}, "n_bootstrap"),
         ({"max_loo_error": 0.0}, "max_loo_error"),
     ],
@@ -247,6 +248,15 @@ def test_same_seed_same_result_bootstrap_depends_on_seed() -> None:
 def test_settings_validation(kwargs: dict, message: str) -> None:
     with pytest.raises(ValueError, match=message):
         PCESettings(**kwargs)
+
+
+def test_default_regression_size_is_twice_the_terms_as_a_power_of_two() -> None:
+    # 4 inputs + noise, degree 5: C(10, 5) = 252 terms -> 504 -> 512 points
+    five = [UncertainInput(f"u{i}", "1", 0.0, Uniform(-1, 1)) for i in range(5)]
+    x, w = pce_design(five, PCESettings(), seed=0)
+    assert x.shape == (512, 5) and np.all(w == 1 / 512)
+    x, _ = pce_design(ISHIGAMI, PCESettings(degrees=(1, 2), sampling="random"), seed=0)
+    assert x.shape == (32, 3)  # C(5, 2) = 10 terms -> 20 -> 32
 
 
 def test_projection_requires_weights() -> None:

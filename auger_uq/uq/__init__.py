@@ -21,7 +21,7 @@ Polynomial chaos (:mod:`.pce`)
     ``fit_pce(x, y, inputs, settings, *, weights, valid, seed) -> PCEResult``;
     ``PCESettings``.
 Noise and evaluation (:mod:`.noise`, :mod:`.evaluation`)
-    ``NoiseModel(sigma=0.10, kind="multiplicative")``, ``noise_input()``;
+    ``NoiseModel(sigma=0.10, form="multiplicative")``, ``noise_input()``;
     ``evaluate(model, design, *, noise, noise_column, map, chunk_size) -> Evaluation``
     (unique non-noise rows only; ``Evaluation.n_saved``).
 Domain and diagnostics (:mod:`.domain`, :mod:`.diagnostics`)

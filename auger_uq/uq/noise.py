@@ -22,10 +22,10 @@ from numpy.typing import ArrayLike, NDArray
 
 from .distributions import Normal, UncertainInput
 
-__all__ = ["NOISE_NAME", "NoiseKind", "NoiseModel", "noise_input"]
+__all__ = ["NOISE_FORMS", "NOISE_NAME", "NoiseForm", "NoiseModel", "noise_input"]
 
-NoiseKind = Literal["multiplicative", "additive"]
-NOISE_KINDS: tuple[str, ...] = get_args(NoiseKind)
+NoiseForm = Literal["multiplicative", "additive"]
+NOISE_FORMS: tuple[str, ...] = get_args(NoiseForm)
 NOISE_NAME = "noise"
 """Parameter name of the standardised noise e."""
 
@@ -39,16 +39,16 @@ class NoiseModel:
     sigma : float
         Noise level, >= 0: relative [-] for ``"multiplicative"``, in units of
         zeta ([-]) for ``"additive"``.
-    kind : {"multiplicative", "additive"}
+    form : {"multiplicative", "additive"}
         ``zeta * (1 + sigma * e)`` or ``zeta + sigma * e``.
     """
 
     sigma: float = 0.10
-    kind: NoiseKind = "multiplicative"
+    form: NoiseForm = "multiplicative"
 
     def __post_init__(self) -> None:
-        if self.kind not in NOISE_KINDS:
-            raise ValueError(f"NoiseModel.kind: must be one of {NOISE_KINDS}, got {self.kind!r}")
+        if self.form not in NOISE_FORMS:
+            raise ValueError(f"NoiseModel.form: must be one of {NOISE_FORMS}, got {self.form!r}")
         if isinstance(self.sigma, bool) or not (
             isinstance(self.sigma, int | float) and np.isfinite(self.sigma) and self.sigma >= 0.0
         ):
@@ -71,7 +71,7 @@ class NoiseModel:
         """
         zeta = np.asarray(zeta, dtype=float)
         e = np.asarray(e, dtype=float).reshape(-1, *([1] * (zeta.ndim - 1)))
-        if self.kind == "multiplicative":
+        if self.form == "multiplicative":
             return zeta * (1.0 + self.sigma * e)
         return zeta + self.sigma * e
 

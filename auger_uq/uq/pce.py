@@ -98,9 +98,10 @@ class PCESettings:
         ``(max(degrees) + 2)^k`` nodes).
     degrees : tuple of int
         Candidate total degrees; the LOO error picks one per output.
-    n_samples : int
+    n_samples : int or None
         Regression design size (a power of two for ``sampling="sobol"``);
-        ignored by projection.
+        None: twice the number of terms at ``max(degrees)``, rounded up to a
+        power of two (see :func:`n_regression_samples`). Ignored by projection.
     sampling : {"sobol", "random"}
         Regression design: scrambled Sobol' points or i.i.d. draws.
     n_bootstrap : int
@@ -116,7 +117,7 @@ class PCESettings:
 
     method: PCEMethod = "regression"
     degrees: tuple[int, ...] = (1, 2, 3, 4, 5)
-    n_samples: int = 512
+    n_samples: int | None = None
     sampling: PCESampling = "sobol"
     n_bootstrap: int = 100
     conf_level: float = 0.95
@@ -142,9 +143,15 @@ class PCESettings:
                 f"PCESettings.degrees: must be increasing ints >= 0, got {self.degrees!r}"
             )
         object.__setattr__(self, "degrees", degrees)
-        if not (isinstance(self.n_samples, int) and self.n_samples >= 2):
-            raise ValueError(f"PCESettings.n_samples: must be an int >= 2, got {self.n_samples!r}")
-        if self.sampling == "sobol" and self.n_samples & (self.n_samples - 1):
+        if self.n_samples is None:
+            pass
+        elif isinstance(self.n_samples, bool) or not (
+            isinstance(self.n_samples, int) and self.n_samples >= 2
+        ):
+            raise ValueError(
+                f"PCESettings.n_samples: must be None or an int >= 2, got {self.n_samples!r}"
+            )
+        elif self.sampling == "sobol" and self.n_samples & (self.n_samples - 1):
             raise ValueError(
                 f"PCESettings.n_samples: must be a power of two for sampling='sobol', "
                 f"got {self.n_samples}"
@@ -164,6 +171,22 @@ class PCESettings:
             )
         if not self.max_loo_error > 0.0:
             raise ValueError(f"PCESettings.max_loo_error: must be > 0, got {self.max_loo_error!r}")
+
+
+def n_terms(n_inputs: int, degree: int) -> int:
+    """Terms of a total-degree expansion: ``(k + p)! / (k! p!)``."""
+    return math.comb(n_inputs + degree, degree)
+
+
+def n_regression_samples(settings: PCESettings, n_inputs: int) -> int:
+    """Regression design size: ``settings.n_samples`` or twice the terms, to a power of two.
+
+    Twice the number of unknowns is the usual oversampling of point collocation
+    (Hosder, Walters & Balch 2007, AIAA 2007-1939).
+    """
+    if settings.n_samples is not None:
+        return settings.n_samples
+    return 1 << max(1, (2 * n_terms(n_inputs, max(settings.degrees)) - 1).bit_length())
 
 
 def pce_design(
@@ -191,7 +214,8 @@ def pce_design(
             order, to_chaospy_joint(inputs), rule="gaussian"
         )
         return np.ascontiguousarray(np.asarray(nodes, dtype=float).T), np.asarray(weights, float)
-    n, k = settings.n_samples, len(inputs)
+    k = len(inputs)
+    n = n_regression_samples(settings, k)
     if settings.sampling == "sobol":
         unit = qmc.Sobol(d=k, scramble=True, rng=seed).random_base2(int(math.log2(n)))
     else:
