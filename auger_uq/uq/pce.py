@@ -457,6 +457,49 @@ def _bootstrap_conf(
     return [z * np.stack([d[i] for d in draws]).std(axis=0, ddof=1) for i in range(3)]
 
 
+def _candidate_fits(
+    psi: NDArray[np.float64],
+    y: NDArray[np.float64],
+    w: NDArray[np.float64],
+    total: NDArray[np.int64],
+    degrees: tuple[int, ...],
+    projection: bool,
+) -> tuple[dict[int, NDArray[np.float64]], NDArray[np.float64]]:
+    """Coefficients (terms, output) per fittable degree and LOO errors (output, degree).
+
+    One Gram matrix ``Psi^T W Psi`` of the largest basis serves every degree
+    (its leading blocks); ``w`` are the point weights normalised to sum 1.
+    """
+    psi_w = psi * w[:, None]
+    gram, rhs = psi.T @ psi_w, psi_w.T @ y
+    fits: dict[int, NDArray[np.float64]] = {}
+    loo = np.full((y.shape[1], len(degrees)), np.inf)
+    for d_idx, degree in enumerate(degrees):
+        terms = total <= degree
+        if terms.sum() >= psi.shape[0]:
+            continue
+        sol = _solve_gram(gram[np.ix_(terms, terms)], rhs[terms])
+        if sol is None:
+            continue
+        chol, coef = sol
+        if projection:  # spectral projection: c_alpha = sum_i w_i y_i psi_alpha(x_i)
+            coef = rhs[terms]
+        fits[degree] = coef
+        h = _hat_diagonal(chol, psi[:, terms], w)
+        loo[:, d_idx] = _loo_error(psi[:, terms], y, coef, h, w)
+    return fits, loo
+
+
+def _select_degree(loo: NDArray[np.float64], degrees: tuple[int, ...]) -> int:
+    """Lowest degree with LOO error within ``LOO_RTOL`` of the best (or < ``LOO_ATOL``); else -1."""
+    finite = np.isfinite(loo)
+    if not finite.any():
+        return -1
+    best = loo[finite].min()
+    ok = finite & (loo <= max(best * (1.0 + LOO_RTOL), LOO_ATOL))
+    return degrees[int(np.argmax(ok))]
+
+
 def fit_pce(
     x: ArrayLike,
     y: ArrayLike,
@@ -542,31 +585,12 @@ def fit_pce(
             continue
         psi_g, yg = psi_all[rows], y[np.ix_(rows, cols)]
         w = w_all[rows] / w_all[rows].sum()
-        psi_w = psi_g * w[:, None]
-        gram, rhs = psi_g.T @ psi_w, psi_w.T @ yg
-        fits = {}
-        for d_idx, degree in enumerate(degrees):
-            terms = total <= degree
-            if terms.sum() >= rows.sum():
-                continue
-            sol = _solve_gram(gram[np.ix_(terms, terms)], rhs[terms])
-            if sol is None:
-                continue
-            chol, c = sol
-            if projection:
-                c = rhs[terms]
-            fits[degree] = c
-            h = _hat_diagonal(chol, psi_g[:, terms], w)
-            loo[cols, d_idx] = _loo_error(psi_g[:, terms], yg, c, h, w)
+        fits, loo[cols] = _candidate_fits(psi_g, yg, w, total, degrees, projection)
         for pos, j in enumerate(cols):
-            finite = np.isfinite(loo[j])
-            if not finite.any():
-                continue
-            best = loo[j][finite].min()
-            ok = finite & (loo[j] <= max(best * (1.0 + LOO_RTOL), LOO_ATOL))
-            chosen[j] = degrees[int(np.argmax(ok))]
-            coefs[j] = 0.0
-            coefs[j, total <= chosen[j]] = fits[int(chosen[j])][:, pos]
+            chosen[j] = _select_degree(loo[j], degrees)
+            if chosen[j] >= 0:
+                coefs[j] = 0.0
+                coefs[j, total <= chosen[j]] = fits[int(chosen[j])][:, pos]
         if projection or settings.n_bootstrap == 0:
             continue
         for degree in sorted({int(chosen[j]) for j in cols if chosen[j] >= 0}):
