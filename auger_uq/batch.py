@@ -21,8 +21,10 @@ Hairer & Wanner, Solving Ordinary Differential Equations II, 2nd ed., Springer
 
 from __future__ import annotations
 
+import hashlib
 import math
 from dataclasses import dataclass
+from pathlib import Path
 
 import numba
 import numpy as np
@@ -153,9 +155,11 @@ def _solve_one(prm, use_mu_i, depth, h0, rtol, atol_u, atol_x, max_steps, nodes,
         e[i] = _E[i]
         for j in range(3):
             a_mat[i, j] = _A[i, j]
+    # Start on the h -> 0 asymptotic solution (as the reference solver does).
+    gamma = prm[1] * pitch / (2.0 * math.pi * prm[0])
     t = h0
-    u = 0.0
-    x = 0.0
+    u = ph.inner_start_ratio(gamma, beta, s_o, s_i)
+    x = u * h0
     p_last = math.nan
     atx = atol_x * depth
     n_rhs = 0
@@ -169,6 +173,10 @@ def _solve_one(prm, use_mu_i, depth, h0, rtol, atol_u, atol_x, max_steps, nodes,
     mat = np.empty((6, 6))
     rhs6 = np.empty(6)
     mat2 = np.empty((2, 2))
+    need_jac = True
+    jac_fresh = False
+    j_uu = 0.0
+    j_ux = 0.0
     z_prev = np.zeros(6)
     prev_step = 1.0
     have_prev = False
@@ -181,14 +189,17 @@ def _solve_one(prm, use_mu_i, depth, h0, rtol, atol_u, atol_x, max_steps, nodes,
             return math.nan, 5, n_steps, n_rhs, math.nan
         if t + step > depth or (depth - (t + step)) < 1e-12 * depth:
             step = depth - t
-        # Jacobian of (du/dh, dx/dh) = (F(h, u, x), u) by forward differences in u and x.
-        du = 1e-7 * max(1.0, abs(u))
-        fu, _ = _dudh(t, u + du, x, prm, use_mu_i, nodes, weights, p_last)
-        dx = 1e-7 * max(1e-3 * depth, abs(x)) + 1e-12
-        fx, _ = _dudh(t, u, x + dx, prm, use_mu_i, nodes, weights, p_last)
-        n_rhs += 2
-        j_uu = (fu - f0) / du
-        j_ux = (fx - f0) / dx
+        if need_jac:
+            # Jacobian of (du/dh, dx/dh) = (F(h, u, x), u) by forward differences.
+            du = 1e-7 * max(1.0, abs(u))
+            fu, _ = _dudh(t, u + du, x, prm, use_mu_i, nodes, weights, p_last)
+            dx = 1e-7 * max(1e-3 * depth, abs(x)) + 1e-12
+            fx, _ = _dudh(t, u, x + dx, prm, use_mu_i, nodes, weights, p_last)
+            n_rhs += 2
+            j_uu = (fu - f0) / du
+            j_ux = (fx - f0) / dx
+            jac_fresh = True
+            need_jac = False
         accepted = False
         while not accepted:
             if step < 1e-14 * max(t, 1e-12):
@@ -259,6 +270,8 @@ def _solve_one(prm, use_mu_i, depth, h0, rtol, atol_u, atol_x, max_steps, nodes,
                 nrm = math.sqrt(nrm / 6.0)
                 if dz_old > 0.0:
                     rate = nrm / dz_old
+
+
                 if dz_old > 0.0 and (rate >= 1.0 or
                                      rate ** (_NEWTON_MAXITER - it) / (1.0 - rate) * nrm
                                      > newton_tol):
@@ -271,6 +284,9 @@ def _solve_one(prm, use_mu_i, depth, h0, rtol, atol_u, atol_x, max_steps, nodes,
                     break
                 dz_old = nrm
             if bad or not converged:
+                if not jac_fresh and not bad:
+                    need_jac = True
+                    break  # retry this step with a fresh Jacobian
                 step *= 0.5
                 rejected = True
                 continue
@@ -307,6 +323,9 @@ def _solve_one(prm, use_mu_i, depth, h0, rtol, atol_u, atol_x, max_steps, nodes,
                 rejected = True
                 continue
             accepted = True
+            # Keep the Jacobian while Newton converges fast (Hairer & Wanner's THET).
+            need_jac = not (n_iter > 1 and rate < 1e-3)
+            jac_fresh = False
             for k in range(6):
                 z_prev[k] = z[k]
             prev_step = step
@@ -357,6 +376,37 @@ def _solve_many(prm, use_mu_i, depth, h0, rtol, atol_u, atol_x, max_steps, nodes
         nrhs[k] = rk
         u_end[k] = uk
     return zeta, status, steps, nrhs, u_end
+
+
+_CACHE_CHECKED = [False]
+
+
+def _refresh_stale_cache() -> None:
+    """Drop numba's on-disk cache of this module when physics.py has changed.
+
+    numba keys its cache on this file's time stamp only; the physics it inlines
+    lives in physics.py, so a change there would otherwise reuse stale machine
+    code. A stamp with the sha256 of both sources sits next to the cache files.
+    Runs once per process, before the first compiled call.
+    """
+    if _CACHE_CHECKED[0]:
+        return
+    _CACHE_CHECKED[0] = True
+    here = Path(__file__).resolve().parent
+    cache = here / "__pycache__"
+    digest = hashlib.sha256(
+        (here / "physics.py").read_bytes() + (here / "batch.py").read_bytes()
+    ).hexdigest()
+    stamp = cache / "batch_physics.sha256"
+    try:
+        if stamp.exists() and stamp.read_text() == digest:
+            return
+        for f in list(cache.glob("batch.*.nbi")) + list(cache.glob("batch.*.nbc")):
+            f.unlink()
+        cache.mkdir(exist_ok=True)
+        stamp.write_text(digest)
+    except OSError:
+        pass  # read-only install: numba then caches elsewhere or not at all
 
 
 PER_SAMPLE_FIELDS: tuple[str, ...] = (
@@ -459,6 +509,7 @@ def solve_batch(
     ]).astype(float)
     prm[~todo] = np.nan
     nodes, weights = np.polynomial.legendre.leggauss(options.n_quadrature)
+    _refresh_stale_cache()
     zeta, st, steps, nrhs, u_end = _solve_many(
         prm, friction == "mu_i", depth_a, options.start_depth, options.rtol, options.atol_u,
         options.atol_x, options.max_steps, nodes, weights, todo,

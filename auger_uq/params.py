@@ -176,7 +176,8 @@ def check_gamma(gamma: float) -> None:
     """Reject gamma <= 1: there the drill pushes grains down and chokes (section 2)."""
     if not math.isfinite(gamma) or gamma <= 1.0:
         raise InputError(
-            f"gamma must be > 1 (gamma <= 1 is the choking regime the paper excludes), got {gamma:g}"
+            "gamma must be > 1 (gamma <= 1 is the choking regime the paper excludes), "
+            f"got {gamma:g}"
         )
 
 

@@ -366,37 +366,42 @@ def model_state(
     f0 = xi * c_theta * mu_s * length * p_c + eta * mu_0 * rho * gravity * pitch * cb * cb * length
     slope = a0 - h_i * k_lin
     ok = slope > 0.0
-    pressure = (b0 + h_i * f0 + c2) / slope
+    rhs0 = b0 + h_i * f0 + c2
+    pressure = rhs0 / slope
+    excess = 0.0
     if use_mu_i and mu_2 > mu_s and ok:
+        # mu(I): P slope = rhs0 + coef E(P), E the excess friction (concave, small).
+        # A fixed-point step from the warm start, then secant steps; each costs
+        # one quadrature. E at the final P is extrapolated along the last secant.
         a_coef = i_0 * n_band / (speed * math.sqrt(rho))
         d_mu = mu_2 - mu_s
         coef = h_i * xi * c_theta
-
-        def resid(p):
-            ex = _excess_friction_integral(
-                p, length, janssen_length, p_c, a_coef, d_mu, nodes, weights
-            )
-            return p * slope - (b0 + h_i * f0 + c2) - coef * ex
-
-        # Secant iteration from the previous pressure and the constant-mu one.
         p0 = p_guess if math.isfinite(p_guess) else pressure
-        p1 = pressure
-        r0 = resid(p0)
-        r1 = resid(p1)
+        e0 = _excess_friction_integral(p0, length, janssen_length, p_c, a_coef, d_mu, nodes,
+                                       weights)
+        r0 = p0 * slope - rhs0 - coef * e0
+        p1 = (rhs0 + coef * e0) / slope
+        e1 = e0
         for _ in range(60):
+            if p1 == p0:
+                break
+            e1 = _excess_friction_integral(p1, length, janssen_length, p_c, a_coef, d_mu,
+                                           nodes, weights)
+            r1 = p1 * slope - rhs0 - coef * e1
             if r1 == r0 or r1 == 0.0:
                 break
             p2 = p1 - r1 * (p1 - p0) / (r1 - r0)
-            p0, r0 = p1, r1
+            de = (e1 - e0) / (p1 - p0)
+            p0, r0, e0 = p1, r1, e1
             p1 = p2
-            r1 = resid(p1)
-            if abs(p1 - p0) <= 1e-14 * abs(p1) + 1e-300:
+            e1 = e0 + de * (p1 - p0)
+            if abs(p1 - p0) <= 1e-13 * abs(p1) + 1e-300:
                 break
         pressure = p1
-    fr, phi = friction_force(
-        pressure, length, janssen_length, p_c, c_theta, speed, xi, eta, beta, rho,
-        gravity, pitch, mu_s, mu_0, mu_2, i_0, n_band, use_mu_i, nodes, weights,
-    )
+        excess = e1
+    # Fr and Phi from the parts already formed (same as friction_force)
+    fr = -(k_lin * pressure + f0 + xi * c_theta * excess)
+    phi = mu_s * (jj * pressure + length * p_c) + excess
     dudh = gravity / (v * v) - (pressure / rho + v * v * u * (1.0 - u)) / (v * v * h_i)
     return dudh, pressure, fr, phi, u_s, theta, ok
 
