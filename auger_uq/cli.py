@@ -140,6 +140,12 @@ def _add_solve_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParse
                       help="inertial-number scale of mu(I), > 0")
     p.add_argument("--json", action="store_true",
                    help="print one JSON object with keys " + ", ".join(SOLVE_KEYS))
+    many = p.add_argument_group("batch solve (compiled batch solver)")
+    many.add_argument("--batch", metavar="IN.csv",
+                      help="CSV with a 'gamma' column and optional soil, rpm, mu_s, mu_0, "
+                      "mu_2, eta, I_0, rho, gravity columns; one sample per row")
+    many.add_argument("--out", metavar="OUT.csv",
+                      help="output CSV: the input columns plus zeta, zeta_steady, status")
     p.set_defaults(handler=cmd_solve)
     return p
 
@@ -169,6 +175,8 @@ def solution_record(sol: Solution) -> dict[str, float | str | None]:
 
 def cmd_solve(args: argparse.Namespace) -> int:
     """Handler of ``auger-uq solve``."""
+    if args.batch is not None or args.out is not None:
+        return _solve_batch(args)
     _require(args, "soil", "gamma")
     soil = soil_preset(args.soil).with_(
         rho=args.rho, mu_s=args.mu_s, mu_0=args.mu_0, mu_2=args.mu_2, eta=args.eta, I_0=args.I_0
@@ -183,6 +191,17 @@ def cmd_solve(args: argparse.Namespace) -> int:
         for key, value in record.items():
             text = "nan" if value is None else value if isinstance(value, str) else f"{value:.10g}"
             print(f"{key:<{width}}  {text}")
+    return 0
+
+
+def _solve_batch(args: argparse.Namespace) -> int:
+    _require(args, "batch", "out")
+    from .tables import solve_csv
+
+    counts = solve_csv(args.batch, args.out, friction=args.friction)
+    total = sum(counts.values())
+    summary = ", ".join(f"{v} {k}" for k, v in sorted(counts.items()))
+    print(f"{total} rows -> {args.out} ({summary})")
     return 0
 
 
