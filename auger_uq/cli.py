@@ -104,7 +104,48 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     _add_solve_parser(sub)
+    _add_run_parser(sub)
     return parser
+
+
+def _add_run_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    p = sub.add_parser(
+        "run",
+        help="run study files (TOML) and write datasets, figures and reports",
+        description="Run each study file: DIR/NAME.nc, DIR/NAME/*.png, DIR/NAME/report.md, "
+        "and DIR/README.md rebuilt from every study's summary.",
+    )
+    p.add_argument("studies", nargs="+", metavar="STUDY.toml", help="study file(s)")
+    p.add_argument("--out", default="results", metavar="DIR",
+                   help="output directory (default results/)")
+    p.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="local worker processes (default: the study's [run] workers, else 0 = "
+                   "in-process)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="address of an existing dask.distributed scheduler, e.g. "
+                   "tcp://10.0.0.5:8786")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(handler=cmd_run)
+    return p
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    """Handler of ``auger-uq run``: validate every study file first, then run them."""
+    import time
+
+    from .config import load_study
+    from .runner import run_study
+
+    if args.workers is not None and args.workers < 0:
+        raise InputError(f"--workers must be >= 0, got {args.workers}")
+    configs = [load_study(path) for path in args.studies]
+    for config in configs:
+        t0 = time.perf_counter()
+        run_study(config, args.out, progress=False if args.no_progress else None,
+                  workers=args.workers, scheduler=args.scheduler)
+        print(f"{config.name}: {args.out}/{config.name}.nc, {args.out}/{config.name}/ "
+              f"({time.perf_counter() - t0:.1f} s)")
+    return 0
 
 
 def _add_solve_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:

@@ -173,3 +173,33 @@ def test_ppf_is_monotone_and_inside_support(lo: float, width: float, u: list[flo
         assert np.all(np.diff(x) >= 0.0)
         lower, upper = dist.support
         assert np.all((x >= lower) & (x <= upper))
+
+
+def test_tan_uniform_against_closed_forms() -> None:
+    """mu = tan(phi), phi ~ U(30, 32 deg): ppf, mean, std and the chaospy translation."""
+    import math
+
+    import chaospy
+    from scipy import stats
+
+    from auger_uq.uq.distributions import TanUniform
+
+    d = TanUniform(30.0, 32.0)
+    u = np.linspace(0.0, 1.0, 11)
+    a, b = math.radians(30.0), math.radians(32.0)
+    np.testing.assert_allclose(d.ppf(u), np.tan(stats.uniform(a, b - a).ppf(u)), rtol=1e-14)
+    draws = np.tan(np.random.default_rng(0).uniform(a, b, 200_000))
+    # Monte Carlo standard error of the mean ~ std / sqrt(n) = 4e-5; allow 5 of them.
+    assert abs(draws.mean() - d.mean) < 5 * d.std / math.sqrt(draws.size)
+    assert abs(draws.std() / d.std - 1.0) < 0.01
+    cp = d.to_chaospy()
+    assert abs(float(chaospy.E(cp)) - d.mean) < 1e-12
+    np.testing.assert_allclose(cp.inv(u[1:-1]), d.ppf(u[1:-1]), rtol=1e-10)
+    # The degree-4 orthonormal basis is orthonormal under Gauss quadrature of the true measure.
+    basis = chaospy.generate_expansion(4, cp, normed=True)
+    x, w = chaospy.generate_quadrature(8, cp, rule="gaussian")
+    gram = np.array([[np.sum(w * basis[i](x[0]) * basis[j](x[0])) for j in range(5)]
+                     for i in range(5)])
+    assert np.abs(gram - np.eye(5)).max() < 1e-6
+    with pytest.raises(ValueError, match="upper_deg"):
+        TanUniform(32.0, 30.0)

@@ -123,7 +123,7 @@ class Distribution:
         ----------
         table : mapping
             ``dist`` (one of ``uniform``, ``normal``, ``truncated_normal``,
-            ``log_uniform``, ``log_normal``) and the fields of that class.
+            ``log_uniform``, ``log_normal``, ``tan_uniform``) and the fields of that class.
 
         Returns
         -------
@@ -375,6 +375,84 @@ class LogUniform(Distribution):
 
 
 @dataclass(frozen=True)
+class TanUniform(Distribution):
+    """X = tan(phi) with the angle phi uniform on [lower_deg, upper_deg] degrees.
+
+    The prior of a friction coefficient read off an angle of repose: mu_s = tan(phi)
+    (section 4 of Feng et al. 2022), with phi known to about a degree.
+
+    Parameters
+    ----------
+    lower_deg, upper_deg : float
+        Bounds of the angle [deg], ``0 <= lower_deg < upper_deg < 90``.
+
+    Notes
+    -----
+    chaospy has no tangent transform, so :meth:`to_chaospy` builds a
+    ``chaospy.UserDistribution`` from the closed-form cdf, pdf and ppf, with raw
+    moments E[tan^k(phi)] by adaptive quadrature (``scipy.integrate.quad``).
+    """
+
+    kind: ClassVar[str] = "tan_uniform"
+    lower_deg: float
+    upper_deg: float
+
+    def __post_init__(self) -> None:
+        lo = _as_float(self, "lower_deg")
+        hi = _as_float(self, "upper_deg")
+        if not 0.0 <= lo < 90.0:
+            raise ValueError(f"TanUniform.lower_deg: must be in [0, 90) deg, got {lo:g}")
+        if not lo < hi < 90.0:
+            raise ValueError(
+                f"TanUniform.upper_deg: must be in ({lo:g}, 90) deg, got {hi:g}"
+            )
+
+    @property
+    def _radians(self) -> tuple[float, float]:
+        return math.radians(self.lower_deg), math.radians(self.upper_deg)
+
+    def ppf(self, u: ArrayLike) -> NDArray[np.float64]:
+        a, b = self._radians
+        return np.tan(a + _check_unit(u) * (b - a))
+
+    def to_chaospy(self) -> chaospy.Distribution:
+        from scipy.integrate import quad
+
+        a, b = self._radians
+
+        def mom(k: ArrayLike) -> float:
+            order = int(np.asarray(k).reshape(-1)[0])
+            return quad(lambda p: math.tan(p) ** order, a, b, epsabs=0.0, epsrel=1e-13)[0] / (
+                b - a
+            )
+
+        return chaospy.UserDistribution(
+            cdf=lambda x: (np.arctan(x) - a) / (b - a),
+            pdf=lambda x: 1.0 / ((b - a) * (1.0 + x * x)),
+            lower=lambda: math.tan(a),
+            upper=lambda: math.tan(b),
+            ppf=lambda q: np.tan(a + q * (b - a)),
+            mom=mom,
+        )
+
+    @property
+    def mean(self) -> float:
+        a, b = self._radians
+        return math.log(math.cos(a) / math.cos(b)) / (b - a)
+
+    @property
+    def std(self) -> float:
+        a, b = self._radians
+        second = (math.tan(b) - math.tan(a)) / (b - a) - 1.0
+        return math.sqrt(max(second - self.mean**2, 0.0))
+
+    @property
+    def support(self) -> tuple[float, float]:
+        a, b = self._radians
+        return (math.tan(a), math.tan(b))
+
+
+@dataclass(frozen=True)
 class LogNormal(Distribution):
     """Log-normal distribution: ln X ~ N(mu_log, sigma_log^2).
 
@@ -416,7 +494,7 @@ class LogNormal(Distribution):
 
 
 _KINDS: dict[str, type[Distribution]] = {
-    c.kind: c for c in (Uniform, Normal, TruncatedNormal, LogUniform, LogNormal)
+    c.kind: c for c in (Uniform, Normal, TruncatedNormal, LogUniform, LogNormal, TanUniform)
 }
 
 

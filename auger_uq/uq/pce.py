@@ -48,7 +48,7 @@ designing methods of uncertainty quantification. J. Comput. Sci. 11, 46-57.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Literal, get_args
 
@@ -510,6 +510,7 @@ def fit_pce(
     valid: ArrayLike | None = None,
     seed: int | np.random.Generator = 0,
     quantiles: Sequence[float] = QUANTILES,
+    inside: Callable[[NDArray[np.float64]], NDArray[np.bool_]] | None = None,
 ) -> PCEResult:
     """Fit one PCE per output column, choosing each degree by its LOO error.
 
@@ -528,6 +529,10 @@ def fit_pce(
         valid (an output with an invalid node gets degree -1 and NaN).
     seed : int or numpy.random.Generator
         Seeds the bootstrap and the quantile sampling (``seed=0`` is a seed).
+    inside : callable, optional
+        ``inside(x) -> bool mask`` of the model's domain; the surrogate quantiles are
+        then taken over the input draws inside it (the prior truncated to the
+        domain), not over an extrapolation into the invalid region.
     quantiles : sequence of float
         Probability levels [-].
 
@@ -609,7 +614,7 @@ def fit_pce(
     mean = safe[:, np.flatnonzero(total == 0)[0]].copy()
     std = np.sqrt((safe[:, total > 0] ** 2).sum(axis=1))
     quant = _surrogate_quantiles(
-        basis, safe, inputs, settings.n_surrogate_samples, rng_quant, quantiles
+        basis, safe, inputs, settings.n_surrogate_samples, rng_quant, quantiles, inside
     )
     for arr in (s1, st, s2, mean, std, quant):
         arr[~fitted] = np.nan
@@ -646,10 +651,18 @@ def _surrogate_quantiles(
     n_samples: int,
     rng: np.random.Generator,
     levels: Sequence[float],
+    inside: Callable[[NDArray[np.float64]], NDArray[np.bool_]] | None = None,
 ) -> NDArray[np.float64]:
-    """Empirical quantiles of the surrogates on ``n_samples`` i.i.d. input draws."""
+    """Empirical quantiles of the surrogates on ``n_samples`` i.i.d. input draws.
+
+    With ``inside``, only the draws inside the model's domain count.
+    """
     unit = rng.random((n_samples, len(inputs)))
     x = from_unit_hypercube(inputs, unit)
+    if inside is not None:
+        x = x[np.asarray(inside(x), dtype=bool)]
+        if x.shape[0] < 2:
+            return np.full((coefs.shape[0], len(levels)), np.nan)
     values = np.concatenate(
         [basis(x[s : s + _CHUNK]) @ coefs.T for s in range(0, n_samples, _CHUNK)]
     )

@@ -11,7 +11,7 @@ import builtins
 import dataclasses
 import hashlib
 import json
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from importlib.metadata import version
@@ -120,6 +120,7 @@ def run_uq(
     map: MapLike = builtins.map,
     chunk_size: int = 256,
     provenance: Provenance = DEFAULT_PROVENANCE,
+    inside: Callable[[NDArray[np.float64]], NDArray[np.bool_]] | None = None,
 ) -> xr.Dataset:
     """Sobol' (Saltelli/SALib) and PCE (chaospy) study of ``model`` over ``inputs``.
 
@@ -154,6 +155,10 @@ def run_uq(
         Design rows per model call.
     provenance : Provenance
         Title, study file text, solver settings and history.
+    inside : callable, optional
+        ``inside(x) -> bool mask`` of the model's domain on design rows (all
+        input columns, the noise last); the PCE quantiles are then taken over
+        the prior truncated to the domain (see :func:`fit_pce`).
 
     Returns
     -------
@@ -210,7 +215,8 @@ def run_uq(
         ev_s.valid.astype(float), all_inputs, sobol.n_base, sobol.second_order, v_boot,
         sobol.n_bootstrap, sobol.conf_level,
     )  # fmt: skip
-    res_p = fit_pce(xp, yp_used, all_inputs, pce, weights=wp, valid=use_p, seed=p_fit)
+    res_p = fit_pce(xp, yp_used, all_inputs, pce, weights=wp, valid=use_p, seed=p_fit,
+                    inside=inside)
 
     step = block_size(k, sobol.second_order)
     ab_rows = np.concatenate(

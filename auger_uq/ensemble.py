@@ -1,0 +1,133 @@
+"""The auger model as a UQ model: design rows in, zeta on a gamma grid out.
+
+:class:`ZetaModel` is the callable the UQ engine evaluates: it takes a block
+of design rows (sample, parameter) in physical units, pairs every row with
+every gamma of the grid, solves all of them with the batch solver in one call
+and returns zeta and the status per (sample, gamma). It is a frozen, picklable
+dataclass, so the same object runs in-process, in worker processes or on a
+Dask cluster.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .batch import BatchOptions, solve_batch
+from .params import FRICTION_LAWS, G_EARTH, InputError
+
+MODEL_PARAMETERS: tuple[str, ...] = ("mu_s", "mu_0", "mu_2", "eta", "I_0", "rho")
+"""Soil parameters a design column may set (others come from the soil preset)."""
+
+
+@dataclass(frozen=True)
+class ZetaModel:
+    """zeta(gamma) of the transient model for design rows.
+
+    Parameters
+    ----------
+    parameters : tuple of str
+        Names of the design columns, each one of :data:`MODEL_PARAMETERS`.
+    gamma : tuple of float
+        Speed ratios [-] at which zeta is computed for every row.
+    soil : {"I", "II"}
+        Preset for the parameters not in the design.
+    rpm : float
+        Rotation rate [rev/min].
+    friction : {"mu_i", "constant"}
+        Friction law.
+    gravity : float
+        g [m/s^2].
+    depth : float
+        Target depth H [m].
+    options : BatchOptions
+        Numerical settings of the batch solver.
+    output : {"zeta", "gap"}
+        "zeta": the transient zeta; "gap": |zeta - zeta_s| (the departure from
+        the steady line).
+    """
+
+    parameters: tuple[str, ...]
+    gamma: tuple[float, ...]
+    soil: str = "II"
+    rpm: float = 120.0
+    friction: str = "mu_i"
+    gravity: float = G_EARTH
+    depth: float = 1.0
+    options: BatchOptions = field(default_factory=BatchOptions)
+    output: str = "zeta"
+
+    def __post_init__(self) -> None:
+        for p in self.parameters:
+            if p not in MODEL_PARAMETERS:
+                raise InputError(f"parameter must be one of {list(MODEL_PARAMETERS)}, got {p!r}")
+        if self.friction not in FRICTION_LAWS:
+            raise InputError(f"friction must be one of {list(FRICTION_LAWS)}, "
+                             f"got {self.friction!r}")
+        if self.output not in ("zeta", "gap"):
+            raise InputError(f"output must be one of ['zeta', 'gap'], got {self.output!r}")
+
+    def __call__(self, x: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+        """Solve every (row, gamma) pair.
+
+        Parameters
+        ----------
+        x : ndarray, shape (sample, parameter)
+            Design rows in the order of :attr:`parameters` [physical units].
+
+        Returns
+        -------
+        zeta, status : ndarray, shape (sample, gamma)
+            zeta [-] (or |zeta - zeta_s|) and the status code per point.
+        """
+        x = np.asarray(x, dtype=float)
+        n, k = x.shape
+        if k != len(self.parameters):
+            raise ValueError(f"x: expected {len(self.parameters)} columns, got {k}")
+        g = np.asarray(self.gamma, dtype=float)
+        cols = {p: np.repeat(x[:, j], g.size) for j, p in enumerate(self.parameters)}
+        res = solve_batch(np.tile(g, n), soil=self.soil, rpm=self.rpm, gravity=self.gravity,
+                          depth=self.depth, friction=self.friction, options=self.options,
+                          **cols)
+        out = res.zeta if self.output == "zeta" else np.abs(res.zeta - res.zeta_steady)
+        return out.reshape(n, g.size), res.status.reshape(n, g.size)
+
+
+@dataclass(frozen=True)
+class DomainPredicate:
+    """Is a design row inside the model's domain? (analytic, no solve)
+
+    The criterion of MODEL_NOTES: with L = (mu_0/mu_s)(1 + 2 eta/(b cos beta)),
+    the steady line falls, and the model is physical, iff L < cos(beta) -
+    mu_0 sin(beta) (:func:`auger_uq.physics.domain_code` == 0).
+
+    Parameters
+    ----------
+    parameters : tuple of str
+        Names of the first design columns (extra columns, e.g. the noise, are ignored).
+    soil : {"I", "II"}
+        Preset for the parameters not in the design.
+    """
+
+    parameters: tuple[str, ...]
+    soil: str = "II"
+
+    def __call__(self, x: NDArray[np.float64]) -> NDArray[np.bool_]:
+        from .params import Geometry, soil_preset
+        from .physics import domain_parameter, helix_geometry
+
+        x = np.asarray(x, dtype=float)
+        preset = soil_preset(self.soil)
+        geo = Geometry()
+        col = {p: x[:, j] for j, p in enumerate(self.parameters)}
+        mu_s = col.get("mu_s", np.full(x.shape[0], preset.mu_s))
+        mu_0 = col.get("mu_0", np.full(x.shape[0], preset.mu_0))
+        eta = col.get("eta", np.full(x.shape[0], preset.eta))
+        out = np.empty(x.shape[0], dtype=bool)
+        for k in range(x.shape[0]):
+            beta = helix_geometry(geo.r_i, eta[k], geo.pitch)[1]
+            big_l = domain_parameter(mu_s[k], mu_0[k], eta[k], geo.pitch, beta)
+            out[k] = big_l < np.cos(beta) - mu_0[k] * np.sin(beta)
+        return out

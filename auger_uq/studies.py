@@ -1,0 +1,309 @@
+"""The study kinds: what each ``kind`` of study file computes, saves and reports.
+
+Each function takes the validated :class:`~auger_uq.config.StudyConfig`, the
+output directory and the map-like callable of the run, writes
+``out_dir/NAME.nc``, figures and ``report.md`` under ``out_dir/NAME/``, and
+returns the summary (numbers only) that ``results/README.md`` quotes.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import xarray as xr
+
+from . import __version__, plots, report
+from .batch import solve_batch
+from .config import StudyConfig
+from .ensemble import DomainPredicate
+from .params import G_EARTH, Drive, soil_preset
+from .runner import (
+    inputs_of,
+    provenance_attrs,
+    save_netcdf,
+    status_counts,
+    write_text_atomic,
+    zeta_model,
+)
+from .solver import solve
+from .status import Status, flag_attrs
+from .sweeps import depth_profiles, sweep_zeta_gamma
+from .uq import (
+    NoiseModel,
+    PCESettings,
+    Provenance,
+    SobolSettings,
+    run_uq,
+    saltelli_design,
+    sobol_indices,
+)
+from .uq.evaluation import evaluate
+
+
+def _settings(config: StudyConfig) -> dict[str, Any]:
+    m = config.model
+    return {"soil": m.soil, "friction": m.friction, "gravity": m.gravity, "rpm": m.rpm,
+            "depth": m.depth, "solver": "auger_uq.batch (Radau IIA, per-sample error control)"}
+
+
+def _nominal_lines(config: StudyConfig, soil: str, gravity: float) -> tuple[np.ndarray, ...]:
+    g = np.asarray(config.gamma, dtype=float)
+    res = solve_batch(g, soil=soil, rpm=config.model.rpm, friction=config.model.friction,
+                      gravity=gravity, depth=config.model.depth)
+    return res.zeta, res.zeta_steady
+
+
+def run_uq_kind(config: StudyConfig, out_dir: Path, mapper: Callable) -> dict[str, Any]:
+    """Sobol' and PCE over the uncertain inputs and the noise, per gamma."""
+    inputs = inputs_of(config)
+    model = zeta_model(config)
+    pce = config.pce
+    ds = run_uq(
+        model, inputs, config.gamma, seed=config.seed,
+        sobol=SobolSettings(n_base=config.sobol.n_base, second_order=config.sobol.second_order,
+                            n_bootstrap=config.sobol.n_bootstrap,
+                            conf_level=config.sobol.conf_level),
+        pce=PCESettings(method=pce.method, degrees=tuple(range(1, pce.max_degree + 1)),
+                        n_samples=pce.n_samples or None, max_loo_error=pce.max_loo_error),
+        noise=NoiseModel(sigma=config.noise.sigma, form=config.noise.form)
+        if config.noise.sigma > 0 else None,
+        domain=config.domain_treatment, map=mapper, chunk_size=config.chunk_size,
+        provenance=Provenance(title=config.title, study_text=config.text,
+                              solver_settings=_settings(config),
+                              history=f"auger_uq {__version__}: study {config.name}"),
+        inside=DomainPredicate(tuple(config.inputs), config.model.soil),
+    )
+    ds.attrs["pce_quantile_domain"] = ("PCE quantiles over the prior truncated to the model's "
+                                       "domain (auger_uq.ensemble.DomainPredicate)")
+    zeta_nom, zeta_s = _nominal_lines(config, config.model.soil, config.model.gravity)
+    ds["zeta_nominal"] = ("gamma", zeta_nom,
+                          {"units": "1", "long_name": "zeta at the nominal inputs"})
+    ds["zeta_steady_nominal"] = ("gamma", zeta_s, {"units": "1", "long_name":
+                                 "steady line zeta_s at the nominal inputs (eq. prediction14)"})
+    save_netcdf(ds, out_dir / f"{config.name}.nc")
+    figs = plots.plot_uq(ds, out_dir / config.name)
+    summary = report.summarize_uq(ds)
+    summary["figures"] = [str(p.relative_to(out_dir)) for p in figs]
+    write_text_atomic(out_dir / config.name / "report.md", report.uq_report(config, ds, summary))
+    return summary
+
+
+def run_sweep_kind(config: StudyConfig, out_dir: Path, mapper: Callable) -> dict[str, Any]:
+    """zeta(gamma) for soils x rotation rates, both friction laws, steady line, noise band."""
+    ds = sweep_zeta_gamma(np.asarray(config.gamma), soils=config.soils, rpms=config.rpms,
+                          gravity=config.model.gravity, depth=config.model.depth,
+                          noise_sigma=config.noise.sigma)
+    ds.attrs.update(provenance_attrs(config, _settings(config)))
+    save_netcdf(ds, out_dir / f"{config.name}.nc")
+    figs = plots.plot_zeta_gamma(ds, out_dir / config.name)
+    figs += plots.plot_unify(ds, out_dir / config.name)
+    summary = report.summarize_sweep(ds)
+    summary["figures"] = [str(p.relative_to(out_dir)) for p in figs]
+    write_text_atomic(out_dir / config.name / "report.md",
+                      report.sweep_report(config, ds, summary))
+    return summary
+
+
+def run_transients_kind(config: StudyConfig, out_dir: Path, mapper: Callable) -> dict[str, Any]:
+    """Depth profiles at several speeds (figs. IOvel, liu-2, liu-3) and zeta against Gamma."""
+    m = config.model
+    ds = depth_profiles(m.soil, rpm=m.rpm, speeds_mm_per_min=config.speeds_mm_per_min,
+                        friction=m.friction, gravity=m.gravity, depth=m.depth)
+    sweep = sweep_zeta_gamma(np.asarray(config.gamma), soils=config.soils, rpms=(m.rpm,),
+                             gravity=m.gravity, depth=m.depth, noise_sigma=config.noise.sigma)
+    unify = sweep[["zeta", "zeta_steady", "status"]].rename(
+        {"gamma": "gamma_unify", "zeta": "unify_zeta", "zeta_steady": "unify_zeta_steady",
+         "status": "unify_status", "soil": "unify_soil"})
+    ds = xr.merge([ds, unify.isel(rpm=0, drop=True)], combine_attrs="override")
+    ds.attrs.update(provenance_attrs(config, _settings(config)))
+    save_netcdf(ds, out_dir / f"{config.name}.nc")
+    figs = plots.plot_profiles(ds, out_dir / config.name)
+    figs += plots.plot_unify(sweep, out_dir / config.name)
+    summary = report.summarize_transients(ds)
+    summary["figures"] = [str(p.relative_to(out_dir)) for p in figs]
+    write_text_atomic(out_dir / config.name / "report.md",
+                      report.transients_report(config, ds, summary))
+    return summary
+
+
+def gamma_break(gamma: np.ndarray, gap: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray]:
+    """Smallest gamma where |zeta - zeta_s| exceeds ``tol``, per sample.
+
+    Parameters
+    ----------
+    gamma : ndarray, shape (gamma,)
+        Increasing speed ratios [-].
+    gap : ndarray, shape (sample, gamma)
+        |zeta - zeta_s| [-].
+    tol : float
+        Tolerance [-].
+
+    Returns
+    -------
+    value : ndarray, shape (sample,)
+        gamma_break [-], interpolated linearly in (log gamma, gap) between the
+        last grid point within tol and the first beyond it; the grid's end when
+        the gap never exceeds tol (censored).
+    censored : ndarray of bool
+        True where the gap stays within tol over the whole grid.
+    """
+    lg = np.log(gamma)
+    over = gap > tol
+    first = np.where(over.any(axis=1), over.argmax(axis=1), -1)
+    out = np.full(gap.shape[0], gamma[-1])
+    for k, j in enumerate(first):
+        if j < 0:
+            continue
+        if j == 0:
+            out[k] = gamma[0]
+            continue
+        g0, g1 = gap[k, j - 1], gap[k, j]
+        frac = (tol - g0) / (g1 - g0) if g1 != g0 else 1.0
+        out[k] = math.exp(lg[j - 1] + frac * (lg[j] - lg[j - 1]))
+    return out, first < 0
+
+
+def depth_to_line(soil: str, gamma: float, tol: float, *, gravity: float, friction: str,
+                  rpm: float = 120.0, depth: float = 1.0) -> float:
+    """Depth [m] beyond which |zeta(h) - zeta_s| stays within ``tol`` (NaN: not by ``depth``)."""
+    preset = soil_preset(soil)
+    sol = solve(preset, Drive.from_gamma(gamma, rpm=rpm), friction=friction, gravity=gravity,
+                depth=depth, profiles=True)
+    if sol.status != Status.OK:
+        return math.nan
+    gap = np.abs(sol.profiles["zeta"] - sol.zeta_steady)
+    outside = np.flatnonzero(gap > tol)
+    if outside.size == 0:
+        return float(sol.depth[0])
+    last = outside[-1]
+    return math.nan if last == sol.depth.size - 1 else float(sol.depth[last + 1])
+
+
+def run_breakdown_kind(config: StudyConfig, out_dir: Path, mapper: Callable) -> dict[str, Any]:
+    """Where the steady line stops describing the drill: gamma_break(tol) and its sensitivity."""
+    gamma = np.asarray(config.gamma, dtype=float)
+    soils, gravities, tols = config.soils, config.gravities, config.tolerances
+    names = list(config.inputs)
+    n_base = config.sobol.n_base
+    shape = (len(soils), len(gravities), len(tols))
+    q_levels = np.array([0.05, 0.5, 0.95])
+    gb_q = np.full((*shape, 3), np.nan)
+    gb_censored = np.zeros(shape)
+    s1 = np.full((*shape, len(names)), np.nan)
+    st = np.full_like(s1, np.nan)
+    s1c = np.full_like(s1, np.nan)
+    stc = np.full_like(s1, np.nan)
+    gap_q = np.full((len(soils), len(gravities), gamma.size, 3), np.nan)
+    nominal_break = np.full(shape, np.nan)
+    n_failed = np.zeros((len(soils), len(gravities)), dtype=np.int64)
+    depth_needed = np.full((len(soils), len(gravities), len(tols), 4), np.nan)
+    depth_gammas = np.array([2.0, 4.0, 8.0, 16.0])
+    seeds = np.random.SeedSequence(config.seed).spawn(len(soils) * len(gravities))
+    for a, soil in enumerate(soils):
+        inputs = inputs_of(config, soil)
+        for b, grav in enumerate(gravities):
+            ss = seeds[a * len(gravities) + b].generate_state(2)
+            x = saltelli_design(inputs, n_base, int(ss[0]), second_order=False)
+            model = zeta_model(config, soil=soil, gravity=grav, output="gap")
+            ev = evaluate(model, x, map=mapper, chunk_size=config.chunk_size)
+            valid = ev.valid.all(axis=1)
+            n_failed[a, b] = int((~valid).sum())
+            gap_q[a, b] = np.nanquantile(np.where(ev.valid, ev.zeta, np.nan), q_levels,
+                                         axis=0).T
+            nom_gap = np.abs(np.subtract(*_nominal_lines(config, soil, grav)))
+            for c, tol in enumerate(tols):
+                gb, cens = gamma_break(gamma, np.where(ev.valid, ev.zeta, np.inf), tol)
+                gb_q[a, b, c] = np.quantile(gb[valid], q_levels)
+                gb_censored[a, b, c] = float(cens[valid].mean())
+                res = sobol_indices(np.log(gb)[:, None], inputs, n_base, second_order=False,
+                                    seed=int(ss[1]) + c, n_bootstrap=config.sobol.n_bootstrap,
+                                    conf_level=config.sobol.conf_level, valid=valid[:, None])
+                s1[a, b, c], st[a, b, c] = res.S1[0], res.ST[0]
+                s1c[a, b, c], stc[a, b, c] = res.S1_conf[0], res.ST_conf[0]
+                nominal_break[a, b, c] = gamma_break(gamma, nom_gap[None, :], tol)[0][0]
+                for d, gd in enumerate(depth_gammas):
+                    depth_needed[a, b, c, d] = depth_to_line(
+                        soil, float(gd), tol, gravity=grav, friction=config.model.friction,
+                        rpm=config.model.rpm, depth=config.model.depth)
+    dims = ("soil", "gravity", "tolerance")
+    attrs_idx = {"units": "1"}
+    ds = xr.Dataset(
+        {
+            "gamma_break_quantile": ((*dims, "quantile"), gb_q, {"units": "1", "long_name":
+                                     "quantiles of gamma_break over the input uncertainty"}),
+            "gamma_break_censored_fraction": (dims, gb_censored, {"units": "1", "long_name":
+                                              "fraction of samples within tol on the whole "
+                                              "gamma grid (gamma_break set to the grid end)"}),
+            "gamma_break_nominal": (dims, nominal_break, {"units": "1", "long_name":
+                                    "gamma_break at the nominal inputs"}),
+            "S1": ((*dims, "parameter"), s1, {**attrs_idx, "long_name":
+                   "first-order Sobol' index of log(gamma_break)"}),
+            "S1_conf": ((*dims, "parameter"), s1c, {**attrs_idx, "long_name":
+                        "half-width of the confidence interval of S1"}),
+            "ST": ((*dims, "parameter"), st, {**attrs_idx, "long_name":
+                   "total-order Sobol' index of log(gamma_break)"}),
+            "ST_conf": ((*dims, "parameter"), stc, {**attrs_idx, "long_name":
+                        "half-width of the confidence interval of ST"}),
+            "gap_quantile": (("soil", "gravity", "gamma", "quantile"), gap_q,
+                             {"units": "1", "long_name": "quantiles of |zeta - zeta_s| over "
+                              "the input uncertainty"}),
+            "depth_to_line": ((*dims, "depth_gamma"), depth_needed,
+                              {"units": "m", "long_name": "depth beyond which |zeta(h) - "
+                               "zeta_s| stays within tol, nominal inputs (NaN: not by H)"}),
+            "n_failed": (("soil", "gravity"), n_failed, {"units": "1", "long_name":
+                         "design rows outside the model's domain or failed (any gamma)"}),
+            "n_evaluations": ((), int(len(soils) * len(gravities) * x.shape[0] * gamma.size),
+                              {"units": "1", "long_name": "model solves (sample x gamma)"}),
+        },
+        coords={
+            "soil": ("soil", list(soils), {"long_name": "soil preset"}),
+            "gravity": ("gravity", np.asarray(gravities), {"units": "m s-2",
+                        "long_name": "gravitational acceleration"}),
+            "tolerance": ("tolerance", np.asarray(tols), {"units": "1", "long_name":
+                          "tolerance on |zeta - zeta_s|"}),
+            "quantile": ("quantile", q_levels, {"units": "1", "long_name": "probability level"}),
+            "parameter": ("parameter", names, {"units": "1", "long_name": "uncertain input"}),
+            "gamma": ("gamma", gamma, {"units": "1", "long_name": "speed ratio"}),
+            "depth_gamma": ("depth_gamma", depth_gammas, {"units": "1", "long_name":
+                            "speed ratio of the depth_to_line runs"}),
+        },
+    )
+    ds.attrs.update(provenance_attrs(config, _settings(config)))
+    ds.attrs["domain_treatment"] = ("design rows with any failed gamma are excluded; Sobol' "
+                                    "indices use complete Saltelli blocks only")
+    save_netcdf(ds, out_dir / f"{config.name}.nc")
+    figs = plots.plot_breakdown(ds, out_dir / config.name)
+    summary = report.summarize_breakdown(ds)
+    summary["figures"] = [str(p.relative_to(out_dir)) for p in figs]
+    write_text_atomic(out_dir / config.name / "report.md",
+                      report.breakdown_report(config, ds, summary))
+    return summary
+
+
+def run_tradeoffs_kind(config: StudyConfig, out_dir: Path, mapper: Callable) -> dict[str, Any]:
+    """Speed against accuracy charts and the ladder of models (see :mod:`auger_uq.tradeoffs`)."""
+    from .tradeoffs import run_tradeoffs
+
+    res = run_tradeoffs(out_dir / config.name, seed=config.seed, accuracy=config.accuracy,
+                        quick=config.quick)
+    summary = dict(res.get("summary", {}))
+    summary["figures"] = [str(Path(p).relative_to(out_dir)) for p in res.get("figures", [])]
+    captions = res.get("captions", {})
+    write_text_atomic(out_dir / config.name / "report.md",
+                      report.tradeoffs_report(config, captions, summary))
+    return summary
+
+
+KINDS: dict[str, Callable[[StudyConfig, Path, Callable], dict[str, Any]]] = {
+    "uq": run_uq_kind,
+    "sweep": run_sweep_kind,
+    "transients": run_transients_kind,
+    "breakdown": run_breakdown_kind,
+    "tradeoffs": run_tradeoffs_kind,
+}
+
+__all__ = ["KINDS", "depth_to_line", "gamma_break", "G_EARTH", "flag_attrs", "status_counts"]
