@@ -7,10 +7,16 @@ solutions are memoised for the session by their arguments.
 
 from __future__ import annotations
 
-from functools import cache
+import os
 
-from auger_uq.params import SOIL_I, SOIL_II, Drive, Soil
-from auger_uq.solver import Solution, SolverOptions, solve
+# OpenBLAS's own threads fight for the two cores when the tests run beside other
+# work, making the PCE's small solves ~100x slower; one thread is plenty here.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+from functools import cache  # noqa: E402
+
+from auger_uq.params import SOIL_I, SOIL_II, Drive, Soil  # noqa: E402
+from auger_uq.solver import Solution, SolverOptions, solve  # noqa: E402
 
 SOILS = {"I": SOIL_I, "II": SOIL_II}
 

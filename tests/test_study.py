@@ -1,0 +1,129 @@
+"""Study files, the runner and the CLI's `run`: outputs, provenance, bad input."""
+
+from __future__ import annotations
+
+import hashlib
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from auger_uq.config import StudyError, load_study, parse_study
+from auger_uq.runner import run_study
+from auger_uq.uq import load_dataset
+
+ROOT = Path(__file__).resolve().parents[1]
+
+TINY = """
+[study]
+name = "tiny"
+kind = "uq"
+seed = 3
+[model]
+soil = "I"
+friction = "constant"
+[gamma]
+values = [2.0, 8.0]
+[sobol]
+n_base = 16
+second_order = false
+n_bootstrap = 20
+[pce]
+max_degree = 2
+"""
+
+
+def _cli(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "auger_uq.cli", *args], capture_output=True,
+                          text=True, cwd=ROOT)
+
+
+def test_every_committed_study_file_is_valid() -> None:
+    files = sorted((ROOT / "studies").glob("*.toml"))
+    assert files, "no study files"
+    for f in files:
+        cfg = load_study(f)
+        assert cfg.name == f.stem
+        assert cfg.sha256 == hashlib.sha256(f.read_bytes()).hexdigest()
+
+
+def test_tiny_uq_study_writes_a_reproducible_dataset(tmp_path) -> None:
+    path = tmp_path / "tiny.toml"
+    path.write_text(TINY)
+    cfg = load_study(path)
+    s1 = run_study(cfg, tmp_path / "a", progress=False)
+    s2 = run_study(cfg, tmp_path / "b", progress=False)
+    a = load_dataset(tmp_path / "a" / "tiny.nc")
+    b = load_dataset(tmp_path / "b" / "tiny.nc")
+    xr.testing.assert_identical(a, b)  # same seed -> bit-identical
+    assert a.attrs["study_sha256"] == hashlib.sha256(TINY.encode()).hexdigest()
+    assert a.attrs["study_text"] == TINY and a.attrs["seed"] == 3
+    assert a.attrs["Conventions"] == "CF-1.10"
+    for f in ("report.md", "summary.json", "sobol_indices.png", "zeta_bands.png"):
+        assert (tmp_path / "a" / "tiny" / f).stat().st_size > 0
+    assert (tmp_path / "a" / "README.md").read_text().count("## tiny") == 1
+    # Soil-I's default box lies inside the domain (MODEL_NOTES): nothing fails.
+    assert int(a.n_failed.sum()) == 0 and s1["valid_fraction_min"] == 1.0
+    # Saltelli design of 4 inputs + noise, no second order: N (k + 2) rows.
+    assert int(a.n_evaluations.sel(uq_method="sobol")) == 16 * (5 + 2)
+    # The noise reuse: AB_noise differs from A only in the noise column, so one solve
+    # serves both (N saved without second order; BA_noise = B saves N more with it).
+    assert int(a.n_solves.sel(uq_method="sobol")) == 16 * (5 + 2) - 16
+    assert s1["ranking_model_only"] == s2["ranking_model_only"]
+    # zeta at the nominal inputs is the deterministic solver's.
+    from auger_uq.batch import solve_batch
+
+    ref = solve_batch([2.0, 8.0], soil="I", friction="constant").zeta
+    np.testing.assert_array_equal(a.zeta_nominal.values, ref)
+
+
+@pytest.mark.parametrize(
+    ("text", "needle"),
+    [
+        ("[study]\nname='x'\nkind='uq'\n[sobol]\nn_base=100\n", "n_base: must be a power of two"),
+        ("[study]\nname='x'\nkind='uq'\n[model]\nsoil='III'\n", "soil: must be one of"),
+        ("[study]\nname='x'\nkind='uq'\n[model]\ncolour='red'\n", "colour: unknown key"),
+        ("[study]\nname='x'\nkind='nope'\n", "kind: must be one of"),
+        ("[study]\nname='x'\nkind='uq'\n[gamma]\nvalues=[0.5, 2]\n", "values: must be"),
+        ("[study]\nname='x'\nkind='uq'\n[gamma]\nmin=5\nmax=2\nn=4\n", "max: must be > min"),
+        ("[study]\nkind='uq'\n", "name: missing"),
+        ("[study]\nname='x'\nkind='uq'\n[extra]\n", "[extra]: unknown table"),
+        ("[study]\nname='x'\nkind='uq'\n[model]\ngravity=-1\n", "gravity: must be > 0"),
+        ("[study]\nname='x'\nkind='uq'\n[model]\nrpm='fast'\n", "rpm: must be > 0"),
+    ],
+)
+def test_bad_study_files_name_the_key(text: str, needle: str) -> None:
+    import tomllib
+
+    with pytest.raises(StudyError) as err:
+        parse_study(tomllib.loads(text), path="bad.toml")
+    msg = str(err.value)
+    assert needle in msg and msg.startswith("bad.toml: ") and "\n" not in msg
+
+
+def test_cli_run_bad_file_is_one_line_exit_2(tmp_path) -> None:
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[study]\nname = 'bad'\nkind = 'uq'\n[sobol]\nn_base = 3\n")
+    for args in (("run", str(bad)), ("run", str(tmp_path / "missing.toml")),
+                 ("run", str(bad).replace(".toml", ".tom"))):
+        r = _cli(*args, "--out", str(tmp_path / "out"))
+        assert r.returncode == 2
+        assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    malformed = tmp_path / "m.toml"
+    malformed.write_text("[study\nname=")
+    r = _cli("run", str(malformed), "--out", str(tmp_path / "out"))
+    assert r.returncode == 2 and "malformed TOML" in r.stderr
+    assert not (tmp_path / "out").exists() or not any((tmp_path / "out").glob("*.nc"))
+
+
+def test_cli_run_unwritable_output(tmp_path) -> None:
+    path = tmp_path / "tiny.toml"
+    path.write_text(TINY)
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    r = _cli("run", str(path), "--out", str(blocker / "sub"))
+    assert r.returncode == 2 and "cannot write" in r.stderr
+    assert "Traceback" not in r.stderr
