@@ -33,6 +33,8 @@ class ModelConfig:
     """[model]: the deterministic model every sample runs."""
 
     soil: str = "II"
+    soils: tuple[str, ...] = ()
+    """uq kind: run the study for each of these soils into one dataset (a ``soil`` dim)."""
     friction: str = "mu_i"
     gravity: float = 9.81
     rpm: float = 120.0
@@ -110,6 +112,8 @@ _TABLES: dict[str, dict[str, tuple]] = {
     },
     "model": {
         "soil": (str, lambda v: v in SOIL_NAMES, f"one of {list(SOIL_NAMES)}"),
+        "soils": (list, lambda v: len(v) > 0 and all(x in SOIL_NAMES for x in v)
+                  and len(set(v)) == len(v), f"a list of distinct names from {list(SOIL_NAMES)}"),
         "friction": (str, lambda v: v in FRICTION_LAWS, f"one of {list(FRICTION_LAWS)}"),
         "gravity": (float, lambda v: v > 0, "> 0 m/s^2"),
         "rpm": (float, lambda v: v > 0, "> 0 rev/min"),
@@ -251,7 +255,8 @@ def parse_study(data: Mapping[str, Any], *, path: str = "<study>", text: str = "
         "name": study["name"], "kind": study["kind"], "title": study.get("title", study["name"]),
         "seed": study.get("seed", 0), "path": path, "text": text,
         "sha256": hashlib.sha256(text.encode()).hexdigest(),
-        "model": ModelConfig(**t["model"]),
+        "model": ModelConfig(**{k: (tuple(v) if k == "soils" else v)
+                                for k, v in t["model"].items()}),
         "noise": _make(NoiseConfig, t["noise"]),
         "sobol": _make(SobolConfig, t["sobol"]),
         "pce": _make(PCEConfig, t["pce"]),

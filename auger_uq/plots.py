@@ -84,7 +84,7 @@ def plot_unify(ds: xr.Dataset, out_dir: Path) -> list[Path]:
     return [_save(fig, out_dir / "unify.png")]
 
 
-def plot_uq(ds: xr.Dataset, out_dir: Path) -> list[Path]:
+def plot_uq(ds: xr.Dataset, out_dir: Path, suffix: str = "") -> list[Path]:
     """S1/ST bands against gamma, zeta bands, and the PCE's LOO error."""
     plt = _plt()
     paths = []
@@ -112,7 +112,7 @@ def plot_uq(ds: xr.Dataset, out_dir: Path) -> list[Path]:
                 ax.set_xlabel("speed ratio gamma")
     axes[0, 0].legend(fontsize=8)
     fig.tight_layout()
-    paths.append(_save(fig, out_dir / "sobol_indices.png"))
+    paths.append(_save(fig, out_dir / f"sobol_indices{suffix}.png"))
 
     fig, ax = plt.subplots(figsize=(6.5, 4.5))
     q = ds.zeta_quantile.sel(uq_method="pce")
@@ -132,7 +132,7 @@ def plot_uq(ds: xr.Dataset, out_dir: Path) -> list[Path]:
     ax.set_xlabel("speed ratio gamma")
     ax.set_ylabel("sampling efficiency zeta")
     ax.legend(fontsize=7)
-    paths.append(_save(fig, out_dir / "zeta_bands.png"))
+    paths.append(_save(fig, out_dir / f"zeta_bands{suffix}.png"))
 
     fig, ax = plt.subplots(figsize=(5.5, 3.8))
     for noise in ds.with_noise.values:
@@ -144,7 +144,7 @@ def plot_uq(ds: xr.Dataset, out_dir: Path) -> list[Path]:
     ax.set_xlabel("speed ratio gamma")
     ax.set_ylabel("relative LOO error of the PCE")
     ax.legend(fontsize=8)
-    paths.append(_save(fig, out_dir / "pce_loo_error.png"))
+    paths.append(_save(fig, out_dir / f"pce_loo_error{suffix}.png"))
     return paths
 
 

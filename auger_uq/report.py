@@ -80,12 +80,13 @@ def summarize_uq(ds: xr.Dataset) -> dict[str, Any]:
     return out
 
 
-def uq_report(config: StudyConfig, ds: xr.Dataset, s: dict[str, Any]) -> str:
-    """Markdown report of a UQ study."""
+def uq_report(config: StudyConfig, ds: xr.Dataset, s: dict[str, Any],
+              soil: str | None = None) -> str:
+    """Markdown report of a UQ study (of one soil)."""
     gamma = ds.gamma.values
     params = [str(p) for p in ds.parameter.values]
     lines = [f"# {config.title}", "",
-             f"Study `{config.name}` (kind `uq`), soil {config.model.soil}, friction "
+             f"Study `{config.name}` (kind `uq`), soil {soil or config.model.soil}, friction "
              f"{config.model.friction}, g = {config.model.gravity} m/s^2, "
              f"{config.model.rpm:g} rpm, H = {config.model.depth} m, seed {config.seed}.",
              f"Saltelli N = {config.sobol.n_base} ({s['n_evaluations']['sobol']} design rows, "
@@ -303,7 +304,11 @@ def write_results_readme(out_dir: str | Path) -> Path:
 def _findings(s: dict[str, Any]) -> list[str]:
     kind = s.get("kind")
     out = []
-    if kind == "uq":
+    if kind == "uq" and "by_soil" in s:
+        for soil, part in s["by_soil"].items():
+            out.append(f"- **Soil-{soil}**")
+            out += ["  " + line for line in _findings({**part, "kind": "uq"})]
+    elif kind == "uq":
         for band, r in s["ranking_model_only"].items():
             out.append(f"- {band}: " + " > ".join(f"{p} (ST {v})" for p, v in r))
         if "noise_ST_by_gamma" in s:

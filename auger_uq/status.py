@@ -38,9 +38,11 @@ STATUS_MEANINGS: dict[int, str] = {int(s): s.name.lower() for s in Status}
 
 def flag_attrs() -> dict[str, object]:
     """CF ``flag_values`` / ``flag_meanings`` attributes for a status variable."""
+    import numpy as np
+
     codes = sorted(STATUS_MEANINGS)
     return {
-        "flag_values": codes,
+        "flag_values": np.array(codes, dtype=np.int64),
         "flag_meanings": " ".join(STATUS_MEANINGS[c] for c in codes),
         "long_name": "model evaluation status",
         "units": "1",

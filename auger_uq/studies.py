@@ -57,13 +57,12 @@ def _nominal_lines(config: StudyConfig, soil: str, gravity: float) -> tuple[np.n
     return res.zeta, res.zeta_steady
 
 
-def run_uq_kind(config: StudyConfig, out_dir: Path, mapper: Callable) -> dict[str, Any]:
-    """Sobol' and PCE over the uncertain inputs and the noise, per gamma."""
-    inputs = inputs_of(config)
-    model = zeta_model(config)
+def _uq_one_soil(config: StudyConfig, soil: str, mapper: Callable, seed: int) -> xr.Dataset:
+    inputs = inputs_of(config, soil)
+    model = zeta_model(config, soil=soil)
     pce = config.pce
     ds = run_uq(
-        model, inputs, config.gamma, seed=config.seed,
+        model, inputs, config.gamma, seed=seed,
         sobol=SobolSettings(n_base=config.sobol.n_base, second_order=config.sobol.second_order,
                             n_bootstrap=config.sobol.n_bootstrap,
                             conf_level=config.sobol.conf_level),
@@ -73,22 +72,46 @@ def run_uq_kind(config: StudyConfig, out_dir: Path, mapper: Callable) -> dict[st
         if config.noise.sigma > 0 else None,
         domain=config.domain_treatment, map=mapper, chunk_size=config.chunk_size,
         provenance=Provenance(title=config.title, study_text=config.text,
-                              solver_settings=_settings(config),
+                              solver_settings={**_settings(config), "soil": soil},
                               history=f"auger_uq {__version__}: study {config.name}"),
-        inside=DomainPredicate(tuple(config.inputs), config.model.soil),
+        inside=DomainPredicate(tuple(config.inputs), soil),
     )
     ds.attrs["pce_quantile_domain"] = ("PCE quantiles over the prior truncated to the model's "
                                        "domain (auger_uq.ensemble.DomainPredicate)")
-    zeta_nom, zeta_s = _nominal_lines(config, config.model.soil, config.model.gravity)
+    zeta_nom, zeta_s = _nominal_lines(config, soil, config.model.gravity)
     ds["zeta_nominal"] = ("gamma", zeta_nom,
                           {"units": "1", "long_name": "zeta at the nominal inputs"})
     ds["zeta_steady_nominal"] = ("gamma", zeta_s, {"units": "1", "long_name":
                                  "steady line zeta_s at the nominal inputs (eq. prediction14)"})
-    save_netcdf(ds, out_dir / f"{config.name}.nc")
-    figs = plots.plot_uq(ds, out_dir / config.name)
-    summary = report.summarize_uq(ds)
+    return ds
+
+
+def run_uq_kind(config: StudyConfig, out_dir: Path, mapper: Callable) -> dict[str, Any]:
+    """Sobol' and PCE over the uncertain inputs and the noise, per gamma (and per soil)."""
+    soils = config.model.soils or (config.model.soil,)
+    if len(soils) == 1:
+        ds = _uq_one_soil(config, soils[0], mapper, config.seed)
+        save_netcdf(ds, out_dir / f"{config.name}.nc")
+        figs = plots.plot_uq(ds, out_dir / config.name)
+        summary = report.summarize_uq(ds)
+        text = report.uq_report(config, ds, summary)
+    else:
+        seeds = np.random.SeedSequence(config.seed).generate_state(len(soils))
+        parts = [_uq_one_soil(config, s, mapper, int(sd)) for s, sd in
+                 zip(soils, seeds, strict=True)]
+        figs, summary, texts = [], {"by_soil": {}}, []
+        for soil, part in zip(soils, parts, strict=True):
+            figs += plots.plot_uq(part, out_dir / config.name, suffix=f"_soil_{soil}")
+            summary["by_soil"][soil] = report.summarize_uq(part)
+            texts.append(report.uq_report(config, part, summary["by_soil"][soil],
+                                          soil=soil))
+        ds = xr.concat(parts, dim=xr.DataArray(list(soils), dims="soil", name="soil",
+                                               attrs={"long_name": "soil preset"}),
+                       combine_attrs="drop_conflicts", data_vars="all")
+        save_netcdf(ds, out_dir / f"{config.name}.nc")
+        text = "\n\n".join(texts)
     summary["figures"] = [str(p.relative_to(out_dir)) for p in figs]
-    write_text_atomic(out_dir / config.name / "report.md", report.uq_report(config, ds, summary))
+    write_text_atomic(out_dir / config.name / "report.md", text)
     return summary
 
 

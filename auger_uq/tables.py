@@ -125,6 +125,7 @@ def _write_atomic(path: Path, columns: list[str], rows: list[dict]) -> None:
             w = csv.DictWriter(fh, fieldnames=columns)
             w.writeheader()
             w.writerows(rows)
+        os.chmod(tmp, 0o644)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
