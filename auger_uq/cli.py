@@ -113,17 +113,25 @@ def _add_run_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         "run",
         help="run study files (TOML) and write datasets, figures and reports",
         description="Run each study file: DIR/NAME.nc, DIR/NAME/*.png, DIR/NAME/report.md, "
-        "and DIR/README.md rebuilt from every study's summary.",
+        "and DIR/README.md rebuilt from every study's summary. Model evaluations are "
+        "checkpointed chunk by chunk under DIR/.checkpoints/NAME/ (removed on success); "
+        "--resume reuses them after an interruption.",
     )
     p.add_argument("studies", nargs="+", metavar="STUDY.toml", help="study file(s)")
     p.add_argument("--out", default="results", metavar="DIR",
                    help="output directory (default results/)")
     p.add_argument("--workers", type=int, default=None, metavar="N",
-                   help="local worker processes (default: the study's [run] workers, else 0 = "
-                   "in-process)")
+                   help="local worker processes, 0 to 256 (default: the study's [run] workers, "
+                   "else 0 = in-process)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                   help="address of an existing dask.distributed scheduler, e.g. "
-                   "tcp://10.0.0.5:8786")
+                   help="address of a running dask.distributed scheduler, e.g. "
+                   "tcp://10.0.0.5:8786 (default: the study's [run] scheduler)")
+    p.add_argument("--chunk-size", dest="chunk_size", type=int, default=None, metavar="ROWS",
+                   help="design rows per model call, 1 to 100000 (default: the study's [run] "
+                   "chunk_size, else 64)")
+    p.add_argument("--resume", action="store_true",
+                   help="reuse the chunks checkpointed by an interrupted run of the same study "
+                   "into the same DIR; only the others are evaluated")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(handler=cmd_run)
     return p
@@ -131,20 +139,39 @@ def _add_run_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
 
 def cmd_run(args: argparse.Namespace) -> int:
     """Handler of ``auger-uq run``: validate every study file first, then run them."""
+    import dataclasses
     import time
 
     from .config import load_study
-    from .runner import run_study
+    from .runner import check_study, run_study
 
-    if args.workers is not None and args.workers < 0:
-        raise InputError(f"--workers must be >= 0, got {args.workers}")
+    if args.workers is not None and not 0 <= args.workers <= 256:
+        raise InputError(f"--workers: must be an integer in [0, 256], got {args.workers}")
+    if args.chunk_size is not None and not 1 <= args.chunk_size <= 100_000:
+        raise InputError(f"--chunk-size: must be an integer in [1, 100000], got "
+                         f"{args.chunk_size}")
+    if args.scheduler is not None and not args.scheduler.strip():
+        raise InputError("--scheduler: must be a dask.distributed scheduler address such as "
+                         "tcp://10.0.0.5:8786, got ''")
     configs = [load_study(path) for path in args.studies]
+    if args.chunk_size is not None:
+        configs = [dataclasses.replace(c, chunk_size=args.chunk_size) for c in configs]
+    names = [c.name for c in configs]
+    for config in configs:
+        if names.count(config.name) > 1:
+            raise InputError(f"{config.path}: [study] name: {config.name!r} is the name of "
+                             "another study of this run (valid: distinct names, one output each)")
+        check_study(config)
     for config in configs:
         t0 = time.perf_counter()
-        run_study(config, args.out, progress=False if args.no_progress else None,
-                  workers=args.workers, scheduler=args.scheduler)
+        summary = run_study(config, args.out, progress=False if args.no_progress else None,
+                            workers=args.workers, scheduler=args.scheduler, resume=args.resume)
+        chunks = ""
+        if "chunks_evaluated" in summary:
+            chunks = (f"; {summary['chunks_evaluated']} chunks evaluated, "
+                      f"{summary['chunks_from_checkpoint']} from checkpoints")
         print(f"{config.name}: {args.out}/{config.name}.nc, {args.out}/{config.name}/ "
-              f"({time.perf_counter() - t0:.1f} s)")
+              f"({time.perf_counter() - t0:.1f} s{chunks})")
     return 0
 
 

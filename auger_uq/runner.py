@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import builtins
 import json
+import math
 import os
 import tempfile
 import time
@@ -90,33 +91,130 @@ def provenance_attrs(config: StudyConfig, settings: dict[str, Any]) -> dict[str,
     return attrs
 
 
+SCHEDULER_VALID = "a dask.distributed scheduler address such as tcp://10.0.0.5:8786"
+
+
+def connect_dask(address: str, where: str = "--scheduler"):
+    """A :class:`distributed.Client` of the scheduler at ``address``; bad input otherwise.
+
+    The workers must run the same auger_uq, numpy and numba as this process, or the
+    dataset could differ from an in-process run; a mismatch is refused.
+
+    Parameters
+    ----------
+    address : str
+        Scheduler address, e.g. ``tcp://10.0.0.5:8786``.
+    where : str
+        Names the setting in error messages (the option, or ``FILE: [run] scheduler``).
+
+    Raises
+    ------
+    InputError
+        One line: malformed address, scheduler not reachable within
+        ``distributed.comm.timeouts.connect`` (30 s by default), workers that
+        cannot import auger_uq or run other versions of it, numpy or numba.
+    """
+    from distributed import Client
+
+    from .config import StudyError
+
+    try:
+        client = Client(address, set_as_default=False)
+    except ValueError as err:
+        raise StudyError(f"{where}: {str(err).splitlines()[0]} (valid: {SCHEDULER_VALID}), "
+                         f"got {address!r}") from None
+    except (OSError, TimeoutError) as err:
+        first = str(err).splitlines()[0] if str(err) else type(err).__name__
+        raise StudyError(f"{where}: cannot connect to {address!r}: {first}") from None
+    mine = _versions()
+    try:
+        theirs = client.run(_versions)
+    except Exception as err:  # noqa: BLE001 - e.g. auger_uq missing on a worker
+        client.close()
+        first = str(err).splitlines()[0] if str(err) else type(err).__name__
+        raise StudyError(f"{where}: the workers of {address!r} cannot run auger_uq "
+                         f"({type(err).__name__}: {first}); install it on every worker") from None
+    for worker, versions in sorted(theirs.items()):
+        if versions != mine:
+            client.close()
+            diff = ", ".join(f"{k} {versions.get(k)} (here {v})" for k, v in mine.items()
+                             if versions.get(k) != v)
+            raise StudyError(f"{where}: worker {worker} of {address!r} runs {diff}; install "
+                             "the same versions on every worker")
+    return client
+
+
+def _versions() -> dict[str, str]:
+    from importlib.metadata import version
+
+    return {p: version(p) for p in ("auger_uq", "numpy", "numba")}
+
+
+def dask_map(client, window: int | None = None) -> Callable[..., Iterable]:
+    """``map(func, chunks)`` on a Dask cluster, streaming, results in order.
+
+    At most ``window`` chunks are in flight (default: four per worker thread of
+    the cluster now, at least 16): a chunk is submitted as soon as the oldest
+    result has been handed on, so neither the client nor the cluster holds the
+    whole design, and results are released as soon as they are consumed. A
+    generator left early (an error, Ctrl-C) cancels what it had submitted.
+    """
+
+    def mapped(func, chunks):
+        from collections import deque
+
+        size = window or max(16, 4 * sum(client.nthreads().values()))
+        pending: deque = deque()
+        try:
+            for chunk in chunks:
+                pending.append(client.submit(func, chunk, pure=False))
+                if len(pending) >= size:
+                    yield pending.popleft().result()
+            while pending:
+                yield pending.popleft().result()
+        finally:
+            for fut in pending:
+                fut.cancel()
+
+    return mapped
+
+
 def make_map(config: StudyConfig, workers: int | None = None, scheduler: str | None = None):
     """The map-like callable of the run: in-process, local processes, or a Dask cluster.
+
+    Parameters
+    ----------
+    config : StudyConfig
+        Its ``[run]`` workers and scheduler are the defaults.
+    workers : int, optional
+        Local worker processes (0 or 1: in-process).
+    scheduler : str, optional
+        Address of a running dask.distributed scheduler; wins over ``workers``.
 
     Returns
     -------
     map, closer
         ``closer()`` shuts the pool or client down.
     """
+    if scheduler is None and config.scheduler:
+        scheduler, where = config.scheduler, f"{config.path}: [run] scheduler"
+    else:
+        where = "--scheduler"
     workers = config.workers if workers is None else workers
-    scheduler = config.scheduler if scheduler is None else scheduler
     if scheduler:
-        from distributed import Client
-
-        client = Client(scheduler)
-
-        def dask_map(func, chunks):
-            futures = client.map(func, list(chunks), pure=False)
-            for fut in futures:
-                yield fut.result()
-
-        return dask_map, client.close
+        client = connect_dask(scheduler, where)
+        return dask_map(client), client.close
     if workers and workers > 1:
         from concurrent.futures import ProcessPoolExecutor
 
         pool = ProcessPoolExecutor(max_workers=workers)
-        return pool.map, pool.shutdown
+        return pool.map, (lambda: pool.shutdown(wait=True, cancel_futures=True))
     return builtins.map, (lambda: None)
+
+
+def checkpoint_dir(config: StudyConfig, out_dir: str | Path) -> Path:
+    """Where the chunk checkpoints of a run go: ``out_dir/.checkpoints/NAME``."""
+    return Path(out_dir) / ".checkpoints" / config.name
 
 
 def run_study(
@@ -126,6 +224,7 @@ def run_study(
     progress: bool | None = None,
     workers: int | None = None,
     scheduler: str | None = None,
+    resume: bool = False,
 ) -> dict[str, Any]:
     """Run one study and write its outputs.
 
@@ -140,38 +239,125 @@ def run_study(
         Progress bar: None shows it only on a terminal.
     workers, scheduler : optional
         Override the study's ``[run]`` backend.
+    resume : bool
+        Reuse the chunks checkpointed under ``out_dir/.checkpoints/NAME/`` by an
+        interrupted run (see :mod:`auger_uq.checkpoint`); False evaluates every
+        chunk. The checkpoints are removed once every output is written.
 
     Returns
     -------
     dict
-        The summary written to ``summary.json``.
-    """
-    out_dir = Path(out_dir)
-    try:
-        (out_dir / config.name).mkdir(parents=True, exist_ok=True)
-        probe = out_dir / config.name / ".write_test"
-        probe.write_text("")
-        probe.unlink()
-    except OSError as err:
-        raise InputError(f"--out: cannot write to {out_dir}: {err.strerror}") from None
-    from . import studies
+        The summary written to ``summary.json``; ``chunks_evaluated`` and
+        ``chunks_from_checkpoint`` count the model calls made and skipped.
 
+    Raises
+    ------
+    InputError
+        Bad study (:func:`check_study`), unwritable ``out_dir``, unreachable
+        scheduler; nothing is written then.
+    """
+    from . import studies
+    from .checkpoint import ChunkCheckpoint
+
+    check_study(config)
+    out_dir = Path(out_dir)
     t0 = time.perf_counter()
     mapper, close = make_map(config, workers, scheduler)
     try:
+        _check_writable(out_dir / config.name)
+        checkpoint = ChunkCheckpoint(checkpoint_dir(config, out_dir), mapper, resume=resume)
         summary = studies.KINDS[config.kind](config, out_dir, _progress_map(
-            mapper, config.name, progress))
+            checkpoint, config.name, progress))
     finally:
         close()
     summary["run_seconds"] = round(time.perf_counter() - t0, 1)
     summary["study"] = config.name
     summary["kind"] = config.kind
+    if checkpoint.evaluated or checkpoint.reused:
+        summary["chunks_evaluated"] = checkpoint.evaluated
+        summary["chunks_from_checkpoint"] = checkpoint.reused
     write_text_atomic(out_dir / config.name / "summary.json",
                       json.dumps(summary, indent=1, sort_keys=True, default=_json_default))
     from .report import write_results_readme
 
     write_results_readme(out_dir)
+    checkpoint.remove()
     return summary
+
+
+def _check_writable(directory: Path) -> None:
+    """Create ``directory`` and write a probe file in it; InputError naming --out otherwise."""
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(prefix=".write_test.", suffix=".tmp", dir=directory)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as err:
+        raise InputError(f"--out: cannot write to {directory.parent}: "
+                         f"{err.strerror or err}") from None
+
+
+def _input_ranges(soil: str) -> dict[str, tuple[float, float, bool, str]]:
+    """Valid range of each uncertain input: (low, high, high included, text); low excluded."""
+    from .params import Geometry, soil_preset
+
+    s = soil_preset(soil)
+    a = Geometry().groove_depth
+    return {
+        "mu_s": (0.0, s.mu_2, True, f"(0, {s.mu_2:g}] (mu_s <= mu_2 of Soil-{soil})"),
+        "mu_0": (0.0, math.inf, False, "(0, inf)"),
+        "eta": (0.0, a, False, f"(0, {a:g}) m (the groove depth)"),
+        "I_0": (0.0, math.inf, False, "(0, inf)"),
+    }
+
+
+def study_soils(config: StudyConfig) -> tuple[str, ...]:
+    """The soils whose priors a study samples (uq: [model] soils or soil; breakdown: [sweep])."""
+    if config.kind == "uq":
+        return config.model.soils or (config.model.soil,)
+    if config.kind == "breakdown":
+        return tuple(dict.fromkeys(config.soils))
+    return ()
+
+
+def check_study(config: StudyConfig) -> None:
+    """Checks of a study that need the model: the [priors] tables, before anything runs.
+
+    Every prior must build (known ``dist``, its keys, ``lower < upper``, nominal in the
+    support) and its support must lie in the input's valid range for each soil the
+    study samples (mu_s in (0, mu_2], mu_0 > 0, eta in (0, groove depth), I_0 > 0),
+    so that no sample is invalid by construction. Samples outside the model's
+    *domain* are not an error: they get a status (see :mod:`auger_uq.uq.domain`).
+
+    Raises
+    ------
+    StudyError
+        ``FILE: [priors.NAME] ...`` naming the key and the valid range.
+    """
+    from .config import StudyError
+
+    where = config.path
+    for name, table in config.priors.items():
+        if not isinstance(table, dict):
+            raise StudyError(f"{where}: [priors] {name}: must be a table such as "
+                             f"{{dist = \"uniform\", lower = ..., upper = ...}}, got {table!r}")
+    for soil in study_soils(config):
+        try:
+            inputs = inputs_of(config, soil)
+        except InputError as err:
+            raise StudyError(f"{where}: {str(err).splitlines()[0]}") from None
+        except (TypeError, ValueError) as err:  # a value of the wrong type deep in a table
+            raise StudyError(f"{where}: [priors] {str(err).splitlines()[0]}") from None
+        ranges = _input_ranges(soil)
+        for item in inputs:
+            if item.name not in config.priors or item.name not in ranges:
+                continue
+            lo, hi = item.distribution.support
+            low, high, closed, valid = ranges[item.name]
+            if not (lo > low and (hi <= high if closed else hi < high)):
+                raise StudyError(
+                    f"{where}: [priors.{item.name}] support [{lo:g}, {hi:g}] of "
+                    f"{item.distribution!r}: must lie in {valid}")
 
 
 def _json_default(obj: Any) -> Any:
