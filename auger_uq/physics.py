@@ -349,10 +349,11 @@ def model_state(
     u_s = streamwise_velocity(u_i, v, omega, rbar, beta, s_i, s_o)
     u_xi = normal_velocity(omega, rbar, beta, v)
     theta = math.atan2(u_xi, u_s)
-    c_theta = math.cos(theta) + mu_0 * math.sin(theta)
+    speed = math.sqrt(u_s * u_s + u_xi * u_xi)
+    # cos(theta) = u_s/|u|, sin(theta) = u_xi/|u| (theta = atan2(u_xi, u_s))
+    c_theta = (u_s + mu_0 * u_xi) / speed
     u_h = u_xi * sb - u_s * cb
     p_c = rho * eta * u_h * u_h / rbar
-    speed = math.sqrt(u_s * u_s + u_xi * u_xi)
     length = h / sb
     h_i = h - x
     # R(P) = P a0 - h_i [rho S_o (h g + v u_s / sin b) - Fr(P)] - (h / sin b) C2'

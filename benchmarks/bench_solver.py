@@ -1,0 +1,273 @@
+"""Batch solver against the plain per-sample scipy loop: speed, accuracy, scaling, memory.
+
+Run::
+
+    .venv/bin/python benchmarks/bench_solver.py            # full benchmark (~5 min)
+    .venv/bin/python benchmarks/bench_solver.py --memory   # also peak memory for 1e6 samples
+
+The 1000 accuracy samples follow issue 3: mu_s, mu_0, I_0 within +-20 % of a preset,
+eta within 0.5x-1.5x, gamma log-uniform in [1.5, 100], soil I or II at random, both
+friction laws. mu_2 is scaled with mu_s (mu_2 / mu_s kept at the preset's ratio) so that
+mu_2 >= mu_s holds. The reference is the plain solver at rtol 1e-10 (cached in
+``benchmarks/reference_zeta.npz``; ``--recompute`` rebuilds it). Only samples inside the
+model's domain (status ok) count for the accuracy figure.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import os
+import resource
+import statistics
+import subprocess
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+from auger_uq.batch import solve_batch
+from auger_uq.params import SOILS, Drive
+from auger_uq.solver import SolverOptions, solve
+
+HERE = Path(__file__).resolve().parent
+REFERENCE = HERE / "reference_zeta.npz"
+FRICTIONS = ("constant", "mu_i")
+
+
+def draw_samples(n: int = 1000, seed: int = 0) -> dict[str, np.ndarray]:
+    """The benchmark's random samples (see the module docstring)."""
+    rng = np.random.default_rng(seed)
+    soil = rng.choice(np.array(["I", "II"]), n)
+    base = {k: np.array([getattr(SOILS[s], k) for s in soil]) for k in
+            ("mu_s", "mu_0", "mu_2", "eta", "I_0")}
+    mu_s = base["mu_s"] * rng.uniform(0.8, 1.2, n)
+    return {
+        "soil": soil,
+        "gamma": np.exp(rng.uniform(np.log(1.5), np.log(100.0), n)),
+        "mu_s": mu_s,
+        "mu_0": base["mu_0"] * rng.uniform(0.8, 1.2, n),
+        "mu_2": base["mu_2"] * mu_s / base["mu_s"],
+        "eta": base["eta"] * rng.uniform(0.5, 1.5, n),
+        "I_0": base["I_0"] * rng.uniform(0.8, 1.2, n),
+    }
+
+
+def _plain_one(args: tuple) -> tuple[float, int, float]:
+    """One sample by the plain route; returns zeta, status and wall time [s]."""
+    row, friction, options = args
+    soil = SOILS[row["soil"]].with_(mu_s=row["mu_s"], mu_0=row["mu_0"], mu_2=row["mu_2"],
+                                     eta=row["eta"], I_0=row["I_0"])
+    t0 = time.perf_counter()
+    sol = solve(soil, Drive.from_gamma(row["gamma"]), friction=friction, options=options)
+    return sol.zeta, int(sol.status), time.perf_counter() - t0
+
+
+def naive_solve(row: dict, rtol: float = 1e-6, atol: float = 1e-9) -> tuple[float, float]:
+    """The plain route as the issue describes it: solve_ivp with a Python right-hand side
+    that finds P by ``scipy.optimize.brentq`` and Fr by ``scipy.integrate.quad`` of the
+    pointwise stresses along the channel (mu(I) at every quadrature point).
+
+    Returns zeta and the wall time [s]. Same start, domain and tolerances as the plain loop.
+    """
+    import math
+
+    from scipy.integrate import quad, solve_ivp
+    from scipy.optimize import brentq
+
+    from auger_uq import physics as ph
+    from auger_uq.params import Geometry
+
+    geo = Geometry()
+    soil = SOILS[row["soil"]].with_(mu_s=row["mu_s"], mu_0=row["mu_0"], mu_2=row["mu_2"],
+                                     eta=row["eta"], I_0=row["I_0"])
+    drive = Drive.from_gamma(row["gamma"])
+    v, omega, g, lam = drive.penetration_speed, drive.rotation_rate, 9.81, geo.pitch
+    rho, mu_s, mu_0, mu_2, eta, i_0 = (soil.rho, soil.mu_s, soil.mu_0, soil.mu_2, soil.eta,
+                                       soil.I_0)
+    rbar, beta, xi, s_o, s_i, _ = ph.helix_geometry(geo.r_i, eta, geo.pitch)
+    sb, cb = math.sin(beta), math.cos(beta)
+    u_xi = ph.normal_velocity(omega, rbar, beta, v)
+
+    def fr_of(pressure, length, u_s):
+        theta = math.atan2(u_xi, u_s)
+        speed = math.hypot(u_s, u_xi)
+        u_h = u_xi * sb - u_s * cb
+        p_c = rho * eta * u_h * u_h / rbar
+        d = -math.expm1(-length / lam)
+
+        def integrand(s):
+            p = pressure * (-math.expm1(-(length - s) / lam)) / d
+            sig1 = p + p_c
+            i_num = ph.inertial_number(speed, sig1, rho, soil.n_band)
+            mu = mu_2 if math.isinf(i_num) else ph.mu_of_inertial_number(i_num, mu_s, mu_2, i_0)
+            sig2 = p + rho * g * geo.pitch * cb * cb + mu * sig1 * math.sin(theta) * xi / eta
+            return (xi * (-math.cos(theta) * mu * sig1 - mu_0 * p)
+                    + eta * (-mu_0 * sig2 - mu_0 * p))
+
+        return quad(integrand, 0.0, length, epsabs=0.0, epsrel=1e-8, limit=100)[0]
+
+    def rhs(h, y):
+        u, x = y
+        u_s = ph.streamwise_velocity(u * v, v, omega, rbar, beta, s_i, s_o)
+        h_i, length = h - x, h / sb
+        a0 = h_i * s_o + h * s_i / sb
+        c2 = (h / sb) * rho * s_i * (h_i * g - v * v * u * (1.0 - u))
+        b0 = h_i * rho * s_o * (h * g + v * u_s / sb)
+
+        def resid(p):
+            return p * a0 - (b0 - h_i * fr_of(p, length, u_s)) - c2
+
+        lo, hi = -1e3, 1e3
+        while resid(lo) > 0:
+            lo *= 10
+        while resid(hi) < 0:
+            hi *= 10
+        pressure = brentq(resid, lo, hi, xtol=1e-9, rtol=1e-10)
+        return [g / (v * v) - (pressure / rho + v * v * u * (1.0 - u)) / (v * v * h_i), u]
+
+    gamma = row["gamma"]
+    h0 = 1e-7
+    u0 = ph.inner_start_ratio(gamma, beta, s_o, s_i)
+    t0 = time.perf_counter()
+    sol = solve_ivp(rhs, (h0, 1.0), [u0, u0 * h0], method="LSODA", rtol=rtol, atol=atol)
+    return 1.0 - sol.y[1, -1], time.perf_counter() - t0
+
+
+def _rows(samples: dict[str, np.ndarray], idx) -> list[dict]:
+    return [{k: (str(v[i]) if k == "soil" else float(v[i])) for k, v in samples.items()}
+            for i in idx]
+
+
+def _digest(samples: dict[str, np.ndarray]) -> str:
+    h = hashlib.sha256()
+    for k in sorted(samples):
+        h.update(np.asarray(samples[k]).astype(str).tobytes())
+    return h.hexdigest()[:16]
+
+
+def reference(samples: dict[str, np.ndarray], recompute: bool) -> dict[str, np.ndarray]:
+    """zeta_ref and status per friction law from the plain solver at rtol 1e-10 (cached)."""
+    digest = _digest(samples)
+    if REFERENCE.exists() and not recompute:
+        data = np.load(REFERENCE)
+        if str(data["digest"]) == digest:
+            return {k: data[k] for k in data.files}
+    opts = SolverOptions(rtol=1e-10, atol=1e-13)
+    out: dict[str, np.ndarray] = {"digest": np.array(digest)}
+    rows = _rows(samples, range(samples["gamma"].size))
+    with ProcessPoolExecutor(max_workers=os.cpu_count()) as pool:
+        for fr in FRICTIONS:
+            res = list(pool.map(_plain_one, [(r, fr, opts) for r in rows], chunksize=8))
+            out[f"zeta_{fr}"] = np.array([r[0] for r in res])
+            out[f"status_{fr}"] = np.array([r[1] for r in res])
+    np.savez(REFERENCE, **out)
+    return out
+
+
+def _batch(samples, idx, friction, options=None):
+    return solve_batch(samples["gamma"][idx], soil=samples["soil"][idx],
+                       mu_s=samples["mu_s"][idx], mu_0=samples["mu_0"][idx],
+                       mu_2=samples["mu_2"][idx], eta=samples["eta"][idx],
+                       I_0=samples["I_0"][idx], friction=friction, options=options)
+
+
+def compile_time() -> tuple[float, float]:
+    """First-call time in two fresh processes: the first may compile, the second uses the cache."""
+    code = ("import time; t=time.perf_counter(); from auger_uq.batch import solve_batch; "
+            "solve_batch([4.0], friction='mu_i'); solve_batch([4.0], friction='constant'); "
+            "print(time.perf_counter()-t)")
+    times = []
+    for _ in range(2):
+        r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                           check=True)
+        times.append(float(r.stdout.strip()))
+    return times[0], times[1]
+
+
+def peak_memory(n: int) -> float:
+    """Peak resident memory [MiB] of a fresh process solving n constant-friction samples."""
+    code = (
+        "import numpy as np, resource; from auger_uq.batch import solve_batch; "
+        f"g=np.exp(np.random.default_rng(1).uniform(np.log(1.5),np.log(100),{n})); "
+        "r=solve_batch(g, soil='II', friction='constant'); "
+        "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss/1024, (r.status==0).mean())"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    return float(r.stdout.split()[0])
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--n", type=int, default=1000, help="accuracy samples")
+    ap.add_argument("--n-plain", type=int, default=40, help="samples timed by the plain loop")
+    ap.add_argument("--recompute", action="store_true", help="rebuild the cached reference")
+    ap.add_argument("--memory", action="store_true", help="peak memory for 1e6 samples")
+    ap.add_argument("--n-naive", type=int, default=6,
+                    help="samples timed by the naive route (quad + brentq in the RHS)")
+    args = ap.parse_args()
+    samples = draw_samples(args.n)
+    t0 = time.perf_counter()
+    ref = reference(samples, args.recompute)
+    print(f"reference (plain solver, rtol 1e-10): {time.perf_counter() - t0:.1f} s "
+          f"(cached in {REFERENCE.name})")
+    first, second = compile_time()
+    print(f"first call in a new process: {first:.2f} s; next new process (numba cache): "
+          f"{second:.2f} s")
+    idx = np.arange(args.n)
+    plain_opts = SolverOptions(method="LSODA", rtol=1e-6, atol=1e-9)
+    sub = idx[: args.n_plain]
+    for fr in FRICTIONS:
+        ok = ref[f"status_{fr}"] == 0
+        _batch(samples, idx[:8], fr)  # warm-up
+        times = []
+        for _ in range(3):
+            t = time.perf_counter()
+            res = _batch(samples, idx, fr)
+            times.append(time.perf_counter() - t)
+        batch_rate = args.n / statistics.median(times)
+        err = np.abs(res.zeta - ref[f"zeta_{fr}"])[ok & (res.status == 0)]
+        agree = np.mean(res.status == ref[f"status_{fr}"])
+        plain = [_plain_one((r, fr, plain_opts)) for r in _rows(samples, sub)]
+        plain_t = statistics.median(p[2] for p in plain)
+        plain_err = np.nanmax(np.abs(np.array([p[0] for p in plain]) - ref[f"zeta_{fr}"][sub])[
+            ok[sub]])
+        print(f"[{fr}] in-domain samples: {ok.sum()}/{args.n}; status agreement {agree:.3f}")
+        print(f"[{fr}] batch: {batch_rate:8.0f} samples/s (median of 3), max |zeta-zeta_ref| = "
+              f"{err.max():.2e}, median steps {np.median(res.n_steps):.0f}, "
+              f"median rhs {np.median(res.n_rhs):.0f}")
+        print(f"[{fr}] plain scipy loop (LSODA rtol 1e-6, {sub.size} samples): "
+              f"{1.0 / plain_t:8.2f} samples/s (median time {plain_t * 1e3:.1f} ms), "
+              f"max error {plain_err:.2e}")
+        print(f"[{fr}] ratio batch/plain: {batch_rate * plain_t:.0f}")
+        if fr == "mu_i" and args.n_naive > 0:
+            ok_idx = [i for i in sub if ok[i]][: args.n_naive]
+            naive = [naive_solve(r) for r in _rows(samples, ok_idx)]
+            naive_t = statistics.median(t for _, t in naive)
+            naive_err = max(abs(z - ref["zeta_mu_i"][i]) for (z, _), i in
+                            zip(naive, ok_idx, strict=True))
+            print(f"[mu_i] naive plain route (quad + brentq in a Python RHS, LSODA rtol 1e-6, "
+                  f"{len(ok_idx)} samples): {1.0 / naive_t:8.2f} samples/s (median time "
+                  f"{naive_t * 1e3:.0f} ms), max error {naive_err:.2e}")
+            print(f"[mu_i] ratio batch/naive plain route: {batch_rate * naive_t:.0f}")
+    rng = np.random.default_rng(5)
+    g = np.exp(rng.uniform(np.log(1.5), np.log(100.0), 8000))
+    ts = {}
+    for n in (4000, 8000):
+        reps = []
+        for _ in range(3):
+            t = time.perf_counter()
+            solve_batch(g[:n], soil="II", friction="mu_i")
+            reps.append(time.perf_counter() - t)
+        ts[n] = statistics.median(reps)
+    print(f"scaling (mu_i): t(8000)/t(4000) = {ts[8000] / ts[4000]:.2f}")
+    if args.memory:
+        print(f"peak memory, 1e6 samples: {peak_memory(1_000_000):.0f} MiB")
+    print(f"this process's peak memory: "
+          f"{resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MiB")
+
+
+if __name__ == "__main__":
+    main()
