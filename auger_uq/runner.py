@@ -205,9 +205,13 @@ def make_map(config: StudyConfig, workers: int | None = None, scheduler: str | N
         client = connect_dask(scheduler, where)
         return dask_map(client), client.close
     if workers and workers > 1:
+        import multiprocessing
         from concurrent.futures import ProcessPoolExecutor
 
-        pool = ProcessPoolExecutor(max_workers=workers)
+        # spawn, not fork: numba's OpenMP threads refuse to run in a child forked from a
+        # process that has used them (the nominal lines, an earlier study of the run).
+        pool = ProcessPoolExecutor(max_workers=workers,
+                                   mp_context=multiprocessing.get_context("spawn"))
         return pool.map, (lambda: pool.shutdown(wait=True, cancel_futures=True))
     return builtins.map, (lambda: None)
 
@@ -320,6 +324,24 @@ def study_soils(config: StudyConfig) -> tuple[str, ...]:
     return ()
 
 
+def _check_pce(config: StudyConfig) -> None:
+    """[pce] as the UQ engine will take it (``n_samples`` 0 is automatic, else a power of two)."""
+    from .config import StudyError
+    from .uq import PCESettings
+
+    pce = config.pce
+    n = pce.n_samples
+    if n != 0 and (n < 2 or n & (n - 1)):
+        raise StudyError(f"{config.path}: [pce] n_samples: must be 0 (automatic: twice the "
+                         f"number of terms) or a power of two >= 2, got {n}")
+    try:
+        PCESettings(method=pce.method, degrees=tuple(range(1, pce.max_degree + 1)),
+                    n_samples=n or None, max_loo_error=pce.max_loo_error)
+    except ValueError as err:
+        message = str(err).splitlines()[0].removeprefix("PCESettings.")
+        raise StudyError(f"{config.path}: [pce] {message}") from None
+
+
 def check_study(config: StudyConfig) -> None:
     """Checks of a study that need the model: the [priors] tables, before anything runs.
 
@@ -337,6 +359,8 @@ def check_study(config: StudyConfig) -> None:
     from .config import StudyError
 
     where = config.path
+    if config.kind == "uq":
+        _check_pce(config)
     for name, table in config.priors.items():
         if not isinstance(table, dict):
             raise StudyError(f"{where}: [priors] {name}: must be a table such as "
