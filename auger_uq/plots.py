@@ -159,7 +159,7 @@ def plot_breakdown(ds: xr.Dataset, out_dir: Path) -> list[Path]:
             (line,) = ax.plot(ds.gamma, q.sel(quantile=0.5), label=f"g = {g:g} m/s^2")
             ax.fill_between(ds.gamma, q.sel(quantile=0.05), q.sel(quantile=0.95), alpha=0.2,
                             color=line.get_color())
-        for tol in ds.tolerance.values:
+        for tol in ds.tol.values:
             ax.axhline(tol, color="k", ls=":", lw=0.8)
         ax.set_xscale("log")
         ax.set_yscale("log")

@@ -226,21 +226,21 @@ def summarize_breakdown(ds: xr.Dataset) -> dict[str, Any]:
     out: dict[str, Any] = {"gamma_break": {}, "ranking": {}, "depth_to_line_m": {}}
     for soil in ds.soil.values:
         for g in ds.gravity.values:
-            for tol in ds.tolerance.values:
+            for tol in ds.tol.values:
                 key = f"Soil-{soil} g={g:g} tol={tol:g}"
-                q = ds.gamma_break_quantile.sel(soil=soil, gravity=g, tolerance=tol).values
+                q = ds.gamma_break_quantile.sel(soil=soil, gravity=g, tol=tol).values
                 out["gamma_break"][key] = {
                     "median": round(float(q[1]), 2), "q05": round(float(q[0]), 2),
                     "q95": round(float(q[2]), 2),
                     "nominal": round(float(ds.gamma_break_nominal.sel(
-                        soil=soil, gravity=g, tolerance=tol)), 2),
+                        soil=soil, gravity=g, tol=tol)), 2),
                     "censored": round(float(ds.gamma_break_censored_fraction.sel(
-                        soil=soil, gravity=g, tolerance=tol)), 3)}
-                st = ds.ST.sel(soil=soil, gravity=g, tolerance=tol)
+                        soil=soil, gravity=g, tol=tol)), 3)}
+                st = ds.ST.sel(soil=soil, gravity=g, tol=tol)
                 order = sorted(ds.parameter.values, key=lambda p: -float(st.sel(parameter=p)))
                 out["ranking"][key] = [(str(p), round(float(st.sel(parameter=p)), 3))
                                        for p in order]
-                d = ds.depth_to_line.sel(soil=soil, gravity=g, tolerance=tol)
+                d = ds.depth_to_line.sel(soil=soil, gravity=g, tol=tol)
                 out["depth_to_line_m"][key] = {f"{gg:g}": (None if not np.isfinite(x)
                                                            else round(float(x), 4))
                                                for gg, x in zip(ds.depth_gamma.values,

@@ -252,7 +252,7 @@ def run_breakdown_kind(config: StudyConfig, out_dir: Path, mapper: Callable) -> 
                     depth_needed[a, b, c, d] = depth_to_line(
                         soil, float(gd), tol, gravity=grav, friction=config.model.friction,
                         rpm=config.model.rpm, depth=config.model.depth)
-    dims = ("soil", "gravity", "tolerance")
+    dims = ("soil", "gravity", "tol")  # not "tolerance": that is an argument of .sel()
     attrs_idx = {"units": "1"}
     ds = xr.Dataset(
         {
@@ -286,7 +286,7 @@ def run_breakdown_kind(config: StudyConfig, out_dir: Path, mapper: Callable) -> 
             "soil": ("soil", list(soils), {"long_name": "soil preset"}),
             "gravity": ("gravity", np.asarray(gravities), {"units": "m s-2",
                         "long_name": "gravitational acceleration"}),
-            "tolerance": ("tolerance", np.asarray(tols), {"units": "1", "long_name":
+            "tol": ("tol", np.asarray(tols), {"units": "1", "long_name":
                           "tolerance on |zeta - zeta_s|"}),
             "quantile": ("quantile", q_levels, {"units": "1", "long_name": "probability level"}),
             "parameter": ("parameter", names, {"units": "1", "long_name": "uncertain input"}),

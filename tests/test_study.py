@@ -127,3 +127,33 @@ def test_cli_run_unwritable_output(tmp_path) -> None:
     r = _cli("run", str(path), "--out", str(blocker / "sub"))
     assert r.returncode == 2 and "cannot write" in r.stderr
     assert "Traceback" not in r.stderr
+
+
+def test_gamma_break_interpolates_the_first_crossing() -> None:
+    from auger_uq.studies import gamma_break
+
+    gamma = np.geomspace(2.0, 200.0, 41)
+    gap = np.vstack([1e-3 * (gamma / 2.0), np.full(gamma.size, 1e-4)])
+    value, censored = gamma_break(gamma, gap, tol=0.05)
+    # 1e-3 gamma / 2 is linear in gamma: crossing at gamma = 100, log-linear interpolation
+    # between grid points 1.12x apart errs by < 0.2 %.
+    assert value[0] == pytest.approx(100.0, rel=2e-3) and not censored[0]
+    assert censored[1] and value[1] == gamma[-1]
+
+
+def test_tiny_breakdown_study(tmp_path) -> None:
+    path = tmp_path / "bd.toml"
+    path.write_text("[study]\nname='bd'\nkind='breakdown'\nseed=1\n[model]\nfriction='constant'\n"
+                    "[gamma]\nmin=2\nmax=120\nn=10\n[sobol]\nn_base=16\nn_bootstrap=20\n"
+                    "[sweep]\nsoils=['I']\ngravities=[9.81]\ntolerances=[0.01]\n")
+    summary = run_study(load_study(path), tmp_path, progress=False)
+    ds = load_dataset(tmp_path / "bd.nc")
+    key = "Soil-I g=9.81 tol=0.01"
+    nominal = float(ds.gamma_break_nominal.sel(soil="I", gravity=9.81, tol=0.01))
+    assert summary["gamma_break"][key]["nominal"] == pytest.approx(nominal, abs=0.01)
+    # Soil-I leaves its line late (MODEL_NOTES: around gamma 50); the sweep study measured
+    # the first grid gamma beyond tol = 0.01 at 50.3 (mu(I)); constant mu is close.
+    assert 25.0 < nominal < 80.0
+    q = ds.gamma_break_quantile.sel(soil="I", gravity=9.81, tol=0.01).values
+    assert q[0] <= q[1] <= q[2]
+    assert int(ds.n_failed.sum()) == 0
