@@ -269,8 +269,10 @@ def breakdown_report(config: StudyConfig, ds: xr.Dataset, s: dict[str, Any]) -> 
     for key, d in s["depth_to_line_m"].items():
         lines.append(f"| {key} | " + " | ".join(_g(x) if x is not None else "n/a"
                                                 for x in d.values()) + " |")
-    lines += ["", f"Design rows excluded (outside the domain at some gamma): {s['n_failed']} "
-              f"of {s['n_evaluations']} solves' rows; see `domain_treatment` in the dataset.", "",
+    n_rows = s["n_evaluations"] // ds.sizes["gamma"]
+    lines += ["", f"Design rows excluded (outside the domain, or failed, at some gamma): "
+              f"{s['n_failed']} of {n_rows} ({s['n_evaluations']} solves); see "
+              "`domain_treatment` in the dataset.", "",
               "Figures: " + ", ".join(f"`{Path(p).name}`" for p in s.get("figures", [])), ""]
     return "\n".join(lines)
 
