@@ -243,7 +243,10 @@ def save_dataset(ds: xr.Dataset, path: str | os.PathLike[str]) -> Path:
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     os.close(fd)
     try:
-        ds.to_netcdf(tmp, engine="netcdf4", format="NETCDF4")
+        # Lossless zlib compression of every numeric variable (the values round-trip exactly).
+        encoding = {name: {"zlib": True, "complevel": 4} for name, var in ds.variables.items()
+                    if var.dtype.kind in "fiub"}
+        ds.to_netcdf(tmp, engine="netcdf4", format="NETCDF4", encoding=encoding)
         os.chmod(tmp, 0o644)
         os.replace(tmp, path)
     except BaseException:
