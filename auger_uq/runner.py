@@ -179,6 +179,21 @@ def dask_map(client, window: int | None = None) -> Callable[..., Iterable]:
     return mapped
 
 
+def _exit_with_parent(parent: int, interval: float = 0.5) -> None:
+    """Worker initializer: end this worker when its parent has gone (e.g. ``kill -9``).
+
+    A killed run would otherwise leave its pool's workers waiting forever for work.
+    """
+    import threading
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(interval)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
+
+
 def make_map(config: StudyConfig, workers: int | None = None, scheduler: str | None = None):
     """The map-like callable of the run: in-process, local processes, or a Dask cluster.
 
@@ -211,7 +226,8 @@ def make_map(config: StudyConfig, workers: int | None = None, scheduler: str | N
         # spawn, not fork: numba's OpenMP threads refuse to run in a child forked from a
         # process that has used them (the nominal lines, an earlier study of the run).
         pool = ProcessPoolExecutor(max_workers=workers,
-                                   mp_context=multiprocessing.get_context("spawn"))
+                                   mp_context=multiprocessing.get_context("spawn"),
+                                   initializer=_exit_with_parent, initargs=(os.getpid(),))
         return pool.map, (lambda: pool.shutdown(wait=True, cancel_futures=True))
     return builtins.map, (lambda: None)
 

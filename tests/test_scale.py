@@ -220,6 +220,23 @@ def _wait_for(predicate, proc, timeout=120.0) -> None:
         time.sleep(0.01)
 
 
+def _children(pid: int) -> list[int]:
+    """Child processes of ``pid`` (Linux /proc)."""
+    out = []
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        out += [int(c) for c in (task / "children").read_text().split()]
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (FileNotFoundError, ProcessLookupError):
+        return False
+    return state not in ("Z", "X")
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="needs Linux /proc")
 def test_sigkill_then_resume_gives_the_uninterrupted_dataset(tmp_path) -> None:
     study = tmp_path / "long.toml"
     study.write_text(LONG)
@@ -253,13 +270,19 @@ def test_sigkill_then_resume_gives_the_uninterrupted_dataset(tmp_path) -> None:
     # the good results of the earlier run are untouched, nothing truncated was left
     for p, data in good.items():
         assert p.read_bytes() == data, p
-    # 2: a resumed run killed again once it has added checkpoints of its own
-    proc = start("--resume")
+    # 2: resumed on two worker processes, killed again once it has added checkpoints
+    proc = start("--resume", "--workers", "2")
     _wait_for(lambda: n_files() >= first_kill + 3, proc)
+    workers = _children(proc.pid)
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     second_kill = n_files()
     assert second_kill < total
+    assert len(workers) >= 2
+    deadline = time.monotonic() + 20
+    while any(_alive(p) for p in workers) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not [p for p in workers if _alive(p)]  # the pool's workers went with their parent
     for p, data in good.items():
         assert p.read_bytes() == data, p
     # 3: resumed to the end: only what was not checkpointed is evaluated
