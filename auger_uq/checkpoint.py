@@ -13,9 +13,12 @@ uninterrupted run's.
 Why one file per chunk, and not appends to a single netCDF-4/HDF5 file: HDF5 has no
 journal, so a ``kill -9`` during an append can leave the file's metadata half
 written and the whole file, with every chunk checkpointed before, unreadable.
-Here a chunk is written to a temporary file in the same directory, flushed to disk
-(``fsync``) and renamed over its final name; a kill leaves at worst a stray
-``*.tmp`` file, never a truncated ``.npz``. Content keys also make the lookup
+Here a chunk is written to a temporary file in the same directory and renamed over
+its final name; a kill leaves at worst a stray ``*.tmp`` file, never a truncated
+``.npz``. There is no ``fsync`` (it cost 4 ms a chunk, against 0.2 ms for the write
+and 50-400 ms for the evaluation of 64 rows): a process kill does not need it, and
+after a power cut a file the disk lost is caught when read back (the zip CRC, the
+stored key, the shapes) and that chunk is evaluated again. Content keys also make the lookup
 independent of the order in which chunks complete and let several evaluations
 (Saltelli and PCE designs, several soils or gravities) share one directory without
 any index to keep consistent. The cost is one small file per chunk (a few hundred
@@ -159,8 +162,6 @@ class ChunkCheckpoint:
         try:
             with os.fdopen(fd, "wb") as fh:
                 np.savez(fh, **arrays)
-                fh.flush()
-                os.fsync(fh.fileno())
             os.replace(tmp, self.path(key))
         except BaseException:
             Path(tmp).unlink(missing_ok=True)

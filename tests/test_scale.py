@@ -180,16 +180,20 @@ def test_checkpoint_resumes_by_content_whatever_the_order(tmp_path) -> None:
     first = list(ck(model, chunks))
     assert calls == [6] and ck.evaluated == 6 and ck.reused == 0
     assert len(ck.files()) == 6
-    # resume, chunks in another order, one checkpoint lost, one truncated (a disk fault):
-    # only those two are evaluated; everything comes back bit-identical and in order.
+    # resume, chunks in another order, one checkpoint lost, one truncated, one corrupted:
+    # only those three are evaluated; everything comes back bit-identical and in order.
     order = [3, 0, 5, 1, 4, 2]
     ck.path(chunk_key(model, chunks[4])).unlink()
     broken = ck.path(chunk_key(model, chunks[1]))
     broken.write_bytes(broken.read_bytes()[:40])
+    flipped = ck.path(chunk_key(model, chunks[2]))  # one bit of the data lost (a power cut)
+    raw = bytearray(flipped.read_bytes())
+    raw[raw.index(first[2][0].tobytes()[:8]) + 3] ^= 0x10
+    flipped.write_bytes(bytes(raw))
     calls.clear()
     ck2 = ChunkCheckpoint(tmp_path / "ck", _counting_map(calls), resume=True)
     again = list(ck2(model, [chunks[i] for i in order]))
-    assert calls == [2] and ck2.evaluated == 2 and ck2.reused == 4
+    assert calls == [3] and ck2.evaluated == 3 and ck2.reused == 3
     for got, i in zip(again, order, strict=True):
         for a, b in zip(got, first[i], strict=True):
             assert a.dtype == b.dtype
