@@ -503,6 +503,43 @@ class ErrorModel:
         return xr.Dataset(data, coords=coords, attrs=attrs)
 
 
+def load_error_model(ds: xr.Dataset) -> ErrorModel:
+    """Rebuild an :class:`ErrorModel` from :meth:`ErrorModel.to_dataset` (e.g. read from netCDF).
+
+    The prior box is rebuilt from :func:`default_prior_box`; a dataset calibrated on
+    other priors is rejected (``InputError``), so a stored calibration is never
+    applied to a box it did not measure.
+    """
+    soil = str(ds.attrs["soil"])
+    box = default_prior_box(soil)
+    priors = "; ".join(f"{i.name}: {i.distribution!r}" for i in box.inputs)
+    if str(ds.attrs["priors"]) != priors:
+        raise InputError(f"error model calibrated on other priors ({ds.attrs['priors']}); "
+                         f"the default priors are {priors}")
+    if [str(r) for r in ds.rung_name.values] != [r.name for r in RUNGS]:
+        raise InputError(f"error model rungs {list(ds.rung_name.values)} differ from "
+                         f"{[r.name for r in RUNGS]}")
+    a = ds.attrs
+    edges = np.append(ds.gamma_lower.values, ds.gamma_upper.values[-1])
+    split = np.append(ds.split_lower.values, ds.split_upper.values[-1])
+    opts = BatchOptions(rtol=float(a["batch_rtol"]), atol_u=float(a["batch_atol_u"]),
+                        atol_x=float(a["batch_atol_x"]),
+                        n_quadrature=int(a["batch_n_quadrature"]))
+    return ErrorModel(
+        soil=soil, box=box, gamma_edges=edges, split_parameter=str(a["split_parameter"]),
+        split_edges=split, bound=ds.error_bound.values, max_error=ds.max_error.values,
+        median_error=ds.median_error.values, cost=ds.cost.values,
+        n_valid=ds.n_valid.values.astype(np.int64),
+        n_excluded=ds.n_excluded.values.astype(np.int64),
+        n_rung_failed=ds.n_rung_failed.values.astype(np.int64),
+        trend_coef=ds.trend_coef.values, margin=ds.margin.values,
+        safety=float(a["safety"]), top_error=float(a["top_error"]), rpm=float(a["rpm"]),
+        gravity=float(a["gravity"]), depth=float(a["depth"]), options=opts,
+        seed=int(a["seed"]), n_points=int(a["n_points_per_cell"]), n_trend=int(a["n_trend"]),
+        calibration_seconds=float(a["calibration_seconds"]),
+    )
+
+
 def _bin(edges: NDArray[np.float64], values: ArrayLike) -> NDArray[np.int64]:
     """Index of the interval [edges[i], edges[i+1]] holding each value; -1 outside.
 

@@ -750,7 +750,9 @@ ACCURACY_SWEEP: tuple[float, ...] = (1e-4, 3e-4, 1e-3, 3e-3, 1e-2)
 
 
 def ladder_study(*, quick: bool = False, seed: int = 0, accuracy: float = 1e-3,
-                 soils: Sequence[str] = ("I", "II")) -> tuple[xr.Dataset, dict[str, Any]]:
+                 soils: Sequence[str] = ("I", "II"),
+                 models_out: list[ld.ErrorModel] | None = None,
+                 ) -> tuple[xr.Dataset, dict[str, Any]]:
     """Calibrate the ladder per soil and check it on a fresh independent sample.
 
     Parameters
@@ -762,6 +764,8 @@ def ladder_study(*, quick: bool = False, seed: int = 0, accuracy: float = 1e-3,
     accuracy : float
         Accuracy needed in zeta [-].
     soils : sequence of str
+    models_out : list, optional
+        Receives the calibrated :class:`~auger_uq.ladder.ErrorModel` of each soil.
 
     Returns
     -------
@@ -793,6 +797,8 @@ def ladder_study(*, quick: bool = False, seed: int = 0, accuracy: float = 1e-3,
                                       n_trend=sz.n_trend, gamma_edges=sz.gamma_edges,
                                       seed=cal_seed)
         models.append(em)
+        if models_out is not None:
+            models_out.append(em)
         rng = np.random.default_rng([val_seed, si])
         x = em.box.from_unit(rng.random((sz.n_validation, len(ld.PARAMETERS))))
         cols = {p: np.repeat(x[:, j], ng) for j, p in enumerate(ld.PARAMETERS)}
@@ -1104,7 +1110,9 @@ def run_tradeoffs(out_dir: Path, *, seed: int = 0, accuracy: float = 1e-3,
     ----------
     out_dir : pathlib.Path
         Directory of the outputs (created): ``work_precision.nc/.png``,
-        ``uq_accuracy_cost.nc/.png``, ``ladder.nc/.png``, ``captions.md``.
+        ``uq_accuracy_cost.nc/.png``, ``ladder.nc/.png``, ``captions.md`` and the
+        calibrated error models ``ladder_error_model_{I,II}.nc`` (reload with
+        :func:`auger_uq.ladder.load_error_model`).
     seed : int
         Master seed (``seed=0`` is a seed).
     accuracy : float
@@ -1131,11 +1139,16 @@ def run_tradeoffs(out_dir: Path, *, seed: int = 0, accuracy: float = 1e-3,
     timings["work_precision"] = time.perf_counter() - t0
     uq = uq_accuracy_cost(quick=quick, seed=seed)
     timings["uq_accuracy_cost"] = time.perf_counter() - t0 - sum(timings.values())
-    lad, lad_summary = ladder_study(quick=quick, seed=seed, accuracy=accuracy)
+    models: list[ld.ErrorModel] = []
+    lad, lad_summary = ladder_study(quick=quick, seed=seed, accuracy=accuracy,
+                                    models_out=models)
     timings["ladder"] = time.perf_counter() - t0 - sum(timings.values())
     datasets = [save_dataset(wp, out_dir / "work_precision.nc"),
                 save_dataset(uq, out_dir / "uq_accuracy_cost.nc"),
                 save_dataset(lad, out_dir / "ladder.nc")]
+    for em in models:  # reusable calibrations: ladder.load_error_model(xr.load_dataset(path))
+        datasets.append(save_dataset(em.to_dataset(),
+                                     out_dir / f"ladder_error_model_{em.soil}.nc"))
     figures = [_plot_work_precision(wp, out_dir / "work_precision.png"),
                _plot_uq(uq, out_dir / "uq_accuracy_cost.png"),
                _plot_ladder(lad, out_dir / "ladder.png")]
