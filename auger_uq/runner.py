@@ -154,24 +154,37 @@ def dask_map(client, window: int | None = None) -> Callable[..., Iterable]:
     """``map(func, chunks)`` on a Dask cluster, streaming, results in order.
 
     At most ``window`` chunks are in flight (default: four per worker thread of
-    the cluster now, at least 16): a chunk is submitted as soon as the oldest
-    result has been handed on, so neither the client nor the cluster holds the
-    whole design, and results are released as soon as they are consumed. A
-    generator left early (an error, Ctrl-C) cancels what it had submitted.
+    the cluster now, at least 16). The oldest one and every done one after it are
+    fetched in one ``gather`` and handed on, and as many new chunks are submitted:
+    neither the client nor the cluster holds the whole design, results are
+    released once consumed, and there are few round trips per chunk (3-5 ms a
+    task on a loaded 2-core LocalCluster, against 8 ms fetching results one by
+    one and 2.5-4.5 ms for ``client.map`` of everything at once). A generator left
+    early (an error, Ctrl-C) cancels what it had submitted.
     """
 
     def mapped(func, chunks):
         from collections import deque
+        from itertools import islice
 
         size = window or max(16, 4 * sum(client.nthreads().values()))
+        source = iter(chunks)
         pending: deque = deque()
+
+        def top_up() -> None:
+            more = list(islice(source, size - len(pending)))
+            if more:
+                pending.extend(client.map(func, more, pure=False))
+
+        top_up()
         try:
-            for chunk in chunks:
-                pending.append(client.submit(func, chunk, pure=False))
-                if len(pending) >= size:
-                    yield pending.popleft().result()
             while pending:
-                yield pending.popleft().result()
+                done = [pending.popleft()]  # gather waits for it ...
+                while pending and pending[0].done():  # ... and takes the done ones after it
+                    done.append(pending.popleft())
+                results = client.gather(done)
+                top_up()
+                yield from results
         finally:
             for fut in pending:
                 fut.cancel()

@@ -138,8 +138,8 @@ def test_dask_map_streams_in_order_and_cancels_on_close(cluster) -> None:
     with Client(cluster.scheduler_address, set_as_default=False) as client:
         mapped = dask_map(client, window=3)(_square, source())
         first = next(mapped)
-        # lazy: only the window (plus the one that filled it) was pulled from the source
-        assert len(pulled) == 3
+        # lazy: the window, and one more per result fetched so far (at most the window)
+        assert 3 < len(pulled) <= 6
         np.testing.assert_array_equal(first[0], np.zeros(3))
         rest = list(mapped)
         assert [float(z[0]) for z, _ in [first, *rest]] == [(2.0 * i) ** 2 for i in range(12)]
