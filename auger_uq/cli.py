@@ -143,7 +143,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     import time
 
     from .config import load_study
-    from .runner import check_study, run_study
+    from .runner import check_study, checkpoint_dir, run_study
 
     if args.workers is not None and not 0 <= args.workers <= 256:
         raise InputError(f"--workers: must be an integer in [0, 256], got {args.workers}")
@@ -164,8 +164,17 @@ def cmd_run(args: argparse.Namespace) -> int:
         check_study(config)
     for config in configs:
         t0 = time.perf_counter()
-        summary = run_study(config, args.out, progress=False if args.no_progress else None,
-                            workers=args.workers, scheduler=args.scheduler, resume=args.resume)
+        try:
+            summary = run_study(config, args.out, progress=False if args.no_progress else None,
+                                workers=args.workers, scheduler=args.scheduler,
+                                resume=args.resume)
+        except (KeyboardInterrupt, SystemError) as err:
+            if not _interrupted(err):
+                raise
+            print(f"{PROG} run: interrupted: {config.name} not written; the chunks evaluated "
+                  f"so far are in {checkpoint_dir(config, args.out)}: run again with --resume "
+                  "to reuse them", file=sys.stderr)
+            return 130
         chunks = ""
         if "chunks_evaluated" in summary:
             chunks = (f"; {summary['chunks_evaluated']} chunks evaluated, "
@@ -173,6 +182,17 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(f"{config.name}: {args.out}/{config.name}.nc, {args.out}/{config.name}/ "
               f"({time.perf_counter() - t0:.1f} s{chunks})")
     return 0
+
+
+def _interrupted(err: BaseException) -> bool:
+    """Is ``err`` a Ctrl-C? (numba's compiled code re-raises it as a chained SystemError)."""
+    seen = set()
+    while err is not None and id(err) not in seen:
+        if isinstance(err, KeyboardInterrupt):
+            return True
+        seen.add(id(err))
+        err = err.__cause__ or err.__context__
+    return False
 
 
 def _add_solve_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:

@@ -302,3 +302,19 @@ def test_sigkill_then_resume_gives_the_uninterrupted_dataset(tmp_path) -> None:
     xr.testing.assert_identical(load_dataset(out / "long.nc"), ref)
     assert not ckdir.exists() and not (out / ".checkpoints").exists()
     assert not list(out.rglob("*.tmp")) and not list(out.rglob(".*.tmp"))
+
+
+def test_ctrl_c_is_one_line_and_keeps_the_checkpoints(tmp_path) -> None:
+    study = tmp_path / "long.toml"
+    study.write_text(LONG)
+    out = tmp_path / "out"
+    ckdir = checkpoint_dir(load_study(study), out)
+    proc = subprocess.Popen([sys.executable, "-m", "auger_uq.cli", "run", str(study), "--out",
+                             str(out), "--no-progress"], cwd=ROOT, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    _wait_for(lambda: ckdir.is_dir() and len(list(ckdir.glob("*.npz"))) >= 3, proc)
+    os.killpg(proc.pid, signal.SIGINT)  # as a terminal's Ctrl-C: the whole process group
+    _, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 130
+    assert len(stderr.splitlines()) == 1 and "--resume" in stderr and str(ckdir) in stderr
+    assert len(list(ckdir.glob("*.npz"))) >= 3 and not (out / "long.nc").exists()
