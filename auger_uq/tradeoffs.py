@@ -257,9 +257,11 @@ def work_precision(*, quick: bool = False, seed: int = 0) -> xr.Dataset:
                                  max_seconds=rk_budget[case] if explicit else 120.0,
                                  max_steps=10**8 if explicit else 2_000_000)
             budget[i, j] = opts.max_seconds
-            sol, sec[i, j] = _median_time(
-                lambda soil=soil, drive=drive, friction=friction, opts=opts: solve(
-                    soil, drive, friction=friction, options=opts), 1 if explicit else repeats)
+            with np.errstate(over="ignore"):  # scipy's finite-difference Jacobian (BDF/Radau)
+                sol, sec[i, j] = _median_time(
+                    lambda soil=soil, drive=drive, friction=friction, opts=opts: solve(
+                        soil, drive, friction=friction, options=opts),
+                    1 if explicit else repeats)
             zeta[i, j], status[i, j], n_rhs[i, j] = sol.zeta, int(sol.status), sol.n_rhs
             if sol.status == Status.STEP_BUDGET:
                 reason[i, j] = (f"step_budget: stopped after {sol.n_rhs} right-hand-side "
@@ -385,6 +387,12 @@ def _wp_summary(ds: xr.Dataset) -> dict[str, Any]:
                 item["seconds_range"] = [float(sec[ok].min()), float(sec[ok].max())]
             else:
                 item["reasons"] = sorted(set(d.reason.values[sel].tolist()))
+            if method == "RK45":
+                item["runs_detail"] = [
+                    {"rtol": float(d.rtol[j]), "status": STATUS_MEANINGS[int(d.status[j])],
+                     "seconds": float(d.seconds_per_sample[j]), "error": float(d.error[j]),
+                     "budget_seconds": float(d.time_budget[j]), "n_rhs": int(d.n_rhs[j])}
+                    for j in np.flatnonzero(sel)]
             per[method] = item
         out[str(case)] = {"soil": d.soil.item(), "gamma": float(d.gamma),
                           "reference_zeta": float(d.zeta_reference),
@@ -670,6 +678,7 @@ def _uq_summary(ds: xr.Dataset) -> dict[str, Any]:
             "reference_excluded_by_status": excluded,
             "saltelli_median_error_by_N": {str(int(n)): (float(e) if np.isfinite(e) else None)
                                            for n, e in zip(d.n_base.values, med, strict=True)},
+            "saltelli_error_at_largest_N": float(med[-1]) if np.isfinite(med[-1]) else None,
             "saltelli_evaluations_for_error_le_0.01": int(n_eval[below[0]]) if below.size
             else None,
             "saltelli_negative_s1_unflagged": int(np.maximum(
@@ -742,7 +751,7 @@ def _ladder_sizes(quick: bool) -> _LadderSizes:
     if quick:
         return _LadderSizes(8, 4, 256, np.geomspace(1.01, 200.0, 13), 32,
                             np.geomspace(1.2, 180.0, 8), 1)
-    return _LadderSizes(32, 8, 2048, ld.GAMMA_EDGES, 256, np.geomspace(1.2, 180.0, 16), 3)
+    return _LadderSizes(32, 8, 2048, ld.GAMMA_EDGES, 256, np.geomspace(1.2, 180.0, 16), 5)
 
 
 ACCURACY_SWEEP: tuple[float, ...] = (1e-4, 3e-4, 1e-3, 3e-3, 1e-2)
@@ -790,6 +799,14 @@ def ladder_study(*, quick: bool = False, seed: int = 0, accuracy: float = 1e-3,
     sweep_saved = np.zeros((len(soils), len(ACCURACY_SWEEP)))
     t_top = np.zeros(len(soils))
     t_ladder = np.zeros(len(soils))
+    shape_p = (len(soils), sz.n_validation, ng)
+    p_rung = np.full(shape_p, -1, dtype=np.int64)
+    p_est = np.full(shape_p, np.nan)
+    p_reason = np.zeros(shape_p, dtype=np.int64)
+    p_status = np.zeros(shape_p, dtype=np.int64)
+    p_zeta = np.full(shape_p, np.nan)
+    p_zeta_top = np.full(shape_p, np.nan)
+    p_x = np.full((len(soils), sz.n_validation, len(ld.PARAMETERS)), np.nan)
     summary: dict[str, Any] = {"accuracy": accuracy, "gamma_grid": sz.gamma_grid.tolist(),
                                "n_validation_rows": sz.n_validation, "by_soil": {}}
     for si, soil in enumerate(soils):
@@ -808,11 +825,19 @@ def ladder_study(*, quick: bool = False, seed: int = 0, accuracy: float = 1e-3,
             return solve_batch(g_flat, soil=soil, rpm=em.rpm, gravity=em.gravity,
                                depth=em.depth, friction="mu_i", options=em.options, **cols)
 
-        top, t_top[si] = _median_time(top_everywhere, sz.repeats)
-        res, t_ladder[si] = _median_time(
-            lambda x=x, em=em: ld.evaluate_ladder(x, sz.gamma_grid, em, accuracy), sz.repeats)
+        # interleaved repeats, so that a change of the machine's load hits both alike
+        times_top, times_ladder = [], []
+        for _ in range(sz.repeats):
+            top, t = _median_time(top_everywhere, 1)
+            times_top.append(t)
+            res, t = _median_time(
+                lambda x=x, em=em: ld.evaluate_ladder(x, sz.gamma_grid, em, accuracy), 1)
+            times_ladder.append(t)
+        t_top[si], t_ladder[si] = statistics.median(times_top), statistics.median(times_ladder)
         z_top = top.zeta.reshape(sz.n_validation, ng)
         s_top = top.status.reshape(sz.n_validation, ng)
+        p_rung[si], p_est[si], p_reason[si] = res.rung, res.rung_error_estimate, res.reason
+        p_status[si], p_zeta[si], p_zeta_top[si], p_x[si] = res.status, res.zeta, z_top, x
         both = _valid(z_top, s_top) & _valid(res.zeta, res.status)
         err = np.abs(res.zeta - z_top)
         for j in range(ng):
@@ -915,6 +940,20 @@ def ladder_study(*, quick: bool = False, seed: int = 0, accuracy: float = 1e-3,
                 "measured wall time of the top rung on every validation point (median)", "s")),
             "seconds_ladder": (("soil",), t_ladder, _one(
                 "measured wall time of evaluate_ladder on the validation points (median)", "s")),
+            "rung": (("soil", "sample", "gamma"), p_rung, _one(
+                "rung that served the validation point (-1: not evaluated)",
+                flag_values=np.arange(-1, nr, dtype=np.int64),
+                flag_meanings="none " + " ".join(r.name for r in ld.RUNGS))),
+            "rung_error_estimate": (("soil", "sample", "gamma"), p_est, _one(
+                "bound on |zeta - zeta_top| of the serving rung")),
+            "rung_reason": (("soil", "sample", "gamma"), p_reason, ld.reason_attrs()),
+            "zeta": (("soil", "sample", "gamma"), p_zeta, _one(
+                "sampling efficiency from the ladder")),
+            "zeta_top": (("soil", "sample", "gamma"), p_zeta_top, _one(
+                "sampling efficiency from the top rung (mu(I)) at every point")),
+            "point_status": (("soil", "sample", "gamma"), p_status, flag_attrs()),
+            "validation_design": (("soil", "sample", "parameter"), p_x, _one(
+                "validation rows (mu_s, mu_0, eta, I_0)", "see parameter_units")),
             "sweep_fraction": (("soil", "accuracy", "rung"), sweep_frac, _one(
                 "share of validation points per rung at the swept accuracy")),
             "sweep_time_saved_estimate": (("soil", "accuracy"), sweep_saved, _one(
@@ -937,6 +976,11 @@ def ladder_study(*, quick: bool = False, seed: int = 0, accuracy: float = 1e-3,
             "gamma": ("gamma", sz.gamma_grid, _one("speed ratio of the validation grid")),
             "accuracy": ("accuracy", np.array(ACCURACY_SWEEP), _one("accuracy needed in zeta")),
             "status": ("status", np.arange(N_STATUS), flag_attrs()),
+            "sample": ("sample", np.arange(sz.n_validation), _one("validation row")),
+            "parameter": ("parameter", np.array(ld.PARAMETERS, dtype=object),
+                          _one("uncertain input")),
+            "parameter_units": ("parameter", np.array(["1", "1", "m", "1"], dtype=object),
+                                _one("units of the input")),
         },
         attrs=_provenance(
             "ladder", seed, quick, accuracy=float(accuracy), safety=float(em0.safety),
@@ -1029,20 +1073,25 @@ def _caption_wp(s: dict[str, Any]) -> str:
              "times are per sample on one thread."]
     for case, c in s.items():
         m = c["methods"]
-        rk = m.get("RK45", {})
-        rk_text = (f"RK45 finished {rk.get('finished', 0)} of {rk.get('runs', 0)} runs"
-                   + (f" (about {_fmt(rk['seconds_range'][0], '.0f')} s per sample)"
-                      if rk.get("seconds_range") else " (stopped by the time budget, status "
-                      "step_budget)"))
+        runs = m.get("RK45", {}).get("runs_detail", [])
+        rk_text = "RK45 " + ", ".join(
+            (f"rtol {r['rtol']:.0e} finished in {r['seconds']:.0f} s ({r['n_rhs']} right-hand "
+             f"sides, error {r['error']:.1e})" if r["status"] == "ok" else
+             f"rtol {r['rtol']:.0e} stopped by its {r['budget_seconds']:g} s budget after "
+             f"{r['n_rhs']} right-hand sides (status {r['status']})") for r in runs)
         fastest = {k: v.get("fastest_seconds_error_le_1e-6") for k, v in m.items()
                    if k != "RK45"}
         best = ", ".join(f"{k} {_fmt(v, '.2g')} s" for k, v in fastest.items())
         bd = c.get("batch_default", {})
+        lsoda = fastest.get("LSODA")
+        speed = (f" ({lsoda / bd['seconds_per_sample']:.0f} times faster than the fastest "
+                 "LSODA run with error <= 1e-6)" if lsoda and bd.get("seconds_per_sample") and
+                 bd.get("error", 1.0) <= 1e-6 else "")
         parts.append(f"**{case}** (gamma {c['gamma']:g}, reference zeta "
                      f"{c['reference_zeta']:.6f}, {c['reference_seconds']:.2f} s): {rk_text}; "
                      f"fastest run with error <= 1e-6: {best}; the batch default "
                      f"(rtol 1e-4) costs {_fmt(bd.get('seconds_per_sample'), '.2g')} s per "
-                     f"sample at error {_fmt(bd.get('error'), '.1e')}.")
+                     f"sample at error {_fmt(bd.get('error'), '.1e')}{speed}.")
     return " ".join(parts)
 
 
@@ -1059,6 +1108,11 @@ def _caption_uq(s: dict[str, Any], reference_n_base: int) -> str:
             "does not reach error <= 0.01"
 
     for case, c in s.items():
+        agree = c["saltelli_error_at_largest_N"]
+        conf = c["ST_reference_conf_max"]
+        ratio = (f" (the reference's i.i.d. bootstrap half-width, {conf:.1e}, is "
+                 f"{conf / agree:.0f} times larger: it does not see the faster convergence of "
+                 "scrambled Sobol' points)" if agree and conf > 3 * agree else "")
         pce_txt = "; ".join(
             f"{m} {reach(v['evaluations_for_error_le_0.01'])} (smallest error "
             f"{_fmt(v['min_error'], '.1e')}, smallest LOO error {_fmt(v['min_loo_error'], '.1e')}"
@@ -1071,7 +1125,9 @@ def _caption_uq(s: dict[str, Any], reference_n_base: int) -> str:
             f"{c['zeta_p5_p50_p95'][0]:.3f}-{c['zeta_p5_p50_p95'][2]:.3f}"
             + (f"; {n_excl} of {reference_n_base * 6} reference points excluded: "
                + ", ".join(f"{k} {v}" for k, v in excl.items()) if n_excl else "")
-            + f"): Saltelli (median) {reach(c['saltelli_evaluations_for_error_le_0.01'])}; "
+            + f"): Saltelli (median) {reach(c['saltelli_evaluations_for_error_le_0.01'])}, "
+            f"and at N = {max(int(n) for n in c['saltelli_median_error_by_N'])} it differs "
+            f"from the independent reference by {_fmt(agree, '.1e')}{ratio}; "
             f"PCE {pce_txt}. {c['message']}")
     return " ".join(parts)
 
