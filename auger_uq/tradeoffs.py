@@ -901,23 +901,23 @@ def ladder_study(*, quick: bool = False, seed: int = 0, accuracy: float = 1e-3,
     nb = em0.gamma_edges.size - 1
     ds = xr.Dataset(
         {
-            "max_error": (("soil", "rung", "gamma_bin"), max_over_slices, _one(
+            "max_error": (("soil", "rung_index", "gamma_bin"), max_over_slices, _one(
                 "largest calibration error |zeta_rung - zeta_top| in the gamma bin")),
-            "median_error": (("soil", "rung", "gamma_bin"), median_err, _one(
+            "median_error": (("soil", "rung_index", "gamma_bin"), median_err, _one(
                 "median over eta slices of the cells' median calibration error")),
-            "cell_max_error": (("soil", "rung", "gamma_bin", "split_bin"), cell, _one(
+            "cell_max_error": (("soil", "rung_index", "gamma_bin", "split_bin"), cell, _one(
                 "largest calibration error in the cell")),
-            "cell_bound": (("soil", "rung", "gamma_bin", "split_bin"),
+            "cell_bound": (("soil", "rung_index", "gamma_bin", "split_bin"),
                            np.where(usable, bound, np.nan), _one(
                 "cell envelope safety * max_error + top_error (NaN: no claim)")),
-            "cell_margin": (("soil", "rung", "gamma_bin", "split_bin"),
+            "cell_margin": (("soil", "rung_index", "gamma_bin", "split_bin"),
                             np.stack([m.margin for m in models]), _one(
                 "largest residual of log(error + floor) about the trend in the cell")),
-            "trend_coef": (("soil", "rung", "term"), np.stack([m.trend_coef for m in models]),
+            "trend_coef": (("soil", "rung_index", "term"), np.stack([m.trend_coef for m in models]),
                            _one("coefficients of the cubic trend of log(error + floor)")),
-            "min_cell_bound": (("soil", "rung", "gamma_bin"), bound_min, _one(
+            "min_cell_bound": (("soil", "rung_index", "gamma_bin"), bound_min, _one(
                 "smallest cell envelope over the eta slices")),
-            "cost": (("soil", "rung", "gamma_bin"), np.stack([m.cost for m in models]), _one(
+            "cost": (("soil", "rung_index", "gamma_bin"), np.stack([m.cost for m in models]), _one(
                 "measured wall time per point in the calibration (2 threads)", "s")),
             "calibration_n_excluded": (("soil", "status", "gamma_bin"),
                                        np.stack([m.n_excluded for m in models]), _one(
@@ -926,13 +926,13 @@ def ladder_study(*, quick: bool = False, seed: int = 0, accuracy: float = 1e-3,
                                     _one("wall time of the calibration", "s")),
             "split_edges": (("soil", "split_edge"), np.stack([m.split_edges for m in models]),
                             _one("edges of the equal-probability eta slices", "m")),
-            "fraction_served": (("soil", "gamma", "rung"), frac, _one(
+            "fraction_served": (("soil", "gamma", "rung_index"), frac, _one(
                 "share of evaluated validation points served by the rung")),
-            "n_served": (("soil", "gamma", "rung"), n_served, _one(
+            "n_served": (("soil", "gamma", "rung_index"), n_served, _one(
                 "validation points served by the rung")),
-            "actual_max_error": (("soil", "gamma", "rung"), actual_max, _one(
+            "actual_max_error": (("soil", "gamma", "rung_index"), actual_max, _one(
                 "largest actual |zeta - zeta_top| of validation points served by the rung")),
-            "estimate_median": (("soil", "gamma", "rung"), estimate_med, _one(
+            "estimate_median": (("soil", "gamma", "rung_index"), estimate_med, _one(
                 "median rung_error_estimate of validation points served by the rung")),
             "validation_n_excluded": (("soil", "gamma", "status"), n_excl, _one(
                 "validation points with status not ok or zeta not finite, by status")),
@@ -954,15 +954,15 @@ def ladder_study(*, quick: bool = False, seed: int = 0, accuracy: float = 1e-3,
             "point_status": (("soil", "sample", "gamma"), p_status, flag_attrs()),
             "validation_design": (("soil", "sample", "parameter"), p_x, _one(
                 "validation rows (mu_s, mu_0, eta, I_0)", "see parameter_units")),
-            "sweep_fraction": (("soil", "accuracy", "rung"), sweep_frac, _one(
+            "sweep_fraction": (("soil", "accuracy", "rung_index"), sweep_frac, _one(
                 "share of validation points per rung at the swept accuracy")),
             "sweep_time_saved_estimate": (("soil", "accuracy"), sweep_saved, _one(
                 "1 - cost(ladder) / cost(top rung everywhere) from the calibration costs")),
         },
         coords={
             "soil": ("soil", np.array(list(soils), dtype=object), _one("soil preset")),
-            "rung": ("rung", np.arange(nr), _one("rung index")),
-            "rung_name": ("rung", np.array([r.name for r in ld.RUNGS], dtype=object),
+            "rung_index": ("rung_index", np.arange(nr), _one("rung index")),
+            "rung_name": ("rung_index", np.array([r.name for r in ld.RUNGS], dtype=object),
                           _one("rung name")),
             "gamma_bin": ("gamma_bin", np.arange(nb), _one("gamma bin of the error model")),
             "gamma_lower": ("gamma_bin", em0.gamma_edges[:-1], _one("lower edge of the bin")),

@@ -242,7 +242,7 @@ def test_nan_never_reaches_an_index_and_exclusions_are_counted(quick_run):
 def test_ladder_bands_are_finite_and_statuses_counted(quick_run):
     ds = xr.load_dataset(quick_run["out"] / "ladder.nc")
     assert np.all(np.isfinite(ds.cost.values))
-    frac = ds.fraction_served.sum("rung").values
+    frac = ds.fraction_served.sum("rung_index").values
     np.testing.assert_allclose(frac, 1.0)
     served = ds.n_served.values
     assert np.all(np.isfinite(ds.actual_max_error.values[served > 0]))
