@@ -6,11 +6,14 @@
    per sample for explicit RK45, LSODA, Radau and BDF (:func:`auger_uq.solver.solve`)
    at several tolerances and for the batch solver (:func:`auger_uq.batch.solve_batch`)
    at several :class:`~auger_uq.batch.BatchOptions`, on an easy case (Soil-II,
-   gamma 2) and a hard one (Soil-II, gamma 40), both with mu(I). The error is
-   against the reference solver (LSODA, rtol 1e-10, atol 1e-13). Batch times are
-   per sample on one thread (``numba.set_num_threads(1)``), like the scipy
-   solves; RK45 runs under a wall-clock budget and is recorded with status
-   ``step_budget`` and the reason when it does not finish.
+   gamma 2) and a hard one (Soil-I, gamma 40: large gamma and the stiffer soil,
+   its flowing layer is 4 times thinner), both with mu(I). The error is against
+   the reference solver (LSODA, rtol 1e-10, atol 1e-13). Batch times are per
+   sample on one thread (``numba.set_num_threads(1)``), like the scipy solves.
+   RK45 runs under a budget of 10^6 right-hand-side evaluations (deterministic,
+   unlike a wall-clock budget on a shared machine; the stiff methods need
+   300-11000) and is recorded with status ``step_budget`` and the reason when it
+   does not finish.
 2. ``uq_accuracy_cost`` (:func:`uq_accuracy_cost`): the largest error over the
    inputs of the total Sobol' index ST, against the number of model evaluations,
    for Saltelli (N = 2^6 ... 2^14, every N from consecutive blocks of one
@@ -158,12 +161,15 @@ def _median_time(fn: Callable[[], Any], repeats: int) -> tuple[Any, float]:
 
 WP_CASES: dict[str, tuple[str, float, str]] = {
     "easy": ("II", 2.0, "mu_i"),
-    "hard": ("II", 40.0, "mu_i"),
+    "hard": ("I", 40.0, "mu_i"),
 }
 """Case -> (soil, gamma, friction) of the work-precision chart."""
 
 REFERENCE_OPTIONS = SolverOptions(method="LSODA", rtol=1e-10, atol=1e-13)
 """The reference solve of the work-precision chart."""
+
+RK45_MAX_RHS = 1_000_000
+"""Budget of right-hand-side evaluations of explicit RK45 (quick mode: also 0.3 s)."""
 
 
 @dataclass(frozen=True)
@@ -210,7 +216,7 @@ def work_precision(*, quick: bool = False, seed: int = 0) -> xr.Dataset:
     ----------
     quick : bool
         One tolerance per scipy method, two batch settings, RK45 with a 0.3 s
-        budget, one repeat, no Radau cross-check of the reference.
+        time budget, one repeat, no Radau cross-check of the reference.
     seed : int
         Recorded for provenance (the measurement draws nothing at random).
 
@@ -224,26 +230,29 @@ def work_precision(*, quick: bool = False, seed: int = 0) -> xr.Dataset:
     runs = _wp_runs(quick)
     repeats = 1 if quick else 3
     n_copies = 16 if quick else 64
-    rk_budget = {"easy": 0.3, "hard": 0.3} if quick else {"easy": 150.0, "hard": 30.0}
+    rk_seconds, rk_steps = (0.3, RK45_MAX_RHS) if quick else (1200.0, RK45_MAX_RHS)
     nc, nr = len(WP_CASES), len(runs)
     zeta = np.full((nc, nr), np.nan)
     sec = np.full((nc, nr), np.nan)
     status = np.zeros((nc, nr), dtype=np.int64)
     n_rhs = np.zeros((nc, nr), dtype=np.int64)
     budget = np.full((nc, nr), np.nan)
+    rhs_budget = np.full((nc, nr), -1, dtype=np.int64)
     reason = np.full((nc, nr), "", dtype=object)
     ref_zeta, ref_sec, ref_spread = np.zeros(nc), np.zeros(nc), np.zeros(nc)
-    for i, (case, (soil_name, gamma, friction)) in enumerate(WP_CASES.items()):
+    for i, (soil_name, gamma, friction) in enumerate(WP_CASES.values()):
         soil, drive = SOILS[soil_name], Drive.from_gamma(gamma)
-        ref, ref_sec[i] = _median_time(
-            lambda soil=soil, drive=drive, friction=friction: solve(
-                soil, drive, friction=friction, options=REFERENCE_OPTIONS), repeats)
+        with np.errstate(over="ignore"):
+            ref, ref_sec[i] = _median_time(
+                lambda soil=soil, drive=drive, friction=friction: solve(
+                    soil, drive, friction=friction, options=REFERENCE_OPTIONS), repeats)
         ref_zeta[i] = ref.zeta
         if quick:
             ref_spread[i] = math.nan
         else:
-            alt = solve(soil, drive, friction=friction,
-                        options=SolverOptions(method="Radau", rtol=1e-10, atol=1e-13))
+            with np.errstate(over="ignore"):
+                alt = solve(soil, drive, friction=friction,
+                            options=SolverOptions(method="Radau", rtol=1e-10, atol=1e-13))
             ref_spread[i] = abs(alt.zeta - ref.zeta)
         for j, run in enumerate(runs):
             if run.method == "batch":
@@ -254,9 +263,10 @@ def work_precision(*, quick: bool = False, seed: int = 0) -> xr.Dataset:
                 continue
             explicit = run.method == "RK45"
             opts = SolverOptions(method=run.method, rtol=run.rtol, atol=run.atol,
-                                 max_seconds=rk_budget[case] if explicit else 120.0,
-                                 max_steps=10**8 if explicit else 2_000_000)
+                                 max_seconds=rk_seconds if explicit else 120.0,
+                                 max_steps=rk_steps if explicit else 2_000_000)
             budget[i, j] = opts.max_seconds
+            rhs_budget[i, j] = opts.max_steps
             with np.errstate(over="ignore"):  # scipy's finite-difference Jacobian (BDF/Radau)
                 sol, sec[i, j] = _median_time(
                     lambda soil=soil, drive=drive, friction=friction, opts=opts: solve(
@@ -266,7 +276,7 @@ def work_precision(*, quick: bool = False, seed: int = 0) -> xr.Dataset:
             if sol.status == Status.STEP_BUDGET:
                 reason[i, j] = (f"step_budget: stopped after {sol.n_rhs} right-hand-side "
                                 f"evaluations and {sec[i, j]:.1f} s (budget "
-                                f"{opts.max_seconds:g} s or {opts.max_steps} evaluations); "
+                                f"{opts.max_steps} evaluations or {opts.max_seconds:g} s); "
                                 "explicit method in the stiff regime")
             elif sol.status != Status.OK:
                 reason[i, j] = STATUS_MEANINGS[int(sol.status)]
@@ -283,6 +293,8 @@ def work_precision(*, quick: bool = False, seed: int = 0) -> xr.Dataset:
             "reason": (("case", "run"), reason, _one("why the run did not finish ('' if ok)")),
             "n_rhs": (("case", "run"), n_rhs, _one("right-hand-side evaluations per sample")),
             "time_budget": (("case", "run"), budget, _one("wall-clock budget of the solve", "s")),
+            "rhs_budget": (("case", "run"), rhs_budget, _one(
+                "budget of right-hand-side evaluations of the solve (-1: batch solver)")),
             "zeta_reference": (("case",), ref_zeta, _one("zeta of the reference solve")),
             "seconds_reference": (("case",), ref_sec, _one("wall time of the reference", "s")),
             "reference_spread": (("case",), ref_spread, _one(
@@ -1069,16 +1081,17 @@ def _fmt(v: float | None, spec: str = ".2g") -> str:
 
 def _caption_wp(s: dict[str, Any]) -> str:
     parts = ["Integrator work-precision: error of zeta against the reference solver (LSODA, "
-             "rtol 1e-10) versus wall time per sample, mu(I) friction, Soil-II; batch solver "
-             "times are per sample on one thread."]
+             "rtol 1e-10) versus wall time per sample, mu(I) friction; batch solver times "
+             "are per sample on one thread; RK45 has a budget of "
+             f"{RK45_MAX_RHS} right-hand-side evaluations."]
     for case, c in s.items():
         m = c["methods"]
         runs = m.get("RK45", {}).get("runs_detail", [])
         rk_text = "RK45 " + ", ".join(
             (f"rtol {r['rtol']:.0e} finished in {r['seconds']:.0f} s ({r['n_rhs']} right-hand "
              f"sides, error {r['error']:.1e})" if r["status"] == "ok" else
-             f"rtol {r['rtol']:.0e} stopped by its {r['budget_seconds']:g} s budget after "
-             f"{r['n_rhs']} right-hand sides (status {r['status']})") for r in runs)
+             f"rtol {r['rtol']:.0e} stopped by its budget after {r['n_rhs']} right-hand "
+             f"sides and {r['seconds']:.0f} s (status {r['status']})") for r in runs)
         fastest = {k: v.get("fastest_seconds_error_le_1e-6") for k, v in m.items()
                    if k != "RK45"}
         best = ", ".join(f"{k} {_fmt(v, '.2g')} s" for k, v in fastest.items())
@@ -1087,7 +1100,7 @@ def _caption_wp(s: dict[str, Any]) -> str:
         speed = (f" ({lsoda / bd['seconds_per_sample']:.0f} times faster than the fastest "
                  "LSODA run with error <= 1e-6)" if lsoda and bd.get("seconds_per_sample") and
                  bd.get("error", 1.0) <= 1e-6 else "")
-        parts.append(f"**{case}** (gamma {c['gamma']:g}, reference zeta "
+        parts.append(f"**{case}** (Soil-{c['soil']}, gamma {c['gamma']:g}, reference zeta "
                      f"{c['reference_zeta']:.6f}, {c['reference_seconds']:.2f} s): {rk_text}; "
                      f"fastest run with error <= 1e-6: {best}; the batch default "
                      f"(rtol 1e-4) costs {_fmt(bd.get('seconds_per_sample'), '.2g')} s per "
