@@ -407,7 +407,10 @@ def check_study(config: StudyConfig) -> None:
                 continue
             lo, hi = item.distribution.support
             low, high, closed, valid = ranges[item.name]
-            if not (lo > low and (hi <= high if closed else hi < high)):
+            # an open upper end (eta < a) also rejects hi within rounding of it: a = r_o - r_i
+            # is 0.0020000000000000018 in floating point, so hi = 0.002 must not pass
+            open_ok = hi < high and not math.isclose(hi, high, rel_tol=1e-12)
+            if not (lo > low and (hi <= high if closed else open_ok)):
                 raise StudyError(
                     f"{where}: [priors.{item.name}] support [{lo:g}, {hi:g}] of "
                     f"{item.distribution!r}: must lie in {valid}")
