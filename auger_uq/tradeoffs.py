@@ -363,9 +363,12 @@ def _plot_work_precision(ds: xr.Dataset, path: Path) -> Path:
                 ax.loglog(t[ok], np.maximum(e[ok], floor), marker=marker, color=colour,
                           label=("batch (1 thread)" if method == "batch" else method),
                           ms=7 if method == "batch" else 5)
-            for tt, rt in zip(t[~ok], d.rtol.values[sel][~ok], strict=True):
-                ax.axvline(tt, color=colour, ls=":", lw=1)
-                ax.text(tt, 0.5, f"{method} rtol {rt:.0e}: step budget, stopped at {tt:.1f} s",
+            if (~ok).any():
+                for tt in t[~ok]:
+                    ax.axvline(tt, color=colour, ls=":", lw=1)
+                rtols = ", ".join(f"{rt:.0e}" for rt in d.rtol.values[sel][~ok])
+                ax.text(t[~ok].min(), 0.5, f"{method} (rtol {rtols}): step budget, stopped "
+                        f"after {t[~ok].min():.0f}-{t[~ok].max():.0f} s",
                         transform=ax.get_xaxis_transform(), color=colour, fontsize=7,
                         rotation=90, ha="right", va="center")
         spread = float(d.reference_spread)
@@ -1063,8 +1066,8 @@ def _plot_ladder(ds: xr.Dataset, path: Path) -> Path:
         ax.set_xlabel("gamma")
         ax.set_ylabel("share of points served")
         saved = 1.0 - float(d.seconds_ladder) / float(d.seconds_top_everywhere)
-        ax.set_title(f"Soil-{soil}: rung per point at accuracy {acc:g} "
-                     f"(time saved {100 * saved:.0f} %)")
+        ax.set_title(f"Soil-{soil}: rung per point, accuracy {acc:g} "
+                     f"(time saved {100 * saved:.0f} %)", fontsize=10)
         ax.legend(fontsize=7, loc="lower left")
         ax.grid(True, which="both", alpha=0.3)
     return _save_figure(fig, path)
