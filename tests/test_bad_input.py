@@ -27,7 +27,7 @@ from hypothesis import strategies as st
 
 from auger_uq.cli import main
 from auger_uq.config import _TABLES, STUDY_KINDS, load_study
-from auger_uq.params import SOIL_NAMES
+from auger_uq.params import SOIL_NAMES, Geometry
 from auger_uq.runner import check_study, run_study
 from auger_uq.uq import load_dataset
 
@@ -276,6 +276,8 @@ def test_missing_required_key(missing) -> None:
     assert_bad(toml_dumps(study), f"[study] {missing}: missing")
 
 
+GROOVE_DEPTH = Geometry().groove_depth  # 0.002 m up to rounding: the upper limit of eta
+
 PRIOR_CASES = st.one_of(
     # lower >= upper
     st.tuples(st.just("mu_0"), st.floats(0.1, 1.0).flatmap(
@@ -283,7 +285,7 @@ PRIOR_CASES = st.one_of(
                                                          "upper": hi})),
               st.just("upper: must be greater than lower")),
     # support outside the valid range of the input (for Soil-I)
-    st.tuples(st.just("eta"), st.floats(0.002, 1.0).map(
+    st.tuples(st.just("eta"), st.floats(GROOVE_DEPTH, 1.0).map(
         lambda hi: {"dist": "uniform", "lower": 1e-4, "upper": hi, "nominal": 1.5e-4}),
               st.just("must lie in (0, 0.002) m")),
     st.tuples(st.just("mu_s"), st.floats(0.8, 5.0, exclude_min=True).map(

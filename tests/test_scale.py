@@ -67,9 +67,12 @@ chunk_size = 8
 @pytest.fixture(scope="module")
 def cluster():
     distributed = pytest.importorskip("distributed")
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=":0") as c:
+    c = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                 dashboard_address=":0")
+    try:
         yield c
+    finally:
+        c.close(timeout=60)  # an error, not a hang, if the cluster does not go down
 
 
 @pytest.fixture(scope="module")
