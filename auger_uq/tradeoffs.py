@@ -1087,6 +1087,10 @@ def _caption_wp(s: dict[str, Any]) -> str:
              "rtol 1e-10) versus wall time per sample, mu(I) friction; batch solver times "
              "are per sample on one thread; RK45 has a budget of "
              f"{RK45_MAX_RHS} right-hand-side evaluations."]
+    budgets = {r["budget_seconds"] for c in s.values()
+               for r in c["methods"].get("RK45", {}).get("runs_detail", [])}
+    if budgets and max(budgets) < 600:
+        parts[0] = parts[0][:-1] + f" or {max(budgets):g} s (quick mode)."
     for case, c in s.items():
         m = c["methods"]
         runs = m.get("RK45", {}).get("runs_detail", [])
@@ -1094,7 +1098,7 @@ def _caption_wp(s: dict[str, Any]) -> str:
             (f"rtol {r['rtol']:.0e} finished in {r['seconds']:.0f} s ({r['n_rhs']} right-hand "
              f"sides, error {r['error']:.1e})" if r["status"] == "ok" else
              f"rtol {r['rtol']:.0e} stopped by its budget after {r['n_rhs']} right-hand "
-             f"sides and {r['seconds']:.0f} s (status {r['status']})") for r in runs)
+             f"sides and {r['seconds']:.2g} s (status {r['status']})") for r in runs)
         fastest = {k: v.get("fastest_seconds_error_le_1e-6") for k, v in m.items()
                    if k != "RK45"}
         best = ", ".join(f"{k} {_fmt(v, '.2g')} s" for k, v in fastest.items())
