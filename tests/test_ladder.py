@@ -184,3 +184,15 @@ def test_bad_arguments_raise(models):
         ld.calibrate_error_model("I", n_points=12)
     with pytest.raises(InputError, match="soil"):
         ld.default_prior_box("III")
+
+
+def test_ladder_study_dataset_round_trips_exactly(tmp_path):
+    from auger_uq.tradeoffs import ladder_study
+
+    ds, summary = ladder_study(quick=True, soils=("II",))
+    back = xr.load_dataset(save_dataset(ds, tmp_path / "ladder.nc"))
+    xr.testing.assert_identical(back, ds)
+    assert {"rung", "rung_error_estimate"} <= set(ds.data_vars)
+    s = summary["by_soil"]["II"]
+    assert s["validation_points_over_accuracy"] == 0
+    assert math.isclose(sum(s["fraction_per_rung"].values()), 1.0)
