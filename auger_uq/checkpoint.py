@@ -12,17 +12,20 @@ uninterrupted run's.
 
 Why one file per chunk, and not appends to a single netCDF-4/HDF5 file: HDF5 has no
 journal, so a ``kill -9`` during an append can leave the file's metadata half
-written and the whole file, with every chunk checkpointed before, unreadable.
+written and the whole file, with every chunk checkpointed before, unreadable (1 of
+20 kills of a netCDF4 appender that synced after every chunk, in a trial here:
+"NetCDF: HDF error" on opening).
 Here a chunk is written to a temporary file in the same directory and renamed over
 its final name; a kill leaves at worst a stray ``*.tmp`` file, never a truncated
-``.npz``. There is no ``fsync`` (it cost 4 ms a chunk, against 0.2 ms for the write
-and 50-400 ms for the evaluation of 64 rows): a process kill does not need it, and
-after a power cut a file the disk lost is caught when read back (the zip CRC, the
-stored key, the shapes) and that chunk is evaluated again. Content keys also make the lookup
+``.npz``. There is no ``fsync`` (4 ms a chunk, against 0.2 ms for the write and
+15-160 ms for evaluating 64 rows): a process kill does not need it, and after a
+power cut a file the disk lost is caught when read back (zip CRC, stored key,
+shapes) and its chunk evaluated again. Content keys also make the lookup
 independent of the order in which chunks complete and let several evaluations
 (Saltelli and PCE designs, several soils or gravities) share one directory without
-any index to keep consistent. The cost is one small file per chunk (a few hundred
-for the largest committed studies at the default 64 rows per chunk).
+any index to keep consistent. The cost is one small file per chunk: about 800 files
+of 33 kB for the largest committed study (``sobol_soil_I``, 256 rows of 8 gammas a
+chunk); a write takes 0.2 ms, a read 0.3 ms, a key 6 us.
 """
 
 from __future__ import annotations
