@@ -19,22 +19,13 @@ def _plt():
 
 def _save(fig, path: Path) -> Path:
     """Write a PNG atomically (unique temporary file, then rename); always close the figure."""
-    import os
-    import tempfile
+    from .atomic import atomic_write
 
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
-        with os.fdopen(fd, "wb") as fh:
-            fig.savefig(fh, format="png", dpi=120, bbox_inches="tight")
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+        return atomic_write(path, lambda tmp: fig.savefig(tmp, format="png", dpi=120,
+                                                          bbox_inches="tight"))
     finally:
         _plt().close(fig)
-    return path
 
 
 def plot_zeta_gamma(ds: xr.Dataset, out_dir: Path) -> list[Path]:

@@ -23,6 +23,7 @@ import numpy as np
 import xarray as xr
 
 from . import __version__
+from .atomic import atomic_write
 from .batch import BatchOptions
 from .config import StudyConfig
 from .ensemble import ZetaModel
@@ -52,17 +53,7 @@ def _progress_map(inner: Callable[..., Iterable], desc: str, enabled: bool | Non
 
 def write_text_atomic(path: Path, text: str) -> Path:
     """Write ``text`` to ``path`` through a temporary file and a rename."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    return atomic_write(path, lambda tmp: Path(tmp).write_text(text))
 
 
 def save_netcdf(ds: xr.Dataset, path: Path) -> Path:

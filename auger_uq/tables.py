@@ -9,12 +9,11 @@ from __future__ import annotations
 
 import csv
 import math
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
+from .atomic import atomic_write
 from .batch import BatchOptions, solve_batch
 from .params import SOILS, InputError
 from .status import STATUS_MEANINGS, Status
@@ -115,21 +114,16 @@ def solve_csv(
 
 
 def _write_atomic(path: Path, columns: list[str], rows: list[dict]) -> None:
-    directory = path.parent if str(path.parent) else Path(".")
-    try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=directory)
-    except OSError as err:
-        raise InputError(f"--out: cannot write to {directory}: {err.strerror}") from None
-    try:
-        with os.fdopen(fd, "w", newline="") as fh:
+    def write(tmp: str) -> None:
+        with open(tmp, "w", newline="") as fh:
             w = csv.DictWriter(fh, fieldnames=columns)
             w.writeheader()
             w.writerows(rows)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+
+    try:
+        atomic_write(path, write)
+    except OSError as err:
+        raise InputError(f"--out: cannot write to {path.parent}: {err.strerror}") from None
 
 
 __all__ = ["OPTIONAL_COLUMNS", "OUTPUT_COLUMNS", "Status", "solve_csv"]

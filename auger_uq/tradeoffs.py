@@ -48,7 +48,6 @@ import json
 import math
 import os
 import statistics
-import tempfile
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -63,6 +62,7 @@ from numpy.typing import NDArray
 
 from . import __version__
 from . import ladder as ld
+from .atomic import atomic_write
 from .batch import BatchOptions, solve_batch
 from .ensemble import ZetaModel
 from .params import SOILS, Drive
@@ -112,29 +112,15 @@ def _status_counts(status: NDArray[np.int64], valid: NDArray[np.bool_]) -> NDArr
     return np.bincount(status[~valid].ravel(), minlength=N_STATUS)[:N_STATUS].astype(np.int64)
 
 
-def _atomic_write(path: Path, write: Callable[[str], None]) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
-        write(tmp)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
-
-
 def _write_text(path: Path, text: str) -> Path:
     def write(tmp: str) -> None:
         Path(tmp).write_text(text)
 
-    return _atomic_write(path, write)
+    return atomic_write(path, write)
 
 
 def _save_figure(fig: Any, path: Path) -> Path:
-    return _atomic_write(path, lambda tmp: fig.savefig(tmp, format="png", dpi=130))
+    return atomic_write(path, lambda tmp: fig.savefig(tmp, format="png", dpi=130))
 
 
 def _figure(nrows: int, ncols: int, size: tuple[float, float]) -> tuple[Any, Any]:

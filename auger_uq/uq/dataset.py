@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -31,6 +30,8 @@ from typing import Any
 import numpy as np
 import xarray as xr
 from numpy.typing import ArrayLike
+
+from ..atomic import atomic_write
 
 __all__ = [
     "COORDINATES",
@@ -240,19 +241,11 @@ def save_dataset(ds: xr.Dataset, path: str | os.PathLike[str]) -> Path:
     """
     path = Path(path)
     _check_storable(ds)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
-        # Lossless zlib compression of every numeric variable (the values round-trip exactly).
-        encoding = {name: {"zlib": True, "complevel": 4} for name, var in ds.variables.items()
-                    if var.dtype.kind in "fiub"}
-        ds.to_netcdf(tmp, engine="netcdf4", format="NETCDF4", encoding=encoding)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    # Lossless zlib compression of every numeric variable (the values round-trip exactly).
+    encoding = {name: {"zlib": True, "complevel": 4} for name, var in ds.variables.items()
+                if var.dtype.kind in "fiub"}
+    return atomic_write(path, lambda tmp: ds.to_netcdf(tmp, engine="netcdf4", format="NETCDF4",
+                                                       encoding=encoding))
 
 
 def load_dataset(path: str | os.PathLike[str]) -> xr.Dataset:
