@@ -50,6 +50,14 @@ def _settings(config: StudyConfig) -> dict[str, Any]:
             "depth": m.depth, "solver": "auger_uq.batch (Radau IIA, per-sample error control)"}
 
 
+def _finish(config: StudyConfig, out_dir: Path, summary: dict[str, Any], figs: list[Path],
+            make_report: Callable[[dict[str, Any]], str]) -> dict[str, Any]:
+    """Record the figures in the summary and write ``NAME/report.md``; return the summary."""
+    summary["figures"] = [str(p.relative_to(out_dir)) for p in figs]
+    write_text_atomic(out_dir / config.name / "report.md", make_report(summary))
+    return summary
+
+
 def _nominal_lines(config: StudyConfig, soil: str, gravity: float) -> tuple[np.ndarray, ...]:
     g = np.asarray(config.gamma, dtype=float)
     res = solve_batch(g, soil=soil, rpm=config.model.rpm, friction=config.model.friction,
@@ -110,9 +118,7 @@ def run_uq_kind(config: StudyConfig, out_dir: Path, mapper: Callable) -> dict[st
                        combine_attrs="drop_conflicts", data_vars="all")
         save_netcdf(ds, out_dir / f"{config.name}.nc")
         text = "\n\n".join(texts)
-    summary["figures"] = [str(p.relative_to(out_dir)) for p in figs]
-    write_text_atomic(out_dir / config.name / "report.md", text)
-    return summary
+    return _finish(config, out_dir, summary, figs, lambda s: text)
 
 
 def run_sweep_kind(config: StudyConfig, out_dir: Path, mapper: Callable) -> dict[str, Any]:
@@ -125,10 +131,8 @@ def run_sweep_kind(config: StudyConfig, out_dir: Path, mapper: Callable) -> dict
     figs = plots.plot_zeta_gamma(ds, out_dir / config.name)
     figs += plots.plot_unify(ds, out_dir / config.name)
     summary = report.summarize_sweep(ds)
-    summary["figures"] = [str(p.relative_to(out_dir)) for p in figs]
-    write_text_atomic(out_dir / config.name / "report.md",
-                      report.sweep_report(config, ds, summary))
-    return summary
+    return _finish(config, out_dir, summary, figs,
+                   lambda s: report.sweep_report(config, ds, s))
 
 
 def run_transients_kind(config: StudyConfig, out_dir: Path, mapper: Callable) -> dict[str, Any]:
@@ -147,10 +151,8 @@ def run_transients_kind(config: StudyConfig, out_dir: Path, mapper: Callable) ->
     figs = plots.plot_profiles(ds, out_dir / config.name)
     figs += plots.plot_unify(sweep, out_dir / config.name)
     summary = report.summarize_transients(ds)
-    summary["figures"] = [str(p.relative_to(out_dir)) for p in figs]
-    write_text_atomic(out_dir / config.name / "report.md",
-                      report.transients_report(config, ds, summary))
-    return summary
+    return _finish(config, out_dir, summary, figs,
+                   lambda s: report.transients_report(config, ds, s))
 
 
 def gamma_break(gamma: np.ndarray, gap: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray]:
@@ -301,10 +303,8 @@ def run_breakdown_kind(config: StudyConfig, out_dir: Path, mapper: Callable) -> 
     save_netcdf(ds, out_dir / f"{config.name}.nc")
     figs = plots.plot_breakdown(ds, out_dir / config.name)
     summary = report.summarize_breakdown(ds)
-    summary["figures"] = [str(p.relative_to(out_dir)) for p in figs]
-    write_text_atomic(out_dir / config.name / "report.md",
-                      report.breakdown_report(config, ds, summary))
-    return summary
+    return _finish(config, out_dir, summary, figs,
+                   lambda s: report.breakdown_report(config, ds, s))
 
 
 def run_tradeoffs_kind(config: StudyConfig, out_dir: Path, mapper: Callable) -> dict[str, Any]:
@@ -313,12 +313,10 @@ def run_tradeoffs_kind(config: StudyConfig, out_dir: Path, mapper: Callable) -> 
 
     res = run_tradeoffs(out_dir / config.name, seed=config.seed, accuracy=config.accuracy,
                         quick=config.quick)
-    summary = dict(res.get("summary", {}))
-    summary["figures"] = [str(Path(p).relative_to(out_dir)) for p in res.get("figures", [])]
     captions = res.get("captions", {})
-    write_text_atomic(out_dir / config.name / "report.md",
-                      report.tradeoffs_report(config, captions, summary))
-    return summary
+    return _finish(config, out_dir, dict(res.get("summary", {})),
+                   [Path(p) for p in res.get("figures", [])],
+                   lambda s: report.tradeoffs_report(config, captions, s))
 
 
 KINDS: dict[str, Callable[[StudyConfig, Path, Callable], dict[str, Any]]] = {
