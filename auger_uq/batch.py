@@ -114,37 +114,53 @@ def _dudh(h, u, x, prm, use_mu_i, nodes, weights, p_guess):
 
 
 @numba.njit(cache=True)
-def _lu_solve(m, b):
-    """Solve m z = b for a small dense system by Gaussian elimination with partial pivoting."""
-    n = b.shape[0]
-    a = m.copy()
-    z = b.copy()
+def _lu_factor(a, piv):
+    """LU factorisation with partial pivoting of a small dense matrix, in place.
+
+    ``a`` is overwritten by L (unit diagonal, below) and U (on and above the
+    diagonal); ``piv[k]`` is the row swapped with row k at elimination step k.
+    """
+    n = a.shape[0]
     for k in range(n):
-        piv = k
+        p = k
         big = abs(a[k, k])
         for i in range(k + 1, n):
             if abs(a[i, k]) > big:
                 big = abs(a[i, k])
-                piv = i
-        if piv != k:
+                p = i
+        piv[k] = p
+        if p != k:
             for j in range(n):
                 tmp = a[k, j]
-                a[k, j] = a[piv, j]
-                a[piv, j] = tmp
-            tmp = z[k]
-            z[k] = z[piv]
-            z[piv] = tmp
+                a[k, j] = a[p, j]
+                a[p, j] = tmp
         for i in range(k + 1, n):
             f = a[i, k] / a[k, k]
-            for j in range(k, n):
+            a[i, k] = f
+            for j in range(k + 1, n):
                 a[i, j] -= f * a[k, j]
-            z[i] -= f * z[k]
+
+
+@numba.njit(cache=True)
+def _lu_solve(lu, piv, b, z):
+    """Solve with the factors of :func:`_lu_factor`: z = A^-1 b (b is left unchanged)."""
+    n = b.shape[0]
+    for k in range(n):
+        z[k] = b[k]
+    for k in range(n):  # the row swaps, in order, then L y = P b
+        p = piv[k]
+        if p != k:
+            tmp = z[k]
+            z[k] = z[p]
+            z[p] = tmp
+    for k in range(n):
+        for i in range(k + 1, n):
+            z[i] -= lu[i, k] * z[k]
     for k in range(n - 1, -1, -1):
-        s = z[k]
+        acc = z[k]
         for j in range(k + 1, n):
-            s -= a[k, j] * z[j]
-        z[k] = s / a[k, k]
-    return z
+            acc -= lu[k, j] * z[j]
+        z[k] = acc / lu[k, k]
 
 
 @numba.njit(cache=True)
@@ -204,6 +220,8 @@ def _solve_one(prm, use_mu_i, depth, h0, rtol, atol_u, atol_x, max_steps, nodes,
     fz = np.zeros(6)
     mat = np.empty((6, 6))
     rhs6 = np.empty(6)
+    dzv = np.empty(6)
+    piv = np.zeros(6, dtype=np.int64)
     mat2 = np.empty((2, 2))
     need_jac = True
     jac_fresh = False
@@ -217,6 +235,7 @@ def _solve_one(prm, use_mu_i, depth, h0, rtol, atol_u, atol_x, max_steps, nodes,
     s_ux = 0.0
     have_jac = False
     juu_st = np.zeros(3)
+    p_st = np.zeros(3)
     jux_st = np.zeros(3)
     z_prev = np.zeros(6)
     prev_step = 1.0
@@ -267,6 +286,7 @@ def _solve_one(prm, use_mu_i, depth, h0, rtol, atol_u, atol_x, max_steps, nodes,
                     mat[2 * i + 1, 2 * j + 1] = 0.0
                 mat[2 * i, 2 * i] += 1.0
                 mat[2 * i + 1, 2 * i + 1] += 1.0
+            _lu_factor(mat, piv)  # once per attempt; every Newton iteration reuses it
             if have_prev:
                 # Extrapolate the last step's collocation polynomial (P(0) = 0,
                 # P(c_i) = Z_i) to the new stage points; subtract Z_3 = y_new - y_old.
@@ -288,15 +308,19 @@ def _solve_one(prm, use_mu_i, depth, h0, rtol, atol_u, atol_x, max_steps, nodes,
             dz_old = -1.0
             rate = 1.0
             n_iter = 0
-            p_stage = p_last
+            # Warm starts of the pressure iteration at each stage: P carried from the
+            # step's start (P grows about linearly with depth), then each stage's own
+            # value from the previous Newton iteration.
+            for j in range(3):
+                p_st[j] = p_last * (t + c[j] * step) / t
             bad = False
             for it in range(_NEWTON_MAXITER):
                 n_iter = it + 1
                 for i in range(3):
                     ui = u + z[2 * i]
                     xi_ = x + z[2 * i + 1]
-                    fz[2 * i], p_stage = _dudh(t + c[i] * step, ui, xi_, prm, use_mu_i, nodes,
-                                               weights, p_stage)
+                    fz[2 * i], p_st[i] = _dudh(t + c[i] * step, ui, xi_, prm, use_mu_i, nodes,
+                                               weights, p_st[i])
                     fz[2 * i + 1] = ui
                 n_rhs += 3
                 ok = True
@@ -314,7 +338,7 @@ def _solve_one(prm, use_mu_i, depth, h0, rtol, atol_u, atol_x, max_steps, nodes,
                         r1 += step * a_mat[i, j] * fz[2 * j + 1]
                     rhs6[2 * i] = r0
                     rhs6[2 * i + 1] = r1
-                dzv = _lu_solve(mat, rhs6)
+                _lu_solve(mat, piv, rhs6, dzv)
                 nrm = 0.0
                 for i in range(3):
                     su = atol_u + rtol * abs(u)
@@ -384,7 +408,7 @@ def _solve_one(prm, use_mu_i, depth, h0, rtol, atol_u, atol_x, max_steps, nodes,
             prev_step = step
             have_prev = True
             t_new = t + step
-            f_new, p_new = _dudh(t_new, u_new, x_new, prm, use_mu_i, nodes, weights, p_stage)
+            f_new, p_new = _dudh(t_new, u_new, x_new, prm, use_mu_i, nodes, weights, p_st[2])
             n_rhs += 1
             if not math.isfinite(f_new) or abs(p_new) > 1.0e6:
                 return math.nan, 6, n_steps, n_rhs, math.nan

@@ -384,8 +384,8 @@ def model_state(
         p1 = (rhs0 + coef * e0) / slope
         e1 = e0
         for _ in range(60):
-            if p1 == p0:
-                break
+            if abs(p1 - p0) <= 1e-13 * abs(p1) + 1e-300:
+                break  # converged (at once when the warm start was already the root)
             e1 = _excess_friction_integral(p1, length, janssen_length, p_c, a_coef, d_mu,
                                            nodes, weights)
             r1 = p1 * slope - rhs0 - coef * e1

@@ -86,3 +86,21 @@ def test_cli_batch_missing_file(tmp_path) -> None:
     assert r.returncode == 2
     assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1
     assert not (tmp_path / "o.csv").exists()
+
+
+def test_small_lu_factor_and_solve_match_numpy():
+    from auger_uq.batch import _lu_factor, _lu_solve
+
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        a = rng.normal(size=(6, 6)) + 4.0 * np.eye(6)
+        b = rng.normal(size=6)
+        lu = a.copy()
+        piv = np.zeros(6, dtype=np.int64)
+        _lu_factor(lu, piv)
+        z = np.empty(6)
+        _lu_solve(lu, piv, b, z)
+        np.testing.assert_allclose(z, np.linalg.solve(a, b), rtol=1e-12, atol=1e-12)
+        z2 = np.empty(6)
+        _lu_solve(lu, piv, 2.0 * b, z2)  # the factors are reusable
+        np.testing.assert_allclose(z2, 2.0 * z, rtol=1e-13, atol=1e-13)
