@@ -14,7 +14,9 @@ Jacobian carried to its own depth along the power law fitted to the last two
 Jacobians. This costs no right-hand-side evaluations and, on the benchmark's
 1000 samples, cut the Newton iterations to two per step, the right-hand-side
 evaluations per sample from 540 to 321 and the error in zeta from 3.0e-6 to
-5.8e-7 (see ``benchmarks/bench_solver.py``).
+5.8e-7 (see ``benchmarks/bench_solver.py``). The pressure iteration inside the
+right-hand side is warm-started per stage from that stage's previous Newton
+iterate, and the 6x6 Newton matrix is factorised once per step attempt.
 
 Error control is aimed at what zeta needs: zeta = 1 - x(H)/H, so the
 integral x = int u dh is controlled tightly (``atol_x``), while the fast,
@@ -442,9 +444,13 @@ def _solve_many(prm, use_mu_i, depth, h0, rtol, atol_u, atol_x, max_steps, nodes
     steps = np.zeros(n, dtype=np.int64)
     nrhs = np.zeros(n, dtype=np.int64)
     u_end = np.full(n, np.nan)
+    zeta_s = np.full(n, np.nan)
     for k in numba.prange(n):
         if not todo[k]:
             continue
+        gamma = prm[k, 1] * prm[k, 3] / (2.0 * math.pi * prm[k, 0])
+        zeta_s[k] = ph.steady_efficiency(gamma, prm[k, 5], prm[k, 6], prm[k, 8], prm[k, 2],
+                                         prm[k, 3])
         zk, sk, nk, rk, uk = _solve_one(prm[k], use_mu_i, depth[k], h0, rtol, atol_u, atol_x,
                                         max_steps, nodes, weights)
         zeta[k] = zk
@@ -452,7 +458,7 @@ def _solve_many(prm, use_mu_i, depth, h0, rtol, atol_u, atol_x, max_steps, nodes
         steps[k] = nk
         nrhs[k] = rk
         u_end[k] = uk
-    return zeta, status, steps, nrhs, u_end
+    return zeta, status, steps, nrhs, u_end, zeta_s
 
 
 _CACHE_CHECKED = [False]
@@ -587,15 +593,11 @@ def solve_batch(
     prm[~todo] = np.nan
     nodes, weights = np.polynomial.legendre.leggauss(options.n_quadrature)
     _refresh_stale_cache()
-    zeta, st, steps, nrhs, u_end = _solve_many(
+    zeta, st, steps, nrhs, u_end, zeta_s = _solve_many(
         prm, friction == "mu_i", depth_a, options.start_depth, options.rtol, options.atol_u,
         options.atol_x, options.max_steps, nodes, weights, todo,
     )
     status[todo] = st[todo]
-    zeta_s = np.full(n, np.nan)
-    for k in np.flatnonzero(todo):
-        zeta_s[k] = ph.steady_efficiency(gamma[k], cols["mu_s"][k], cols["mu_0"][k],
-                                         cols["eta"][k], geometry.r_i, geometry.pitch)
     return BatchResult(zeta=zeta, zeta_steady=zeta_s, status=status, n_steps=steps,
                        n_rhs=nrhs, u_i_over_v_end=u_end)
 

@@ -49,6 +49,7 @@ class SobolConfig:
     second_order: bool = True
     n_bootstrap: int = 200
     conf_level: float = 0.95
+    keep_samples: bool = True
 
 
 @dataclass(frozen=True)
@@ -143,6 +144,7 @@ _TABLES: dict[str, dict[str, tuple]] = {
         "second_order": (bool, lambda v: True, "true or false"),
         "n_bootstrap": (int, lambda v: 10 <= v <= 10000, "an integer in [10, 10000]"),
         "conf_level": (float, lambda v: 0 < v < 1, "in (0, 1)"),
+        "keep_samples": (bool, lambda v: True, "true or false"),
     },
     "pce": {
         "method": (str, lambda v: v in ("regression", "projection"),

@@ -142,7 +142,23 @@ def _excess_friction_integral(
     nodes: np.ndarray,
     weights: np.ndarray,
 ) -> float:
-    """int_0^l G(sigma_1(s)) ds with G = (mu(I) - mu_s) sigma_1 [N/m].
+    """int_0^l G(sigma_1(s)) ds [N/m]: the value of :func:`_excess_friction`."""
+    return _excess_friction(pressure, length, janssen_length, p_c, a_coef, d_mu, nodes,
+                            weights)[0]
+
+
+@register_jitable
+def _excess_friction(
+    pressure: float,
+    length: float,
+    janssen_length: float,
+    p_c: float,
+    a_coef: float,
+    d_mu: float,
+    nodes: np.ndarray,
+    weights: np.ndarray,
+) -> tuple:
+    """int_0^l G(sigma_1(s)) ds with G = (mu(I) - mu_s) sigma_1 [N/m], and its slope in P.
 
     sigma_1(s) = p_c + P (1 - exp(-(l - s)/lambda)) / D, D = 1 - exp(-l/lambda),
     and G(sigma) = d_mu sigma / (1 + a sqrt(max(sigma, 0))) with
@@ -165,9 +181,18 @@ def _excess_friction_integral(
     Gauss-Legendre on ``nodes``/``weights`` (on [-1, 1]) in w then converges
     geometrically; the w-interval and q are formed with log1p/expm1 so that
     short intervals (short channels, small a) keep full precision.
+
+    Returns
+    -------
+    value : float
+        The integral [N/m].
+    slope : float
+        Its derivative in P [m], the exact derivative of the quadrature formula
+        (same nodes), for the Newton iteration on P; NaN where it is not formed
+        (sigma_inf < 0, or a square root at zero): callers then use secant steps.
     """
     if length <= 0.0:
-        return 0.0
+        return 0.0, 0.0
     z = length / janssen_length
     dd = -math.expm1(-z)  # D
     sig_inf = p_c + pressure / dd
@@ -176,19 +201,37 @@ def _excess_friction_integral(
     inv_a = 1.0 / a_coef
     if sig_inf >= 0.0:
         q_inf = math.sqrt(sig_inf)
-        g_inf = d_mu * sig_inf / (1.0 + a_coef * q_inf)
+        ainf = 1.0 + a_coef * q_inf
+        g_inf = d_mu * sig_inf / ainf
         q_bot = math.sqrt(sig_bot)
         den = q_bot + q_top
         dq = pressure / den if den > 0.0 else 0.0  # q_bot - q_top
         base = q_top + inv_a
         half = 0.5 * math.log1p(dq / base)  # (w_bot - w_top) / 2
+        # derivatives in P: q_inf' = 1/(2 D q_inf), (q_bot - q_top)' = 1/(2 q_bot)
+        ok = q_inf > 0.0 and q_bot > 0.0
+        dq_inf = 0.5 / (dd * q_inf) if ok else 0.0
+        dhalf = 0.25 / (q_bot * (base + dq)) if ok else 0.0
         rem = 0.0
+        drem = 0.0
         for k in range(nodes.shape[0]):
             q = q_top + base * math.expm1(half * (nodes[k] + 1.0))
-            num = q + q_inf + a_coef * q * q_inf
-            rem += weights[k] * q * num / (q + q_inf)
-        rem *= -2.0 * d_mu * half * inv_a / (1.0 + a_coef * q_inf)
-        return length * g_inf + janssen_length * rem
+            inv = 1.0 / (q + q_inf)
+            aq = a_coef * q * inv
+            # T(q, q_inf) = q (q + q_inf + a q q_inf) / (q + q_inf) = q + a q^2 q_inf / (q + q_inf)
+            rem += weights[k] * q * (1.0 + aq * q_inf)
+            # dT/dq = 1 + a q_inf q (q + 2 q_inf) / (q + q_inf)^2, dT/dq_inf = a q^3 / (q + q_inf)^2
+            t_q = 1.0 + aq * q_inf * (q + 2.0 * q_inf) * inv
+            drem += weights[k] * (t_q * (q + inv_a) * (nodes[k] + 1.0) * dhalf
+                                  + aq * q * q * inv * dq_inf)
+        k_pre = -2.0 * d_mu * inv_a / ainf  # rem = k_pre half S
+        dk = k_pre * (dhalf - half * a_coef * dq_inf / ainf)  # (k_pre half)'
+        value = length * g_inf + janssen_length * k_pre * half * rem
+        if not ok:
+            return value, math.nan
+        dg_inf = d_mu * (2.0 + a_coef * q_inf) / (2.0 * dd * ainf * ainf)
+        slope = length * dg_inf + janssen_length * (dk * rem + k_pre * half * drem)
+        return value, slope
     c = -sig_inf
     q_lo = math.sqrt(sig_bot) if sig_bot > 0.0 else 0.0
     den = q_top + q_lo
@@ -203,7 +246,7 @@ def _excess_friction_integral(
     # a * int q^4/((1+aq)(q^2+c)) dq = int q^4/(q^2+c) dw  (dq = (q + 1/a) dw)
     corr *= half
     jj = janssen_integral_factor(length, janssen_length)
-    return d_mu * (pressure * jj + length * p_c) - 2.0 * janssen_length * d_mu * corr
+    return d_mu * (pressure * jj + length * p_c) - 2.0 * janssen_length * d_mu * corr, math.nan
 
 
 @register_jitable
@@ -372,32 +415,36 @@ def model_state(
     excess = 0.0
     if use_mu_i and mu_2 > mu_s and ok:
         # mu(I): P slope = rhs0 + coef E(P), E the excess friction (concave, small).
-        # A fixed-point step from the warm start, then secant steps; each costs
-        # one quadrature. E at the final P is extrapolated along the last secant.
+        # Newton steps on r(P) = P slope - rhs0 - coef E(P) from the warm start, with
+        # the exact slope of the quadrature; secant steps where that slope is not
+        # formed (P < 0 early on). Each step costs one quadrature. The iteration
+        # stops once a Newton step is below 1e-7 P (the next one would be ~1e-14 P:
+        # E is smooth and coef E'/slope < 1); E is then carried along its slope.
         a_coef = i_0 * n_band / (speed * math.sqrt(rho))
         d_mu = mu_2 - mu_s
         coef = h_i * xi * c_theta
-        p0 = p_guess if math.isfinite(p_guess) else pressure
-        e0 = _excess_friction_integral(p0, length, janssen_length, p_c, a_coef, d_mu, nodes,
-                                       weights)
-        r0 = p0 * slope - rhs0 - coef * e0
-        p1 = (rhs0 + coef * e0) / slope
-        e1 = e0
+        p1 = p_guess if math.isfinite(p_guess) else pressure
+        p0 = math.nan
+        r0 = math.nan
         for _ in range(60):
-            if abs(p1 - p0) <= 1e-13 * abs(p1) + 1e-300:
-                break  # converged (at once when the warm start was already the root)
-            e1 = _excess_friction_integral(p1, length, janssen_length, p_c, a_coef, d_mu,
-                                           nodes, weights)
+            e1, de1 = _excess_friction(p1, length, janssen_length, p_c, a_coef, d_mu, nodes,
+                                       weights)
             r1 = p1 * slope - rhs0 - coef * e1
-            if r1 == r0 or r1 == 0.0:
+            dr = slope - coef * de1
+            if math.isfinite(dr) and dr > 0.0:
+                step_p = -r1 / dr
+                if abs(step_p) <= 1e-7 * abs(p1) + 1e-300:
+                    e1 += de1 * step_p
+                    p1 += step_p
+                    break
+            elif math.isfinite(r0) and r1 != r0:
+                step_p = -r1 * (p1 - p0) / (r1 - r0)
+            else:
+                step_p = (rhs0 + coef * e1) / slope - p1  # fixed-point step
+            if abs(step_p) <= 1e-13 * abs(p1) + 1e-300:
                 break
-            p2 = p1 - r1 * (p1 - p0) / (r1 - r0)
-            de = (e1 - e0) / (p1 - p0)
-            p0, r0, e0 = p1, r1, e1
-            p1 = p2
-            e1 = e0 + de * (p1 - p0)
-            if abs(p1 - p0) <= 1e-13 * abs(p1) + 1e-300:
-                break
+            p0, r0 = p1, r1
+            p1 += step_p
         pressure = p1
         excess = e1
     # Fr and Phi from the parts already formed (same as friction_force)

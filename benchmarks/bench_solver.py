@@ -22,6 +22,7 @@ import resource
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
@@ -175,15 +176,20 @@ def _batch(samples, idx, friction, options=None):
 
 
 def compile_time() -> tuple[float, float]:
-    """First-call time in two fresh processes: the first may compile, the second uses the cache."""
+    """First-call time in two fresh processes sharing an empty numba cache directory.
+
+    The first process compiles (and writes the cache), the second loads it.
+    """
     code = ("import time; t=time.perf_counter(); from auger_uq.batch import solve_batch; "
             "solve_batch([4.0], friction='mu_i'); solve_batch([4.0], friction='constant'); "
             "print(time.perf_counter()-t)")
     times = []
-    for _ in range(2):
-        r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                           check=True)
-        times.append(float(r.stdout.strip()))
+    with tempfile.TemporaryDirectory() as cache:
+        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+        for _ in range(2):
+            r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                               check=True, env=env)
+            times.append(float(r.stdout.strip()))
     return times[0], times[1]
 
 
@@ -202,7 +208,7 @@ def peak_memory(n: int) -> float:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=1000, help="accuracy samples")
-    ap.add_argument("--n-plain", type=int, default=40, help="samples timed by the plain loop")
+    ap.add_argument("--n-plain", type=int, default=200, help="samples timed by the plain loop")
     ap.add_argument("--recompute", action="store_true", help="rebuild the cached reference")
     ap.add_argument("--memory", action="store_true", help="peak memory for 1e6 samples")
     ap.add_argument("--n-naive", type=int, default=6,
@@ -217,31 +223,41 @@ def main() -> None:
     print(f"first call in a new process: {first:.2f} s; next new process (numba cache): "
           f"{second:.2f} s")
     idx = np.arange(args.n)
-    plain_opts = SolverOptions(method="LSODA", rtol=1e-6, atol=1e-9)
+    # The plain loop at rtol 1e-6 (its error is then about that of the batch solver),
+    # once with the reference solver's 24-node friction quadrature and once with the
+    # batch solver's 6 nodes (same discretisation of the friction integral).
+    plain_opts = {
+        24: SolverOptions(method="LSODA", rtol=1e-6, atol=1e-9, n_quadrature=24),
+        6: SolverOptions(method="LSODA", rtol=1e-6, atol=1e-9, n_quadrature=6),
+    }
     sub = idx[: args.n_plain]
+    print(f"batch: median of 5 runs over the {args.n} samples; plain loop: one pass over the "
+          f"first {sub.size} samples, samples/s = count / total time (median time also shown)")
     for fr in FRICTIONS:
         ok = ref[f"status_{fr}"] == 0
         _batch(samples, idx[:8], fr)  # warm-up
         times = []
-        for _ in range(3):
+        for _ in range(5):
             t = time.perf_counter()
             res = _batch(samples, idx, fr)
             times.append(time.perf_counter() - t)
         batch_rate = args.n / statistics.median(times)
         err = np.abs(res.zeta - ref[f"zeta_{fr}"])[ok & (res.status == 0)]
         agree = np.mean(res.status == ref[f"status_{fr}"])
-        plain = [_plain_one((r, fr, plain_opts)) for r in _rows(samples, sub)]
-        plain_t = statistics.median(p[2] for p in plain)
-        plain_err = np.nanmax(np.abs(np.array([p[0] for p in plain]) - ref[f"zeta_{fr}"][sub])[
-            ok[sub]])
         print(f"[{fr}] in-domain samples: {ok.sum()}/{args.n}; status agreement {agree:.3f}")
-        print(f"[{fr}] batch: {batch_rate:8.0f} samples/s (median of 3), max |zeta-zeta_ref| = "
+        print(f"[{fr}] batch: {batch_rate:8.0f} samples/s (median of 5; spread "
+              f"{args.n / max(times):.0f}-{args.n / min(times):.0f}), max |zeta-zeta_ref| = "
               f"{err.max():.2e}, median steps {np.median(res.n_steps):.0f}, "
               f"median rhs {np.median(res.n_rhs):.0f}")
-        print(f"[{fr}] plain scipy loop (LSODA rtol 1e-6, {sub.size} samples): "
-              f"{1.0 / plain_t:8.2f} samples/s (median time {plain_t * 1e3:.1f} ms), "
-              f"max error {plain_err:.2e}")
-        print(f"[{fr}] ratio batch/plain: {batch_rate * plain_t:.0f}")
+        for nq, opts in plain_opts.items():
+            plain = [_plain_one((r, fr, opts)) for r in _rows(samples, sub)]
+            plain_t = np.array([p[2] for p in plain])
+            plain_rate = plain_t.size / plain_t.sum()
+            plain_err = np.nanmax(np.abs(np.array([p[0] for p in plain])
+                                         - ref[f"zeta_{fr}"][sub])[ok[sub]])
+            print(f"[{fr}] plain scipy loop (LSODA rtol 1e-6, {nq} quadrature nodes): "
+                  f"{plain_rate:8.2f} samples/s (median time {np.median(plain_t) * 1e3:.1f} ms), "
+                  f"max error {plain_err:.2e}; ratio batch/plain: {batch_rate / plain_rate:.0f}")
         if fr == "mu_i" and args.n_naive > 0:
             ok_idx = [i for i in sub if ok[i]][: args.n_naive]
             naive = [naive_solve(r) for r in _rows(samples, ok_idx)]

@@ -286,6 +286,73 @@ def test_excess_friction_quadrature_against_quad(pressure, length, p_c, a_coef) 
     assert value == pytest.approx(_excess_reference(pressure, length, p_c, a_coef), rel=1e-10)
 
 
+@pytest.mark.parametrize(("pressure", "length", "p_c", "a_coef"), [
+    (2.0e4, 8.5, 4.6, 0.67),
+    (1.0e3, 1.0, 4.6, 5.0),
+    (10.0, 1e-2, 0.05, 0.67),
+    (10.0, 1e-7, 0.05, 0.01),
+    (1e-3, 1e-7, 4.6, 0.01),
+    (-1e-3, 8.5, 0.05, 5.0),
+])
+def test_excess_friction_slope_is_the_derivative_in_p(pressure, length, p_c, a_coef) -> None:
+    """The analytic slope against central differences, within their own error.
+
+    The difference error is estimated from two step sizes (Richardson): the
+    slope must agree with the finer one to within ten times their gap.
+    """
+    def value(p: float) -> float:
+        return ph._excess_friction_integral(p, length, LAMBDA, p_c, a_coef, D_MU, NODES, WEIGHTS)
+
+    _, slope = ph._excess_friction(pressure, length, LAMBDA, p_c, a_coef, D_MU, NODES, WEIGHTS)
+    step = 1e-4 * abs(pressure) + 1e-6
+    coarse = (value(pressure + 2 * step) - value(pressure - 2 * step)) / (4 * step)
+    fine = (value(pressure + step) - value(pressure - step)) / (2 * step)
+    assert math.isfinite(slope)
+    assert abs(slope - fine) <= 10.0 * abs(fine - coarse) + 1e-9 * abs(fine)
+
+
+@pytest.mark.parametrize("name", ["I", "II"])
+@pytest.mark.parametrize(("h", "u", "x_frac"), [(0.5, 0.15, 0.15), (0.05, 0.6, 0.5),
+                                               (2e-3, 0.9, 0.9), (1.0, 0.05, 0.05)])
+def test_mu_i_pressure_solves_eq_pressure_from_any_warm_start(name, h, u, x_frac) -> None:
+    """P from model_state makes eq. pressure (multiplied out, docs/model.md) vanish with Fr
+    from friction_force, and does not depend on the warm start."""
+    s = SOILS[name]
+    rbar, beta, xi, s_o, s_i, _ = helix(s)
+    gamma = 8.0
+    omega = 4.0 * math.pi
+    v = omega * PITCH / (2.0 * math.pi * gamma)
+    x = x_frac * h
+    h_i = h - x
+    sb = math.sin(beta)
+    u_s = ph.streamwise_velocity(u * v, v, omega, rbar, beta, s_i, s_o)
+    u_xi = ph.normal_velocity(omega, rbar, beta, v)
+    speed = math.hypot(u_s, u_xi)
+    c_theta = (u_s + s.mu_0 * u_xi) / speed
+    u_h = u_xi * sb - u_s * math.cos(beta)
+    p_c = s.rho * s.eta * u_h * u_h / rbar
+
+    def residual(p: float) -> float:
+        fr, _ = ph.friction_force(p, h / sb, PITCH, p_c, c_theta, speed, xi, s.eta, beta, s.rho,
+                                  9.81, PITCH, s.mu_s, s.mu_0, s.mu_2, s.I_0, s.n_band, True,
+                                  NODES, WEIGHTS)
+        lhs = p * (h_i * s_o + h * s_i / sb)
+        rhs = (h_i * (s.rho * s_o * (9.81 * h + v * u_s / sb) - fr)
+               + (h / sb) * s.rho * s_i * (9.81 * h_i - v * v * u * (1.0 - u)))
+        return (lhs - rhs) / max(abs(lhs), abs(rhs))
+
+    def pressure(guess: float) -> float:
+        out = ph.model_state(h, u, x, v, omega, R_I, PITCH, s.rho, s.mu_s, s.mu_0, s.mu_2,
+                             s.eta, s.I_0, s.n_band, 9.81, PITCH, True, NODES, WEIGHTS, guess)
+        assert out[6]  # a state inside the model's domain
+        return out[1]
+
+    p_cold = pressure(math.nan)
+    assert abs(residual(p_cold)) < 1e-12
+    for guess in (0.5 * p_cold, 2.0 * p_cold, p_cold * (1.0 + 1e-6), 0.0):
+        assert pressure(guess) == pytest.approx(p_cold, rel=1e-12)
+
+
 def test_mu_i_friction_reduces_to_constant_when_mu_2_equals_mu_s() -> None:
     s = SOIL_II
     rbar, beta, xi, *_ = helix(s)

@@ -80,6 +80,25 @@ def test_tiny_uq_study_writes_a_reproducible_dataset(tmp_path) -> None:
     np.testing.assert_array_equal(a.zeta_nominal.values, ref)
 
 
+def test_keep_samples_false_leaves_out_only_the_saltelli_samples(tmp_path) -> None:
+    path = tmp_path / "tiny.toml"
+    path.write_text(TINY)
+    lean_path = tmp_path / "lean" / "tiny.toml"
+    lean_path.parent.mkdir()
+    lean_path.write_text(TINY.replace("n_bootstrap = 20\n",
+                                      "n_bootstrap = 20\nkeep_samples = false\n"))
+    run_study(load_study(path), tmp_path / "a", progress=False)
+    run_study(load_study(lean_path), tmp_path / "b", progress=False)
+    full = load_dataset(tmp_path / "a" / "tiny.nc")
+    lean = load_dataset(tmp_path / "b" / "tiny.nc")
+    dropped = {"sobol_design", "sobol_zeta", "sobol_status"}
+    assert set(full.data_vars) - set(lean.data_vars) == dropped
+    assert "sobol_samples" in lean.attrs and "sobol_samples" not in full.attrs
+    for name in ("S1", "ST", "ST_conf", "zeta_quantile", "n_failed"):  # same numbers
+        xr.testing.assert_equal(full[name], lean[name])
+    assert (tmp_path / "b" / "tiny" / "report.md").stat().st_size > 0
+
+
 @pytest.mark.parametrize(
     ("text", "needle"),
     [
