@@ -69,7 +69,8 @@ class BatchOptions:
     rtol : float
         Relative tolerance on both components.
     atol_u : float
-        Absolute tolerance on u = u_i / v [-].
+        Absolute tolerance on u = u_i / v [-], for gamma >= 2; times (gamma - 1)
+        below (u is of order gamma - 1 there).
     atol_x : float
         Absolute tolerance on x = int u dh, as a fraction of the depth H [-].
     start_depth : float
@@ -103,7 +104,7 @@ class BatchResult:
     u_i_over_v_end: np.ndarray
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _dudh(h, u, x, prm, use_mu_i, nodes, weights, p_guess):
     r = ph.model_state(h, u, x, prm[0], prm[1], prm[2], prm[3], prm[4], prm[5], prm[6],
                        prm[7], prm[8], prm[9], prm[10], prm[11], prm[12], use_mu_i, nodes,
@@ -115,7 +116,7 @@ def _dudh(h, u, x, prm, use_mu_i, nodes, weights, p_guess):
     return dudh, pressure
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _lu_factor(a, piv):
     """LU factorisation with partial pivoting of a small dense matrix, in place.
 
@@ -143,7 +144,7 @@ def _lu_factor(a, piv):
                 a[i, j] -= f * a[k, j]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _lu_solve(lu, piv, b, z):
     """Solve with the factors of :func:`_lu_factor`: z = A^-1 b (b is left unchanged)."""
     n = b.shape[0]
@@ -165,7 +166,7 @@ def _lu_solve(lu, piv, b, z):
         z[k] = acc / lu[k, k]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _jacobian_trend(j_old, j_new, h_old, h_new):
     """Trend of one Jacobian entry between two depths: (power p, slope s).
 
@@ -179,7 +180,7 @@ def _jacobian_trend(j_old, j_new, h_old, h_new):
     return 0.0, (j_new - j_old) / (h_new - h_old)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _stage_jacobian(j0, p, s, h0, h):
     """A Jacobian entry known at depth h0 [m], carried to depth h along its trend."""
     if p != 0.0:
@@ -187,7 +188,7 @@ def _stage_jacobian(j0, p, s, h0, h):
     return j0 + s * (h - h0)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _solve_one(prm, use_mu_i, depth, h0, rtol, atol_u, atol_x, max_steps, nodes, weights):
     """Radau IIA integration of one sample; returns (zeta, status, steps, rhs, u_end)."""
     # prm: v, omega, r_i, pitch, rho, mu_s, mu_0, mu_2, eta, I_0, n_band, g, lambda
@@ -207,6 +208,9 @@ def _solve_one(prm, use_mu_i, depth, h0, rtol, atol_u, atol_x, max_steps, nodes,
             a_mat[i, j] = _A[i, j]
     # Start on the h -> 0 asymptotic solution (as the reference solver does).
     gamma = prm[1] * pitch / (2.0 * math.pi * prm[0])
+    # Near gamma = 1 little leaves the tube and u = u_i/v is itself of order gamma - 1:
+    # its absolute tolerance shrinks with it (unchanged for gamma >= 2).
+    atol_u = atol_u * min(1.0, gamma - 1.0)
     t = h0
     u = ph.inner_start_ratio(gamma, beta, s_o, s_i)
     x = u * h0
@@ -435,7 +439,7 @@ def _solve_one(prm, use_mu_i, depth, h0, rtol, atol_u, atol_x, max_steps, nodes,
     return zeta, code, n_steps, n_rhs, u
 
 
-@numba.njit(parallel=True, cache=True)
+@numba.njit(parallel=True, cache=True, error_model="numpy")
 def _solve_many(prm, use_mu_i, depth, h0, rtol, atol_u, atol_x, max_steps, nodes, weights,
                 todo):
     n = prm.shape[0]

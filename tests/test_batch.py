@@ -104,3 +104,16 @@ def test_small_lu_factor_and_solve_match_numpy():
         z2 = np.empty(6)
         _lu_solve(lu, piv, 2.0 * b, z2)  # the factors are reusable
         np.testing.assert_allclose(z2, 2.0 * z, rtol=1e-13, atol=1e-13)
+
+
+@pytest.mark.parametrize("soil", ["I", "II"])
+def test_batch_near_gamma_one_matches_reference(soil: str) -> None:
+    """Near gamma = 1 u is of order gamma - 1; the batch solver must still resolve it
+    (its absolute tolerance on u scales with gamma - 1) instead of running away."""
+    gammas = [1.0001, 1.001, 1.01, 1.2]
+    res = solve_batch(gammas, soil=soil, friction="mu_i")
+    assert (res.status == Status.OK).all()
+    opts = SolverOptions(rtol=1e-9, atol=1e-12)
+    ref = [solve(SOILS[soil], Drive.from_gamma(g), friction="mu_i", options=opts).zeta
+           for g in gammas]
+    np.testing.assert_allclose(res.zeta, ref, rtol=0, atol=1e-6)
