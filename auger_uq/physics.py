@@ -132,22 +132,6 @@ def inertial_number(speed: float, sigma_1: float, rho: float, n_band: float) -> 
 
 
 @register_jitable
-def _excess_friction_integral(
-    pressure: float,
-    length: float,
-    janssen_length: float,
-    p_c: float,
-    a_coef: float,
-    d_mu: float,
-    nodes: np.ndarray,
-    weights: np.ndarray,
-) -> float:
-    """int_0^l G(sigma_1(s)) ds [N/m]: the value of :func:`_excess_friction`."""
-    return _excess_friction(pressure, length, janssen_length, p_c, a_coef, d_mu, nodes,
-                            weights)[0]
-
-
-@register_jitable
 def _excess_friction(
     pressure: float,
     length: float,
@@ -314,9 +298,9 @@ def friction_force(
     phi = mu_s * (jj * pressure + length * p_c)
     if use_mu_i and mu_2 > mu_s:
         a_coef = i_0 * n_band / (speed * math.sqrt(rho))
-        phi += _excess_friction_integral(
+        phi += _excess_friction(
             pressure, length, janssen_length, p_c, a_coef, mu_2 - mu_s, nodes, weights
-        )
+        )[0]
     cb = math.cos(beta)
     minus_fr = (
         xi * c_theta * phi

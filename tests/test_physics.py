@@ -281,8 +281,7 @@ def _excess_reference(pressure: float, length: float, p_c: float, a_coef: float)
     (-50.0, 1e-4, 0.05, 100.0),
 ])
 def test_excess_friction_quadrature_against_quad(pressure, length, p_c, a_coef) -> None:
-    value = ph._excess_friction_integral(pressure, length, LAMBDA, p_c, a_coef, D_MU, NODES,
-                                         WEIGHTS)
+    value, _ = ph._excess_friction(pressure, length, LAMBDA, p_c, a_coef, D_MU, NODES, WEIGHTS)
     assert value == pytest.approx(_excess_reference(pressure, length, p_c, a_coef), rel=1e-10)
 
 
@@ -301,7 +300,7 @@ def test_excess_friction_slope_is_the_derivative_in_p(pressure, length, p_c, a_c
     slope must agree with the finer one to within ten times their gap.
     """
     def value(p: float) -> float:
-        return ph._excess_friction_integral(p, length, LAMBDA, p_c, a_coef, D_MU, NODES, WEIGHTS)
+        return ph._excess_friction(p, length, LAMBDA, p_c, a_coef, D_MU, NODES, WEIGHTS)[0]
 
     _, slope = ph._excess_friction(pressure, length, LAMBDA, p_c, a_coef, D_MU, NODES, WEIGHTS)
     step = 1e-4 * abs(pressure) + 1e-6
