@@ -139,8 +139,8 @@ _TABLES: dict[str, dict[str, tuple]] = {
                  "one of ['multiplicative', 'additive']"),
     },
     "sobol": {
-        "n_base": (int, lambda v: v >= 2 and (v & (v - 1)) == 0 and v <= 2**20,
-                   "a power of two in [2, 2^20]"),
+        "n_base": (int, lambda v: v >= 2 and (v & (v - 1)) == 0 and v <= 2**22,
+                   "a power of two in [2, 2^22]"),
         "second_order": (bool, lambda v: True, "true or false"),
         "n_bootstrap": (int, lambda v: 10 <= v <= 10000, "an integer in [10, 10000]"),
         "conf_level": (float, lambda v: 0 < v < 1, "in (0, 1)"),

@@ -311,8 +311,11 @@ def _findings(s: dict[str, Any]) -> list[str]:
             out.append(f"- **Soil-{soil}**")
             out += ["  " + line for line in _findings({**part, "kind": "uq"})]
     elif kind == "uq":
+        conf = s.get("st_conf_max_sobol")
+        out.append("- what drives zeta (Saltelli ST without noise, mean over each gamma band"
+                   + (f"; largest ST_conf {conf:.3f}):" if conf is not None else "):"))
         for band, r in s["ranking_model_only"].items():
-            out.append(f"- {band}: " + " > ".join(f"{p} (ST {v})" for p, v in r))
+            out.append(f"  - {band}: " + " > ".join(f"{p} (ST {v})" for p, v in r))
         if "noise_ST_by_gamma" in s:
             ns = s["noise_ST_by_gamma"]
             out.append(f"- share of variance of zeta_obs carried by the 10 % noise (ST): "

@@ -172,7 +172,7 @@ OUT_OF_RANGE: dict[tuple[str, str], st.SearchStrategy] = {
                                             allow_infinity=False)),
     ("noise", "form"): texts.filter(lambda s: s not in ("multiplicative", "additive")),
     ("sobol", "n_base"): st.one_of(st.integers(-(2**40), 2**21).filter(_not_power_of_two),
-                                   st.just(2**21), st.just(2**30)),
+                                   st.just(2**23), st.just(2**30)),
     ("sobol", "n_bootstrap"): st.one_of(st.integers(-(2**40), 9), st.integers(10001, 2**40)),
     ("sobol", "conf_level"): st.one_of(st.floats(max_value=0.0, allow_infinity=False),
                                        st.floats(min_value=1.0, allow_infinity=False)),

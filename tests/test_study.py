@@ -50,6 +50,17 @@ def test_every_committed_study_file_is_valid() -> None:
         assert cfg.sha256 == hashlib.sha256(f.read_bytes()).hexdigest()
 
 
+def test_committed_results_come_from_the_committed_study_files() -> None:
+    """Every results/NAME.nc records the sha256 of the study file it was run from."""
+    datasets = sorted((ROOT / "results").glob("*.nc"))
+    assert datasets, "no committed results"
+    for nc in datasets:
+        study = ROOT / "studies" / f"{nc.stem}.toml"
+        assert study.exists(), f"{nc.name} has no study file"
+        recorded = load_dataset(nc).attrs["study_sha256"]
+        assert recorded == hashlib.sha256(study.read_bytes()).hexdigest(), nc.name
+
+
 def test_tiny_uq_study_writes_a_reproducible_dataset(tmp_path) -> None:
     path = tmp_path / "tiny.toml"
     path.write_text(TINY)
