@@ -13,6 +13,7 @@ import builtins
 import json
 import math
 import os
+import socket
 import tempfile
 import time
 from collections.abc import Callable, Iterable
@@ -105,12 +106,25 @@ def connect_dask(address: str, where: str = "--scheduler"):
         ``distributed.comm.timeouts.connect`` (30 s by default), workers that
         cannot import auger_uq or run other versions of it, numpy or numba.
     """
+    import dask
     from distributed import Client
 
     from .config import StudyError
 
+    # A plain TCP probe first: distributed's Client, pointed at a port where nobody
+    # listens, was seen to hang now and then instead of timing out (session 2, twice in
+    # tests/test_bad_input.py::test_unreachable_scheduler_in_the_study_file).
+    timeout = dask.utils.parse_timedelta(dask.config.get("distributed.comm.timeouts.connect"))
+    if address.startswith("tcp://"):
+        host, _, port = address[len("tcp://"):].rpartition(":")
+        if host and port.isdigit():
+            try:
+                socket.create_connection((host.strip("[]"), int(port)), timeout=timeout).close()
+            except OSError as err:
+                raise StudyError(f"{where}: cannot connect to {address!r}: "
+                                 f"{err.strerror or type(err).__name__}") from None
     try:
-        client = Client(address, set_as_default=False)
+        client = Client(address, set_as_default=False, timeout=timeout)
     except ValueError as err:
         raise StudyError(f"{where}: {str(err).splitlines()[0]} (valid: {SCHEDULER_VALID}), "
                          f"got {address!r}") from None
