@@ -322,7 +322,7 @@ def _findings(s: dict[str, Any]) -> list[str]:
                        f"{min(ns):.2f} to {max(ns):.2f} over gamma {s['gamma'][0]:g}-"
                        f"{s['gamma'][-1]:g}")
         w = s["band_width_90"]
-        pick = [0, len(s["gamma"]) // 2, len(s["gamma"]) - 1]
+        pick = sorted({0, len(s["gamma"]) // 2, len(s["gamma"]) - 1})
         out.append("- 90 % band widths (confidence / prediction): " + "; ".join(
             f"gamma {s['gamma'][j]:g}: {w['confidence'][j]:.3f} / "
             f"{w.get('prediction', [float('nan')] * len(s['gamma']))[j]:.3f}" for j in pick))
