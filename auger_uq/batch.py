@@ -239,7 +239,6 @@ def _solve_one(prm, use_mu_i, depth, h0, rtol, atol_u, atol_x, max_steps, nodes,
     p_ux = 0.0
     s_uu = 0.0
     s_ux = 0.0
-    have_jac = False
     juu_st = np.zeros(3)
     p_st = np.zeros(3)
     jux_st = np.zeros(3)
@@ -264,13 +263,12 @@ def _solve_one(prm, use_mu_i, depth, h0, rtol, atol_u, atol_x, max_steps, nodes,
             n_rhs += 2
             nj_uu = (fu - f0) / du
             nj_ux = (fx - f0) / dx
-            if have_jac and t > t_jac:
+            if t > t_jac:  # not at the first Jacobian (t_jac starts at h0)
                 p_uu, s_uu = _jacobian_trend(j_uu, nj_uu, t_jac, t)
                 p_ux, s_ux = _jacobian_trend(j_ux, nj_ux, t_jac, t)
             j_uu = nj_uu
             j_ux = nj_ux
             t_jac = t
-            have_jac = True
             jac_fresh = True
             need_jac = False
         accepted = False
