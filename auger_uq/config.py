@@ -50,6 +50,10 @@ class SobolConfig:
     n_bootstrap: int = 200
     conf_level: float = 0.95
     keep_samples: bool = True
+    target_st_conf: float = 0.0
+    """Grow the design per gamma until every ST_conf is below this (0: no growth)."""
+    n_base_max: int = 0
+    """Largest base size the growth may reach (required with target_st_conf)."""
 
 
 @dataclass(frozen=True)
@@ -145,6 +149,9 @@ _TABLES: dict[str, dict[str, tuple]] = {
         "n_bootstrap": (int, lambda v: 10 <= v <= 10000, "an integer in [10, 10000]"),
         "conf_level": (float, lambda v: 0 < v < 1, "in (0, 1)"),
         "keep_samples": (bool, lambda v: True, "true or false"),
+        "target_st_conf": (float, lambda v: 0 < v < 1, "in (0, 1)"),
+        "n_base_max": (int, lambda v: v >= 2 and (v & (v - 1)) == 0 and v <= 2**22,
+                       "a power of two in [2, 2^22]"),
     },
     "pce": {
         "method": (str, lambda v: v in ("regression", "projection"),
@@ -260,7 +267,7 @@ def parse_study(data: Mapping[str, Any], *, path: str = "<study>", text: str = "
         "model": ModelConfig(**{k: (tuple(v) if k == "soils" else v)
                                 for k, v in t["model"].items()}),
         "noise": _make(NoiseConfig, t["noise"]),
-        "sobol": _make(SobolConfig, t["sobol"]),
+        "sobol": _sobol_config(path, t["sobol"]),
         "pce": _make(PCEConfig, t["pce"]),
         "priors": dict(t["priors"]),
     }
@@ -287,6 +294,18 @@ def parse_study(data: Mapping[str, Any], *, path: str = "<study>", text: str = "
 
 def _make(cls, table: Mapping[str, Any]):
     return cls(**table)
+
+
+def _sobol_config(path: str, table: Mapping[str, Any]) -> SobolConfig:
+    sobol = SobolConfig(**table)
+    if ("target_st_conf" in table) != ("n_base_max" in table):
+        given, other = (("target_st_conf", "n_base_max") if "target_st_conf" in table
+                        else ("n_base_max", "target_st_conf"))
+        raise StudyError(f"{path}: [sobol] {other}: required with {given}")
+    if sobol.n_base_max and sobol.n_base_max < sobol.n_base:
+        raise StudyError(f"{path}: [sobol] n_base_max: must be a power of two >= n_base = "
+                         f"{sobol.n_base}, got {sobol.n_base_max}")
+    return sobol
 
 
 def _gamma_grid(path: str, table: Mapping[str, Any]) -> tuple[float, ...]:

@@ -67,6 +67,13 @@ def summarize_uq(ds: xr.Dataset) -> dict[str, Any]:
     dis = ds.methods_disagree.sel(with_noise=False).any("parameter").values
     out["methods_disagree_gamma"] = [float(g) for g, d in zip(gamma, dis, strict=True) if d]
     out["st_conf_max_sobol"] = float(ds.ST_conf.sel(uq_method="sobol").max())
+    out["st_conf_max_by_gamma"] = [round(float(v), 4) for v in ds.ST_conf.sel(
+        uq_method="sobol").max(("with_noise", "parameter")).values]
+    if "sobol_n_base" in ds:
+        out["sobol_n_base"] = [int(v) for v in ds.sobol_n_base.values]
+    target = json.loads(ds.attrs.get("sobol_settings", "{}")).get("target_st_conf")
+    if target is not None:
+        out["target_st_conf"] = float(target)
     out["n_evaluations"] = {str(m): int(v) for m, v in zip(ds.uq_method.values,
                                                            ds.n_evaluations.values, strict=True)}
     out["n_solves"] = {str(m): int(v) for m, v in zip(ds.uq_method.values,
@@ -80,6 +87,19 @@ def summarize_uq(ds: xr.Dataset) -> dict[str, Any]:
     return out
 
 
+def _saltelli_size_line(config: StudyConfig, s: dict[str, Any]) -> str:
+    """The Saltelli sample size(s) of a UQ study, in words."""
+    sizes = s.get("sobol_n_base") or [config.sobol.n_base] * len(s["gamma"])
+    reuse = (f"{s['n_solves']['sobol']} model solves after reusing rows that differ only in "
+             "the noise")
+    if s.get("target_st_conf") is None:
+        return f"Saltelli N = {sizes[0]} ({s['n_evaluations']['sobol']} design rows, {reuse})"
+    per = ", ".join(f"{g:g}: 2^{int(np.log2(n))}" for g, n in zip(s["gamma"], sizes,
+                                                                   strict=True))
+    return (f"Saltelli N per gamma, grown from {config.sobol.n_base} until every ST_conf < "
+            f"{s.get('target_st_conf')} (cap {config.sobol.n_base_max}): {per} ({reuse})")
+
+
 def uq_report(config: StudyConfig, ds: xr.Dataset, s: dict[str, Any],
               soil: str | None = None) -> str:
     """Markdown report of a UQ study (of one soil)."""
@@ -89,9 +109,8 @@ def uq_report(config: StudyConfig, ds: xr.Dataset, s: dict[str, Any],
              f"Study `{config.name}` (kind `uq`), soil {soil or config.model.soil}, friction "
              f"{config.model.friction}, g = {config.model.gravity} m/s^2, "
              f"{config.model.rpm:g} rpm, H = {config.model.depth} m, seed {config.seed}.",
-             f"Saltelli N = {config.sobol.n_base} ({s['n_evaluations']['sobol']} design rows, "
-             f"{s['n_solves']['sobol']} model solves per gamma after reusing rows that differ "
-             f"only in the noise); PCE {config.pce.method} ({s['n_evaluations']['pce']} rows).",
+             _saltelli_size_line(config, s)
+             + f"; PCE {config.pce.method} ({s['n_evaluations']['pce']} rows).",
              "", "## Domain", "",
              f"Treatment: `{s['domain_treatment']}`. Smallest valid fraction over gamma: "
              f"{_f(s['valid_fraction_min'])}; most failed rows at one gamma: "
@@ -127,7 +146,9 @@ def uq_report(config: StudyConfig, ds: xr.Dataset, s: dict[str, Any],
               "Gammas where the PCE's LOO error exceeds the flag threshold (trust the Monte "
               "Carlo indices there): "
               + (", ".join(f"{g:g}" for g in s["pce_flagged_gamma"]) or "none") + ".",
-              f"Largest Saltelli ST_conf: {_f(s['st_conf_max_sobol'])}.", "",
+              f"Largest Saltelli ST_conf: {_f(s['st_conf_max_sobol'])}; per gamma: "
+              + ", ".join(f"{g:g}: {_f(v)}" for g, v in zip(gamma, s["st_conf_max_by_gamma"],
+                                                            strict=True)) + ".", "",
               "Figures: " + ", ".join(f"`{Path(p).name}`" for p in s.get("figures", [])), ""]
     return "\n".join(lines)
 
@@ -312,8 +333,12 @@ def _findings(s: dict[str, Any]) -> list[str]:
             out += ["  " + line for line in _findings({**part, "kind": "uq"})]
     elif kind == "uq":
         conf = s.get("st_conf_max_sobol")
+        sizes = s.get("sobol_n_base")
+        grown = (f"; Saltelli N {min(sizes)} to {max(sizes)} by gamma, grown until ST_conf < "
+                 f"{s['target_st_conf']}" if sizes and "target_st_conf" in s else "")
         out.append("- what drives zeta (Saltelli ST without noise, mean over each gamma band"
-                   + (f"; largest ST_conf {conf:.3f}):" if conf is not None else "):"))
+                   + (f"; largest ST_conf {conf:.3f}" if conf is not None else "")
+                   + grown + "):")
         for band, r in s["ranking_model_only"].items():
             out.append(f"  - {band}: " + " > ".join(f"{p} (ST {v})" for p, v in r))
         if "noise_ST_by_gamma" in s:

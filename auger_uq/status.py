@@ -30,6 +30,9 @@ class Status(IntEnum):
     """Detected during the solve: pressure or zeta beyond physical bounds."""
     STEP_BUDGET = 7
     """An explicit method exceeded its step or time budget (stiff regime)."""
+    NOT_EVALUATED = 8
+    """Not solved by design: a Saltelli row beyond this gamma's base sample size (a
+    Sobol' design grown only at the gammas whose confidence target was not met)."""
 
 
 STATUS_MEANINGS: dict[int, str] = {int(s): s.name.lower() for s in Status}

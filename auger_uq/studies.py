@@ -8,6 +8,8 @@ returns the summary (numbers only) that ``results/README.md`` quotes.
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 import math
 from collections.abc import Callable
 from pathlib import Path
@@ -19,7 +21,7 @@ import xarray as xr
 from . import __version__, plots, report
 from .batch import solve_batch
 from .config import StudyConfig
-from .ensemble import DomainPredicate
+from .ensemble import DomainPredicate, ZetaModel
 from .params import G_EARTH, Drive, soil_preset
 from .runner import (
     inputs_of,
@@ -68,6 +70,11 @@ def _nominal_lines(config: StudyConfig, soil: str, gravity: float) -> tuple[np.n
     return res.zeta, res.zeta_steady
 
 
+def _at_gamma_columns(model: ZetaModel, columns: tuple[int, ...]) -> ZetaModel:
+    """The same model solved only at ``model.gamma[columns]``."""
+    return dataclasses.replace(model, gamma=tuple(model.gamma[c] for c in columns))
+
+
 def _uq_one_soil(config: StudyConfig, soil: str, mapper: Callable, seed: int) -> xr.Dataset:
     inputs = inputs_of(config, soil)
     model = zeta_model(config, soil=soil)
@@ -76,7 +83,9 @@ def _uq_one_soil(config: StudyConfig, soil: str, mapper: Callable, seed: int) ->
         model, inputs, config.gamma, seed=seed,
         sobol=SobolSettings(n_base=config.sobol.n_base, second_order=config.sobol.second_order,
                             n_bootstrap=config.sobol.n_bootstrap,
-                            conf_level=config.sobol.conf_level),
+                            conf_level=config.sobol.conf_level,
+                            target_st_conf=config.sobol.target_st_conf or None,
+                            n_base_max=config.sobol.n_base_max or None),
         pce=PCESettings(method=pce.method, degrees=tuple(range(1, pce.max_degree + 1)),
                         n_samples=pce.n_samples or None, max_loo_error=pce.max_loo_error),
         noise=NoiseModel(sigma=config.noise.sigma, form=config.noise.form)
@@ -86,6 +95,7 @@ def _uq_one_soil(config: StudyConfig, soil: str, mapper: Callable, seed: int) ->
                               solver_settings={**_settings(config), "soil": soil},
                               history=f"auger_uq {__version__}: study {config.name}"),
         inside=DomainPredicate(tuple(config.inputs), soil),
+        restrict=functools.partial(_at_gamma_columns, model),
     )
     ds.attrs["pce_quantile_domain"] = ("PCE quantiles over the prior truncated to the model's "
                                        "domain (auger_uq.ensemble.DomainPredicate)")

@@ -123,6 +123,16 @@ def test_keep_samples_false_leaves_out_only_the_saltelli_samples(tmp_path) -> No
         ("[study]\nname='x'\nkind='uq'\n[extra]\n", "[extra]: unknown table"),
         ("[study]\nname='x'\nkind='uq'\n[model]\ngravity=-1\n", "gravity: must be > 0"),
         ("[study]\nname='x'\nkind='uq'\n[model]\nrpm='fast'\n", "rpm: must be > 0"),
+        ("[study]\nname='x'\nkind='uq'\n[sobol]\ntarget_st_conf=0.02\n",
+         "[sobol] n_base_max: required with target_st_conf"),
+        ("[study]\nname='x'\nkind='uq'\n[sobol]\nn_base_max=1024\n",
+         "[sobol] target_st_conf: required with n_base_max"),
+        ("[study]\nname='x'\nkind='uq'\n[sobol]\nn_base=1024\ntarget_st_conf=0.02\n"
+         "n_base_max=512\n", "[sobol] n_base_max: must be a power of two >= n_base = 1024"),
+        ("[study]\nname='x'\nkind='uq'\n[sobol]\ntarget_st_conf=2\nn_base_max=512\n",
+         "[sobol] target_st_conf: must be in (0, 1)"),
+        ("[study]\nname='x'\nkind='uq'\n[sobol]\ntarget_st_conf=0.1\nn_base_max=500\n",
+         "[sobol] n_base_max: must be a power of two in [2, 2^22]"),
     ],
 )
 def test_bad_study_files_name_the_key(text: str, needle: str) -> None:
@@ -187,3 +197,20 @@ def test_tiny_breakdown_study(tmp_path) -> None:
     q = ds.gamma_break_quantile.sel(soil="I", gravity=9.81, tol=0.01).values
     assert q[0] <= q[1] <= q[2]
     assert int(ds.n_failed.sum()) == 0
+
+
+def test_a_grown_saltelli_design_is_reported_per_gamma(tmp_path) -> None:
+    path = tmp_path / "tiny.toml"
+    path.write_text(TINY.replace("n_bootstrap = 20\n", "n_bootstrap = 20\ntarget_st_conf = 0.2\n"
+                                 "n_base_max = 256\n"))
+    summary = run_study(load_study(path), tmp_path / "out", progress=False)
+    ds = load_dataset(tmp_path / "out" / "tiny.nc")
+    sizes = ds.sobol_n_base.values
+    conf = ds.ST_conf.sel(uq_method="sobol").max(("with_noise", "parameter")).values
+    # every gamma either meets the target or stopped at the cap
+    assert np.all((conf < 0.2) | (sizes == 256)) and np.all(sizes >= 16)
+    assert summary["sobol_n_base"] == sizes.tolist() and summary["target_st_conf"] == 0.2
+    report = (tmp_path / "out" / "tiny" / "report.md").read_text()
+    assert "Saltelli N per gamma, grown from 16 until every ST_conf < 0.2 (cap 256): " \
+        f"2: 2^{int(np.log2(sizes[0]))}, 8: 2^{int(np.log2(sizes[1]))}" in report
+    assert "Largest Saltelli ST_conf: " in report and "; per gamma: 2: " in report

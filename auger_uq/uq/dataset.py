@@ -84,6 +84,7 @@ VARIABLES: dict[str, tuple[tuple[str, ...], str, str]] = {
     ),
     "n_failed": (("uq_method", "gamma"), "1", "design points outside the domain or failed"),
     "valid_fraction": (("uq_method", "gamma"), "1", "fraction of valid design points"),
+    "sobol_n_base": (("gamma",), "1", "base sample size N of the Saltelli estimators"),
     "sobol_blocks_used": (
         ("gamma",),
         "1",

@@ -22,7 +22,7 @@ import xarray as xr
 from numpy.typing import ArrayLike, NDArray
 
 from .. import __version__
-from ..status import flag_attrs
+from ..status import Status, flag_attrs
 from .dataset import build_dataset
 from .diagnostics import UNRELIABLE_RULE, methods_disagree
 from .distributions import UncertainInput, check_inputs
@@ -36,7 +36,14 @@ from .domain import (
 from .evaluation import MapLike, Model, evaluate
 from .noise import NOISE_NAME, NoiseModel, noise_input
 from .pce import QUANTILES, PCESettings, fit_pce, pce_design
-from .sobol import SobolSettings, block_size, saltelli_design, sobol_indices
+from .sobol import (
+    SobolResult,
+    SobolSettings,
+    block_size,
+    grown_base_size,
+    saltelli_design,
+    sobol_indices,
+)
 
 __all__ = ["Provenance", "run_uq"]
 
@@ -106,6 +113,170 @@ def _settings_json(obj: Any) -> str:
     return json.dumps(dataclasses.asdict(obj), sort_keys=True)
 
 
+@dataclass
+class _Saltelli:
+    """The Saltelli part of a study: design, outputs per gamma, indices per output."""
+
+    design: NDArray[np.float64]
+    zeta: NDArray[np.float64]  # (row, gamma), NaN where not evaluated
+    zeta_obs: NDArray[np.float64] | None
+    status: NDArray[np.int64]  # Status.NOT_EVALUATED beyond each gamma's base size
+    valid: NDArray[np.bool_]
+    n_base: NDArray[np.int64]  # (gamma,)
+    n_solves: int
+    ab_used: NDArray[np.float64]  # (A and B rows, with_noise * gamma), for the moments
+    ab_usable: NDArray[np.bool_]
+    indices: SobolResult  # per output (with_noise * gamma)
+    validity: SobolResult  # per gamma
+    history: list[dict[str, Any]]
+
+
+def _scatter(parts: list[tuple[NDArray[np.int64], SobolResult]], n_out: int) -> SobolResult:
+    """One SobolResult over all outputs from results on subsets of them."""
+    first = parts[0][1]
+    fields = {f.name: getattr(first, f.name) for f in dataclasses.fields(SobolResult)}
+    out = {name: np.zeros((n_out, *arr.shape[1:]), dtype=arr.dtype)
+           for name, arr in fields.items()}
+    for cols, res in parts:
+        for name in out:
+            out[name][cols] = getattr(res, name)
+    return SobolResult(**out)
+
+
+def _saltelli(
+    model: Model,
+    restrict: Callable[[tuple[int, ...]], Model] | None,
+    inputs: list[UncertainInput],
+    n_gamma: int,
+    sobol: SobolSettings,
+    noise: NoiseModel | None,
+    domain: DomainTreatment,
+    fill_value: float | None,
+    map: MapLike,
+    chunk_size: int,
+    seeds: tuple[int, int, int],
+) -> _Saltelli:
+    """Evaluate and analyse the Saltelli design, growing it per gamma to the ST_conf target.
+
+    Every gamma starts at ``sobol.n_base``. With a target, each round predicts
+    for every gamma whose largest ST_conf (over inputs, with and without noise)
+    misses it the base size that would meet it (:func:`grown_base_size`), draws
+    the design at the largest size wanted (the scrambled Sobol' sequence of one
+    seed is nested: its first N points do not depend on how many are drawn, so
+    the rows already evaluated stay the first rows), and solves the new rows
+    only at the gammas that need them. Rows a gamma never needed keep status
+    NOT_EVALUATED and are never read by its estimators.
+    """
+    s_design, s_boot, v_boot = seeds
+    k = len(inputs)
+    step = block_size(k, sobol.second_order)
+    n_w = 1 if noise is None else 2
+    n_g = np.full(n_gamma, sobol.n_base, dtype=np.int64)
+    design = saltelli_design(inputs, sobol.n_base, s_design, sobol.second_order)
+    zeta = np.full((design.shape[0], n_gamma), np.nan)
+    zeta_obs = None if noise is None else zeta.copy()
+    status = np.full(zeta.shape, int(Status.NOT_EVALUATED), dtype=np.int64)
+    n_solves = 0
+    history: list[dict[str, Any]] = []
+
+    def solve(lo: int, hi: int, cols: list[int]) -> None:
+        nonlocal n_solves
+        if len(cols) == n_gamma or restrict is None:
+            sub, pick = model, cols
+        else:
+            sub, pick = restrict(tuple(cols)), list(range(len(cols)))
+        ev = evaluate(sub, design[lo * step:hi * step], noise=noise, map=map,
+                      chunk_size=chunk_size)
+        if ev.zeta.shape[1] != (n_gamma if sub is model else len(cols)):
+            raise ValueError(f"model: returned {ev.zeta.shape[1]} columns for "
+                             f"{n_gamma if sub is model else len(cols)} gamma")
+        rows = slice(lo * step, hi * step)
+        zeta[rows, cols] = ev.zeta[:, pick]
+        status[rows, cols] = ev.status[:, pick]
+        if zeta_obs is not None and ev.zeta_obs is not None:
+            zeta_obs[rows, cols] = ev.zeta_obs[:, pick]
+        n_solves += ev.n_solves
+
+    solve(0, sobol.n_base, list(range(n_gamma)))
+    history.append({"n_base": int(sobol.n_base), "gamma_index": list(range(n_gamma))})
+    results: dict[int, tuple[SobolResult, SobolResult]] = {}  # gamma -> (indices, validity)
+    pending = list(range(n_gamma))
+    while True:
+        valid = (status == 0) & np.isfinite(zeta)
+        for n in sorted({int(n_g[g]) for g in pending}):
+            cols = [g for g in pending if n_g[g] == n]
+            rows = slice(0, n * step)
+            y = zeta[rows, cols] if zeta_obs is None else np.concatenate(
+                [zeta[rows, cols], zeta_obs[rows, cols]], axis=1)
+            y_used, use = apply_domain_treatment(y, np.tile(valid[rows, cols], (1, n_w)),
+                                                 domain, fill_value, "Saltelli design")
+            res = sobol_indices(y_used, inputs, n, sobol.second_order, s_boot,
+                                sobol.n_bootstrap, sobol.conf_level, valid=use)
+            res_v = sobol_indices(valid[rows, cols].astype(float), inputs, n,
+                                  sobol.second_order, v_boot, sobol.n_bootstrap,
+                                  sobol.conf_level)
+            for j, g in enumerate(cols):
+                pick = [j + w * len(cols) for w in range(n_w)]
+                one = SobolResult(**{f.name: getattr(res, f.name)[pick]
+                                     for f in dataclasses.fields(SobolResult)})
+                two = SobolResult(**{f.name: getattr(res_v, f.name)[[j]]
+                                     for f in dataclasses.fields(SobolResult)})
+                results[g] = (one, two)
+        if sobol.target_st_conf is None:
+            break
+        wanted = {g: grown_base_size(int(n_g[g]), float(np.max(results[g][0].ST_conf)),
+                                     sobol.target_st_conf, int(sobol.n_base_max))
+                  for g in range(n_gamma)}
+        pending = [g for g in range(n_gamma) if wanted[g] > n_g[g]]
+        if not pending:
+            break
+        n_top = max(wanted.values())
+        if n_top > design.shape[0] // step:
+            grown = saltelli_design(inputs, n_top, s_design, sobol.second_order)
+            if not np.array_equal(grown[: design.shape[0]], design):
+                raise RuntimeError("saltelli_design: the grown design does not extend the "
+                                   "smaller one (Sobol' sequence not nested)")
+            extra = grown.shape[0] - design.shape[0]
+            design = grown
+            zeta = np.concatenate([zeta, np.full((extra, n_gamma), np.nan)])
+            if zeta_obs is not None:
+                zeta_obs = np.concatenate([zeta_obs, np.full((extra, n_gamma), np.nan)])
+            status = np.concatenate([status, np.full((extra, n_gamma),
+                                                     int(Status.NOT_EVALUATED), np.int64)])
+        # Solve each range of base samples once, at every gamma that needs it.
+        edges = sorted({int(n_g[g]) for g in pending} | {wanted[g] for g in pending})
+        for lo, hi in zip(edges[:-1], edges[1:], strict=True):
+            cols = [g for g in pending if n_g[g] <= lo and wanted[g] >= hi]
+            if cols:
+                solve(lo, hi, cols)
+        history.append({"n_base": {str(g): int(wanted[g]) for g in pending},
+                        "gamma_index": pending})
+        for g in pending:
+            n_g[g] = wanted[g]
+
+    valid = (status == 0) & np.isfinite(zeta)
+    n_out = n_w * n_gamma
+    indices = _scatter([(np.array([g + w * n_gamma for w in range(n_w)]), results[g][0])
+                        for g in range(n_gamma)], n_out)
+    validity = _scatter([(np.array([g]), results[g][1]) for g in range(n_gamma)], n_gamma)
+    # The A and B rows as the estimators saw them, for the sample moments (only
+    # these rows enter them; rows beyond a gamma's base size are not usable).
+    ab = np.sort(np.concatenate([np.arange(0, design.shape[0], step),
+                                 np.arange(step - 1, design.shape[0], step)]))
+    y_ab = _stack_outputs(zeta[ab], None if zeta_obs is None else zeta_obs[ab])
+    ab_used = np.full(y_ab.shape, np.nan)
+    ab_usable = np.zeros(y_ab.shape, dtype=bool)
+    for g in range(n_gamma):
+        rows = ab < n_g[g] * step
+        cols = [g + w * n_gamma for w in range(n_w)]
+        used, use = apply_domain_treatment(y_ab[rows][:, cols],
+                                           np.tile(valid[ab[rows]][:, [g]], (1, n_w)),
+                                           domain, fill_value, "Saltelli design")
+        ab_used[np.ix_(rows, cols)], ab_usable[np.ix_(rows, cols)] = used, use
+    return _Saltelli(design, zeta, zeta_obs, status, valid, n_g, n_solves, ab_used,
+                     ab_usable, indices, validity, history)
+
+
 def run_uq(
     model: Model,
     inputs: Sequence[UncertainInput],
@@ -121,6 +292,7 @@ def run_uq(
     chunk_size: int = 256,
     provenance: Provenance = DEFAULT_PROVENANCE,
     inside: Callable[[NDArray[np.float64]], NDArray[np.bool_]] | None = None,
+    restrict: Callable[[tuple[int, ...]], Model] | None = None,
 ) -> xr.Dataset:
     """Sobol' (Saltelli/SALib) and PCE (chaospy) study of ``model`` over ``inputs``.
 
@@ -159,6 +331,11 @@ def run_uq(
         ``inside(x) -> bool mask`` of the model's domain on design rows (all
         input columns, the noise last); the PCE quantiles are then taken over
         the prior truncated to the domain (see :func:`fit_pce`).
+    restrict : callable, optional
+        ``restrict(columns) -> model`` evaluated only at ``gamma[columns]``
+        (a tuple of indices), used when ``sobol.target_st_conf`` grows the
+        Saltelli design at some gammas only. Without it the full model is
+        solved on the new rows and the columns not needed are discarded.
 
     Returns
     -------
@@ -193,36 +370,23 @@ def run_uq(
     n_w = len(with_noise)
     s_design, s_boot, p_design, p_fit, v_boot = _seed_ints(int(seed), 5)
 
-    xs = saltelli_design(all_inputs, sobol.n_base, s_design, sobol.second_order)
+    sal = _saltelli(model, restrict, all_inputs, n_gamma, sobol, noise, domain, fill_value,
+                    map, chunk_size, (s_design, s_boot, v_boot))
+    xs = sal.design
     xp, wp = pce_design(all_inputs, pce, p_design)
-    ev_s = evaluate(model, xs, noise=noise, map=map, chunk_size=chunk_size)
     ev_p = evaluate(model, xp, noise=noise, map=map, chunk_size=chunk_size)
-    for ev in (ev_s, ev_p):
-        if ev.zeta.shape[1] != n_gamma:
-            raise ValueError(f"model: returned {ev.zeta.shape[1]} columns for {n_gamma} gamma")
+    if ev_p.zeta.shape[1] != n_gamma:
+        raise ValueError(f"model: returned {ev_p.zeta.shape[1]} columns for {n_gamma} gamma")
 
-    ys = _stack_outputs(ev_s.zeta, ev_s.zeta_obs)
     yp = _stack_outputs(ev_p.zeta, ev_p.zeta_obs)
-    vs, vp = np.tile(ev_s.valid, (1, n_w)), np.tile(ev_p.valid, (1, n_w))
-    ys_used, use_s = apply_domain_treatment(ys, vs, domain, fill_value, "Saltelli design")
+    vp = np.tile(ev_p.valid, (1, n_w))
     yp_used, use_p = apply_domain_treatment(yp, vp, domain, fill_value, "PCE design")
-
-    res_s = sobol_indices(
-        ys_used, all_inputs, sobol.n_base, sobol.second_order, s_boot,
-        sobol.n_bootstrap, sobol.conf_level, valid=use_s,
-    )  # fmt: skip
-    res_v = sobol_indices(
-        ev_s.valid.astype(float), all_inputs, sobol.n_base, sobol.second_order, v_boot,
-        sobol.n_bootstrap, sobol.conf_level,
-    )  # fmt: skip
+    res_s, res_v = sal.indices, sal.validity
     res_p = fit_pce(xp, yp_used, all_inputs, pce, weights=wp, valid=use_p, seed=p_fit,
                     inside=inside)
 
     step = block_size(k, sobol.second_order)
-    ab_rows = np.concatenate(
-        [np.arange(0, xs.shape[0], step), np.arange(step - 1, xs.shape[0], step)]
-    )
-    s_mean, s_std, s_quant = _sample_moments(ys_used[ab_rows], use_s[ab_rows], QUANTILES)
+    s_mean, s_std, s_quant = _sample_moments(sal.ab_used, sal.ab_usable, QUANTILES)
 
     def grid(sobol_arr: NDArray, pce_arr: NDArray) -> NDArray:
         """(output, ...) pair -> (uq_method, with_noise, gamma, ...)."""
@@ -234,8 +398,11 @@ def run_uq(
 
     blocks_used = res_s.blocks_used[:n_gamma]
     disagree = methods_disagree(res_s.ST, res_s.ST_conf, res_p.ST, res_p.ST_conf, DISAGREE_ATOL)
-    n_failed = np.stack([(~ev_s.valid).sum(axis=0), (~ev_p.valid).sum(axis=0)]).astype(np.int64)
+    s_rows = sal.n_base * step  # rows evaluated per gamma
+    s_failed = s_rows - sal.valid.sum(axis=0)
+    n_failed = np.stack([s_failed, (~ev_p.valid).sum(axis=0)]).astype(np.int64)
     n_rows = np.array([xs.shape[0], xp.shape[0]], dtype=np.int64)
+    rows_per_gamma = np.stack([s_rows, np.full(n_gamma, xp.shape[0])])
     extrapolated = np.zeros(n_w * n_gamma, dtype=bool)
     if domain == "complete_blocks":  # PCE integrates its extrapolation over invalid inputs
         extrapolated = np.tile(n_failed[1] / n_rows[1] > MAX_EXTRAPOLATED_FRACTION, n_w)
@@ -257,18 +424,19 @@ def run_uq(
         "pce_loo_error": per_output(res_p.loo_error),
         "methods_disagree": per_output(disagree),
         "n_evaluations": n_rows,
-        "n_solves": np.array([ev_s.n_solves, ev_p.n_solves], dtype=np.int64),
+        "n_solves": np.array([sal.n_solves, ev_p.n_solves], dtype=np.int64),
         "n_failed": n_failed,
-        "valid_fraction": 1.0 - n_failed / n_rows[:, None],
+        "valid_fraction": 1.0 - n_failed / rows_per_gamma,
+        "sobol_n_base": sal.n_base,
         "sobol_blocks_used": blocks_used,
-        "sobol_blocks_dropped": sobol.n_base - blocks_used,
+        "sobol_blocks_dropped": sal.n_base - blocks_used,
         "validity_S1": res_v.S1,
         "validity_S1_conf": res_v.S1_conf,
         "validity_ST": res_v.ST,
         "validity_ST_conf": res_v.ST_conf,
         "sobol_design": xs,
-        "sobol_zeta": ev_s.zeta,
-        "sobol_status": ev_s.status,
+        "sobol_zeta": sal.zeta,
+        "sobol_status": sal.status,
         "pce_design": xp,
         "pce_weight": wp,
         "pce_zeta": ev_p.zeta,
@@ -309,7 +477,14 @@ def run_uq(
         "pce_degree": {"comment": "-1: no PCE could be fitted (all PCE results NaN)"},
         "methods_disagree": {"comment": "|ST_sobol - ST_pce| > hypot(ST_conf_sobol, ST_conf_pce)"
                              f" + {DISAGREE_ATOL}; NaN conf counts as 0, NaN index gives False"},
-        "n_failed": {"comment": VALIDITY_RULE},
+        "n_failed": {"comment": VALIDITY_RULE + "; sobol: of the rows evaluated at this "
+                     "gamma (sobol_n_base * block size)"},
+        "n_evaluations": {"comment": "sobol: rows of the largest design (sobol_n_base.max())"},
+        "n_solves": {"comment": "model calls on design rows (each at the gammas it was "
+                     "needed for); rows differing only in the noise column share one"},
+        "sobol_n_base": {"comment": "the estimators at this gamma use the first sobol_n_base "
+                         "base samples (a prefix of one nested Sobol' design); larger than "
+                         "n_base where target_st_conf grew it (see sobol_growth)"},
         "sobol_blocks_used": {"comment": "noise-free and noisy outputs share the same blocks"},
         "validity_S1": {"comment": "indicator 1{valid} on all Saltelli blocks; 0 when the "
                         "indicator is constant (no or only failures)"},
@@ -334,6 +509,7 @@ def run_uq(
         "validity_rule": VALIDITY_RULE,
         "unreliable_rule": UNRELIABLE_RULE,
         "sobol_settings": _settings_json(sobol),
+        "sobol_growth": json.dumps(sal.history),
         "pce_settings": _settings_json(pce),
         "noise_model": "none" if noise is None else _settings_json(noise),
         "max_loo_error": pce.max_loo_error,
