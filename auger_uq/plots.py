@@ -113,6 +113,13 @@ def plot_uq(ds: xr.Dataset, out_dir: Path, suffix: str = "") -> list[Path]:
             if row == 1:
                 ax.set_xlabel("speed ratio gamma")
     axes[0, 0].legend(fontsize=8)
+    if "sobol_n_base" in ds:
+        sizes = ds.sobol_n_base.values
+        fig.suptitle("Saltelli base sample N: " + (
+            f"{int(sizes[0])}" if np.all(sizes == sizes[0]) else ", ".join(
+                f"2^{int(np.log2(n))} at gamma {g:.3g}" for g, n in zip(gamma, sizes,
+                                                                         strict=True))),
+            fontsize=8)
     fig.tight_layout()
     paths.append(_save(fig, out_dir / f"sobol_indices{suffix}.png"))
 
