@@ -339,7 +339,11 @@ def _findings(s: dict[str, Any]) -> list[str]:
         out.append("- what drives zeta (Saltelli ST without noise, mean over each gamma band"
                    + (f"; largest ST_conf {conf:.3f}" if conf is not None else "")
                    + grown + "):")
-        for band, r in s["ranking_model_only"].items():
+        if conf is not None and conf > UNRESOLVED_CONF:
+            out.append(f"  - (ST_conf above {UNRESOLVED_CONF} somewhere: the ranking is not "
+                       "resolved at this sample size where the indices are close)")
+        bands = sorted(s["ranking_model_only"].items(), key=lambda kv: _band_order(kv[0]))
+        for band, r in bands:
             out.append(f"  - {band}: " + " > ".join(f"{p} (ST {v})" for p, v in r))
         if "noise_ST_by_gamma" in s:
             ns = s["noise_ST_by_gamma"]
@@ -370,10 +374,53 @@ def _findings(s: dict[str, Any]) -> list[str]:
                    f"zeta(H) = {s['zeta_end']}")
     elif kind == "breakdown":
         for key, v in s["gamma_break"].items():
+            depth = s.get("depth_to_line_m", {}).get(key, {})
+            reach = ", ".join(f"{g}: {'> H' if d is None else f'{d:g}'}"
+                              for g, d in sorted(depth.items(), key=lambda kv: float(kv[0])))
             out.append(f"- {key}: gamma_break median {v['median']} (90 % {v['q05']}-"
-                       f"{v['q95']}), driver {s['ranking'][key][0][0]}")
+                       f"{v['q95']}), driver {s['ranking'][key][0][0]}"
+                       + (f"; depth [m] to stay within tol at gamma {reach}" if reach else ""))
     elif kind == "tradeoffs":
-        for k, v in s.items():
-            if k not in ("figures", "study", "kind", "run_seconds"):
-                out.append(f"- {k}: {v}")
+        out += _tradeoff_findings(s)
+    return out
+
+
+UNRESOLVED_CONF = 0.05
+"""Largest ST_conf above which the results README warns that a ranking is not resolved."""
+
+
+def _band_order(name: str) -> int:
+    return {"gamma < 5": 0, "5 <= gamma < 20": 1, "gamma >= 20": 2}.get(name, 3)
+
+
+def _ms(seconds: float | None) -> str:
+    return "none <= 1e-6" if seconds is None else f"{1e3 * seconds:.3g} ms"
+
+
+def _tradeoff_findings(s: dict[str, Any]) -> list[str]:
+    """The tradeoffs study's summary in sentences (speed against accuracy, UQ cost, ladder)."""
+    out = []
+    for scene, wp in s.get("work_precision", {}).items():
+        methods = wp.get("methods", {})
+        fastest = sorted(((m, v.get("fastest_seconds_error_le_1e-6")) for m, v in
+                          methods.items()), key=lambda mv: (mv[1] is None, mv[1] or 0.0))
+        out.append(f"- one solve, {scene} case (Soil-{wp.get('soil')}, gamma {wp.get('gamma')}):"
+                   " fastest run with |zeta error| <= 1e-6: "
+                   + ", ".join(f"{m} {_ms(t)}" for m, t in fastest))
+    for scene, c in s.get("uq_accuracy_cost", {}).items():
+        pce = c.get("pce", {})
+        cost = [f"Saltelli {c.get('saltelli_evaluations_for_error_le_0.01') or 'not within 0.01'}"]
+        cost += [f"PCE {m} {v.get('evaluations_for_error_le_0.01') or 'not within 0.01'}"
+                 for m, v in pce.items()]
+        out.append(f"- UQ cost, {scene} scene (Soil-{c.get('soil')}, gamma {c.get('gamma')}): "
+                   "model evaluations for total indices within 0.01 of the reference: "
+                   + ", ".join(cost) + f"; trust {c.get('trust')}")
+    ladder = s.get("ladder", {})
+    for soil, part in ladder.get("by_soil", {}).items():
+        rungs = part.get("fraction_per_rung", {})
+        out.append(f"- model ladder, Soil-{soil}, accuracy {ladder.get('accuracy')}: share of "
+                   "points per model " + ", ".join(f"{k} {v:.2f}" for k, v in rungs.items())
+                   + f"; time saved {100 * part.get('time_saved_fraction_measured', 0):.0f} % "
+                   f"(measured); largest validation error "
+                   f"{part.get('validation_max_actual_error', float('nan')):.2g}")
     return out

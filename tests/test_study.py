@@ -214,3 +214,26 @@ def test_a_grown_saltelli_design_is_reported_per_gamma(tmp_path) -> None:
     assert "Saltelli N per gamma, grown from 16 until every ST_conf < 0.2 (cap 256): " \
         f"2: 2^{int(np.log2(sizes[0]))}, 8: 2^{int(np.log2(sizes[1]))}" in report
     assert "Largest Saltelli ST_conf: " in report and "; per gamma: 2: " in report
+
+
+def test_results_readme_states_the_committed_findings_in_sentences(tmp_path) -> None:
+    """Rebuilt from the committed summaries: bands in gamma order, no raw mappings."""
+    import json
+    import shutil
+
+    from auger_uq.report import write_results_readme
+
+    for summary in (ROOT / "results").glob("*/summary.json"):
+        (tmp_path / summary.parent.name).mkdir()
+        shutil.copy(summary, tmp_path / summary.parent.name / "summary.json")
+    text = write_results_readme(tmp_path).read_text()
+    assert "{'" not in text and '{"' not in text
+    lines = text.splitlines()
+    mid = [i for i, line in enumerate(lines) if line.lstrip().startswith("- 5 <= gamma < 20:")]
+    assert mid and all(lines[i - 1].lstrip().startswith("- gamma < 5:") for i in mid)
+    breakdown = json.loads((ROOT / "results/steady_breakdown/summary.json").read_text())
+    key = "Soil-II g=9.81 tol=0.1"
+    v = breakdown["gamma_break"][key]
+    assert f"- {key}: gamma_break median {v['median']} (90 % {v['q05']}-{v['q95']})" in text
+    assert "depth [m] to stay within tol at gamma 2: " in text
+    assert "fastest run with |zeta error| <= 1e-6: batch " in text
