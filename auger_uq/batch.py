@@ -16,7 +16,11 @@ Jacobians. This costs no right-hand-side evaluations and, on the benchmark's
 evaluations per sample from 540 to 321 and the error in zeta from 3.0e-6 to
 5.8e-7 (see ``benchmarks/bench_solver.py``). The pressure iteration inside the
 right-hand side is warm-started per stage from that stage's previous Newton
-iterate, and the 6x6 Newton matrix is factorised once per step attempt.
+iterate, and the 6x6 Newton matrix is factorised once per step attempt. The
+per-sample factors of the right-hand side (helix geometry, sin/cos(beta) and
+parameter products, :func:`physics.model_constants`) are formed once per
+sample rather than once per call: same results bit for bit, ~10 % less time
+per sample (single thread, benchmark samples).
 
 Error control is aimed at what zeta needs: zeta = 1 - x(H)/H, so the
 integral x = int u dh is controlled tightly (``atol_x``), while the fast,
@@ -105,13 +109,19 @@ class BatchResult:
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _dudh(h, u, x, prm, use_mu_i, nodes, weights, p_guess):
-    r = ph.model_state(h, u, x, prm[0], prm[1], prm[2], prm[3], prm[4], prm[5], prm[6],
-                       prm[7], prm[8], prm[9], prm[10], prm[11], prm[12], use_mu_i, nodes,
-                       weights, p_guess)
+def _dudh(h, u, x, consts, prm, use_mu_i, nodes, weights, p_guess):
+    """du/dh [1/m] (NaN on a runaway) and P [Pa] at (h, u, x).
+
+    ``consts`` are the sample's :func:`physics.model_constants`, formed once per
+    sample in :func:`_solve_one`: :func:`physics.model_state_core` on them gives
+    bit-for-bit what :func:`physics.model_state` gives, without its atan and
+    sin/cos per call.
+    """
+    r = ph.model_state_core(h, u, x, consts, prm[4], prm[5], prm[7], prm[11], prm[12],
+                            use_mu_i, nodes, weights, p_guess)
     dudh = r[0]
     pressure = r[1]
-    if not r[6]:
+    if not r[5]:
         dudh = math.nan
     return dudh, pressure
 
@@ -198,6 +208,8 @@ def _solve_one(prm, use_mu_i, depth, h0, rtol, atol_u, atol_x, max_steps, nodes,
     code = ph.domain_code(prm[5], prm[6], eta, pitch, beta)
     if code == 1:
         return math.nan, 1, 0, 0, math.nan
+    consts = ph.model_constants(prm[0], prm[1], prm[2], pitch, prm[4], prm[6], eta, prm[9],
+                                prm[10], prm[11])
     a_mat = np.empty((3, 3))
     c = np.empty(3)
     e = np.empty(3)
@@ -217,7 +229,7 @@ def _solve_one(prm, use_mu_i, depth, h0, rtol, atol_u, atol_x, max_steps, nodes,
     p_last = math.nan
     atx = atol_x * depth
     n_rhs = 0
-    f0, p_last = _dudh(t, u, x, prm, use_mu_i, nodes, weights, p_last)
+    f0, p_last = _dudh(t, u, x, consts, prm, use_mu_i, nodes, weights, p_last)
     n_rhs += 1
     if not math.isfinite(f0):
         return math.nan, 6, 0, n_rhs, math.nan
@@ -257,9 +269,9 @@ def _solve_one(prm, use_mu_i, depth, h0, rtol, atol_u, atol_x, max_steps, nodes,
         if need_jac:
             # Jacobian of (du/dh, dx/dh) = (F(h, u, x), u) by forward differences.
             du = 1e-7 * max(1.0, abs(u))
-            fu, _ = _dudh(t, u + du, x, prm, use_mu_i, nodes, weights, p_last)
+            fu, _ = _dudh(t, u + du, x, consts, prm, use_mu_i, nodes, weights, p_last)
             dx = 1e-7 * max(1e-3 * depth, abs(x)) + 1e-12
-            fx, _ = _dudh(t, u, x + dx, prm, use_mu_i, nodes, weights, p_last)
+            fx, _ = _dudh(t, u, x + dx, consts, prm, use_mu_i, nodes, weights, p_last)
             n_rhs += 2
             nj_uu = (fu - f0) / du
             nj_ux = (fx - f0) / dx
@@ -323,8 +335,8 @@ def _solve_one(prm, use_mu_i, depth, h0, rtol, atol_u, atol_x, max_steps, nodes,
                 for i in range(3):
                     ui = u + z[2 * i]
                     xi_ = x + z[2 * i + 1]
-                    fz[2 * i], p_st[i] = _dudh(t + c[i] * step, ui, xi_, prm, use_mu_i, nodes,
-                                               weights, p_st[i])
+                    fz[2 * i], p_st[i] = _dudh(t + c[i] * step, ui, xi_, consts, prm, use_mu_i,
+                                               nodes, weights, p_st[i])
                     fz[2 * i + 1] = ui
                 n_rhs += 3
                 ok = True
@@ -390,7 +402,8 @@ def _solve_one(prm, use_mu_i, depth, h0, rtol, atol_u, atol_x, max_steps, nodes,
             sx = atx + rtol * max(abs(x), abs(x_new))
             err_norm = math.sqrt(0.5 * ((err0 / su) ** 2 + (err1 / sx) ** 2))
             if err_norm > 1.0 and (first or rejected):
-                fe, _ = _dudh(t, u + err0, x + err1, prm, use_mu_i, nodes, weights, p_last)
+                fe, _ = _dudh(t, u + err0, x + err1, consts, prm, use_mu_i, nodes, weights,
+                              p_last)
                 n_rhs += 1
                 if math.isfinite(fe):
                     b0 = fe + ze0
@@ -412,7 +425,8 @@ def _solve_one(prm, use_mu_i, depth, h0, rtol, atol_u, atol_x, max_steps, nodes,
             prev_step = step
             have_prev = True
             t_new = t + step
-            f_new, p_new = _dudh(t_new, u_new, x_new, prm, use_mu_i, nodes, weights, p_st[2])
+            f_new, p_new = _dudh(t_new, u_new, x_new, consts, prm, use_mu_i, nodes, weights,
+                                 p_st[2])
             n_rhs += 1
             if not math.isfinite(f_new) or abs(p_new) > 1.0e6:
                 return math.nan, 6, n_steps, n_rhs, math.nan

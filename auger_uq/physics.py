@@ -315,6 +315,171 @@ def friction_force(
 
 
 @register_jitable
+def model_constants(
+    v: float,
+    omega: float,
+    r_i: float,
+    pitch: float,
+    rho: float,
+    mu_0: float,
+    eta: float,
+    i_0: float,
+    n_band: float,
+    gravity: float,
+) -> tuple:
+    """Depth- and state-independent factors of :func:`model_state` for one sample.
+
+    Parameters
+    ----------
+    v, omega : float
+        Penetration speed [m/s] and rotation rate [rad/s].
+    r_i, pitch, eta : float
+        Tube radius, flight pitch and layer thickness [m].
+    rho : float
+        Bulk density [kg/m^3].
+    mu_0, i_0, n_band : float
+        Wall friction, I_0 and the band number N [-].
+    gravity : float
+        g [m/s^2].
+
+    Returns
+    -------
+    tuple of float
+        The helix geometry and the products of parameters that
+        :func:`model_state_core` needs (see there). Each is formed exactly as the
+        expression it replaces would form it (same operands, same order), so the
+        core gives bit-for-bit the results of evaluating everything at every call;
+        a batch solver computes them once per sample instead of once per
+        right-hand-side call (they cost an atan and several sin/cos).
+    """
+    rbar, beta, xi, s_o, s_i, _ = helix_geometry(r_i, eta, pitch)
+    sb = math.sin(beta)
+    cb = math.cos(beta)
+    u_xi = normal_velocity(omega, rbar, beta, v)
+    vv = v * v
+    return (
+        v, rbar, xi, s_o, s_i, sb, cb, u_xi,
+        s_i / s_o,  # u_s = k_ui u_i + k_v - k_w (streamwise_velocity)
+        v * cb * cb / sb,
+        omega * rbar * cb,
+        mu_0 * u_xi,  # c_theta numerator
+        u_xi * sb,  # u_h = u_xi sin(beta) - u_s cos(beta)
+        rho * eta,  # p_c = rho eta u_h^2 / rbar
+        (xi + 2.0 * eta) * mu_0,  # wall part of k_lin
+        eta * mu_0 * rho * gravity * pitch * cb * cb,  # f0 gravity part per unit length
+        i_0 * n_band,  # a_coef numerator
+        math.sqrt(rho),  # a_coef denominator factor
+        vv,
+        gravity / vv,
+    )
+
+
+@register_jitable
+def model_state_core(
+    h: float,
+    u: float,
+    x: float,
+    consts: tuple,
+    rho: float,
+    mu_s: float,
+    mu_2: float,
+    gravity: float,
+    janssen_length: float,
+    use_mu_i: bool,
+    nodes: np.ndarray,
+    weights: np.ndarray,
+    p_guess: float,
+) -> tuple:
+    """:func:`model_state` on the per-sample factors of :func:`model_constants`.
+
+    Parameters
+    ----------
+    h, u, x : float
+        Depth [m], u_i / v [-] and int_0^h u dh [m].
+    consts : tuple of float
+        :func:`model_constants` of the sample.
+    rho, mu_s, mu_2, gravity, janssen_length : float
+        As in :func:`model_state` [SI].
+    use_mu_i : bool
+        mu(I) friction (True) or constant mu_s.
+    nodes, weights : ndarray
+        Gauss-Legendre rule on [-1, 1] of the friction integral.
+    p_guess : float
+        Starting value of the pressure iteration [Pa].
+
+    Returns
+    -------
+    dudh, pressure, fr, phi, u_s, ok
+        As :func:`model_state` (without theta = atan2(u_xi, u_s), which the
+        integration does not need).
+    """
+    (v, rbar, xi, s_o, s_i, sb, cb, u_xi, k_ui, k_v, k_w, mu0_uxi, uxi_sb, rho_eta,
+     k_wall, k_grav, a_num, sqrt_rho, vv, g_vv) = consts
+    u_i = u * v
+    u_s = k_ui * u_i + k_v - k_w
+    speed = math.sqrt(u_s * u_s + u_xi * u_xi)
+    # cos(theta) = u_s/|u|, sin(theta) = u_xi/|u| (theta = atan2(u_xi, u_s))
+    c_theta = (u_s + mu0_uxi) / speed
+    u_h = uxi_sb - u_s * cb
+    p_c = rho_eta * u_h * u_h / rbar
+    length = h / sb
+    h_i = h - x
+    # R(P) = P a0 - h_i [rho S_o (h g + v u_s / sin b) - Fr(P)] - (h / sin b) C2'
+    a0 = h_i * s_o + h * s_i / sb
+    c2 = (h / sb) * rho * s_i * (h_i * gravity - vv * u * (1.0 - u))
+    b0 = h_i * rho * s_o * (h * gravity + v * u_s / sb)
+
+    # Linear part (exact for constant mu): -Fr = k_lin P + f0 [+ xi c_theta * excess(P)]
+    jj = janssen_integral_factor(length, janssen_length)
+    k_lin = xi * c_theta * mu_s * jj + k_wall * jj
+    f0 = xi * c_theta * mu_s * length * p_c + k_grav * length
+    slope = a0 - h_i * k_lin
+    ok = slope > 0.0
+    rhs0 = b0 + h_i * f0 + c2
+    pressure = rhs0 / slope
+    excess = 0.0
+    if use_mu_i and mu_2 > mu_s and ok:
+        # mu(I): P slope = rhs0 + coef E(P), E the excess friction (concave, small).
+        # Newton steps on r(P) = P slope - rhs0 - coef E(P) from the warm start, with
+        # the exact slope of the quadrature; secant steps where that slope is not
+        # formed (P < 0 early on). Each step costs one quadrature. The iteration
+        # stops once a Newton step is below 1e-7 P (the next one would be ~1e-14 P:
+        # E is smooth and coef E'/slope < 1); E is then carried along its slope.
+        a_coef = a_num / (speed * sqrt_rho)
+        d_mu = mu_2 - mu_s
+        coef = h_i * xi * c_theta
+        p1 = p_guess if math.isfinite(p_guess) else pressure
+        p0 = math.nan
+        r0 = math.nan
+        for _ in range(60):
+            e1, de1 = _excess_friction(p1, length, janssen_length, p_c, a_coef, d_mu, nodes,
+                                       weights)
+            r1 = p1 * slope - rhs0 - coef * e1
+            dr = slope - coef * de1
+            if math.isfinite(dr) and dr > 0.0:
+                step_p = -r1 / dr
+                if abs(step_p) <= 1e-7 * abs(p1) + 1e-300:
+                    e1 += de1 * step_p
+                    p1 += step_p
+                    break
+            elif math.isfinite(r0) and r1 != r0:
+                step_p = -r1 * (p1 - p0) / (r1 - r0)
+            else:
+                step_p = (rhs0 + coef * e1) / slope - p1  # fixed-point step
+            if abs(step_p) <= 1e-13 * abs(p1) + 1e-300:
+                break
+            p0, r0 = p1, r1
+            p1 += step_p
+        pressure = p1
+        excess = e1
+    # Fr and Phi from the parts already formed (same as friction_force)
+    fr = -(k_lin * pressure + f0 + xi * c_theta * excess)
+    phi = mu_s * (jj * pressure + length * p_c) + excess
+    dudh = g_vv - (pressure / rho + vv * u * (1.0 - u)) / (vv * h_i)
+    return dudh, pressure, fr, phi, u_s, ok
+
+
+@register_jitable
 def model_state(
     h: float,
     u: float,
@@ -369,72 +534,12 @@ def model_state(
     ok : bool
         False when the pressure equation has no positive-slope root (runaway).
     """
-    rbar, beta, xi, s_o, s_i, _ = helix_geometry(r_i, eta, pitch)
-    sb = math.sin(beta)
-    cb = math.cos(beta)
-    u_i = u * v
-    u_s = streamwise_velocity(u_i, v, omega, rbar, beta, s_i, s_o)
-    u_xi = normal_velocity(omega, rbar, beta, v)
-    theta = math.atan2(u_xi, u_s)
-    speed = math.sqrt(u_s * u_s + u_xi * u_xi)
-    # cos(theta) = u_s/|u|, sin(theta) = u_xi/|u| (theta = atan2(u_xi, u_s))
-    c_theta = (u_s + mu_0 * u_xi) / speed
-    u_h = u_xi * sb - u_s * cb
-    p_c = rho * eta * u_h * u_h / rbar
-    length = h / sb
-    h_i = h - x
-    # R(P) = P a0 - h_i [rho S_o (h g + v u_s / sin b) - Fr(P)] - (h / sin b) C2'
-    a0 = h_i * s_o + h * s_i / sb
-    c2 = (h / sb) * rho * s_i * (h_i * gravity - v * v * u * (1.0 - u))
-    b0 = h_i * rho * s_o * (h * gravity + v * u_s / sb)
-
-    # Linear part (exact for constant mu): -Fr = k_lin P + f0 [+ xi c_theta * excess(P)]
-    jj = janssen_integral_factor(length, janssen_length)
-    k_lin = xi * c_theta * mu_s * jj + (xi + 2.0 * eta) * mu_0 * jj
-    f0 = xi * c_theta * mu_s * length * p_c + eta * mu_0 * rho * gravity * pitch * cb * cb * length
-    slope = a0 - h_i * k_lin
-    ok = slope > 0.0
-    rhs0 = b0 + h_i * f0 + c2
-    pressure = rhs0 / slope
-    excess = 0.0
-    if use_mu_i and mu_2 > mu_s and ok:
-        # mu(I): P slope = rhs0 + coef E(P), E the excess friction (concave, small).
-        # Newton steps on r(P) = P slope - rhs0 - coef E(P) from the warm start, with
-        # the exact slope of the quadrature; secant steps where that slope is not
-        # formed (P < 0 early on). Each step costs one quadrature. The iteration
-        # stops once a Newton step is below 1e-7 P (the next one would be ~1e-14 P:
-        # E is smooth and coef E'/slope < 1); E is then carried along its slope.
-        a_coef = i_0 * n_band / (speed * math.sqrt(rho))
-        d_mu = mu_2 - mu_s
-        coef = h_i * xi * c_theta
-        p1 = p_guess if math.isfinite(p_guess) else pressure
-        p0 = math.nan
-        r0 = math.nan
-        for _ in range(60):
-            e1, de1 = _excess_friction(p1, length, janssen_length, p_c, a_coef, d_mu, nodes,
-                                       weights)
-            r1 = p1 * slope - rhs0 - coef * e1
-            dr = slope - coef * de1
-            if math.isfinite(dr) and dr > 0.0:
-                step_p = -r1 / dr
-                if abs(step_p) <= 1e-7 * abs(p1) + 1e-300:
-                    e1 += de1 * step_p
-                    p1 += step_p
-                    break
-            elif math.isfinite(r0) and r1 != r0:
-                step_p = -r1 * (p1 - p0) / (r1 - r0)
-            else:
-                step_p = (rhs0 + coef * e1) / slope - p1  # fixed-point step
-            if abs(step_p) <= 1e-13 * abs(p1) + 1e-300:
-                break
-            p0, r0 = p1, r1
-            p1 += step_p
-        pressure = p1
-        excess = e1
-    # Fr and Phi from the parts already formed (same as friction_force)
-    fr = -(k_lin * pressure + f0 + xi * c_theta * excess)
-    phi = mu_s * (jj * pressure + length * p_c) + excess
-    dudh = gravity / (v * v) - (pressure / rho + v * v * u * (1.0 - u)) / (v * v * h_i)
+    consts = model_constants(v, omega, r_i, pitch, rho, mu_0, eta, i_0, n_band, gravity)
+    dudh, pressure, fr, phi, u_s, ok = model_state_core(
+        h, u, x, consts, rho, mu_s, mu_2, gravity, janssen_length, use_mu_i, nodes, weights,
+        p_guess,
+    )
+    theta = math.atan2(consts[7], u_s)
     return dudh, pressure, fr, phi, u_s, theta, ok
 
 
