@@ -16,7 +16,10 @@ Jacobians. This costs no right-hand-side evaluations and, on the benchmark's
 evaluations per sample from 540 to 321 and the error in zeta from 3.0e-6 to
 5.8e-7 (see ``benchmarks/bench_solver.py``). The pressure iteration inside the
 right-hand side is warm-started per stage from that stage's previous Newton
-iterate, and the 6x6 Newton matrix is factorised once per step attempt. The
+iterate, and the 6x6 Newton matrix is factorised once per step attempt. Of the
+Jacobian, du'/dx comes with each right-hand side from the pressure equation
+(:func:`physics.model_state_core`), so only du'/du needs a difference quotient
+(321 -> 297 evaluations per sample, same error). The
 per-sample factors of the right-hand side (helix geometry, sin/cos(beta) and
 parameter products, :func:`physics.model_constants`) are formed once per
 sample rather than once per call: same results bit for bit, ~10 % less time
@@ -110,7 +113,7 @@ class BatchResult:
 
 @numba.njit(cache=True, error_model="numpy")
 def _dudh(h, u, x, consts, prm, use_mu_i, nodes, weights, p_guess):
-    """du/dh [1/m] (NaN on a runaway) and P [Pa] at (h, u, x).
+    """du/dh [1/m] (NaN on a runaway), P [Pa] and d(du/dh)/dx [1/m^2] at (h, u, x).
 
     ``consts`` are the sample's :func:`physics.model_constants`, formed once per
     sample in :func:`_solve_one`: :func:`physics.model_state_core` on them gives
@@ -123,7 +126,7 @@ def _dudh(h, u, x, consts, prm, use_mu_i, nodes, weights, p_guess):
     pressure = r[1]
     if not r[5]:
         dudh = math.nan
-    return dudh, pressure
+    return dudh, pressure, r[6]
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -229,7 +232,7 @@ def _solve_one(prm, use_mu_i, depth, h0, rtol, atol_u, atol_x, max_steps, nodes,
     p_last = math.nan
     atx = atol_x * depth
     n_rhs = 0
-    f0, p_last = _dudh(t, u, x, consts, prm, use_mu_i, nodes, weights, p_last)
+    f0, p_last, fx0 = _dudh(t, u, x, consts, prm, use_mu_i, nodes, weights, p_last)
     n_rhs += 1
     if not math.isfinite(f0):
         return math.nan, 6, 0, n_rhs, math.nan
@@ -269,12 +272,18 @@ def _solve_one(prm, use_mu_i, depth, h0, rtol, atol_u, atol_x, max_steps, nodes,
         if need_jac:
             # Jacobian of (du/dh, dx/dh) = (F(h, u, x), u) by forward differences.
             du = 1e-7 * max(1.0, abs(u))
-            fu, _ = _dudh(t, u + du, x, consts, prm, use_mu_i, nodes, weights, p_last)
-            dx = 1e-7 * max(1e-3 * depth, abs(x)) + 1e-12
-            fx, _ = _dudh(t, u, x + dx, consts, prm, use_mu_i, nodes, weights, p_last)
-            n_rhs += 2
+            fu, _, _ = _dudh(t, u + du, x, consts, prm, use_mu_i, nodes, weights, p_last)
+            n_rhs += 1
             nj_uu = (fu - f0) / du
-            nj_ux = (fx - f0) / dx
+            # du'/dx comes with f0 from the pressure equation (x enters only through
+            # h_i); a forward difference only where the quadrature's slope in P is not
+            # formed (P < 0, the first micrometres). Saves one call per Jacobian.
+            nj_ux = fx0
+            if not math.isfinite(nj_ux):
+                dx = 1e-7 * max(1e-3 * depth, abs(x)) + 1e-12
+                fx, _, _ = _dudh(t, u, x + dx, consts, prm, use_mu_i, nodes, weights, p_last)
+                n_rhs += 1
+                nj_ux = (fx - f0) / dx
             if t > t_jac:  # not at the first Jacobian (t_jac starts at h0)
                 p_uu, s_uu = _jacobian_trend(j_uu, nj_uu, t_jac, t)
                 p_ux, s_ux = _jacobian_trend(j_ux, nj_ux, t_jac, t)
@@ -335,7 +344,7 @@ def _solve_one(prm, use_mu_i, depth, h0, rtol, atol_u, atol_x, max_steps, nodes,
                 for i in range(3):
                     ui = u + z[2 * i]
                     xi_ = x + z[2 * i + 1]
-                    fz[2 * i], p_st[i] = _dudh(t + c[i] * step, ui, xi_, consts, prm, use_mu_i,
+                    fz[2 * i], p_st[i], _ = _dudh(t + c[i] * step, ui, xi_, consts, prm, use_mu_i,
                                                nodes, weights, p_st[i])
                     fz[2 * i + 1] = ui
                 n_rhs += 3
@@ -402,7 +411,7 @@ def _solve_one(prm, use_mu_i, depth, h0, rtol, atol_u, atol_x, max_steps, nodes,
             sx = atx + rtol * max(abs(x), abs(x_new))
             err_norm = math.sqrt(0.5 * ((err0 / su) ** 2 + (err1 / sx) ** 2))
             if err_norm > 1.0 and (first or rejected):
-                fe, _ = _dudh(t, u + err0, x + err1, consts, prm, use_mu_i, nodes, weights,
+                fe, _, _ = _dudh(t, u + err0, x + err1, consts, prm, use_mu_i, nodes, weights,
                               p_last)
                 n_rhs += 1
                 if math.isfinite(fe):
@@ -425,7 +434,7 @@ def _solve_one(prm, use_mu_i, depth, h0, rtol, atol_u, atol_x, max_steps, nodes,
             prev_step = step
             have_prev = True
             t_new = t + step
-            f_new, p_new = _dudh(t_new, u_new, x_new, consts, prm, use_mu_i, nodes, weights,
+            f_new, p_new, fx_new = _dudh(t_new, u_new, x_new, consts, prm, use_mu_i, nodes, weights,
                                  p_st[2])
             n_rhs += 1
             if not math.isfinite(f_new) or abs(p_new) > 1.0e6:
@@ -434,6 +443,7 @@ def _solve_one(prm, use_mu_i, depth, h0, rtol, atol_u, atol_x, max_steps, nodes,
             u = u_new
             x = x_new
             f0 = f_new
+            fx0 = fx_new
             p_last = p_new
             n_steps += 1
             if err_norm == 0.0:

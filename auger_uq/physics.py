@@ -412,6 +412,10 @@ def model_state_core(
     dudh, pressure, fr, phi, u_s, ok
         As :func:`model_state` (without theta = atan2(u_xi, u_s), which the
         integration does not need).
+    dudh_dx : float
+        d(du/dh)/dx at fixed (h, u) [1/m^2], by the implicit function theorem on
+        the pressure equation (exact for the quadrature formula); NaN where the
+        quadrature's slope in P is not formed (P < 0 early on).
     """
     (v, rbar, xi, s_o, s_i, sb, cb, u_xi, k_ui, k_v, k_w, mu0_uxi, uxi_sb, rho_eta,
      k_wall, k_grav, a_num, sqrt_rho, vv, g_vv) = consts
@@ -438,6 +442,7 @@ def model_state_core(
     rhs0 = b0 + h_i * f0 + c2
     pressure = rhs0 / slope
     excess = 0.0
+    dr_dp = slope  # dR/dP, R(P) = P slope - rhs0 - coef E(P); NaN where not formed
     if use_mu_i and mu_2 > mu_s and ok:
         # mu(I): P slope = rhs0 + coef E(P), E the excess friction (concave, small).
         # Newton steps on r(P) = P slope - rhs0 - coef E(P) from the warm start, with
@@ -472,11 +477,18 @@ def model_state_core(
             p1 += step_p
         pressure = p1
         excess = e1
+        dr_dp = dr if math.isfinite(dr) and dr > 0.0 else math.nan
     # Fr and Phi from the parts already formed (same as friction_force)
     fr = -(k_lin * pressure + f0 + xi * c_theta * excess)
     phi = mu_s * (jj * pressure + length * p_c) + excess
     dudh = g_vv - (pressure / rho + vv * u * (1.0 - u)) / (vv * h_i)
-    return dudh, pressure, fr, phi, u_s, ok
+    # d(du/dh)/dx at fixed (h, u): x enters only through h_i = h - x, and E(P) does
+    # not depend on h_i, so dP/dh_i = -(dR/dh_i)/(dR/dP) from the parts above.
+    dr_dhi = (pressure * (s_o - k_lin) - rho * s_o * (h * gravity + v * u_s / sb) - f0
+              - (h / sb) * rho * s_i * gravity - xi * c_theta * excess)
+    dp_dhi = -dr_dhi / dr_dp
+    dudh_dx = (dp_dhi / rho - (pressure / rho + vv * u * (1.0 - u)) / h_i) / (vv * h_i)
+    return dudh, pressure, fr, phi, u_s, ok, dudh_dx
 
 
 @register_jitable
@@ -535,7 +547,7 @@ def model_state(
         False when the pressure equation has no positive-slope root (runaway).
     """
     consts = model_constants(v, omega, r_i, pitch, rho, mu_0, eta, i_0, n_band, gravity)
-    dudh, pressure, fr, phi, u_s, ok = model_state_core(
+    dudh, pressure, fr, phi, u_s, ok, _ = model_state_core(
         h, u, x, consts, rho, mu_s, mu_2, gravity, janssen_length, use_mu_i, nodes, weights,
         p_guess,
     )
