@@ -71,6 +71,16 @@ _NEWTON_MAXITER = 7
 class BatchOptions:
     """Numerical settings of the batch solver.
 
+    The defaults are the cheapest point found on the benchmark's work-precision
+    curve (1000 samples, both friction laws) with an error in zeta no larger than
+    that of the former defaults (rtol 1e-4, atol_u 1e-2, atol_x 1e-8): max error
+    5.0e-7 (mu_i) / 3.0e-7 (constant) instead of 5.8e-7 / 3.2e-7, median 253
+    instead of 297 right-hand sides. The error is set by rtol (x is of order
+    0.1 H, so rtol |x| >> atol_x H except in the first millimetres); atol_x
+    between 3e-8 and 5e-7 changes it little but saves steps near the start.
+    A looser atol_u (3e-2, 1e-1) saves a few more but fails near gamma = 1
+    (Soil-I, gamma 1.0001: step budget).
+
     Parameters
     ----------
     rtol : float
@@ -90,9 +100,9 @@ class BatchOptions:
         Step budget per sample; beyond it the status is INTEGRATION_FAILED.
     """
 
-    rtol: float = 1e-4
+    rtol: float = 7e-5
     atol_u: float = 1e-2
-    atol_x: float = 1e-8
+    atol_x: float = 2e-7
     start_depth: float = 1e-7
     n_quadrature: int = 6
     janssen_length: float | None = None

@@ -172,9 +172,11 @@ def _wp_runs(quick: bool) -> list[_WPRun]:
     runs = [_WPRun("RK45", r, r * 1e-3) for r in ([1e-3] if quick else [1e-3, 1e-6])]
     for method in ("LSODA", "Radau", "BDF"):
         runs += [_WPRun(method, r, r * 1e-3) for r in scipy_rtol]
-    batch = ([(1e-4, 1e-2, 1e-8), (1e-6, 1e-4, 1e-10)] if quick else
+    d = BatchOptions()  # the batch default is always among the runs
+    default = (d.rtol, d.atol_u, d.atol_x)
+    batch = ([default, (1e-6, 1e-4, 1e-10)] if quick else
              [(1e-2, 1e-1, 1e-5), (1e-3, 1e-1, 1e-6), (1e-4, 1e-2, 1e-7), (1e-4, 1e-2, 1e-8),
-              (1e-5, 1e-3, 1e-9), (1e-6, 1e-4, 1e-10), (1e-7, 1e-5, 1e-11),
+              default, (1e-5, 1e-3, 1e-9), (1e-6, 1e-4, 1e-10), (1e-7, 1e-5, 1e-11),
               (1e-8, 1e-6, 1e-12)])
     runs += [_WPRun("batch", r, ax, au, 6) for r, au, ax in batch]
     return runs
@@ -398,8 +400,9 @@ def _wp_summary(ds: xr.Dataset) -> dict[str, Any]:
         out[str(case)] = {"soil": d.soil.item(), "gamma": float(d.gamma),
                           "reference_zeta": float(d.zeta_reference),
                           "reference_seconds": float(d.seconds_reference), "methods": per}
-        default = (d.method.values == "batch") & np.isclose(d.rtol.values, 1e-4) & \
-            np.isclose(d.atol.values, 1e-8)
+        bo = BatchOptions()
+        default = (d.method.values == "batch") & np.isclose(d.rtol.values, bo.rtol) & \
+            np.isclose(d.atol.values, bo.atol_x) & np.isclose(d.atol_u.values, bo.atol_u)
         if default.any():
             j = int(np.flatnonzero(default)[0])
             out[str(case)]["batch_default"] = {"seconds_per_sample": float(d.seconds_per_sample[j]),
@@ -1096,7 +1099,8 @@ def _caption_wp(s: dict[str, Any]) -> str:
         parts.append(f"**{case}** (Soil-{c['soil']}, gamma {c['gamma']:g}, reference zeta "
                      f"{c['reference_zeta']:.6f}, {c['reference_seconds']:.2f} s): {rk_text}; "
                      f"fastest run with error <= 1e-6: {best}; the batch default "
-                     f"(rtol 1e-4) costs {_fmt(bd.get('seconds_per_sample'), '.2g')} s per "
+                     f"(rtol {BatchOptions().rtol:g}) costs "
+                     f"{_fmt(bd.get('seconds_per_sample'), '.2g')} s per "
                      f"sample at error {_fmt(bd.get('error'), '.1e')}{speed}.")
     return " ".join(parts)
 
