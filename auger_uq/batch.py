@@ -500,19 +500,26 @@ def _solve_many(prm, use_mu_i, depth, h0, rtol, atol_u, atol_x, max_steps, nodes
 _CACHE_CHECKED = [False]
 
 
+def _cache_dir() -> Path:
+    """The directory numba caches this module's compiled functions in."""
+    located = getattr(getattr(_solve_many, "_cache", None), "_cache_path", None)
+    return Path(located) if located else Path(__file__).resolve().parent / "__pycache__"
+
+
 def _refresh_stale_cache() -> None:
     """Drop numba's on-disk cache of this module when physics.py has changed.
 
     numba keys its cache on this file's time stamp only; the physics it inlines
     lives in physics.py, so a change there would otherwise reuse stale machine
-    code. A stamp with the sha256 of both sources sits next to the cache files.
+    code. A stamp with the sha256 of both sources sits next to the cache files,
+    wherever numba keeps them (``__pycache__`` here, or under ``NUMBA_CACHE_DIR``).
     Runs once per process, before the first compiled call.
     """
     if _CACHE_CHECKED[0]:
         return
     _CACHE_CHECKED[0] = True
     here = Path(__file__).resolve().parent
-    cache = here / "__pycache__"
+    cache = _cache_dir()
     digest = hashlib.sha256(
         (here / "physics.py").read_bytes() + (here / "batch.py").read_bytes()
     ).hexdigest()

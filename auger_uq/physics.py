@@ -389,6 +389,7 @@ def model_state_core(
     nodes: np.ndarray,
     weights: np.ndarray,
     p_guess: float,
+    with_dx: bool = True,
 ) -> tuple:
     """:func:`model_state` on the per-sample factors of :func:`model_constants`.
 
@@ -406,6 +407,9 @@ def model_state_core(
         Gauss-Legendre rule on [-1, 1] of the friction integral.
     p_guess : float
         Starting value of the pressure iteration [Pa].
+    with_dx : bool
+        Also form ``dudh_dx`` (NaN otherwise): the batch solver's Jacobian
+        uses it, the reference solver's right-hand side does not pay for it.
 
     Returns
     -------
@@ -484,10 +488,12 @@ def model_state_core(
     dudh = g_vv - (pressure / rho + vv * u * (1.0 - u)) / (vv * h_i)
     # d(du/dh)/dx at fixed (h, u): x enters only through h_i = h - x, and E(P) does
     # not depend on h_i, so dP/dh_i = -(dR/dh_i)/(dR/dP) from the parts above.
-    dr_dhi = (pressure * (s_o - k_lin) - rho * s_o * (h * gravity + v * u_s / sb) - f0
-              - (h / sb) * rho * s_i * gravity - xi * c_theta * excess)
-    dp_dhi = -dr_dhi / dr_dp
-    dudh_dx = (dp_dhi / rho - (pressure / rho + vv * u * (1.0 - u)) / h_i) / (vv * h_i)
+    dudh_dx = math.nan
+    if with_dx:
+        dr_dhi = (pressure * (s_o - k_lin) - rho * s_o * (h * gravity + v * u_s / sb) - f0
+                  - (h / sb) * rho * s_i * gravity - xi * c_theta * excess)
+        dp_dhi = -dr_dhi / dr_dp
+        dudh_dx = (dp_dhi / rho - (pressure / rho + vv * u * (1.0 - u)) / h_i) / (vv * h_i)
     return dudh, pressure, fr, phi, u_s, ok, dudh_dx
 
 
@@ -549,7 +555,7 @@ def model_state(
     consts = model_constants(v, omega, r_i, pitch, rho, mu_0, eta, i_0, n_band, gravity)
     dudh, pressure, fr, phi, u_s, ok, _ = model_state_core(
         h, u, x, consts, rho, mu_s, mu_2, gravity, janssen_length, use_mu_i, nodes, weights,
-        p_guess,
+        p_guess, False,
     )
     theta = math.atan2(consts[7], u_s)
     return dudh, pressure, fr, phi, u_s, theta, ok

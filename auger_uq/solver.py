@@ -186,6 +186,11 @@ def solve(
     u_xi = ph.normal_velocity(omega, rbar, beta, v)
     args = (v, omega, geometry.r_i, geometry.pitch, soil.rho, soil.mu_s, soil.mu_0, soil.mu_2,
             soil.eta, soil.I_0, soil.n_band, gravity, lam, use_mu_i, nodes, weights)
+    # The per-sample factors of the right-hand side, formed once per solve as the
+    # batch solver does (same values as model_state forms at every call).
+    consts = ph.model_constants(v, omega, geometry.r_i, geometry.pitch, soil.rho, soil.mu_0,
+                                soil.eta, soil.I_0, soil.n_band, gravity)
+    core_args = (soil.rho, soil.mu_s, soil.mu_2, gravity, lam, use_mu_i, nodes, weights)
     last_p = [math.nan]
     counter = [0]
     t_start = time.perf_counter()
@@ -199,7 +204,8 @@ def solve(
             counter[0] % 1000 == 0 and time.perf_counter() - t_start > options.max_seconds
         ):
             raise _Budget
-        dudh, pressure, _, _, u_s, _, ok = closure(h, y)
+        dudh, pressure, _, _, u_s, ok, _ = ph.model_state_core(h, y[0], y[1], consts,
+                                                               *core_args, last_p[0], False)
         if not ok or not math.isfinite(dudh) or abs(pressure) > RUNAWAY_PRESSURE:
             raise _Runaway
         last_p[0] = pressure

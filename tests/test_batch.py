@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import csv
+import os
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -117,3 +119,17 @@ def test_batch_near_gamma_one_matches_reference(soil: str) -> None:
     ref = [solve(SOILS[soil], Drive.from_gamma(g), friction="mu_i", options=opts).zeta
            for g in gammas]
     np.testing.assert_allclose(res.zeta, ref, rtol=0, atol=1e-6)
+
+
+def test_stale_cache_stamp_follows_numba_cache_dir(tmp_path) -> None:
+    """With NUMBA_CACHE_DIR set, the physics stamp sits next to numba's cache files there."""
+    code = ("from auger_uq import batch\n"
+            "batch.solve_batch([4.0], soil='II', friction='constant')\n"
+            "print(batch._cache_dir())\n")
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                         text=True, check=True, timeout=600)
+    cache = Path(out.stdout.strip())
+    assert cache.parent == tmp_path
+    assert (cache / "batch_physics.sha256").is_file()
+    assert list(cache.glob("batch.*.nbi"))

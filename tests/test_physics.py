@@ -386,3 +386,35 @@ def test_inner_start_ratio_is_the_attracting_fixed_point(name: str, gamma: float
 
     assert abs(h_dudh(u_star)) < 1e-6 * u_star
     assert h_dudh(0.99 * u_star) > 0.0 > h_dudh(1.01 * u_star)  # attracting in ln h
+
+
+@pytest.mark.parametrize("name", ["I", "II"])
+@pytest.mark.parametrize("use_mu_i", [True, False])
+@pytest.mark.parametrize(("h", "u", "x_frac"), [(0.5, 0.15, 0.15), (0.05, 0.6, 0.5),
+                                               (2e-3, 0.9, 0.9), (1.0, 0.05, 0.05)])
+def test_core_on_hoisted_constants_and_its_x_derivative(name, use_mu_i, h, u, x_frac) -> None:
+    """model_state_core on model_constants is model_state bit for bit, and its dudh_dx is
+    d(du/dh)/dx: against central differences, within ten times their Richardson gap."""
+    s = SOILS[name]
+    gamma, omega = 8.0, 4.0 * math.pi
+    v = omega * PITCH / (2.0 * math.pi * gamma)
+    x = x_frac * h
+    full = (v, omega, R_I, PITCH, s.rho, s.mu_s, s.mu_0, s.mu_2, s.eta, s.I_0, s.n_band, 9.81,
+            PITCH, use_mu_i, NODES, WEIGHTS)
+    consts = ph.model_constants(v, omega, R_I, PITCH, s.rho, s.mu_0, s.eta, s.I_0, s.n_band,
+                                9.81)
+    core = (s.rho, s.mu_s, s.mu_2, 9.81, PITCH, use_mu_i, NODES, WEIGHTS)
+    ref = ph.model_state(h, u, x, *full, math.nan)
+    out = ph.model_state_core(h, u, x, consts, *core, math.nan, True)
+    assert ref[6] and out[5]
+    assert out[:5] == ref[:5]  # dudh, P, Fr, Phi, u_s: identical floats
+    assert math.isnan(ph.model_state_core(h, u, x, consts, *core, math.nan, False)[6])
+
+    def dudh(xx: float) -> float:
+        return ph.model_state_core(h, u, xx, consts, *core, ref[1], False)[0]
+
+    step = 1e-5 * h
+    coarse = (dudh(x + 2 * step) - dudh(x - 2 * step)) / (4 * step)
+    fine = (dudh(x + step) - dudh(x - step)) / (2 * step)
+    assert math.isfinite(out[6])
+    assert abs(out[6] - fine) <= 10.0 * abs(fine - coarse) + 1e-8 * abs(fine)
