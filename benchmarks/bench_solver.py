@@ -168,6 +168,10 @@ def reference(samples: dict[str, np.ndarray], recompute: bool) -> dict[str, np.n
     return out
 
 
+ROUNDS = 5
+"""Paired plain/batch timing rounds per plain-loop setting."""
+
+
 def _batch(samples, idx, friction, options=None):
     return solve_batch(samples["gamma"][idx], soil=samples["soil"][idx],
                        mu_s=samples["mu_s"][idx], mu_0=samples["mu_0"][idx],
@@ -232,7 +236,9 @@ def main() -> None:
     }
     sub = idx[: args.n_plain]
     print(f"batch: median of 5 runs over the {args.n} samples; plain loop: one pass over the "
-          f"first {sub.size} samples, samples/s = count / total time (median time also shown)")
+          f"first {sub.size} samples, samples/s = count / total time (median time also shown); "
+          f"paired rounds: plain loop on a fifth of them, then the batch solver on the same "
+          f"samples tiled, ratio per round")
     for fr in FRICTIONS:
         ok = ref[f"status_{fr}"] == 0
         _batch(samples, idx[:8], fr)  # warm-up
@@ -250,14 +256,29 @@ def main() -> None:
               f"{err.max():.2e}, median steps {np.median(res.n_steps):.0f}, "
               f"median rhs {np.median(res.n_rhs):.0f}")
         for nq, opts in plain_opts.items():
-            plain = [_plain_one((r, fr, opts)) for r in _rows(samples, sub)]
+            plain, ratios = [], []
+            for part in np.array_split(sub, ROUNDS):
+                # A round: the plain loop over a fifth of the subset, then the batch solver on
+                # the same samples (tiled to ~1000), back to back, so that both see the same
+                # machine load; the ratio is taken per round and its median reported.
+                t_plain = time.perf_counter()
+                part_res = [_plain_one((r, fr, opts)) for r in _rows(samples, part)]
+                t_plain = time.perf_counter() - t_plain
+                plain += part_res
+                tiled = np.tile(part, max(1, args.n // part.size))
+                t_b = time.perf_counter()
+                _batch(samples, tiled, fr)
+                t_b = time.perf_counter() - t_b
+                ratios.append((tiled.size / t_b) / (part.size / t_plain))
             plain_t = np.array([p[2] for p in plain])
             plain_rate = plain_t.size / plain_t.sum()
             plain_err = np.nanmax(np.abs(np.array([p[0] for p in plain])
                                          - ref[f"zeta_{fr}"][sub])[ok[sub]])
             print(f"[{fr}] plain scipy loop (LSODA rtol 1e-6, {nq} quadrature nodes): "
                   f"{plain_rate:8.2f} samples/s (median time {np.median(plain_t) * 1e3:.1f} ms), "
-                  f"max error {plain_err:.2e}; ratio batch/plain: {batch_rate / plain_rate:.0f}")
+                  f"max error {plain_err:.2e}; ratio batch/plain: {batch_rate / plain_rate:.0f} "
+                  f"(rates above); paired rounds: median {statistics.median(ratios):.0f}, "
+                  f"range {min(ratios):.0f}-{max(ratios):.0f} ({ROUNDS} rounds)")
         if fr == "mu_i" and args.n_naive > 0:
             ok_idx = [i for i in sub if ok[i]][: args.n_naive]
             naive = [naive_solve(r) for r in _rows(samples, ok_idx)]
@@ -270,15 +291,17 @@ def main() -> None:
             print(f"[mu_i] ratio batch/naive plain route: {batch_rate * naive_t:.0f}")
     rng = np.random.default_rng(5)
     g = np.exp(rng.uniform(np.log(1.5), np.log(100.0), 8000))
-    ts = {}
-    for n in (4000, 8000):
-        reps = []
-        for _ in range(3):
+    # N and 2N alternate, five pairs, so that a change of machine load hits both sizes.
+    pairs = []
+    for _ in range(5):
+        t_n = {}
+        for n in (4000, 8000):
             t = time.perf_counter()
             solve_batch(g[:n], soil="II", friction="mu_i")
-            reps.append(time.perf_counter() - t)
-        ts[n] = statistics.median(reps)
-    print(f"scaling (mu_i): t(8000)/t(4000) = {ts[8000] / ts[4000]:.2f}")
+            t_n[n] = time.perf_counter() - t
+        pairs.append(t_n[8000] / t_n[4000])
+    print(f"scaling (mu_i): t(8000)/t(4000) = {statistics.median(pairs):.2f} (median of 5 "
+          f"alternating pairs; range {min(pairs):.2f}-{max(pairs):.2f})")
     if args.memory:
         print(f"peak memory, 1e6 samples: {peak_memory(1_000_000):.0f} MiB")
     print(f"this process's peak memory: "
