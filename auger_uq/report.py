@@ -420,7 +420,7 @@ def _tradeoff_findings(s: dict[str, Any]) -> list[str]:
         rungs = part.get("fraction_per_rung", {})
         out.append(f"- model ladder, Soil-{soil}, accuracy {ladder.get('accuracy')}: share of "
                    "points per model " + ", ".join(f"{k} {v:.2f}" for k, v in rungs.items())
-                   + f"; time saved {100 * part.get('time_saved_fraction_measured', 0):.0f} % "
+                   + f"; time saved {100 * part.get('time_saved_fraction_measured', 0):.1f} % "
                    f"(measured); largest validation error "
                    f"{part.get('validation_max_actual_error', float('nan')):.2g}")
     return out
