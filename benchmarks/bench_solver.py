@@ -2,7 +2,7 @@
 
 Run::
 
-    .venv/bin/python benchmarks/bench_solver.py            # full benchmark (~5 min)
+    .venv/bin/python benchmarks/bench_solver.py            # full benchmark (~2 min)
     .venv/bin/python benchmarks/bench_solver.py --memory   # also peak memory for 1e6 samples
 
 The 1000 accuracy samples follow issue 3: mu_s, mu_0, I_0 within +-20 % of a preset,
