@@ -29,11 +29,14 @@ def _g(x: float) -> str:
     return f"{x:.3g}"
 
 
+_BAND_EDGES = ((1.0, 5.0, "gamma < 5"), (5.0, 20.0, "5 <= gamma < 20"),
+               (20.0, np.inf, "gamma >= 20"))
+"""The low / mid / high gamma bands of the rankings, in gamma order."""
+
+
 def _bands(gamma: np.ndarray) -> list[tuple[str, np.ndarray]]:
     """Split a gamma grid into low / mid / high bands (by value)."""
-    edges = [(1.0, 5.0, "gamma < 5"), (5.0, 20.0, "5 <= gamma < 20"),
-             (20.0, np.inf, "gamma >= 20")]
-    return [(name, (gamma >= lo) & (gamma < hi)) for lo, hi, name in edges
+    return [(name, (gamma >= lo) & (gamma < hi)) for lo, hi, name in _BAND_EDGES
             if np.any((gamma >= lo) & (gamma < hi))]
 
 
@@ -390,7 +393,8 @@ UNRESOLVED_CONF = 0.05
 
 
 def _band_order(name: str) -> int:
-    return {"gamma < 5": 0, "5 <= gamma < 20": 1, "gamma >= 20": 2}.get(name, 3)
+    names = [band for _, _, band in _BAND_EDGES]
+    return names.index(name) if name in names else len(names)
 
 
 def _ms(seconds: float | None) -> str:

@@ -131,6 +131,12 @@ class _Saltelli:
     history: list[dict[str, Any]]
 
 
+def _take(res: SobolResult, outputs: list[int]) -> SobolResult:
+    """The results of some outputs of a SobolResult (leading axis)."""
+    return SobolResult(**{f.name: getattr(res, f.name)[outputs]
+                          for f in dataclasses.fields(SobolResult)})
+
+
 def _scatter(parts: list[tuple[NDArray[np.int64], SobolResult]], n_out: int) -> SobolResult:
     """One SobolResult over all outputs from results on subsets of them."""
     first = parts[0][1]
@@ -182,14 +188,13 @@ def _saltelli(
     def solve(lo: int, hi: int, cols: list[int]) -> None:
         nonlocal n_solves
         if len(cols) == n_gamma or restrict is None:
-            sub, pick = model, cols
+            sub, pick, width = model, cols, n_gamma
         else:
-            sub, pick = restrict(tuple(cols)), list(range(len(cols)))
+            sub, pick, width = restrict(tuple(cols)), list(range(len(cols))), len(cols)
         ev = evaluate(sub, design[lo * step:hi * step], noise=noise, map=map,
                       chunk_size=chunk_size)
-        if ev.zeta.shape[1] != (n_gamma if sub is model else len(cols)):
-            raise ValueError(f"model: returned {ev.zeta.shape[1]} columns for "
-                             f"{n_gamma if sub is model else len(cols)} gamma")
+        if ev.zeta.shape[1] != width:
+            raise ValueError(f"model: returned {ev.zeta.shape[1]} columns for {width} gamma")
         rows = slice(lo * step, hi * step)
         zeta[rows, cols] = ev.zeta[:, pick]
         status[rows, cols] = ev.status[:, pick]
@@ -216,12 +221,8 @@ def _saltelli(
                                   sobol.second_order, v_boot, sobol.n_bootstrap,
                                   sobol.conf_level)
             for j, g in enumerate(cols):
-                pick = [j + w * len(cols) for w in range(n_w)]
-                one = SobolResult(**{f.name: getattr(res, f.name)[pick]
-                                     for f in dataclasses.fields(SobolResult)})
-                two = SobolResult(**{f.name: getattr(res_v, f.name)[[j]]
-                                     for f in dataclasses.fields(SobolResult)})
-                results[g] = (one, two)
+                results[g] = (_take(res, [j + w * len(cols) for w in range(n_w)]),
+                              _take(res_v, [j]))
         if sobol.target_st_conf is None:
             break
         wanted = {g: grown_base_size(int(n_g[g]), float(np.max(results[g][0].ST_conf)),
