@@ -17,11 +17,13 @@ from pathlib import Path
 from typing import Any, Literal
 
 from .params import FRICTION_LAWS, SOIL_NAMES, InputError
+from .uq.study import IndexSettings
 
 StudyKind = Literal["uq", "sweep", "transients", "breakdown", "tradeoffs"]
 STUDY_KINDS: tuple[str, ...] = ("uq", "sweep", "transients", "breakdown", "tradeoffs")
 UQ_INPUTS: tuple[str, ...] = ("mu_s", "mu_0", "eta", "I_0")
-DOMAIN_TREATMENTS: tuple[str, ...] = ("complete_blocks",)
+DOMAIN_TREATMENTS: tuple[str, ...] = ("truncate",)
+"""The only target: the prior conditioned on the model's domain (docs/model.md)."""
 
 
 class StudyError(InputError):
@@ -43,17 +45,28 @@ class ModelConfig:
 
 @dataclass(frozen=True)
 class SobolConfig:
-    """[sobol]: Saltelli design size and bootstrap settings."""
+    """[sobol]: design size, replicates and intervals of the index estimators.
 
-    n_base: int = 256
-    second_order: bool = True
-    n_bootstrap: int = 200
-    conf_level: float = 0.95
+    The defaults are those of :class:`auger_uq.uq.IndexSettings` (one place).
+    """
+
+    n_base: int = IndexSettings.n_base
+    replicates: int = IndexSettings.replicates
+    target_half_width: float = 0.0
+    """Add replicates per gamma until every half-width is at most this (0: no growth)."""
+    max_replicates: int = 0
+    """Cap of the growth (0: replicates)."""
+    conf_level: float = IndexSettings.conf_level
     keep_samples: bool = True
-    target_st_conf: float = 0.0
-    """Grow the design per gamma until every ST_conf is below this (0: no growth)."""
-    n_base_max: int = 0
-    """Largest base size the growth may reach (required with target_st_conf)."""
+    n_bootstrap: int = 200
+    """breakdown kind only (its Saltelli indices of log gamma_break)."""
+
+    def settings(self) -> IndexSettings:
+        """The engine's settings."""
+        return IndexSettings(n_base=self.n_base, replicates=self.replicates,
+                             target_half_width=self.target_half_width or None,
+                             max_replicates=self.max_replicates or None,
+                             conf_level=self.conf_level)
 
 
 @dataclass(frozen=True)
@@ -94,7 +107,7 @@ class StudyConfig:
     noise: NoiseConfig = field(default_factory=NoiseConfig)
     sobol: SobolConfig = field(default_factory=SobolConfig)
     pce: PCEConfig = field(default_factory=PCEConfig)
-    domain_treatment: str = "complete_blocks"
+    domain_treatment: str = "truncate"
     soils: tuple[str, ...] = ("I", "II")
     rpms: tuple[float, ...] = (80.0, 120.0, 160.0)
     gravities: tuple[float, ...] = (9.81, 3.71, 1.62)
@@ -143,15 +156,15 @@ _TABLES: dict[str, dict[str, tuple]] = {
                  "one of ['multiplicative', 'additive']"),
     },
     "sobol": {
-        "n_base": (int, lambda v: v >= 2 and (v & (v - 1)) == 0 and v <= 2**22,
-                   "a power of two in [2, 2^22]"),
-        "second_order": (bool, lambda v: True, "true or false"),
-        "n_bootstrap": (int, lambda v: 10 <= v <= 10000, "an integer in [10, 10000]"),
+        "n_base": (int, lambda v: v >= 2 and (v & (v - 1)) == 0 and v <= 2**16,
+                   "a power of two in [2, 2^16] (base samples per replicate)"),
+        "replicates": (int, lambda v: 10 <= v <= 1000, "an integer in [10, 1000]"),
+        "target_half_width": (float, lambda v: 0 < v < 1, "in (0, 1)"),
+        "max_replicates": (int, lambda v: 10 <= v <= 10000, "an integer in [10, 10000]"),
         "conf_level": (float, lambda v: 0 < v < 1, "in (0, 1)"),
         "keep_samples": (bool, lambda v: True, "true or false"),
-        "target_st_conf": (float, lambda v: 0 < v < 1, "in (0, 1)"),
-        "n_base_max": (int, lambda v: v >= 2 and (v & (v - 1)) == 0 and v <= 2**22,
-                       "a power of two in [2, 2^22]"),
+        "n_bootstrap": (int, lambda v: 10 <= v <= 10000,
+                        "an integer in [10, 10000] (breakdown kind)"),
     },
     "pce": {
         "method": (str, lambda v: v in ("regression", "projection"),
@@ -161,7 +174,9 @@ _TABLES: dict[str, dict[str, tuple]] = {
         "max_loo_error": (float, lambda v: 0 < v < 1, "in (0, 1)"),
     },
     "domain": {
-        "treatment": (str, lambda v: v in DOMAIN_TREATMENTS, f"one of {list(DOMAIN_TREATMENTS)}"),
+        "treatment": (str, lambda v: v in DOMAIN_TREATMENTS,
+                      f"one of {list(DOMAIN_TREATMENTS)} (complete_blocks was removed: it "
+                      "estimated no quantity of the model and the prior alone)"),
     },
     "sweep": {
         "soils": (list, lambda v: len(v) > 0 and all(x in SOIL_NAMES for x in v),
@@ -298,13 +313,11 @@ def _make(cls, table: Mapping[str, Any]):
 
 def _sobol_config(path: str, table: Mapping[str, Any]) -> SobolConfig:
     sobol = SobolConfig(**table)
-    if ("target_st_conf" in table) != ("n_base_max" in table):
-        given, other = (("target_st_conf", "n_base_max") if "target_st_conf" in table
-                        else ("n_base_max", "target_st_conf"))
-        raise StudyError(f"{path}: [sobol] {other}: required with {given}")
-    if sobol.n_base_max and sobol.n_base_max < sobol.n_base:
-        raise StudyError(f"{path}: [sobol] n_base_max: must be a power of two >= n_base = "
-                         f"{sobol.n_base}, got {sobol.n_base_max}")
+    if sobol.max_replicates and sobol.max_replicates < sobol.replicates:
+        raise StudyError(f"{path}: [sobol] max_replicates: must be >= replicates = "
+                         f"{sobol.replicates}, got {sobol.max_replicates}")
+    if sobol.max_replicates and not sobol.target_half_width:
+        raise StudyError(f"{path}: [sobol] target_half_width: required with max_replicates")
     return sobol
 
 

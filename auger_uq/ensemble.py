@@ -97,11 +97,13 @@ class ZetaModel:
 
 @dataclass(frozen=True)
 class DomainPredicate:
-    """Is a design row inside the model's domain? (analytic, no solve)
+    """Is a design row inside the model's domain? (analytic, no solve, vectorised)
 
     The criterion of MODEL_NOTES: with L = (mu_0/mu_s)(1 + 2 eta/(b cos beta)),
     the steady line falls, and the model is physical, iff L < cos(beta) -
-    mu_0 sin(beta) (:func:`auger_uq.physics.domain_code` == 0).
+    mu_0 sin(beta) (:func:`auger_uq.physics.domain_code` == 0, here on numpy
+    arrays with the same formulas: :func:`~auger_uq.physics.helix_geometry`,
+    :func:`~auger_uq.physics.domain_parameter`).
 
     Parameters
     ----------
@@ -114,20 +116,30 @@ class DomainPredicate:
     parameters: tuple[str, ...]
     soil: str = "II"
 
-    def __call__(self, x: NDArray[np.float64]) -> NDArray[np.bool_]:
-        from .params import Geometry, soil_preset
-        from .physics import domain_parameter, helix_geometry
+    @property
+    def reads(self) -> tuple[int, ...]:
+        """Design columns the rule depends on (mu_s, mu_0, eta where they are inputs)."""
+        return tuple(j for j, p in enumerate(self.parameters) if p in ("mu_s", "mu_0", "eta"))
 
-        x = np.asarray(x, dtype=float)
+    def code(self, x: NDArray[np.float64]) -> NDArray[np.int64]:
+        """Status code per row: 0 inside, 1 no steady root, 2 rising line."""
+        from .params import Geometry, soil_preset
+
+        x = np.atleast_2d(np.asarray(x, dtype=float))
         preset = soil_preset(self.soil)
         geo = Geometry()
         col = {p: x[:, j] for j, p in enumerate(self.parameters)}
-        mu_s = col.get("mu_s", np.full(x.shape[0], preset.mu_s))
-        mu_0 = col.get("mu_0", np.full(x.shape[0], preset.mu_0))
-        eta = col.get("eta", np.full(x.shape[0], preset.eta))
-        out = np.empty(x.shape[0], dtype=bool)
-        for k in range(x.shape[0]):
-            beta = helix_geometry(geo.r_i, eta[k], geo.pitch)[1]
-            big_l = domain_parameter(mu_s[k], mu_0[k], eta[k], geo.pitch, beta)
-            out[k] = big_l < np.cos(beta) - mu_0[k] * np.sin(beta)
+        n = x.shape[0]
+        mu_s = col.get("mu_s", np.full(n, preset.mu_s))
+        mu_0 = col.get("mu_0", np.full(n, preset.mu_0))
+        eta = col.get("eta", np.full(n, preset.eta))
+        beta = np.arctan(geo.pitch / (2.0 * np.pi * (geo.r_i + 0.5 * eta)))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            big_l = (mu_0 / mu_s) * (1.0 + 2.0 * eta / (geo.pitch * np.cos(beta)))
+        out = np.zeros(n, dtype=np.int64)
+        out[~(big_l < np.cos(beta) - mu_0 * np.sin(beta))] = 2
+        out[~(big_l < 1.0)] = 1
         return out
+
+    def __call__(self, x: NDArray[np.float64]) -> NDArray[np.bool_]:
+        return self.code(x) == 0

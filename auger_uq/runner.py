@@ -383,7 +383,7 @@ def check_study(config: StudyConfig) -> None:
     support) and its support must lie in the input's valid range for each soil the
     study samples (mu_s in (0, mu_2], mu_0 > 0, eta in (0, groove depth), I_0 > 0),
     so that no sample is invalid by construction. Samples outside the model's
-    *domain* are not an error: they get a status (see :mod:`auger_uq.uq.domain`).
+    *domain* are not an error: they get a status (see docs/model.md, the model's domain).
 
     Raises
     ------

@@ -38,7 +38,6 @@ from .uq import (
     NoiseModel,
     PCESettings,
     Provenance,
-    SobolSettings,
     run_uq,
     saltelli_design,
     sobol_indices,
@@ -80,25 +79,20 @@ def _uq_one_soil(config: StudyConfig, soil: str, mapper: Callable, seed: int) ->
     model = zeta_model(config, soil=soil)
     pce = config.pce
     ds = run_uq(
-        model, inputs, config.gamma, seed=seed,
-        sobol=SobolSettings(n_base=config.sobol.n_base, second_order=config.sobol.second_order,
-                            n_bootstrap=config.sobol.n_bootstrap,
-                            conf_level=config.sobol.conf_level,
-                            target_st_conf=config.sobol.target_st_conf or None,
-                            n_base_max=config.sobol.n_base_max or None),
+        model, inputs, config.gamma, seed=seed, indices=config.sobol.settings(),
         pce=PCESettings(method=pce.method, degrees=tuple(range(1, pce.max_degree + 1)),
                         n_samples=pce.n_samples or None, max_loo_error=pce.max_loo_error),
         noise=NoiseModel(sigma=config.noise.sigma, form=config.noise.form)
         if config.noise.sigma > 0 else None,
-        domain=config.domain_treatment, map=mapper, chunk_size=config.chunk_size,
+        domain=DomainPredicate(tuple(config.inputs), soil), map=mapper,
+        chunk_size=config.chunk_size,
         provenance=Provenance(title=config.title, study_text=config.text,
                               solver_settings={**_settings(config), "soil": soil},
                               history=f"auger_uq {__version__}: study {config.name}"),
-        inside=DomainPredicate(tuple(config.inputs), soil),
         restrict=functools.partial(_at_gamma_columns, model),
     )
-    ds.attrs["pce_quantile_domain"] = ("PCE quantiles over the prior truncated to the model's "
-                                       "domain (auger_uq.ensemble.DomainPredicate)")
+    ds.attrs["domain_rule"] = ("auger_uq.ensemble.DomainPredicate: L = (mu_0/mu_s)(1 + 2 eta/"
+                               "(b cos beta)) < cos(beta) - mu_0 sin(beta)")
     if not config.sobol.keep_samples:
         ds = ds.drop_vars(list(SALTELLI_SAMPLE_VARIABLES))
         ds.attrs["sobol_samples"] = (

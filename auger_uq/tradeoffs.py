@@ -71,7 +71,6 @@ from .solver import SolverOptions, solve
 from .status import STATUS_MEANINGS, Status, flag_attrs
 from .uq import PCESettings, fit_pce, pce_design, saltelli_design, save_dataset, sobol_indices
 from .uq.diagnostics import UNRELIABLE_RULE
-from .uq.domain import MAX_EXTRAPOLATED_FRACTION
 
 __all__ = ["UQ_CASES", "WP_CASES", "ladder_study", "run_tradeoffs", "uq_accuracy_cost",
            "work_precision"]
@@ -80,6 +79,10 @@ N_STATUS = max(int(s) for s in Status) + 1
 
 # ---------------------------------------------------------------------------
 # Shared helpers
+
+
+MAX_EXTRAPOLATED_FRACTION = 0.01
+"""PCE indices are flagged when more than this share of their design fails [-]."""
 
 
 def _one(long_name: str, units: str = "1", **extra: Any) -> dict[str, Any]:

@@ -12,10 +12,15 @@ Inputs (:mod:`.distributions`)
     ``UncertainInput.from_dict(name, table)``;
     ``to_salib_problem(inputs)``, ``to_chaospy_joint(inputs)``,
     ``from_unit_hypercube(inputs, u)``.
-Sobol' (:mod:`.sobol`)
-    ``saltelli_design(inputs, n_base, seed, second_order=True) -> (sample, parameter)``;
-    ``sobol_indices(y, inputs, n_base, second_order, seed, n_bootstrap,
-    conf_level, valid=None) -> SobolResult``; ``SobolSettings``.
+Indices on the model's domain (:mod:`.dependent`, :mod:`.study`)
+    ``TruncatedPrior(inputs, inside, reads)`` (exact rejection sampler of the
+    prior conditioned on a domain, and of its conditionals);
+    ``subset_design``, ``subset_indices`` (Shapley effects, full first-order
+    and independent total Sobol' indices), ``salib_indices``, ``t_interval``;
+    ``GaussianPrior`` (closed-form reference of dependent inputs).
+Saltelli designs (:mod:`.sobol`)
+    ``saltelli_design``, ``sobol_indices`` (SALib, for the breakdown and
+    trade-off studies).
 Polynomial chaos (:mod:`.pce`)
     ``pce_design(inputs, settings, seed) -> (x, weights)``;
     ``fit_pce(x, y, inputs, settings, *, weights, valid, seed) -> PCEResult``;
@@ -24,12 +29,11 @@ Noise and evaluation (:mod:`.noise`, :mod:`.evaluation`)
     ``NoiseModel(sigma=0.10, form="multiplicative")``, ``noise_input()``;
     ``evaluate(model, design, *, noise, noise_column, map, chunk_size) -> Evaluation``
     (unique non-noise rows only; ``Evaluation.n_saved``).
-Domain and diagnostics (:mod:`.domain`, :mod:`.diagnostics`)
-    ``DomainTreatment = Literal["complete_blocks", "fill", "raise"]``;
+Diagnostics (:mod:`.diagnostics`)
     ``flag_unreliable``, ``methods_disagree``.
 Study and dataset (:mod:`.study`, :mod:`.dataset`)
-    ``run_uq(model, inputs, gamma, *, seed, sobol, pce, noise, domain,
-    fill_value, map, chunk_size, provenance) -> xarray.Dataset``;
+    ``run_uq(model, inputs, gamma, *, seed, indices, pce, noise, domain, map,
+    chunk_size, provenance, restrict) -> xarray.Dataset``; ``IndexSettings``;
     ``Provenance``; ``save_dataset(ds, path)``, ``load_dataset(path)``;
     the schema ``VARIABLES``.
 
@@ -39,6 +43,15 @@ at chaospy calls. Every random draw takes an explicit seed.
 """
 
 from .dataset import VARIABLES, load_dataset, save_dataset
+from .dependent import (
+    GaussianPrior,
+    IndexEstimates,
+    TruncatedPrior,
+    salib_indices,
+    subset_design,
+    subset_indices,
+    t_interval,
+)
 from .diagnostics import flag_unreliable, methods_disagree
 from .distributions import (
     Distribution,
@@ -53,18 +66,18 @@ from .distributions import (
     to_chaospy_joint,
     to_salib_problem,
 )
-from .domain import DOMAIN_TREATMENTS, DomainTreatment
 from .evaluation import Evaluation, evaluate
 from .noise import NoiseModel, noise_input
 from .pce import PCEResult, PCESettings, fit_pce, pce_design
 from .sobol import SobolResult, SobolSettings, saltelli_design, sobol_indices
-from .study import Provenance, run_uq
+from .study import IndexSettings, Provenance, run_uq
 
 __all__ = [
-    "DOMAIN_TREATMENTS",
     "VARIABLES",
     "Distribution",
-    "DomainTreatment",
+    "GaussianPrior",
+    "IndexEstimates",
+    "IndexSettings",
     "Evaluation",
     "LogNormal",
     "LogUniform",
@@ -76,6 +89,7 @@ __all__ = [
     "Provenance",
     "SobolResult",
     "SobolSettings",
+    "TruncatedPrior",
     "TruncatedNormal",
     "UncertainInput",
     "Uniform",
@@ -90,7 +104,11 @@ __all__ = [
     "run_uq",
     "saltelli_design",
     "save_dataset",
+    "salib_indices",
     "sobol_indices",
+    "subset_design",
+    "subset_indices",
+    "t_interval",
     "to_chaospy_joint",
     "to_salib_problem",
 ]

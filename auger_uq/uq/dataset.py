@@ -2,15 +2,16 @@
 
 Dimensions and coordinates
 --------------------------
-``uq_method``     ``"sobol"`` (Saltelli/SALib) or ``"pce"`` (chaospy surrogate)
+``uq_method``     ``"sobol"`` (the direct estimator on the model) or ``"pce"`` (on the
+                  chaospy surrogate)
 ``with_noise``    bool: False for zeta, True for zeta_obs (measurement noise applied)
 ``gamma``         speed ratio of the drive [-]
 ``parameter``     input names (e.g. mu_s, mu_0, eta, I_0, noise), with auxiliary
                   coordinates ``parameter_units``, ``parameter_long_name``,
                   ``parameter_nominal``, ``parameter_distribution``
-``parameter_2``   second input of S2 (same names)
+``parameter_model`` the inputs of the model (``parameter`` without the noise)
 ``quantile``      probability levels of ``zeta_quantile`` [-]
-``sobol_sample``, ``pce_sample``  rows of the two designs (no coordinate)
+``sobol_sample``, ``pce_sample``, ``box_sample``  rows of the designs (no coordinate)
 
 The variables, their dimensions, units and long names are :data:`VARIABLES`.
 Attributes hold only strings, ints, floats and numeric arrays of length >= 2
@@ -44,11 +45,12 @@ __all__ = [
 
 _IDX = ("uq_method", "with_noise", "gamma", "parameter")
 COORDINATES: dict[str, tuple[str, str]] = {
-    "uq_method": ("1", "estimation method (sobol: Saltelli sampling with SALib; pce: chaospy)"),
+    "uq_method": ("1", "estimation method (sobol: direct estimator on the model; pce: the same "
+                  "on the chaospy surrogate)"),
     "with_noise": ("1", "measurement noise applied (True: zeta_obs, False: noise-free zeta)"),
     "gamma": ("1", "speed ratio gamma = omega b / (2 pi v)"),
     "parameter": ("1", "uncertain input"),
-    "parameter_2": ("1", "second uncertain input of a second-order index"),
+    "parameter_model": ("1", "uncertain input of the model (the noise excluded)"),
     "quantile": ("1", "probability level"),
     "parameter_units": ("1", "units of the uncertain input"),
     "parameter_long_name": ("1", "description of the uncertain input"),
@@ -58,14 +60,24 @@ COORDINATES: dict[str, tuple[str, str]] = {
 """Coordinate name -> (units, long_name)."""
 
 VARIABLES: dict[str, tuple[tuple[str, ...], str, str]] = {
-    "S1": (_IDX, "1", "first-order Sobol' index of zeta"),
+    "S1": (_IDX, "1", "full first-order Sobol' index of zeta on the study's target"),
     "S1_conf": (_IDX, "1", "half-width of the confidence interval of S1"),
-    "ST": (_IDX, "1", "total-order Sobol' index of zeta"),
+    "ST": (_IDX, "1", "independent total Sobol' index of zeta on the study's target"),
     "ST_conf": (_IDX, "1", "half-width of the confidence interval of ST"),
-    "S2": ((*_IDX, "parameter_2"), "1", "second-order Sobol' index of zeta"),
-    "S2_conf": ((*_IDX, "parameter_2"), "1", "half-width of the confidence interval of S2"),
+    "shapley": (_IDX, "1", "Shapley effect of zeta on the study's target"),
+    "shapley_conf": (_IDX, "1", "half-width of the confidence interval of shapley"),
     "S1_unreliable": (_IDX, "1", "S1 should not be quoted (see unreliable_rule)"),
     "ST_unreliable": (_IDX, "1", "ST should not be quoted (see unreliable_rule)"),
+    "shapley_unreliable": (_IDX, "1", "shapley should not be quoted (see unreliable_rule)"),
+    "S1_plain": (_IDX[1:], "1", "S1 of the direct estimator without the control variate"),
+    "S1_plain_conf": (_IDX[1:], "1", "half-width of the confidence interval of S1_plain"),
+    "ST_plain": (_IDX[1:], "1", "ST of the direct estimator without the control variate"),
+    "ST_plain_conf": (_IDX[1:], "1", "half-width of the confidence interval of ST_plain"),
+    "shapley_plain": (_IDX[1:], "1", "shapley of the direct estimator without the control "
+                      "variate"),
+    "shapley_plain_conf": (_IDX[1:], "1", "half-width of the confidence interval of "
+                           "shapley_plain"),
+    "control_variate": (("gamma",), "1", "the direct estimator used the PCE as control variate"),
     "zeta_mean": (_IDX[:3], "1", "mean of the sampling efficiency"),
     "zeta_std": (_IDX[:3], "1", "standard deviation of the sampling efficiency"),
     "zeta_quantile": ((*_IDX[:3], "quantile"), "1", "quantiles of the sampling efficiency"),
@@ -74,40 +86,29 @@ VARIABLES: dict[str, tuple[tuple[str, ...], str, str]] = {
     "methods_disagree": (
         ("with_noise", "gamma", "parameter"),
         "1",
-        "Sobol' and PCE total indices differ beyond their uncertainty",
+        "direct and surrogate indices differ beyond their uncertainty",
     ),
     "n_evaluations": (("uq_method",), "1", "design points evaluated"),
-    "n_solves": (
-        ("uq_method",),
-        "1",
-        "model solves performed (rows differing only in noise reuse one)",
-    ),
-    "n_failed": (("uq_method", "gamma"), "1", "design points outside the domain or failed"),
-    "valid_fraction": (("uq_method", "gamma"), "1", "fraction of valid design points"),
-    "sobol_n_base": (("gamma",), "1", "base sample size N of the Saltelli estimators"),
-    "sobol_blocks_used": (
-        ("gamma",),
-        "1",
-        "complete Saltelli blocks used by the Sobol' estimators",
-    ),
-    "sobol_blocks_dropped": (("gamma",), "1", "Saltelli blocks dropped for an invalid row"),
-    "validity_S1": (
-        ("gamma", "parameter"),
-        "1",
-        "first-order Sobol' index of the validity indicator",
-    ),
+    "n_solves": (("uq_method",), "1", "model solves performed"),
+    "n_failed": (("uq_method", "gamma"), "1", "design points inside the domain that failed"),
+    "sobol_replicates": (("gamma",), "1", "independent replicates of the direct estimator"),
+    "pce_replicates": (("gamma",), "1", "independent replicates of the surrogate estimator"),
+    "sobol_n_base": (("gamma",), "1", "base samples (blocks) of the direct estimator"),
+    "excluded_fraction": (("gamma",), "1", "prior mass of the box outside the model's domain"),
+    "excluded_fraction_conf": (("gamma",), "1", "half-width of the CI of excluded_fraction"),
+    "validity_S1": (("gamma", "parameter"), "1",
+                    "first-order Sobol' index of the domain indicator over the box"),
     "validity_S1_conf": (("gamma", "parameter"), "1", "half-width of the CI of validity_S1"),
-    "validity_ST": (
-        ("gamma", "parameter"),
-        "1",
-        "total-order Sobol' index of the validity indicator",
-    ),
+    "validity_ST": (("gamma", "parameter"), "1",
+                    "total-order Sobol' index of the domain indicator over the box"),
     "validity_ST_conf": (("gamma", "parameter"), "1", "half-width of the CI of validity_ST"),
-    "sobol_design": (("sobol_sample", "parameter"), "see parameter_units", "Saltelli design"),
-    "sobol_zeta": (("sobol_sample", "gamma"), "1", "noise-free zeta on the Saltelli design"),
-    "sobol_status": (("sobol_sample", "gamma"), "1", "model evaluation status, Saltelli design"),
-    "pce_design": (("pce_sample", "parameter"), "see parameter_units", "PCE design"),
-    "pce_weight": (("pce_sample",), "1", "weight of the PCE design point"),
+    "box_sample": (("box_sample", "parameter"), "see parameter_units", "draws of the box prior"),
+    "box_inside": (("box_sample",), "1", "box draw inside the model's domain"),
+    "sobol_design": (("sobol_sample", "parameter"), "see parameter_units",
+                     "subset (pick-freeze) design of the direct estimator"),
+    "sobol_zeta": (("sobol_sample", "gamma"), "1", "noise-free zeta on the direct design"),
+    "sobol_status": (("sobol_sample", "gamma"), "1", "model evaluation status, direct design"),
+    "pce_design": (("pce_sample", "parameter_model"), "see parameter_units", "PCE design"),
     "pce_zeta": (("pce_sample", "gamma"), "1", "noise-free zeta on the PCE design"),
     "pce_status": (("pce_sample", "gamma"), "1", "model evaluation status, PCE design"),
 }
@@ -178,7 +179,9 @@ def build_dataset(
     coord_vars: dict[str, xr.Variable] = {}
     for name in ("uq_method", "with_noise", "gamma", "parameter", "quantile"):
         coord_vars[name] = xr.Variable(name, np.asarray(coords[name]))
-    coord_vars["parameter_2"] = xr.Variable("parameter_2", np.asarray(coords["parameter"]))
+    names = [str(p) for p in coords["parameter"]]
+    coord_vars["parameter_model"] = xr.Variable(
+        "parameter_model", np.asarray([p for p in names if p != "noise"]))
     for name in ("parameter_units", "parameter_long_name", "parameter_nominal"):
         coord_vars[name] = xr.Variable("parameter", np.asarray(coords[name]))
     coord_vars["parameter_distribution"] = xr.Variable(

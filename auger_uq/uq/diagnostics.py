@@ -23,7 +23,8 @@ UNRELIABLE_RULE = (
     "index is non-finite, or S + conf < 0 (negative beyond its CI), or S - conf > 1, or "
     "S - conf < 0 < S + conf (CI covers zero: not distinguishable from 0), or "
     f"conf > {MAX_CONF_HALF_WIDTH} (CI too wide); for S1 also S1 - S1_conf > ST + ST_conf "
-    "(first order exceeds total beyond both CIs); a NaN conf (no estimate) counts as 0"
+    "(first order exceeds total beyond both CIs; not for dependent inputs); a NaN conf (no "
+    "estimate) counts as 0"
 )
 
 
@@ -39,7 +40,8 @@ def _unreliable_single(s: NDArray[np.float64], conf: NDArray[np.float64]) -> NDA
 
 
 def flag_unreliable(
-    S1: ArrayLike, S1_conf: ArrayLike, ST: ArrayLike, ST_conf: ArrayLike
+    S1: ArrayLike, S1_conf: ArrayLike, ST: ArrayLike, ST_conf: ArrayLike,
+    dependent: bool = False,
 ) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
     """Flag first- and total-order indices that should not be quoted.
 
@@ -50,6 +52,9 @@ def flag_unreliable(
     ----------
     S1, S1_conf, ST, ST_conf : array_like
         Indices and confidence half-widths, same shape [-].
+    dependent : bool
+        Dependent inputs: the full first-order index may legitimately exceed
+        the independent total index, so that check is skipped.
 
     Returns
     -------
@@ -59,6 +64,8 @@ def flag_unreliable(
     s1, c1 = np.asarray(S1, dtype=float), np.asarray(S1_conf, dtype=float)
     st, ct = np.asarray(ST, dtype=float), np.asarray(ST_conf, dtype=float)
     exceeds = s1 - np.nan_to_num(c1, nan=0.0) > st + np.nan_to_num(ct, nan=0.0)
+    if dependent:
+        exceeds = np.zeros_like(exceeds)
     return _unreliable_single(s1, c1) | exceeds, _unreliable_single(st, ct)
 
 

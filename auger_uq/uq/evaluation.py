@@ -75,6 +75,7 @@ def evaluate(
     noise_column: int | None = None,
     map: MapLike = builtins.map,
     chunk_size: int = 256,
+    unique: bool = True,
 ) -> Evaluation:
     """Evaluate ``model`` on the unique non-noise rows of ``design`` and apply the noise.
 
@@ -95,6 +96,9 @@ def evaluate(
         ``map(model, chunks)``; results must come back in order.
     chunk_size : int
         Rows per model call.
+    unique : bool
+        Solve only the unique non-noise rows (False: the caller knows they
+        are unique, and the sort is skipped).
 
     Returns
     -------
@@ -112,8 +116,12 @@ def evaluate(
     drop = None if noise_column is None else noise_column % x.shape[1]
     keep = [j for j in range(x.shape[1]) if j != drop]
     model_x = x[:, keep]
-    unique, inverse = np.unique(model_x, axis=0, return_inverse=True)
-    inverse = inverse.reshape(-1)
+    if unique:
+        rows, inverse = np.unique(model_x, axis=0, return_inverse=True)
+        inverse = inverse.reshape(-1)
+    else:
+        rows, inverse = model_x, np.arange(model_x.shape[0])
+    unique = rows
     results = list(map(model, _chunks(unique, chunk_size)))
     if len(results) == 0:
         raise ValueError("design: has no rows")

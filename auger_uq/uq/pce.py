@@ -49,11 +49,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Literal, get_args
 
 import chaospy
+import numba
 import numpy as np
+from numpy.polynomial import chebyshev
 from numpy.typing import ArrayLike, NDArray
 from scipy import linalg, stats
 from scipy.stats import qmc
@@ -229,8 +231,11 @@ class OrthonormalBasis:
 
     The polynomials are those of ``chaospy.generate_expansion(degree, joint,
     normed=True)`` in the same order (``chaospy.glexindex``, graded, reverse):
-    products of the univariate orthonormal expansions of the marginals,
-    evaluated here as such products (fast for many points).
+    products of the univariate orthonormal expansions of the marginals. For
+    speed and stability each univariate polynomial is re-expressed once as a
+    Chebyshev series in ``t = (x - centre) / scale`` (interpolation at
+    ``degree + 1`` Chebyshev points, exact for a polynomial up to rounding),
+    so evaluating many points is a Vandermonde product, not a numpoly call.
 
     Attributes
     ----------
@@ -238,10 +243,17 @@ class OrthonormalBasis:
         Per input, its ``degree + 1`` univariate orthonormal polynomials.
     alpha : ndarray of int, shape (P, k)
         Multi-index of each basis polynomial.
+    centre, scale : ndarray, shape (k,)
+        Affine map of each input to the Chebyshev variable [units of the input].
+    chebyshev : tuple of ndarray, shape (degree + 1, degree + 1)
+        Per input, the Chebyshev coefficients of its univariate polynomials.
     """
 
     univariate: tuple[chaospy.ndpoly, ...]
     alpha: NDArray[np.int64]
+    centre: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+    scale: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+    chebyshev: tuple[NDArray[np.float64], ...] = ()
 
     def __call__(self, x: ArrayLike) -> NDArray[np.float64]:
         """Basis matrix Psi, shape (sample, P), at ``x`` of shape (sample, parameter)."""
@@ -249,10 +261,22 @@ class OrthonormalBasis:
         if x.ndim != 2 or x.shape[1] != self.alpha.shape[1]:
             raise ValueError(f"x: expected shape (sample, {self.alpha.shape[1]}), got {x.shape}")
         psi = np.ones((x.shape[0], self.alpha.shape[0]))
-        for d, poly in enumerate(self.univariate):
-            values = np.asarray(poly(x[:, d]), dtype=float).reshape(len(poly), -1)
-            psi *= np.broadcast_to(values.T, (x.shape[0], len(poly)))[:, self.alpha[:, d]]
+        for d, coef in enumerate(self.chebyshev):
+            t = (x[:, d] - self.centre[d]) / self.scale[d]
+            values = chebyshev.chebvander(t, coef.shape[1] - 1) @ coef.T  # (sample, degree+1)
+            psi *= values[:, self.alpha[:, d]]
         return psi
+
+
+def _chebyshev_form(
+    poly: chaospy.ndpoly, lo: float, hi: float
+) -> tuple[float, float, NDArray[np.float64]]:
+    """Centre, scale and Chebyshev coefficients (n_poly, degree + 1) of univariate ``poly``."""
+    n = len(poly)
+    centre, scale = 0.5 * (lo + hi), 0.5 * (hi - lo)
+    nodes = np.cos(np.pi * (np.arange(n) + 0.5) / n)
+    values = np.asarray(poly(centre + scale * nodes), dtype=float).reshape(n, n)
+    return centre, scale, np.stack([chebyshev.chebfit(nodes, v, n - 1) for v in values])
 
 
 def orthonormal_basis(inputs: Sequence[UncertainInput], degree: int) -> OrthonormalBasis:
@@ -281,7 +305,17 @@ def orthonormal_basis(inputs: Sequence[UncertainInput], degree: int) -> Orthonor
         reverse=True,
         cross_truncation=1.0,
     )
-    return OrthonormalBasis(univariate=univariate, alpha=np.asarray(alpha, dtype=np.int64))
+    forms = []
+    for inp, poly in zip(inputs, univariate, strict=True):
+        lo, hi = inp.distribution.support
+        if not (math.isfinite(lo) and math.isfinite(hi)):
+            lo = inp.distribution.mean - 5.0 * inp.distribution.std
+            hi = inp.distribution.mean + 5.0 * inp.distribution.std
+        forms.append(_chebyshev_form(poly, lo, hi))
+    return OrthonormalBasis(
+        univariate=univariate, alpha=np.asarray(alpha, dtype=np.int64),
+        centre=np.array([f[0] for f in forms]), scale=np.array([f[1] for f in forms]),
+        chebyshev=tuple(f[2] for f in forms))
 
 
 def sobol_from_coefficients(
@@ -373,7 +407,7 @@ class PCEResult:
     basis: OrthonormalBasis
 
     def predict(self, x: ArrayLike) -> NDArray[np.float64]:
-        """Evaluate the surrogates.
+        """Evaluate the surrogates (compiled, parallel over rows).
 
         Parameters
         ----------
@@ -384,7 +418,29 @@ class PCEResult:
         -------
         ndarray, shape (sample, output)
         """
-        return self.basis(x) @ self.coefficients.T
+        x = np.ascontiguousarray(x, dtype=float)
+        b = self.basis
+        if x.ndim != 2 or x.shape[1] != b.alpha.shape[1]:
+            raise ValueError(f"x: expected shape (sample, {b.alpha.shape[1]}), got {x.shape}")
+        t = (x - b.centre) / b.scale
+        phi = np.stack([chebyshev.chebvander(t[:, d], c.shape[1] - 1) @ c.T
+                        for d, c in enumerate(b.chebyshev)])  # (k, sample, degree+1)
+        return _predict_kernel(phi, b.alpha, np.ascontiguousarray(self.coefficients))
+
+
+@numba.njit(parallel=True, cache=True)
+def _predict_kernel(phi, alpha, coef):  # pragma: no cover - compiled
+    """sum_alpha c_alpha prod_d phi[d, row, alpha_d] per row and output."""
+    k, n, _ = phi.shape
+    out = np.zeros((n, coef.shape[0]))
+    for i in numba.prange(n):
+        for a in range(alpha.shape[0]):
+            psi = 1.0
+            for d in range(k):
+                psi *= phi[d, i, alpha[a, d]]
+            for o in range(coef.shape[0]):
+                out[i, o] += coef[o, a] * psi
+    return out
 
 
 def _solve_gram(

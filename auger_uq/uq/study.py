@@ -1,8 +1,16 @@
-"""``run_uq``: one UQ study of a model, Sobol' and PCE side by side, as a dataset.
+"""``run_uq``: what drives a model's output on its domain, direct and by surrogate, as a dataset.
 
-Wiring only: designs (:mod:`.sobol`, :mod:`.pce`), evaluation with noise
-reuse (:mod:`.evaluation`), domain treatment (:mod:`.domain`), estimators,
-cross-check (:mod:`.diagnostics`) and the dataset schema (:mod:`.dataset`).
+The target of every number is the prior conditioned on the model's domain:
+the inputs' independent marginals (the prior box) times the indicator of the
+domain, renormalised (:class:`~auger_uq.uq.dependent.TruncatedPrior`). Where
+the domain excludes part of the box the inputs are dependent; the indices are
+then the Shapley effects, the full first-order and the independent total
+Sobol' indices (:mod:`.dependent`). Where it excludes nothing they are the
+classical indices and S1/ST are SALib's.
+
+Wiring only: the designs and estimators (:mod:`.dependent`), evaluation with
+noise reuse (:mod:`.evaluation`), the surrogate (:mod:`.pce`), the
+cross-check (:mod:`.diagnostics`) and the schema (:mod:`.dataset`).
 """
 
 from __future__ import annotations
@@ -11,6 +19,7 @@ import builtins
 import dataclasses
 import hashlib
 import json
+import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
@@ -24,31 +33,103 @@ from numpy.typing import ArrayLike, NDArray
 from .. import __version__
 from ..status import Status, flag_attrs
 from .dataset import build_dataset
-from .diagnostics import UNRELIABLE_RULE, methods_disagree
-from .distributions import UncertainInput, check_inputs
-from .domain import (
-    MAX_EXTRAPOLATED_FRACTION,
-    VALIDITY_RULE,
-    DomainTreatment,
-    apply_domain_treatment,
-    check_treatment,
+from .dependent import (
+    TruncatedPrior,
+    salib_indices,
+    subset_design,
+    subset_indices,
+    t_interval,
 )
+from .diagnostics import UNRELIABLE_RULE, flag_unreliable, methods_disagree
+from .distributions import UncertainInput, check_inputs
 from .evaluation import MapLike, Model, evaluate
 from .noise import NOISE_NAME, NoiseModel, noise_input
-from .pce import QUANTILES, PCESettings, fit_pce, pce_design
-from .sobol import (
-    SobolResult,
-    SobolSettings,
-    block_size,
-    grown_base_size,
-    saltelli_design,
-    sobol_indices,
-)
+from .pce import QUANTILES, PCESettings, fit_pce, n_regression_samples, pce_design
 
-__all__ = ["Provenance", "run_uq"]
+__all__ = ["IndexSettings", "Provenance", "run_uq"]
 
 DISAGREE_ATOL = 0.01
-"""Absolute floor of the Sobol'/PCE cross-check [-]."""
+"""Absolute floor of the direct/surrogate cross-check [-] (the surrogate's own bias)."""
+
+BOX_MASS_SAMPLES = 2**16
+"""Box draws that estimate the excluded mass (binomial interval)."""
+
+BOX_MAP_SAMPLES = 2000
+"""Box draws stored for the map of the valid region."""
+
+VALIDITY_N_BASE = 2**11
+"""Blocks per replicate of the validity-indicator indices (predicate only, no solves)."""
+
+VALIDITY_RULE = ("a design row is inside the domain when the analytic domain predicate holds; "
+                 "a solve is valid when status == 0 and zeta is finite")
+
+INDEX_NAMES = ("S1", "ST", "shapley")
+
+SURROGATE_TARGET_SHARE = 0.5
+"""The surrogate's Monte Carlo half-width is grown to this share of the study's target."""
+
+MAX_SURROGATE_REPLICATES = 2000
+"""Cap of the surrogate's replicates."""
+
+
+def _check_power_of_two(name: str, n: int) -> None:
+    if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 2 or (n & (n - 1)):
+        raise ValueError(f"{name}: must be a power of two >= 2 (e.g. 256, 1024), got {n!r}")
+
+
+@dataclass(frozen=True)
+class IndexSettings:
+    """Design sizes and intervals of the index estimators.
+
+    Parameters
+    ----------
+    n_base : int
+        Blocks (base samples) per replicate, a power of two; a block has
+        ``2^d`` rows for ``d`` inputs (the noise included), of which ``2^k``
+        need a model solve (``k`` model inputs).
+    replicates : int
+        Independent replicates R to start with (>= 10): scramblings of the
+        Sobol' design, or batches of the rejection sampler.
+    target_half_width : float or None
+        Add replicates, gamma by gamma, until every S1, ST and Shapley
+        half-width at that gamma (with and without noise) is at most this [-],
+        or ``max_replicates`` is reached. None: ``replicates`` everywhere.
+    max_replicates : int or None
+        Cap of the growth (>= replicates); None: ``replicates``.
+    conf_level : float
+        Level of the Student-t intervals over replicates, in (0, 1).
+    surrogate_n_base, surrogate_replicates : int
+        The same design on the PCE surrogate (cheap: Monte Carlo on it).
+    """
+
+    n_base: int = 256
+    replicates: int = 10
+    target_half_width: float | None = None
+    max_replicates: int | None = None
+    conf_level: float = 0.95
+    surrogate_n_base: int = 1024
+    surrogate_replicates: int = 20
+
+    def __post_init__(self) -> None:
+        _check_power_of_two("IndexSettings.n_base", self.n_base)
+        _check_power_of_two("IndexSettings.surrogate_n_base", self.surrogate_n_base)
+        for name in ("replicates", "surrogate_replicates"):
+            r = getattr(self, name)
+            if isinstance(r, bool) or not isinstance(r, int) or r < 10:
+                raise ValueError(f"IndexSettings.{name}: must be an int >= 10, got {r!r}")
+        cap = self.replicates if self.max_replicates is None else self.max_replicates
+        if isinstance(cap, bool) or not isinstance(cap, int) or cap < self.replicates:
+            raise ValueError(f"IndexSettings.max_replicates: must be an int >= replicates = "
+                             f"{self.replicates}, got {self.max_replicates!r}")
+        object.__setattr__(self, "max_replicates", cap)
+        t = self.target_half_width
+        if t is not None and (isinstance(t, bool) or not isinstance(t, int | float)
+                              or not 0.0 < t < 1.0):
+            raise ValueError(f"IndexSettings.target_half_width: must be in (0, 1) or None, "
+                             f"got {t!r}")
+        if not 0.0 < self.conf_level < 1.0:
+            raise ValueError(f"IndexSettings.conf_level: must be in (0, 1), "
+                             f"got {self.conf_level!r}")
 
 
 @dataclass(frozen=True)
@@ -74,286 +155,254 @@ class Provenance:
     history: str | None = None
 
 
-DEFAULT_SOBOL = SobolSettings()
-DEFAULT_PCE = PCESettings()
-DEFAULT_NOISE = NoiseModel()
-"""Multiplicative noise, sigma = 0.10."""
-DEFAULT_PROVENANCE = Provenance()
-
-
-def _seed_ints(seed: int, n: int) -> list[int]:
-    return [int(s.generate_state(1)[0]) for s in np.random.SeedSequence(seed).spawn(n)]
-
-
-def _stack_outputs(zeta: NDArray, zeta_obs: NDArray | None) -> NDArray[np.float64]:
-    """(sample, with_noise * gamma): noise-free block first, then the noisy one."""
-    parts = [zeta] if zeta_obs is None else [zeta, zeta_obs]
-    return np.concatenate(parts, axis=1)
-
-
-def _sample_moments(
-    y: NDArray[np.float64], usable: NDArray[np.bool_], levels: Sequence[float]
-) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-    """Mean, std (ddof=1) and quantiles per column over the usable rows (NaN if < 2)."""
-    masked = np.where(usable, y, np.nan)
-    count = usable.sum(axis=0)
-    enough = count >= 2
-    mean = np.full(y.shape[1], np.nan)
-    std = np.full(y.shape[1], np.nan)
-    quant = np.full((y.shape[1], len(levels)), np.nan)
-    if enough.any():
-        sub = masked[:, enough]
-        mean[enough] = np.nanmean(sub, axis=0)
-        std[enough] = np.nanstd(sub, axis=0, ddof=1)
-        quant[enough] = np.nanquantile(sub, np.asarray(levels), axis=0).T
-    return mean, std, quant
-
-
 def _settings_json(obj: Any) -> str:
     return json.dumps(dataclasses.asdict(obj), sort_keys=True)
 
 
+@dataclass(frozen=True)
+class _Surrogate:
+    """A fitted PCE as a model: ``x -> (prediction, status 0)``."""
+
+    fit: Any
+
+    def __call__(self, x: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+        y = self.fit.predict(x)
+        return y, np.zeros(y.shape, dtype=np.int64)
+
+
 @dataclass
-class _Saltelli:
-    """The Saltelli part of a study: design, outputs per gamma, indices per output."""
+class _Replicates:
+    """Designs and outputs of the replicates of one estimator (direct or surrogate)."""
 
-    design: NDArray[np.float64]
-    zeta: NDArray[np.float64]  # (row, gamma), NaN where not evaluated
-    zeta_obs: NDArray[np.float64] | None
-    status: NDArray[np.int64]  # Status.NOT_EVALUATED beyond each gamma's base size
-    valid: NDArray[np.bool_]
-    n_base: NDArray[np.int64]  # (gamma,)
-    n_solves: int
-    ab_used: NDArray[np.float64]  # (A and B rows, with_noise * gamma), for the moments
-    ab_usable: NDArray[np.bool_]
-    indices: SobolResult  # per output (with_noise * gamma)
-    validity: SobolResult  # per gamma
-    history: list[dict[str, Any]]
+    designs: list[NDArray[np.float64]]
+    zeta: list[NDArray[np.float64]]  # (rows, gamma), NaN where not evaluated
+    zeta_obs: list[NDArray[np.float64] | None]
+    status: list[NDArray[np.int64]]
+    n_solves: int = 0
 
 
-def _take(res: SobolResult, outputs: list[int]) -> SobolResult:
-    """The results of some outputs of a SobolResult (leading axis)."""
-    return SobolResult(**{f.name: getattr(res, f.name)[outputs]
-                          for f in dataclasses.fields(SobolResult)})
+def _indices_of_replicate(
+    y: NDArray[np.float64], ok: NDArray[np.bool_], d: int, inputs: Sequence[UncertainInput],
+    independent: bool,
+) -> tuple[NDArray[np.float64], int]:
+    """(3, d) indices (S1, ST, Shapley) of one output of one replicate; and blocks dropped.
 
-
-def _scatter(parts: list[tuple[NDArray[np.int64], SobolResult]], n_out: int) -> SobolResult:
-    """One SobolResult over all outputs from results on subsets of them."""
-    first = parts[0][1]
-    fields = {f.name: getattr(first, f.name) for f in dataclasses.fields(SobolResult)}
-    out = {name: np.zeros((n_out, *arr.shape[1:]), dtype=arr.dtype)
-           for name, arr in fields.items()}
-    for cols, res in parts:
-        for name in out:
-            out[name][cols] = getattr(res, name)
-    return SobolResult(**out)
-
-
-def _saltelli(
-    model: Model,
-    restrict: Callable[[tuple[int, ...]], Model] | None,
-    inputs: list[UncertainInput],
-    n_gamma: int,
-    sobol: SobolSettings,
-    noise: NoiseModel | None,
-    domain: DomainTreatment,
-    fill_value: float | None,
-    map: MapLike,
-    chunk_size: int,
-    seeds: tuple[int, int, int],
-) -> _Saltelli:
-    """Evaluate and analyse the Saltelli design, growing it per gamma to the ST_conf target.
-
-    Every gamma starts at ``sobol.n_base``. With a target, each round predicts
-    for every gamma whose largest ST_conf (over inputs, with and without noise)
-    misses it the base size that would meet it (:func:`grown_base_size`), draws
-    the design at the largest size wanted (the scrambled Sobol' sequence of one
-    seed is nested: its first N points do not depend on how many are drawn, so
-    the rows already evaluated stay the first rows), and solves the new rows
-    only at the gammas that need them. Rows a gamma never needed keep status
-    NOT_EVALUATED and are never read by its estimators.
+    Blocks with an invalid row are dropped (recorded: inside the analytic
+    domain a failed solve is rare, see ``n_failed``).
     """
-    s_design, s_boot, v_boot = seeds
-    k = len(inputs)
-    step = block_size(k, sobol.second_order)
-    n_w = 1 if noise is None else 2
-    n_g = np.full(n_gamma, sobol.n_base, dtype=np.int64)
-    design = saltelli_design(inputs, sobol.n_base, s_design, sobol.second_order)
-    zeta = np.full((design.shape[0], n_gamma), np.nan)
-    zeta_obs = None if noise is None else zeta.copy()
-    status = np.full(zeta.shape, int(Status.NOT_EVALUATED), dtype=np.int64)
-    n_solves = 0
-    history: list[dict[str, Any]] = []
+    blocks = y.reshape(-1, 1 << d)
+    good = ok.reshape(-1, 1 << d).all(axis=1)
+    if good.sum() < 2:
+        return np.full((3, d), np.nan), int((~good).sum())
+    yb = blocks[good].reshape(-1)
+    est = subset_indices(yb, d)
+    s1, st = est.S1[0], est.ST[0]
+    if independent:
+        s1, st = (a[0] for a in salib_indices(yb, inputs, d))
+    return np.stack([s1, st, est.shapley[0]]), int((~good).sum())
 
-    def solve(lo: int, hi: int, cols: list[int]) -> None:
-        nonlocal n_solves
-        if len(cols) == n_gamma or restrict is None:
-            sub, pick, width = model, cols, n_gamma
-        else:
-            sub, pick, width = restrict(tuple(cols)), list(range(len(cols))), len(cols)
-        ev = evaluate(sub, design[lo * step:hi * step], noise=noise, map=map,
-                      chunk_size=chunk_size)
-        if ev.zeta.shape[1] != width:
-            raise ValueError(f"model: returned {ev.zeta.shape[1]} columns for {width} gamma")
-        rows = slice(lo * step, hi * step)
-        zeta[rows, cols] = ev.zeta[:, pick]
-        status[rows, cols] = ev.status[:, pick]
-        if zeta_obs is not None and ev.zeta_obs is not None:
-            zeta_obs[rows, cols] = ev.zeta_obs[:, pick]
-        n_solves += ev.n_solves
 
-    solve(0, sobol.n_base, list(range(n_gamma)))
-    history.append({"n_base": int(sobol.n_base), "gamma_index": list(range(n_gamma))})
-    results: dict[int, tuple[SobolResult, SobolResult]] = {}  # gamma -> (indices, validity)
-    pending = list(range(n_gamma))
-    while True:
-        valid = (status == 0) & np.isfinite(zeta)
-        for n in sorted({int(n_g[g]) for g in pending}):
-            cols = [g for g in pending if n_g[g] == n]
-            rows = slice(0, n * step)
-            y = zeta[rows, cols] if zeta_obs is None else np.concatenate(
-                [zeta[rows, cols], zeta_obs[rows, cols]], axis=1)
-            y_used, use = apply_domain_treatment(y, np.tile(valid[rows, cols], (1, n_w)),
-                                                 domain, fill_value, "Saltelli design")
-            res = sobol_indices(y_used, inputs, n, sobol.second_order, s_boot,
-                                sobol.n_bootstrap, sobol.conf_level, valid=use)
-            res_v = sobol_indices(valid[rows, cols].astype(float), inputs, n,
-                                  sobol.second_order, v_boot, sobol.n_bootstrap,
-                                  sobol.conf_level)
-            for j, g in enumerate(cols):
-                results[g] = (_take(res, [j + w * len(cols) for w in range(n_w)]),
-                              _take(res_v, [j]))
-        if sobol.target_st_conf is None:
-            break
-        wanted = {g: grown_base_size(int(n_g[g]), float(np.max(results[g][0].ST_conf)),
-                                     sobol.target_st_conf, int(sobol.n_base_max))
-                  for g in range(n_gamma)}
-        pending = [g for g in range(n_gamma) if wanted[g] > n_g[g]]
-        if not pending:
-            break
-        n_top = max(wanted.values())
-        if n_top > design.shape[0] // step:
-            grown = saltelli_design(inputs, n_top, s_design, sobol.second_order)
-            if not np.array_equal(grown[: design.shape[0]], design):
-                raise RuntimeError("saltelli_design: the grown design does not extend the "
-                                   "smaller one (Sobol' sequence not nested)")
-            extra = grown.shape[0] - design.shape[0]
-            design = grown
-            zeta = np.concatenate([zeta, np.full((extra, n_gamma), np.nan)])
-            if zeta_obs is not None:
-                zeta_obs = np.concatenate([zeta_obs, np.full((extra, n_gamma), np.nan)])
-            status = np.concatenate([status, np.full((extra, n_gamma),
-                                                     int(Status.NOT_EVALUATED), np.int64)])
-        # Solve each range of base samples once, at every gamma that needs it.
-        edges = sorted({int(n_g[g]) for g in pending} | {wanted[g] for g in pending})
-        for lo, hi in zip(edges[:-1], edges[1:], strict=True):
-            cols = [g for g in pending if n_g[g] <= lo and wanted[g] >= hi]
-            if cols:
-                solve(lo, hi, cols)
-        history.append({"n_base": {str(g): int(wanted[g]) for g in pending},
-                        "gamma_index": pending})
-        for g in pending:
-            n_g[g] = wanted[g]
+def _per_replicate(
+    reps: _Replicates, g: int, n_rep: int, d: int, inputs: Sequence[UncertainInput],
+    noise_col: int | None, independent: bool, values: _Replicates | None = None,
+) -> tuple[NDArray[np.float64], int]:
+    """Indices (R, 3, with_noise, d) of each replicate at gamma ``g``; blocks dropped.
 
-    valid = (status == 0) & np.isfinite(zeta)
-    n_out = n_w * n_gamma
-    indices = _scatter([(np.array([g + w * n_gamma for w in range(n_w)]), results[g][0])
-                        for g in range(n_gamma)], n_out)
-    validity = _scatter([(np.array([g]), results[g][1]) for g in range(n_gamma)], n_gamma)
-    # The A and B rows as the estimators saw them, for the sample moments (only
-    # these rows enter them; rows beyond a gamma's base size are not usable).
-    ab = np.sort(np.concatenate([np.arange(0, design.shape[0], step),
-                                 np.arange(step - 1, design.shape[0], step)]))
-    y_ab = _stack_outputs(zeta[ab], None if zeta_obs is None else zeta_obs[ab])
-    ab_used = np.full(y_ab.shape, np.nan)
-    ab_usable = np.zeros(y_ab.shape, dtype=bool)
+    ``values`` (same designs) replaces the outputs of ``reps`` while the
+    validity still comes from ``reps`` (the surrogate on the direct design).
+    The noise-free indices use the half of each block that keeps the noise
+    (a subset design over the model inputs alone); the noise's own indices of
+    zeta are 0.
+    """
+    src = reps if values is None else values
+    n_w = 1 if noise_col is None else 2
+    k = d if noise_col is None else d - 1
+    model_inputs = [inp for j, inp in enumerate(inputs) if j != noise_col]
+    out = np.full((n_rep, 3, n_w, d), np.nan)
+    dropped = 0
+    for r in range(n_rep):
+        z = src.zeta[r][:, g]
+        ok = (reps.status[r][:, g] == 0) & np.isfinite(reps.zeta[r][:, g])
+        if noise_col is None:
+            out[r, :, 0], lost = _indices_of_replicate(z, ok, d, inputs, independent)
+            dropped += lost
+            continue
+        keep = (np.arange(z.size) % (1 << d)) >= (1 << k)  # masks with the noise bit
+        res, lost = _indices_of_replicate(z[keep], ok[keep], k, model_inputs, independent)
+        out[r, :, 0, :k] = res
+        out[r, :, 0, noise_col] = 0.0
+        out[r, :, 1], lost_obs = _indices_of_replicate(src.zeta_obs[r][:, g], ok, d, inputs,
+                                                       independent)
+        dropped += max(lost, lost_obs)
+    return out, dropped
+
+
+@dataclass
+class _Direct:
+    """Direct estimates per gamma: with the surrogate as control variate, and plain."""
+
+    est: NDArray[np.float64]  # (3, with_noise, gamma, d)
+    half: NDArray[np.float64]
+    plain: NDArray[np.float64]
+    plain_half: NDArray[np.float64]
+    dropped: NDArray[np.int64]
+
+
+def _direct(
+    reps: _Replicates, sur_on_reps: _Replicates, n_rep: NDArray[np.int64], d: int,
+    inputs: Sequence[UncertainInput], noise_col: int | None, independent: bool,
+    big: tuple[NDArray[np.float64], NDArray[np.float64]], use_cv: NDArray[np.bool_],
+    conf_level: float,
+) -> _Direct:
+    """Per gamma: plain replicate means, and the control-variate estimate where ``use_cv``.
+
+    Control variate (multifidelity Monte Carlo, Qian et al. 2018): with the
+    surrogate's index ``theta_big`` from its own large design, ``theta =
+    theta_big + mean_r(theta_r(model) - theta_r(surrogate))`` on the same
+    rows; unbiased for the model's index whatever the surrogate, and as
+    precise as the surrogate is close to the model. Half-width: the two
+    independent parts in quadrature.
+    """
+    n_w = 1 if noise_col is None else 2
+    n_gamma = n_rep.size
+    shape = (3, n_w, n_gamma, d)
+    out = _Direct(np.full(shape, np.nan), np.full(shape, np.nan), np.full(shape, np.nan),
+                  np.full(shape, np.nan), np.zeros(n_gamma, dtype=np.int64))
     for g in range(n_gamma):
-        rows = ab < n_g[g] * step
-        cols = [g + w * n_gamma for w in range(n_w)]
-        used, use = apply_domain_treatment(y_ab[rows][:, cols],
-                                           np.tile(valid[ab[rows]][:, [g]], (1, n_w)),
-                                           domain, fill_value, "Saltelli design")
-        ab_used[np.ix_(rows, cols)], ab_usable[np.ix_(rows, cols)] = used, use
-    return _Saltelli(design, zeta, zeta_obs, status, valid, n_g, n_solves, ab_used,
-                     ab_usable, indices, validity, history)
+        model_r, out.dropped[g] = _per_replicate(reps, g, int(n_rep[g]), d, inputs, noise_col,
+                                                 independent)
+        out.plain[:, :, g], out.plain_half[:, :, g] = t_interval(model_r, conf_level)
+        if not use_cv[g]:
+            out.est[:, :, g], out.half[:, :, g] = out.plain[:, :, g], out.plain_half[:, :, g]
+            continue
+        sur_r, _ = _per_replicate(reps, g, int(n_rep[g]), d, inputs, noise_col, independent,
+                                  values=sur_on_reps)
+        delta, delta_half = t_interval(model_r - sur_r, conf_level)
+        out.est[:, :, g] = big[0][:, :, g] + delta
+        out.half[:, :, g] = np.hypot(delta_half, big[1][:, :, g])
+    return out
 
 
-def run_uq(
-    model: Model,
-    inputs: Sequence[UncertainInput],
-    gamma: ArrayLike,
-    *,
-    seed: int,
-    sobol: SobolSettings = DEFAULT_SOBOL,
-    pce: PCESettings = DEFAULT_PCE,
-    noise: NoiseModel | None = DEFAULT_NOISE,
-    domain: DomainTreatment = "complete_blocks",
-    fill_value: float | None = None,
-    map: MapLike = builtins.map,
-    chunk_size: int = 256,
-    provenance: Provenance = DEFAULT_PROVENANCE,
-    inside: Callable[[NDArray[np.float64]], NDArray[np.bool_]] | None = None,
-    restrict: Callable[[tuple[int, ...]], Model] | None = None,
-) -> xr.Dataset:
-    """Sobol' (Saltelli/SALib) and PCE (chaospy) study of ``model`` over ``inputs``.
+def _solve_replicates(
+    reps: _Replicates, todo: dict[int, list[int]], model: Model,
+    restrict: Callable[[tuple[int, ...]], Model] | None, n_gamma: int,
+    noise: NoiseModel | None, map: MapLike, chunk_size: int,
+) -> None:
+    """Solve replicate ``r`` at the gamma columns ``todo[r]`` (in place).
 
-    Parameters
-    ----------
-    model : callable
-        ``model(X) -> (zeta, status)``: ``X`` of shape (n, k_model), columns
-        in the order of ``inputs`` [units of each input]; ``zeta`` [-] and
-        integer ``status`` (:class:`auger_uq.status.Status`) of shape
-        (n, len(gamma)). The model is bound to ``gamma`` by the caller (e.g.
-        ``functools.partial``); it must be picklable for process executors.
-    inputs : sequence of UncertainInput
-        The model's uncertain inputs (not the noise).
-    gamma : array_like, shape (n_gamma,)
-        Speed ratios the model's output columns belong to [-].
-    seed : int
-        Master seed (``seed=0`` is a seed); independent streams for the
-        Saltelli design, its bootstrap, the PCE design, its bootstrap and its
-        quantile sampling, and the validity bootstrap are spawned from it.
-    sobol : SobolSettings
-    pce : PCESettings
-    noise : NoiseModel or None
-        Measurement noise; adds the input ``"noise"`` and the
-        ``with_noise=True`` results. None: noise-free only.
-    domain : {"complete_blocks", "fill", "raise"}
-        Treatment of invalid samples, see :mod:`auger_uq.uq.domain`.
-    fill_value : float, optional
-        zeta given to invalid samples with ``domain="fill"`` [-].
-    map : callable
-        ``map(model, chunks)``, e.g. ``executor.map``; results in order.
-    chunk_size : int
-        Design rows per model call.
-    provenance : Provenance
-        Title, study file text, solver settings and history.
-    inside : callable, optional
-        ``inside(x) -> bool mask`` of the model's domain on design rows (all
-        input columns, the noise last); the PCE quantiles are then taken over
-        the prior truncated to the domain (see :func:`fit_pce`).
-    restrict : callable, optional
-        ``restrict(columns) -> model`` evaluated only at ``gamma[columns]``
-        (a tuple of indices), used when ``sobol.target_st_conf`` grows the
-        Saltelli design at some gammas only. Without it the full model is
-        solved on the new rows and the columns not needed are discarded.
-
-    Returns
-    -------
-    xarray.Dataset
-        The schema of :mod:`auger_uq.uq.dataset`.
+    In a subset design the rows that differ only in the noise are the two
+    halves of each block (masks without and with the noise bit, the last
+    column), so the model runs on the second half alone and the noise is
+    applied to both.
     """
+    for r, cols in sorted(todo.items()):
+        if not cols:
+            continue
+        if len(cols) == n_gamma or restrict is None:
+            sub, pick = model, cols
+        else:
+            sub, pick = restrict(tuple(cols)), list(range(len(cols)))
+        x = reps.designs[r]
+        d = x.shape[1]
+        if noise is None:
+            ev = evaluate(sub, x, map=map, chunk_size=chunk_size, unique=False)
+            zeta, status = ev.zeta[:, pick], ev.status[:, pick]
+        else:
+            half = 1 << (d - 1)
+            solved = (np.arange(x.shape[0]) % (2 * half)) >= half
+            ev = evaluate(sub, x[solved, :-1], map=map, chunk_size=chunk_size, unique=False)
+            idx = np.repeat(np.arange(x.shape[0] // (2 * half)), 2 * half) * half + np.tile(
+                np.arange(2 * half) % half, x.shape[0] // (2 * half))
+            zeta, status = ev.zeta[idx][:, pick], ev.status[idx][:, pick]
+            reps.zeta_obs[r][:, cols] = noise.apply(zeta, x[:, -1])  # type: ignore[index]
+        reps.zeta[r][:, cols] = zeta
+        reps.status[r][:, cols] = status
+        reps.n_solves += ev.n_solves * len(cols)
+
+
+def _new_replicate(reps: _Replicates, prior: TruncatedPrior, n: int, n_gamma: int,
+                   noise: bool, rng: np.random.Generator) -> None:
+    x = subset_design(prior, n, rng)
+    reps.designs.append(x)
+    reps.zeta.append(np.full((x.shape[0], n_gamma), np.nan))
+    reps.zeta_obs.append(np.full((x.shape[0], n_gamma), np.nan) if noise else None)
+    reps.status.append(np.full((x.shape[0], n_gamma), int(Status.NOT_EVALUATED), np.int64))
+
+
+def _wanted_replicates(r_now: int, half_max: float, settings: IndexSettings) -> int:
+    """Replicates predicted to meet the target: the half-width falls as R^-1/2 (x 1.1)."""
+    if settings.target_half_width is None or not half_max > settings.target_half_width:
+        return r_now
+    if not np.isfinite(half_max):
+        return int(settings.max_replicates)  # type: ignore[arg-type]
+    want = math.ceil(1.1 * r_now * (half_max / settings.target_half_width) ** 2)
+    return int(min(max(want, r_now + 2), settings.max_replicates))  # type: ignore[arg-type]
+
+
+def _moments(
+    reps: _Replicates, n_rep: NDArray[np.int64], d: int, noise: bool, levels: Sequence[float]
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """Mean, std and quantiles (with_noise, gamma[, level]) over the base rows A."""
+    n_w = 2 if noise else 1
+    n_gamma = n_rep.size
+    mean = np.full((n_w, n_gamma), np.nan)
+    std = np.full((n_w, n_gamma), np.nan)
+    quant = np.full((n_w, n_gamma, len(levels)), np.nan)
+    for g in range(n_gamma):
+        for w in range(n_w):
+            parts = []
+            for r in range(int(n_rep[g])):
+                src = reps.zeta[r] if w == 0 else reps.zeta_obs[r]
+                a = src[(1 << d) - 1 :: 1 << d, g]
+                ok = reps.status[r][(1 << d) - 1 :: 1 << d, g] == 0
+                parts.append(a[ok & np.isfinite(a)])
+            y = np.concatenate(parts)
+            if y.size >= 2:
+                mean[w, g], std[w, g] = y.mean(), y.std(ddof=1)
+                quant[w, g] = np.quantile(y, levels)
+    return mean, std, quant
+
+
+def _excluded_mass(prior_box: TruncatedPrior, inside: Callable | None,
+                   rng: np.random.Generator) -> tuple[float, float, NDArray, NDArray]:
+    """Excluded fraction of the box, its 95 % half-width (Wilson), and a map sample."""
+    x = prior_box.box(rng.random((BOX_MASS_SAMPLES, prior_box.dim)))
+    out = np.zeros(x.shape[0], bool) if inside is None else ~np.asarray(inside(x), bool)
+    n, p = x.shape[0], float(out.mean())
+    z = 1.959963984540054
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    lo, hi = max(0.0, centre - half), min(1.0, centre + half)
+    return p, max(p - lo, hi - p), x[:BOX_MAP_SAMPLES], ~out[:BOX_MAP_SAMPLES]
+
+
+def _validity_indices(
+    prior_box: TruncatedPrior, inside: Callable | None, settings: IndexSettings,
+    rng: np.random.Generator,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """SALib S1/ST of the indicator 1{inside} over the box, replicate t-intervals."""
+    d = prior_box.dim
+    if inside is None:
+        z = np.zeros(d)
+        return z, z, z.copy(), z.copy()
+    per = []
+    for r_rng in rng.spawn(settings.replicates):
+        x = subset_design(prior_box, VALIDITY_N_BASE, r_rng)
+        y = np.asarray(inside(x), dtype=float)
+        if np.var(y) == 0.0:
+            per.append(np.zeros((2, d)))
+            continue
+        s1, st = salib_indices(y, list(prior_box.inputs), d)
+        per.append(np.stack([s1[0], st[0]]))
+    mean, hw = t_interval(np.stack(per), settings.conf_level)
+    return mean[0], hw[0], mean[1], hw[1]
+
+
+def _validate(inputs: Sequence[UncertainInput], seed: int, noise: NoiseModel | None,
+              gamma: ArrayLike) -> NDArray[np.float64]:
     check_inputs(inputs)
-    check_treatment(domain, fill_value)
     if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
         raise ValueError(f"seed: must be an int >= 0, got {seed!r}")
-    for name, value, cls in (
-        ("sobol", sobol, SobolSettings),
-        ("pce", pce, PCESettings),
-        ("provenance", provenance, Provenance),
-    ):
-        if not isinstance(value, cls):
-            raise ValueError(f"{name}: must be a {cls.__name__}, got {value!r}")
     if noise is not None and not isinstance(noise, NoiseModel):
         raise ValueError(f"noise: must be a NoiseModel or None, got {noise!r}")
     if noise is not None and NOISE_NAME in [i.name for i in inputs]:
@@ -363,89 +412,272 @@ def run_uq(
         raise ValueError(f"gamma: must be a non-empty array of finite values, got {gamma!r}")
     if np.unique(gamma_arr).size != gamma_arr.size:
         raise ValueError(f"gamma: values must be unique, got {gamma_arr.tolist()}")
+    return gamma_arr
 
+
+def _surrogate_loo(loo: NDArray, valid: NDArray, y: NDArray, obs_var: NDArray,
+                   noise: NoiseModel | None) -> NDArray[np.float64]:
+    """Relative LOO error of zeta_obs from that of zeta (the noise part is exact)."""
+    var = np.array([np.var(y[valid[:, g], g]) for g in range(y.shape[1])])
+    absolute = loo * var
+    if noise is None:
+        return np.full_like(loo, np.nan)
+    factor = 1.0 + noise.sigma**2 if noise.form == "multiplicative" else 1.0
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return absolute * factor / obs_var
+
+
+def _surrogate_estimates(
+    surrogate: _Surrogate, prior: TruncatedPrior, indices: IndexSettings,
+    target: float | None, n_gamma: int, d: int, inputs: Sequence[UncertainInput],
+    noise: NoiseModel | None, noise_col: int | None, independent: bool,
+    rng: np.random.Generator,
+) -> tuple[NDArray, NDArray, NDArray, tuple[NDArray, NDArray, NDArray]]:
+    """Indices and moments of the surrogate on its own replicates, streamed.
+
+    Replicates are added (up to :data:`MAX_SURROGATE_REPLICATES`) until every
+    half-width is at most ``target``; only the per-replicate indices and the
+    base rows are kept, so memory does not grow with the design.
+    """
+    n_w = 1 if noise_col is None else 2
+    per: list[NDArray[np.float64]] = []  # (gamma, 3, with_noise, d) per replicate
+    base: list[NDArray[np.float64]] = []  # (with_noise, blocks, gamma) base rows
+    streams = iter(rng.spawn(MAX_SURROGATE_REPLICATES))
+    r_goal = indices.surrogate_replicates
+    while True:
+        while len(per) < r_goal:
+            one = _Replicates([], [], [], [])
+            _new_replicate(one, prior, indices.surrogate_n_base, n_gamma, noise is not None,
+                           next(streams))
+            _solve_replicates(one, {0: list(range(n_gamma))}, surrogate, None, n_gamma, noise,
+                              builtins.map, 1 << 16)
+            per.append(np.stack([_per_replicate(one, g, 1, d, inputs, noise_col,
+                                                independent)[0][0] for g in range(n_gamma)]))
+            a_rows = slice((1 << d) - 1, None, 1 << d)
+            base.append(np.stack([one.zeta[0][a_rows]] + ([] if noise is None else
+                                                          [one.zeta_obs[0][a_rows]])))
+        stack = np.stack(per)  # (R, gamma, 3, with_noise, d)
+        est, half = t_interval(np.moveaxis(stack, 1, 3), indices.conf_level)
+        worst = float(np.nanmax(half)) if np.isfinite(half).any() else 0.0
+        if target is None or worst <= target or len(per) >= MAX_SURROGATE_REPLICATES:
+            break
+        r_goal = min(MAX_SURROGATE_REPLICATES, max(len(per) + 2, math.ceil(
+            1.1 * len(per) * (worst / target) ** 2)))
+    y = np.concatenate(base, axis=1)  # (with_noise, rows, gamma)
+    mean = y.mean(axis=1)
+    std = y.std(axis=1, ddof=1)
+    quant = np.moveaxis(np.quantile(y, QUANTILES, axis=1), 0, -1)
+    return est, half, np.full(n_gamma, len(per), dtype=np.int64), (mean, std, quant)
+
+
+def run_uq(
+    model: Model,
+    inputs: Sequence[UncertainInput],
+    gamma: ArrayLike,
+    *,
+    seed: int,
+    indices: IndexSettings = IndexSettings(),  # noqa: B008 (frozen dataclass)
+    pce: PCESettings = PCESettings(),  # noqa: B008
+    noise: NoiseModel | None = NoiseModel(),  # noqa: B008
+    domain: Callable[[NDArray[np.float64]], NDArray[np.bool_]] | None = None,
+    map: MapLike = builtins.map,
+    chunk_size: int = 256,
+    provenance: Provenance = Provenance(),  # noqa: B008
+    restrict: Callable[[tuple[int, ...]], Model] | None = None,
+) -> xr.Dataset:
+    """Indices, moments and bands of ``model`` over ``inputs`` on the model's domain.
+
+    Parameters
+    ----------
+    model : callable
+        ``model(X) -> (zeta, status)``: ``X`` of shape (n, k) in the order of
+        ``inputs`` [units of each input]; ``zeta`` [-] and integer ``status``
+        (:class:`auger_uq.status.Status`) of shape (n, len(gamma)). Picklable
+        for process executors.
+    inputs : sequence of UncertainInput
+        The model's uncertain inputs (not the noise): the prior box.
+    gamma : array_like, shape (n_gamma,)
+        Speed ratios of the model's output columns [-].
+    seed : int
+        Master seed (``seed=0`` is a seed); independent streams for the
+        designs, the surrogate, the validity indices and the mass estimate.
+    indices : IndexSettings
+    pce : PCESettings
+        ``method="projection"`` needs a domain that excludes nothing.
+    noise : NoiseModel or None
+        Measurement noise: adds the input ``"noise"`` and the
+        ``with_noise=True`` results.
+    domain : callable, optional
+        ``domain(x) -> bool`` on design rows (model inputs first), with an
+        attribute ``reads`` (the columns it depends on); the prior is
+        conditioned on it. None: the whole box.
+    map : callable
+        ``map(model, chunks)``, e.g. ``executor.map``; results in order.
+    chunk_size : int
+        Design rows per model call.
+    provenance : Provenance
+    restrict : callable, optional
+        ``restrict(columns) -> model`` evaluated only at ``gamma[columns]``,
+        used when replicates are added at some gammas only.
+
+    Returns
+    -------
+    xarray.Dataset
+        The schema of :mod:`auger_uq.uq.dataset`.
+    """
+    gamma_arr = _validate(inputs, seed, noise, gamma)
+    if not isinstance(indices, IndexSettings):
+        raise ValueError(f"indices: must be an IndexSettings, got {indices!r}")
     all_inputs = [*inputs, noise_input()] if noise is not None else list(inputs)
-    k = len(all_inputs)
-    n_gamma = gamma_arr.size
-    with_noise = [False, True] if noise is not None else [False]
-    n_w = len(with_noise)
-    s_design, s_boot, p_design, p_fit, v_boot = _seed_ints(int(seed), 5)
+    d, k, n_gamma = len(all_inputs), len(inputs), gamma_arr.size
+    noise_col = k if noise is not None else None
+    n_w = 1 if noise is None else 2
+    rng_design, rng_pce, rng_sur, rng_valid, rng_mass = np.random.default_rng(
+        np.random.SeedSequence(int(seed))).spawn(5)
+    reads = tuple(getattr(domain, "reads", range(k))) if domain is not None else ()
 
-    sal = _saltelli(model, restrict, all_inputs, n_gamma, sobol, noise, domain, fill_value,
-                    map, chunk_size, (s_design, s_boot, v_boot))
-    xs = sal.design
-    xp, wp = pce_design(all_inputs, pce, p_design)
-    ev_p = evaluate(model, xp, noise=noise, map=map, chunk_size=chunk_size)
-    if ev_p.zeta.shape[1] != n_gamma:
-        raise ValueError(f"model: returned {ev_p.zeta.shape[1]} columns for {n_gamma} gamma")
+    box = TruncatedPrior(tuple(all_inputs))
+    excluded, excluded_hw, map_x, map_in = _excluded_mass(box, domain, rng_mass)
+    truncated = domain is not None and excluded > 0.0
+    prior = TruncatedPrior(tuple(all_inputs), domain if truncated else None, reads)
+    if pce.method == "projection" and truncated:
+        raise ValueError("pce.method: projection integrates over the whole box; with "
+                         f"{excluded:.1%} of the box outside the domain use 'regression'")
 
-    yp = _stack_outputs(ev_p.zeta, ev_p.zeta_obs)
-    vp = np.tile(ev_p.valid, (1, n_w))
-    yp_used, use_p = apply_domain_treatment(yp, vp, domain, fill_value, "PCE design")
-    res_s, res_v = sal.indices, sal.validity
-    res_p = fit_pce(xp, yp_used, all_inputs, pce, weights=wp, valid=use_p, seed=p_fit,
-                    inside=inside)
+    # -- surrogate: PCE of zeta over the model inputs, on the same target
+    model_prior = TruncatedPrior(tuple(inputs), domain if truncated else None, reads)
+    if truncated:
+        xp, _ = model_prior.sample(n_regression_samples(pce, k), rng_pce)
+        wp = np.full(xp.shape[0], 1.0 / xp.shape[0])
+    else:
+        xp, wp = pce_design(list(inputs), pce, rng_pce)
+    ev_p = evaluate(model, xp, map=map, chunk_size=chunk_size)
+    fit = fit_pce(xp, np.where(ev_p.valid, ev_p.zeta, 0.0), list(inputs),
+                  dataclasses.replace(pce, n_bootstrap=0), weights=wp, valid=ev_p.valid,
+                  seed=rng_pce)
+    fitted = fit.degree >= 0
+    surrogate = _Surrogate(dataclasses.replace(
+        fit, coefficients=np.where(fitted[:, None], fit.coefficients, 0.0)))
+    target_s = (None if indices.target_half_width is None
+                else SURROGATE_TARGET_SHARE * indices.target_half_width)
+    est_s, half_s, n_rep_s, (mean_s, std_s, quant_s) = _surrogate_estimates(
+        surrogate, prior, indices, target_s, n_gamma, d, all_inputs, noise, noise_col,
+        not truncated, rng_sur)
+    for arr in (est_s, half_s):
+        arr[:, :, ~fitted] = np.nan
+    for arr in (mean_s, std_s, quant_s):
+        arr[:, ~fitted] = np.nan
+    loo = np.full((n_w, n_gamma), np.nan)
+    loo[0] = fit.loo_error
+    if noise is not None:
+        loo[1] = _surrogate_loo(fit.loo_error, ev_p.valid, np.where(
+            ev_p.valid, ev_p.zeta, 0.0), std_s[1] ** 2, noise)
+    too_rough = ~(loo <= pce.max_loo_error)  # (with_noise, gamma)
+    use_cv = fitted & ~too_rough.any(axis=0)
 
-    step = block_size(k, sobol.second_order)
-    s_mean, s_std, s_quant = _sample_moments(sal.ab_used, sal.ab_usable, QUANTILES)
+    # -- direct estimator on the model, grown replicate by replicate where the target is missed
+    reps = _Replicates([], [], [], [])
+    sur_on_reps = _Replicates([], [], [], [])
+    r_streams = rng_design.spawn(int(indices.max_replicates))  # type: ignore[arg-type]
+    n_rep = np.full(n_gamma, indices.replicates, dtype=np.int64)
 
-    def grid(sobol_arr: NDArray, pce_arr: NDArray) -> NDArray:
-        """(output, ...) pair -> (uq_method, with_noise, gamma, ...)."""
-        both = np.stack([sobol_arr, pce_arr])
-        return both.reshape(2, n_w, n_gamma, *both.shape[2:])
+    def add_replicate() -> None:
+        _new_replicate(reps, prior, indices.n_base, n_gamma, noise is not None,
+                       r_streams[len(reps.designs)])
+        x = reps.designs[-1]
+        if not truncated and domain is not None and not np.all(domain(x)):
+            raise RuntimeError("run_uq: a design row of an 'independent' prior lies outside "
+                               "the domain; raise BOX_MASS_SAMPLES")
+        sur_on_reps.designs.append(x)
+        for name in ("zeta", "zeta_obs", "status"):
+            getattr(sur_on_reps, name).append(getattr(reps, name)[-1].copy()
+                                              if getattr(reps, name)[-1] is not None else None)
+        _solve_replicates(sur_on_reps, {len(sur_on_reps.designs) - 1: list(range(n_gamma))},
+                          surrogate, None, n_gamma, noise, builtins.map, 1 << 16)
 
-    def per_output(arr: NDArray) -> NDArray:
-        return arr.reshape(n_w, n_gamma, *arr.shape[1:])
+    for _ in range(indices.replicates):
+        add_replicate()
+    _solve_replicates(reps, {r: list(range(n_gamma)) for r in range(indices.replicates)},
+                      model, restrict, n_gamma, noise, map, chunk_size)
+    growth: list[dict[str, Any]] = [{"replicates": int(indices.replicates),
+                                     "gamma_index": list(range(n_gamma))}]
+    while True:
+        direct = _direct(reps, sur_on_reps, n_rep, d, all_inputs, noise_col, not truncated,
+                         (est_s, half_s), use_cv, indices.conf_level)
+        want = np.array([_wanted_replicates(
+            int(n_rep[g]), float(np.nanmax(direct.half[:, :, g]))
+            if np.isfinite(direct.half[:, :, g]).any() else np.inf, indices)
+            for g in range(n_gamma)])
+        pending = np.flatnonzero(want > n_rep)
+        if pending.size == 0:
+            break
+        while len(reps.designs) < int(want.max()):
+            add_replicate()
+        todo = {r: [int(g) for g in pending if n_rep[g] <= r < want[g]]
+                for r in range(int(n_rep[pending].min()), int(want.max()))}
+        _solve_replicates(reps, todo, model, restrict, n_gamma, noise, map, chunk_size)
+        growth.append({"replicates": {str(int(g)): int(want[g]) for g in pending},
+                       "gamma_index": [int(g) for g in pending]})
+        n_rep[pending] = want[pending]
+    est, half, dropped = direct.est, direct.half, direct.dropped
+    mean_d, std_d, quant_d = _moments(reps, n_rep, d, noise is not None, QUANTILES)
 
-    blocks_used = res_s.blocks_used[:n_gamma]
-    disagree = methods_disagree(res_s.ST, res_s.ST_conf, res_p.ST, res_p.ST_conf, DISAGREE_ATOL)
-    s_rows = sal.n_base * step  # rows evaluated per gamma
-    s_failed = s_rows - sal.valid.sum(axis=0)
-    n_failed = np.stack([s_failed, (~ev_p.valid).sum(axis=0)]).astype(np.int64)
-    n_rows = np.array([xs.shape[0], xp.shape[0]], dtype=np.int64)
-    rows_per_gamma = np.stack([s_rows, np.full(n_gamma, xp.shape[0])])
-    extrapolated = np.zeros(n_w * n_gamma, dtype=bool)
-    if domain == "complete_blocks":  # PCE integrates its extrapolation over invalid inputs
-        extrapolated = np.tile(n_failed[1] / n_rows[1] > MAX_EXTRAPOLATED_FRACTION, n_w)
-    pce_s1_bad = res_p.S1_unreliable | extrapolated[:, None]
-    pce_st_bad = res_p.ST_unreliable | extrapolated[:, None]
-    data = {
-        "S1": grid(res_s.S1, res_p.S1),
-        "S1_conf": grid(res_s.S1_conf, res_p.S1_conf),
-        "ST": grid(res_s.ST, res_p.ST),
-        "ST_conf": grid(res_s.ST_conf, res_p.ST_conf),
-        "S2": grid(res_s.S2, res_p.S2),
-        "S2_conf": grid(res_s.S2_conf, res_p.S2_conf),
-        "S1_unreliable": grid(res_s.S1_unreliable, pce_s1_bad),
-        "ST_unreliable": grid(res_s.ST_unreliable, pce_st_bad),
-        "zeta_mean": grid(s_mean, res_p.mean),
-        "zeta_std": grid(s_std, res_p.std),
-        "zeta_quantile": grid(s_quant, res_p.quantiles),
-        "pce_degree": per_output(res_p.degree),
-        "pce_loo_error": per_output(res_p.loo_error),
-        "methods_disagree": per_output(disagree),
-        "n_evaluations": n_rows,
-        "n_solves": np.array([sal.n_solves, ev_p.n_solves], dtype=np.int64),
+    # -- flags, cross-check, domain
+    def flags(est_: NDArray, half_: NDArray) -> tuple[NDArray, NDArray, NDArray]:
+        s1_bad, st_bad = flag_unreliable(est_[0], half_[0], est_[1], half_[1],
+                                         dependent=truncated)
+        sh_bad = flag_unreliable(est_[2], half_[2], est_[2], half_[2], dependent=True)[1]
+        return s1_bad, st_bad, sh_bad
+
+    bad_d = flags(est, half)
+    bad_s = [b | too_rough[:, :, None] for b in flags(est_s, half_s)]
+    disagree = np.zeros((n_w, n_gamma, d), dtype=bool)
+    for i in range(3):
+        disagree |= methods_disagree(est[i], half[i], est_s[i], half_s[i], DISAGREE_ATOL)
+    v_s1, v_s1c, v_st, v_stc = _validity_indices(box, domain, indices, rng_valid)
+
+    def grid(direct: NDArray, surrogate: NDArray) -> NDArray:
+        return np.stack([direct, surrogate])
+
+    n_failed = np.stack([dropped, np.zeros(n_gamma, np.int64)]).astype(np.int64)
+    n_fail_p = (~ev_p.valid).sum(axis=0)
+    n_failed[1] = n_fail_p
+    data: dict[str, Any] = {
+        "S1": grid(est[0], est_s[0]), "S1_conf": grid(half[0], half_s[0]),
+        "ST": grid(est[1], est_s[1]), "ST_conf": grid(half[1], half_s[1]),
+        "shapley": grid(est[2], est_s[2]), "shapley_conf": grid(half[2], half_s[2]),
+        "S1_unreliable": grid(bad_d[0], bad_s[0]), "ST_unreliable": grid(bad_d[1], bad_s[1]),
+        "shapley_unreliable": grid(bad_d[2], bad_s[2]),
+        "S1_plain": direct.plain[0], "S1_plain_conf": direct.plain_half[0],
+        "ST_plain": direct.plain[1], "ST_plain_conf": direct.plain_half[1],
+        "shapley_plain": direct.plain[2], "shapley_plain_conf": direct.plain_half[2],
+        "control_variate": use_cv,
+        "zeta_mean": grid(mean_d, mean_s), "zeta_std": grid(std_d, std_s),
+        "zeta_quantile": grid(quant_d, quant_s),
+        "pce_degree": np.tile(fit.degree, (n_w, 1)), "pce_loo_error": loo,
+        "methods_disagree": disagree,
+        "n_evaluations": np.array([sum(x.shape[0] for x in reps.designs), xp.shape[0]],
+                                  dtype=np.int64),
+        "n_solves": np.array([reps.n_solves, ev_p.n_solves * n_gamma], dtype=np.int64),
         "n_failed": n_failed,
-        "valid_fraction": 1.0 - n_failed / rows_per_gamma,
-        "sobol_n_base": sal.n_base,
-        "sobol_blocks_used": blocks_used,
-        "sobol_blocks_dropped": sal.n_base - blocks_used,
-        "validity_S1": res_v.S1,
-        "validity_S1_conf": res_v.S1_conf,
-        "validity_ST": res_v.ST,
-        "validity_ST_conf": res_v.ST_conf,
-        "sobol_design": xs,
-        "sobol_zeta": sal.zeta,
-        "sobol_status": sal.status,
-        "pce_design": xp,
-        "pce_weight": wp,
-        "pce_zeta": ev_p.zeta,
-        "pce_status": ev_p.status,
-    }
+        "sobol_replicates": n_rep,
+        "pce_replicates": n_rep_s,
+        "sobol_n_base": n_rep * indices.n_base,
+        "excluded_fraction": np.full(n_gamma, excluded),
+        "excluded_fraction_conf": np.full(n_gamma, excluded_hw),
+        "validity_S1": np.tile(v_s1, (n_gamma, 1)), "validity_S1_conf": np.tile(v_s1c,
+                                                                               (n_gamma, 1)),
+        "validity_ST": np.tile(v_st, (n_gamma, 1)), "validity_ST_conf": np.tile(v_stc,
+                                                                               (n_gamma, 1)),
+        "box_sample": map_x, "box_inside": map_in.astype(np.int8),
+        "sobol_design": np.concatenate(reps.designs),
+        "sobol_zeta": np.concatenate(reps.zeta),
+        "sobol_status": np.concatenate(reps.status),
+        "pce_design": xp, "pce_zeta": ev_p.zeta, "pce_status": ev_p.status,
+    }  # fmt: skip
     coords = {
         "uq_method": ["sobol", "pce"],
-        "with_noise": np.array(with_noise, dtype=bool),
+        "with_noise": np.array([False, True][:n_w], dtype=bool),
         "gamma": gamma_arr,
         "parameter": [i.name for i in all_inputs],
         "quantile": np.asarray(QUANTILES),
@@ -454,46 +686,52 @@ def run_uq(
         "parameter_nominal": np.array([float(i.nominal) for i in all_inputs]),
         "parameter_distribution": [repr(i.distribution) for i in all_inputs],
     }
-    conf_pct = f"{100 * sobol.conf_level:g} %"
-    status_attrs = {k: v for k, v in flag_attrs().items() if k not in ("long_name", "units")}
+    conf_pct = f"{100 * indices.conf_level:g} %"
+    target = ("the prior truncated to the model's domain (inputs dependent)" if truncated
+              else "the prior box (nothing excluded: inputs independent)")
+    status_attrs = {k_: v for k_, v in flag_attrs().items() if k_ not in ("long_name", "units")}
+    t_note = (f"{conf_pct} Student-t half-width over sobol_replicates independent "
+              + ("batches of the rejection sampler" if truncated else
+                 "scramblings of the Sobol' design"))
     variable_attrs: dict[str, dict[str, Any]] = {
-        "S1_conf": {"comment": f"sobol: {conf_pct} bootstrap (SALib); pce: "
-                    f"{100 * pce.conf_level:g} % bootstrap refits (regression), NaN (projection)"},
-        "ST_conf": {"comment": "as S1_conf"},
-        "S2": {"comment": "symmetric in (parameter, parameter_2); NaN on the diagonal; sobol: "
-               "NaN everywhere when second order was not requested"},
-        "S2_conf": {"comment": "as S1_conf and S2"},
+        "S1": {"comment": "full first-order index Var(E[zeta | X_i]) / Var(zeta) on " + target
+               + ("" if truncated else "; SALib (Saltelli 2010) on the Saltelli rows")},
+        "ST": {"comment": "independent total index E[Var(zeta | X_~i)] / Var(zeta) on " + target
+               + ("" if truncated else "; SALib (Jansen) on the Saltelli rows")},
+        "shapley": {"comment": "Shapley effect (Owen 2014; Song et al. 2016), all "
+                    "permutations; sums to 1 over parameter"},
+        "S1_conf": {"comment": f"sobol: {t_note}; pce: the same on the surrogate "
+                    "(Monte Carlo error only)"},
+        "ST_conf": {"comment": "as S1_conf"}, "shapley_conf": {"comment": "as S1_conf"},
         "S1_unreliable": {"comment": "see the global attribute unreliable_rule; pce also when "
-                          "pce_loo_error > max_loo_error, and with domain_treatment "
-                          "complete_blocks when more than "
-                          f"{MAX_EXTRAPOLATED_FRACTION} of the PCE design is invalid (the "
-                          "surrogate is integrated over the invalid region it extrapolates to)"},
+                          "pce_loo_error > max_loo_error"},
         "ST_unreliable": {"comment": "as S1_unreliable"},
-        "zeta_mean": {"comment": "sobol: sample mean over the usable A and B rows; pce: c_0 "
-                      "(over the full input distribution)"},
-        "zeta_std": {"comment": "sobol: sample std (ddof=1) over the usable A and B rows; pce: "
-                     "sqrt of the sum of squared non-constant coefficients"},
-        "zeta_quantile": {"comment": "sobol: empirical over the usable A and B rows; pce: "
-                          f"{pce.n_surrogate_samples} surrogate samples"},
+        "shapley_unreliable": {"comment": "as S1_unreliable"},
+        "zeta_mean": {"comment": "over the base rows A of the design (a sample of the target)"},
+        "zeta_std": {"comment": "as zeta_mean (ddof=1)"},
+        "zeta_quantile": {"comment": "as zeta_mean; with_noise uses the same draws with the "
+                          "noise applied"},
+        "pce_loo_error": {"comment": "with_noise: the LOO error of zeta relative to "
+                          "Var(zeta_obs) (the noise part of the surrogate is exact)"},
         "pce_degree": {"comment": "-1: no PCE could be fitted (all PCE results NaN)"},
-        "methods_disagree": {"comment": "|ST_sobol - ST_pce| > hypot(ST_conf_sobol, ST_conf_pce)"
-                             f" + {DISAGREE_ATOL}; NaN conf counts as 0, NaN index gives False"},
-        "n_failed": {"comment": VALIDITY_RULE + "; sobol: of the rows evaluated at this "
-                     "gamma (sobol_n_base * block size)"},
-        "n_evaluations": {"comment": "sobol: rows of the largest design (sobol_n_base.max())"},
-        "n_solves": {"comment": "model calls on design rows (each at the gammas it was "
-                     "needed for); rows differing only in the noise column share one"},
-        "sobol_n_base": {"comment": "the estimators at this gamma use the first sobol_n_base "
-                         "base samples (a prefix of one nested Sobol' design); larger than "
-                         "n_base where target_st_conf grew it (see sobol_growth)"},
-        "sobol_blocks_used": {"comment": "noise-free and noisy outputs share the same blocks"},
-        "validity_S1": {"comment": "indicator 1{valid} on all Saltelli blocks; 0 when the "
-                        "indicator is constant (no or only failures)"},
-        "sobol_status": status_attrs,
-        "pce_status": status_attrs,
-        "sobol_zeta": {"comment": "as returned by the model; meaningful only where status == 0"},
-        "pce_zeta": {"comment": "as returned by the model; meaningful only where status == 0"},
-        "pce_weight": {"comment": "quadrature weights (projection) or 1/n (regression)"},
+        "methods_disagree": {"comment": "|sobol - pce| > hypot(conf_sobol, conf_pce) + "
+                             f"{DISAGREE_ATOL} for S1, ST or shapley"},
+        "n_failed": {"comment": "sobol: design rows in blocks dropped for a failed solve "
+                     "inside the domain; pce: failed solves of its design"},
+        "n_solves": {"comment": "model solves (each at every gamma it was needed for); rows "
+                     "differing only in the noise share one"},
+        "sobol_replicates": {"comment": "independent replicates R used at this gamma"},
+        "pce_replicates": {"comment": "replicates of surrogate_n_base blocks on the surrogate"},
+        "sobol_n_base": {"comment": "base samples (blocks) used at this gamma: R x n_base"},
+        "excluded_fraction": {"comment": f"box prior mass outside the domain, from "
+                              f"{BOX_MASS_SAMPLES} box draws (the same at every gamma)"},
+        "excluded_fraction_conf": {"comment": "95 % Wilson half-width"},
+        "validity_S1": {"comment": "SALib indices of 1{inside the domain} over the box; "
+                        "which inputs push samples out"},
+        "box_inside": {"comment": "1: the box draw box_sample lies inside the domain"},
+        "sobol_status": status_attrs, "pce_status": status_attrs,
+        "sobol_design": {"comment": "replicates stacked; block b of 2^d rows, row m keeps the "
+                         "inputs of bitmask m from the block's base point"},
     }  # fmt: skip
     attrs: dict[str, Any] = {
         "Conventions": "CF-1.10",
@@ -506,18 +744,21 @@ def run_uq(
         "study_text": provenance.study_text,
         "study_sha256": hashlib.sha256(provenance.study_text.encode("utf-8")).hexdigest(),
         "seed": int(seed),
-        "domain_treatment": domain,
+        "target": target,
+        "estimator": ("pick-freeze on all subsets with conditional draws by rejection "
+                      "(Kucherenko et al. 2012; Song et al. 2016)" if truncated else
+                      "pick-freeze on all subsets of a scrambled Sobol' design; S1/ST by SALib"),
+        "interval": t_note,
         "validity_rule": VALIDITY_RULE,
         "unreliable_rule": UNRELIABLE_RULE,
-        "sobol_settings": _settings_json(sobol),
-        "sobol_growth": json.dumps(sal.history),
+        "index_settings": _settings_json(indices),
+        "sobol_growth": json.dumps(growth),
         "pce_settings": _settings_json(pce),
         "noise_model": "none" if noise is None else _settings_json(noise),
         "max_loo_error": pce.max_loo_error,
         "auger_uq_version": __version__,
     }
-    if domain == "fill":
-        attrs["fill_value"] = float(fill_value)  # type: ignore[arg-type]
     for package in ("numpy", "scipy", "SALib", "chaospy", "xarray", "netCDF4"):
         attrs[f"{package.lower()}_version"] = version(package)
     return build_dataset(data, coords, attrs, variable_attrs)
+

@@ -1,0 +1,487 @@
+"""Sensitivity indices on a prior truncated to a domain: Shapley, full and independent Sobol'.
+
+The inputs ``X`` have independent marginals ``p_j`` (the prior box) and are
+conditioned on a domain ``g(X_R) = 1`` that reads only the columns ``R``:
+``p(x) ~ prod_j p_j(x_j) 1{g(x_R)}``. Inputs are then dependent, and the
+classical (Saltelli) estimators do not apply. This module estimates, for
+every subset ``J`` of the inputs, the cost
+
+    c(J) = E[Var(Y | X_{-J})]
+
+(the variance left when everything but ``J`` is known) with the Jansen form
+``c(J) = E[(Y - Y')^2] / 2``, where ``Y = f(X)`` and ``Y' = f(X_{-J}, X'_J)``
+with ``X'_J`` drawn from the conditional ``X_J | X_{-J}`` (Kucherenko,
+Tarantola & Annoni 2012, eq. 15). From the costs:
+
+* Shapley effects (Owen 2014; Song, Nelson & Staum 2016, eq. 5, all
+  permutations, exact for d <= 5)::
+
+      Sh_i = sum_{J not containing i} |J|! (d - |J| - 1)! / d! (c(J + i) - c(J)) / V
+
+  with ``V = c(all)``, so the effects sum to 1 exactly;
+* the independent total index ``ST_i^ind = c({i}) / V`` (Mara, Tarantola &
+  Annoni 2015, eq. 12: the part of Y due to X_i not explained by its
+  dependence on the others);
+* the full first-order index ``S1_i^full = Var(E[Y | X_i]) / V`` (Mara et
+  al. 2015, eq. 9), estimated by ``E[(Y - c0)(Y'' - Y_B)]`` with ``Y'' =
+  f(X_i, X''_{-i})``, ``X''_{-i} ~ X_{-i} | X_i`` and ``Y_B`` an independent
+  draw (Kucherenko et al. 2012, eq. 14, centred).
+
+Design: per base sample ("block") one row for every subset ``S`` of the
+inputs kept from the base point ``A`` (bitmask ``m``; ``m = all`` is ``A``,
+``m = 0`` an independent draw ``B``); the other inputs are drawn from their
+conditional given ``A_S``. Inputs the domain does not read come from ``B``;
+so do the read inputs when ``S`` keeps none of them; otherwise they are drawn
+by rejection from the box given ``A_{S and R}``, one draw shared by every
+``S`` with the same ``S and R``. Rows that differ only in inputs the model
+does not see (the noise) therefore coincide, and evaluation solves them once.
+
+With nothing excluded (no domain), every index reduces to its classical
+counterpart (``S1^full = S1``, ``ST^ind = ST``); ``A`` and ``B`` then come
+from a scrambled Sobol' sequence, and SALib's estimators are used for S1 and
+ST on the Saltelli rows of the same design (:func:`salib_indices`).
+
+Intervals come from ``R`` independent replicates (independent scramblings
+for the Sobol' design, independent batches for the rejection sampler): the
+estimate is the mean over replicates and the half-width
+``t_{R-1} s / sqrt(R)`` (Owen 2013, "Better estimation of small Sobol'
+sensitivity indices", section 6; randomised QMC replicates). A bootstrap over
+the points of one scrambled Sobol' design is not an interval for that design.
+
+References
+----------
+Kucherenko, S., Tarantola, S., Annoni, P. (2012). Estimation of global
+sensitivity indices for models with dependent variables. Comput. Phys.
+Commun. 183, 937-946.
+
+Mara, T. A., Tarantola, S., Annoni, P. (2015). Non-parametric methods for
+global sensitivity analysis of model output with dependent inputs. Environ.
+Model. Softw. 72, 173-183.
+
+Owen, A. B. (2014). Sobol' indices and Shapley value. SIAM/ASA J. Uncertain.
+Quantif. 2, 245-251.
+
+Song, E., Nelson, B. L., Staum, J. (2016). Shapley effects for global
+sensitivity analysis: theory and computation. SIAM/ASA J. Uncertain.
+Quantif. 4, 1060-1083.
+
+Iooss, B., Prieur, C. (2019). Shapley effects for sensitivity analysis with
+correlated inputs: comparisons with Sobol' indices, numerical estimation and
+applications. Int. J. Uncertain. Quantif. 9, 493-514.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy import stats
+from scipy.stats import qmc
+
+from .distributions import UncertainInput, from_unit_hypercube, to_salib_problem
+
+__all__ = [
+    "GaussianPrior",
+    "IndexEstimates",
+    "TruncatedPrior",
+    "replicate_estimates",
+    "salib_indices",
+    "shapley_weights",
+    "subset_design",
+    "subset_indices",
+    "t_interval",
+]
+
+Predicate = Callable[[NDArray[np.float64]], NDArray[np.bool_]]
+
+MAX_REJECTION_ROUNDS = 10_000
+"""Rounds of the rejection sampler before it gives up on a row."""
+
+
+@dataclass(frozen=True)
+class TruncatedPrior:
+    """Independent marginals conditioned on a domain that reads some columns.
+
+    Parameters
+    ----------
+    inputs : sequence of UncertainInput
+        The marginals (the prior box), in column order.
+    inside : callable, optional
+        ``inside(x) -> bool`` on rows of all columns (shape (n, d)); None: no
+        domain (the inputs stay independent).
+    reads : tuple of int
+        Columns ``inside`` depends on (the others may hold anything).
+    """
+
+    inputs: tuple[UncertainInput, ...]
+    inside: Predicate | None = None
+    reads: tuple[int, ...] = field(default=())
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "inputs", tuple(self.inputs))
+        d = len(self.inputs)
+        if self.inside is None:
+            object.__setattr__(self, "reads", ())
+        if any(not 0 <= j < d for j in self.reads) or len(set(self.reads)) != len(self.reads):
+            raise ValueError(f"reads: must be distinct columns in [0, {d}), got {self.reads}")
+
+    @property
+    def dim(self) -> int:
+        """Number of inputs."""
+        return len(self.inputs)
+
+    @property
+    def independent(self) -> bool:
+        """True when no domain conditions the inputs."""
+        return self.inside is None
+
+    def box(self, unit: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Map points of the unit cube to the box (inverse CDFs of the marginals)."""
+        return from_unit_hypercube(list(self.inputs), unit)
+
+    def _box_columns(self, unit: NDArray[np.float64], cols: Sequence[int]) -> NDArray[np.float64]:
+        """The inverse CDFs of ``cols`` only: ``unit`` of shape (n, len(cols))."""
+        return np.column_stack([self.inputs[j].distribution.ppf(unit[:, i])
+                                for i, j in enumerate(cols)])
+
+    def _mask(self, x: NDArray[np.float64]) -> NDArray[np.bool_]:
+        return np.ones(x.shape[0], bool) if self.inside is None else np.asarray(
+            self.inside(x), dtype=bool)
+
+    def redraw(
+        self, x: NDArray[np.float64], columns: Sequence[int], rng: np.random.Generator
+    ) -> NDArray[np.float64]:
+        """Rows of ``x`` with ``columns`` drawn from their conditional given the rest.
+
+        Rejection from the box marginals of ``columns``: each row keeps its
+        other columns and redraws until it lies in the domain (exact: the
+        first accepted candidate of a row has density proportional to
+        ``prod p_j 1{g}`` given the row's other columns; the number of
+        candidates drawn per round does not change that).
+
+        Parameters
+        ----------
+        x : ndarray, shape (n, d)
+            Points inside the domain.
+        columns : sequence of int
+        rng : numpy.random.Generator
+
+        Returns
+        -------
+        ndarray, shape (n, d)
+        """
+        out = np.array(x, dtype=float, copy=True)
+        cols = list(columns)
+        if not cols:
+            return out
+        todo = np.arange(out.shape[0])
+        tries = 1  # candidates per row and round, doubled while rows remain (hard rows)
+        for _ in range(MAX_REJECTION_ROUNDS):
+            if todo.size == 0:
+                return out
+            trial = np.repeat(out[todo], tries, axis=0)
+            trial[:, cols] = self._box_columns(rng.random((trial.shape[0], len(cols))), cols)
+            ok = self._mask(trial).reshape(todo.size, tries)
+            hit = ok.any(axis=1)
+            first = np.argmax(ok, axis=1)
+            out[todo[hit]] = trial.reshape(todo.size, tries, -1)[hit, first[hit]]
+            todo = todo[~hit]
+            tries = min(2 * tries, 1024)
+        raise RuntimeError(
+            f"TruncatedPrior.redraw: {todo.size} rows found no point of the domain in "
+            f"{MAX_REJECTION_ROUNDS} rounds of draws of columns {cols}"
+        )
+
+    def sample(self, n: int, rng: np.random.Generator) -> tuple[NDArray[np.float64], int]:
+        """``n`` i.i.d. draws of the truncated prior by rejection from the box.
+
+        Returns
+        -------
+        x : ndarray, shape (n, d)
+        n_drawn : int
+            Box draws it took (``n / n_drawn`` estimates the kept mass).
+        """
+        parts, kept, drawn = [], 0, 0
+        for _ in range(MAX_REJECTION_ROUNDS):
+            if kept >= n:
+                break
+            m = max(64, int(1.25 * (n - kept) * (drawn / kept if kept else 1.0)))
+            x = self.box(rng.random((m, self.dim)))
+            ok = self._mask(x)
+            parts.append(x[ok])
+            kept += int(ok.sum())
+            drawn += m
+        else:
+            raise RuntimeError("TruncatedPrior.sample: the domain holds (almost) no mass of the box")
+        x = np.concatenate(parts)
+        # Count the draws up to the n-th accepted one, so n / n_drawn is unbiased-ish.
+        extra = x.shape[0] - n
+        return x[:n], drawn - int(extra * drawn / max(kept, 1))
+
+
+def subset_design(
+    prior: TruncatedPrior, n: int, rng: np.random.Generator
+) -> NDArray[np.float64]:
+    """The pick-freeze design of every subset: ``n`` blocks of ``2^d`` rows.
+
+    Row ``b * 2^d + m`` of block ``b`` keeps the inputs of bitmask ``m`` (bit
+    ``j`` for column ``j``) from the block's base point ``A_b`` and holds a
+    draw of the others from their conditional given those (module docstring).
+    With an independent prior, ``A`` and ``B`` are the two halves of one
+    scrambled Sobol' point set of dimension ``2 d`` (``n`` a power of two);
+    otherwise i.i.d. draws of the truncated prior.
+
+    Parameters
+    ----------
+    prior : TruncatedPrior
+    n : int
+        Blocks (base samples).
+    rng : numpy.random.Generator
+        Seeds the scrambling or the draws.
+
+    Returns
+    -------
+    ndarray, shape (n * 2^d, d)
+    """
+    d = prior.dim
+    if prior.independent:
+        unit = qmc.Sobol(2 * d, scramble=True, seed=rng).random(n)
+        a, b = prior.box(unit[:, :d]), prior.box(unit[:, d:])
+    else:
+        a, _ = prior.sample(n, rng)
+        b, _ = prior.sample(n, rng)
+    reads = set(prior.reads)
+    cond: dict[int, NDArray[np.float64]] = {}
+    out = np.empty((n, 1 << d, d))
+    for m in range(1 << d):
+        kept = [j for j in range(d) if m >> j & 1]
+        kept_reads = tuple(j for j in kept if j in reads)
+        key = sum(1 << j for j in kept_reads)
+        row = b.copy()
+        row[:, kept] = a[:, kept]
+        if kept_reads and len(kept_reads) < len(reads):
+            if key not in cond:
+                cond[key] = prior.redraw(a, [j for j in reads if j not in kept_reads], rng)
+            redrawn = [j for j in reads if j not in kept_reads]
+            row[:, redrawn] = cond[key][:, redrawn]
+        out[:, m] = row
+    return out.reshape(n << d, d)
+
+
+def shapley_weights(d: int) -> NDArray[np.float64]:
+    """``w[i, J] = |J|! (d - |J| - 1)! / d!`` for ``J`` not containing ``i`` (0 otherwise)."""
+    w = np.zeros((d, 1 << d))
+    for i in range(d):
+        for mask in range(1 << d):
+            if not mask >> i & 1:
+                size = bin(mask).count("1")
+                w[i, mask] = math.factorial(size) * math.factorial(d - size - 1) / math.factorial(d)
+    return w
+
+
+@dataclass(frozen=True)
+class IndexEstimates:
+    """Indices per output and input; leading axis the output.
+
+    Attributes
+    ----------
+    S1, ST, shapley : ndarray, shape (output, d)
+        Full first-order, independent total, Shapley [-].
+    variance : ndarray, shape (output,)
+        Output variance [output units^2].
+    """
+
+    S1: NDArray[np.float64]
+    ST: NDArray[np.float64]
+    shapley: NDArray[np.float64]
+    variance: NDArray[np.float64]
+
+
+def subset_indices(y: NDArray[np.float64], d: int) -> IndexEstimates:
+    """Indices of one replicate from the outputs of :func:`subset_design`.
+
+    Parameters
+    ----------
+    y : ndarray, shape (n * 2^d, output) or (n * 2^d,)
+        Outputs in the design's row order.
+    d : int
+        Number of inputs.
+
+    Returns
+    -------
+    IndexEstimates
+    """
+    y = np.asarray(y, dtype=float)
+    y = y[:, None] if y.ndim == 1 else y
+    blocks = y.reshape(-1, 1 << d, y.shape[1])  # (n, mask, output)
+    full = (1 << d) - 1
+    ya = blocks[:, full]
+    # c(J) for every redrawn set J: rows kept = full ^ J.
+    cost = 0.5 * np.mean((ya[:, None, :] - blocks[:, full ^ np.arange(1 << d)]) ** 2, axis=0)
+    variance = cost[full]  # c(all) = E[(Y_A - Y_B)^2] / 2
+    with np.errstate(invalid="ignore", divide="ignore"):
+        scale = np.where(variance > 0.0, 1.0 / variance, np.nan)
+        ya_c = ya - ya.mean(axis=0)
+        yb = blocks[:, 0]
+        s1 = np.stack([np.mean(ya_c * (blocks[:, 1 << i] - yb), axis=0) for i in range(d)])
+        st = np.stack([cost[1 << i] for i in range(d)])
+        w = shapley_weights(d)
+        gain = np.stack([cost[np.arange(1 << d) | (1 << i)] - cost for i in range(d)])
+        sh = np.einsum("im,imo->io", w, gain)
+    return IndexEstimates(S1=(s1 * scale).T, ST=(st * scale).T, shapley=(sh * scale).T,
+                          variance=variance)
+
+
+def salib_indices(
+    y: NDArray[np.float64], inputs: Sequence[UncertainInput], d: int
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """SALib's S1 and ST (Saltelli 2010, Jansen) on the Saltelli rows of an independent design.
+
+    The Saltelli layout ``A, AB_1 .. AB_d, B`` per base sample is a subset of
+    the subset design (``AB_i`` keeps every input but ``i``); SALib's
+    estimators then give the classical indices of one replicate. Its
+    bootstrap is not used (it is not an interval for a QMC design).
+
+    Parameters
+    ----------
+    y : ndarray, shape (n * 2^d, output)
+    inputs : sequence of UncertainInput
+    d : int
+
+    Returns
+    -------
+    S1, ST : ndarray, shape (output, d)
+    """
+    from SALib.analyze import sobol as salib_sobol
+
+    y = np.asarray(y, dtype=float)
+    y = y[:, None] if y.ndim == 1 else y
+    full = (1 << d) - 1
+    order = [full, *[full ^ (1 << i) for i in range(d)], 0]
+    blocks = y.reshape(-1, 1 << d, y.shape[1])[:, order]  # (n, d + 2, output)
+    problem = to_salib_problem(list(inputs))
+    s1 = np.full((y.shape[1], d), np.nan)
+    st = np.full((y.shape[1], d), np.nan)
+    for o in range(y.shape[1]):
+        col = blocks[:, :, o].reshape(-1)
+        if not np.all(np.isfinite(col)) or np.var(col) == 0.0:
+            continue
+        res = salib_sobol.analyze(problem, col, calc_second_order=False, num_resamples=2,
+                                  seed=0)
+        s1[o], st[o] = res["S1"], res["ST"]
+    return s1, st
+
+
+def t_interval(
+    replicates: NDArray[np.float64], conf_level: float = 0.95
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Mean over the leading (replicate) axis and its Student-t half-width.
+
+    Parameters
+    ----------
+    replicates : ndarray, shape (R, ...)
+        Independent replicate estimates, R >= 2.
+    conf_level : float
+
+    Returns
+    -------
+    mean, half_width : ndarray, shape (...)
+    """
+    r = replicates.shape[0]
+    if r < 2:
+        raise ValueError(f"replicates: need at least 2, got {r}")
+    mean = np.mean(replicates, axis=0)
+    sd = np.std(replicates, axis=0, ddof=1)
+    return mean, stats.t.ppf(0.5 + conf_level / 2.0, r - 1) * sd / math.sqrt(r)
+
+
+def replicate_estimates(
+    prior: TruncatedPrior,
+    model: Callable[[NDArray[np.float64]], NDArray[np.float64]],
+    n: int,
+    replicates: int,
+    rng: np.random.Generator,
+    conf_level: float = 0.95,
+) -> dict[str, tuple[NDArray[np.float64], NDArray[np.float64]]]:
+    """All indices of a vectorised model with their replicate intervals (small problems).
+
+    Parameters
+    ----------
+    prior : TruncatedPrior
+    model : callable
+        ``model(x (rows, d)) -> y (rows,) or (rows, output)``.
+    n : int
+        Blocks per replicate.
+    replicates : int
+        Independent replicates (>= 2).
+    rng : numpy.random.Generator
+    conf_level : float
+
+    Returns
+    -------
+    dict
+        ``{"S1": (mean, half), "ST": ..., "shapley": ...}``, each (output, d).
+    """
+    d = prior.dim
+    reps = []
+    for r_rng in rng.spawn(replicates):
+        x = subset_design(prior, n, r_rng)
+        reps.append(subset_indices(np.asarray(model(x), dtype=float), d))
+    return {name: t_interval(np.stack([getattr(e, name) for e in reps]), conf_level)
+            for name in ("S1", "ST", "shapley")}
+
+
+@dataclass(frozen=True)
+class GaussianPrior:
+    """Correlated normal inputs ``N(mean, cov)`` with exact Gaussian conditionals.
+
+    The reference case of dependent inputs whose indices are known in closed
+    form for a linear model (Iooss & Prieur 2019, section 3); it has the
+    interface :func:`subset_design` uses (``dim``, ``independent``, ``reads``,
+    ``sample``, ``redraw``).
+
+    Parameters
+    ----------
+    mean : ndarray, shape (d,)
+    cov : ndarray, shape (d, d)
+        Positive definite.
+    """
+
+    mean: NDArray[np.float64]
+    cov: NDArray[np.float64]
+
+    @property
+    def dim(self) -> int:
+        """Number of inputs."""
+        return int(np.asarray(self.mean).size)
+
+    independent = False
+
+    @property
+    def reads(self) -> tuple[int, ...]:
+        """Every column is coupled to the others."""
+        return tuple(range(self.dim))
+
+    def sample(self, n: int, rng: np.random.Generator) -> tuple[NDArray[np.float64], int]:
+        """``n`` draws (and ``n``, the draws it took)."""
+        return rng.multivariate_normal(np.asarray(self.mean), np.asarray(self.cov), n), n
+
+    def redraw(
+        self, x: NDArray[np.float64], columns: Sequence[int], rng: np.random.Generator
+    ) -> NDArray[np.float64]:
+        """Rows of ``x`` with ``columns`` drawn from ``X_columns | X_rest`` (Schur complement)."""
+        out = np.array(x, dtype=float, copy=True)
+        j = list(columns)
+        k = [i for i in range(self.dim) if i not in j]
+        mu, cov = np.asarray(self.mean, float), np.asarray(self.cov, float)
+        if not k:
+            out[:, j] = rng.multivariate_normal(mu[j], cov[np.ix_(j, j)], x.shape[0])
+            return out
+        gain = np.linalg.solve(cov[np.ix_(k, k)], cov[np.ix_(k, j)]).T  # (|j|, |k|)
+        cond_mean = mu[j] + (x[:, k] - mu[k]) @ gain.T
+        cond_cov = cov[np.ix_(j, j)] - gain @ cov[np.ix_(k, j)]
+        out[:, j] = cond_mean + rng.multivariate_normal(np.zeros(len(j)), cond_cov, x.shape[0])
+        return out
