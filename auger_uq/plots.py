@@ -86,71 +86,119 @@ def plot_unify(ds: xr.Dataset, out_dir: Path) -> list[Path]:
     return [_save(fig, out_dir / "unify.png")]
 
 
+def _index_limits(*arrays: np.ndarray) -> tuple[float, float]:
+    """y-limits that show every finite value (indices may dip below 0 within their CI)."""
+    vals = np.concatenate([np.asarray(a, float).ravel() for a in arrays])
+    vals = vals[np.isfinite(vals)]
+    lo = min(-0.05, float(vals.min()) - 0.02) if vals.size else -0.05
+    hi = max(1.05, float(vals.max()) + 0.02) if vals.size else 1.05
+    return lo, hi
+
+
 def plot_uq(ds: xr.Dataset, out_dir: Path, suffix: str = "") -> list[Path]:
-    """S1/ST bands against gamma, zeta bands, and the PCE's LOO error."""
+    """Stacked Shapley effects, the indices (direct and PCE), zeta bands, domain map, LOO."""
     plt = _plt()
     paths = []
     gamma = ds.gamma.values
-    fig, axes = plt.subplots(2, 2, figsize=(11, 7.5), sharex=True)
-    for col, noise in enumerate((False, True)):
-        if noise not in ds.with_noise.values:
-            continue
-        for row, idx in enumerate(("S1", "ST")):
-            ax = axes[row, col]
-            sub = ds.sel(uq_method="sobol", with_noise=noise)
-            for p in ds.parameter.values:
-                val = sub[idx].sel(parameter=p)
-                conf = sub[f"{idx}_conf"].sel(parameter=p)
-                (line,) = ax.plot(gamma, val, label=str(p))
-                ax.fill_between(gamma, val - conf, val + conf, color=line.get_color(), alpha=0.2)
-                pce = ds[idx].sel(uq_method="pce", with_noise=noise, parameter=p)
-                ax.plot(gamma, pce, ls=":", color=line.get_color())
-            ax.set_xscale("log")
-            ax.set_ylim(-0.05, 1.05)
-            ax.set_ylabel(idx)
-            ax.set_title(f"{idx} of {'zeta_obs (with noise)' if noise else 'zeta (model only)'}"
-                         "\nlines: Saltelli with CI band; dotted: PCE", fontsize=9)
-            if row == 1:
-                ax.set_xlabel("speed ratio gamma")
-    axes[0, 0].legend(fontsize=8)
-    if "sobol_n_base" in ds:
-        sizes = ds.sobol_n_base.values
-        fig.suptitle("Saltelli base sample N: " + (
-            f"{int(sizes[0])}" if np.all(sizes == sizes[0]) else ", ".join(
-                f"2^{int(np.log2(n))} at gamma {g:.3g}" for g, n in zip(gamma, sizes,
-                                                                         strict=True))),
-            fontsize=8)
+    params = [str(p) for p in ds.parameter.values]
+    noises = [bool(n) for n in ds.with_noise.values]
+    colors = {p: f"C{i}" for i, p in enumerate(params)}
+    direct = ds.sel(uq_method="sobol")
+    flagged = ~(ds.pce_loo_error <= float(ds.attrs.get("max_loo_error", 0.01)))
+
+    fig, axes = plt.subplots(1, len(noises), figsize=(5.6 * len(noises), 4.2), squeeze=False)
+    for ax, noise in zip(axes[0], noises, strict=True):
+        names = params if noise else [p for p in params if p != "noise"]
+        sh = direct.shapley.sel(with_noise=noise, parameter=names).values.T
+        ax.stackplot(gamma, np.clip(sh, 0.0, None), labels=names,
+                     colors=[colors[p] for p in names], alpha=0.85)
+        ax.set_xscale("log")
+        ax.set_ylim(0.0, max(1.0, float(np.clip(sh, 0, None).sum(axis=0).max())))
+        ax.set_xlabel(r"speed ratio $\gamma$")
+        ax.set_ylabel("Shapley effect (stacked)")
+        ax.set_title(r"$\zeta_\mathrm{obs}$ (with noise)" if noise else
+                     r"$\zeta$ (model only)", fontsize=10)
+    axes[0, -1].legend(fontsize=8, loc="center left", bbox_to_anchor=(1.0, 0.5))
     fig.tight_layout()
-    paths.append(_save(fig, out_dir / f"sobol_indices{suffix}.png"))
+    paths.append(_save(fig, out_dir / f"shapley_stacked{suffix}.png"))
+
+    fig, axes = plt.subplots(3, len(noises), figsize=(5.6 * len(noises), 9.5), sharex=True,
+                             squeeze=False)
+    for col, noise in enumerate(noises):
+        names = params if noise else [p for p in params if p != "noise"]
+        for row, idx in enumerate(("shapley", "S1", "ST")):
+            ax = axes[row, col]
+            sub = direct.sel(with_noise=noise)
+            pce = ds[idx].sel(uq_method="pce", with_noise=noise).where(
+                ~flagged.sel(with_noise=noise))
+            for p in names:
+                val, conf = sub[idx].sel(parameter=p), sub[f"{idx}_conf"].sel(parameter=p)
+                ax.plot(gamma, val, color=colors[p], label=p)
+                ax.fill_between(gamma, val - conf, val + conf, color=colors[p], alpha=0.2)
+                ax.plot(gamma, pce.sel(parameter=p), ls=":", marker=".", color=colors[p])
+            ax.set_xscale("log")
+            ax.set_ylim(*_index_limits(sub[idx] - sub[f"{idx}_conf"],
+                                       sub[idx] + sub[f"{idx}_conf"], pce))
+            ax.axhline(0.0, color="0.6", lw=0.5)
+            ax.set_ylabel({"shapley": "Shapley effect", "S1": r"full first-order $S_1$",
+                           "ST": r"independent total $S_T$"}[idx])
+            if row == 0:
+                ax.set_title((r"$\zeta_\mathrm{obs}$ (with noise)" if noise else
+                              r"$\zeta$ (model only)")
+                             + "\nlines: direct, 95 % band; dotted: PCE", fontsize=9)
+        axes[-1, col].set_xlabel(r"speed ratio $\gamma$")
+    axes[0, -1].legend(fontsize=8, loc="center left", bbox_to_anchor=(1.0, 0.5))
+    fig.tight_layout()
+    paths.append(_save(fig, out_dir / f"indices{suffix}.png"))
 
     fig, ax = plt.subplots(figsize=(6.5, 4.5))
-    q = ds.zeta_quantile.sel(uq_method="pce")
-    colors = {False: "tab:blue", True: "tab:orange"}
-    for noise in ds.with_noise.values:
-        lab = "prediction band (with 10 % noise)" if noise else "confidence band (model only)"
+    q = direct.zeta_quantile
+    band_colors = {False: "tab:blue", True: "tab:orange"}
+    for noise in sorted(noises, reverse=True):
+        lab = "a measurement (with the noise)" if noise else "the model alone"
         ax.fill_between(gamma, q.sel(with_noise=noise, quantile=0.05),
-                        q.sel(with_noise=noise, quantile=0.95), alpha=0.3,
-                        color=colors[bool(noise)], label=f"PCE 5-95 %: {lab}")
-    mc = ds.zeta_quantile.sel(uq_method="sobol", with_noise=False)
-    ax.plot(gamma, mc.sel(quantile=0.05), "k:", lw=1, label="Monte Carlo 5/95 % (model only)")
-    ax.plot(gamma, mc.sel(quantile=0.95), "k:", lw=1)
-    ax.plot(gamma, ds.zeta_nominal, "k-", lw=1.2, label="nominal inputs")
-    ax.plot(gamma, ds.zeta_steady_nominal, "k--", lw=1, label="steady line (nominal)")
+                        q.sel(with_noise=noise, quantile=0.95), alpha=0.35,
+                        color=band_colors[noise], label=f"5-95 %: {lab}")
+    ax.plot(gamma, direct.zeta_mean.sel(with_noise=False), "k:", lw=1.2, label="mean")
+    if "zeta_nominal" in ds:
+        ax.plot(gamma, ds.zeta_nominal, "k-", lw=1.2, label="nominal inputs")
+        ax.plot(gamma, ds.zeta_steady_nominal, "k--", lw=1,
+                label=r"steady line $\zeta_s$ (nominal)")
     ax.set_xscale("log")
-    ax.set_ylim(-0.3, 1.2)
-    ax.set_xlabel("speed ratio gamma")
-    ax.set_ylabel("sampling efficiency zeta")
-    ax.legend(fontsize=7)
+    lo = float(np.nanmin(q.values)) if np.isfinite(q.values).any() else 0.0
+    hi = float(np.nanmax(q.values)) if np.isfinite(q.values).any() else 1.0
+    ax.set_ylim(min(-0.05, lo - 0.05), max(1.05, hi + 0.05))
+    ax.set_xlabel(r"speed ratio $\gamma$")
+    ax.set_ylabel(r"sampling efficiency $\zeta$")
+    ax.legend(fontsize=7, loc="upper right")
     paths.append(_save(fig, out_dir / f"zeta_bands{suffix}.png"))
 
+    fig, ax = plt.subplots(figsize=(5.5, 4.2))
+    vst = ds.validity_ST.isel(gamma=0)
+    model_params = [p for p in params if p != "noise"]
+    top = sorted(model_params, key=lambda p: -float(vst.sel(parameter=p)))[:2]
+    if len(top) == 2:
+        jx, jy = params.index(top[0]), params.index(top[1])
+        xs, inside = ds.box_sample.values, ds.box_inside.values.astype(bool)
+        units = ds.parameter_units.values
+        ax.plot(xs[inside, jx], xs[inside, jy], ".", ms=3, color="tab:blue",
+                label=f"inside ({inside.mean():.0%} of draws)")
+        ax.plot(xs[~inside, jx], xs[~inside, jy], "x", ms=3, color="tab:red",
+                label="outside: excluded")
+        ax.set_xlabel(f"{top[0]} [{units[jx]}]")
+        ax.set_ylabel(f"{top[1]} [{units[jy]}]")
+        ax.legend(fontsize=8, loc="best")
+    ax.set_title("the model's domain in the prior box", fontsize=10)
+    paths.append(_save(fig, out_dir / f"domain_map{suffix}.png"))
+
     fig, ax = plt.subplots(figsize=(5.5, 3.8))
-    for noise in ds.with_noise.values:
+    for noise in noises:
         ax.semilogy(gamma, ds.pce_loo_error.sel(with_noise=noise), "o-",
                     label="with noise" if noise else "model only")
     ax.axhline(float(ds.attrs.get("max_loo_error", 0.01)), color="k", ls="--", lw=1,
                label="flag threshold")
     ax.set_xscale("log")
-    ax.set_xlabel("speed ratio gamma")
+    ax.set_xlabel(r"speed ratio $\gamma$")
     ax.set_ylabel("relative LOO error of the PCE")
     ax.legend(fontsize=8)
     paths.append(_save(fig, out_dir / f"pce_loo_error{suffix}.png"))

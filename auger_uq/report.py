@@ -40,119 +40,188 @@ def _bands(gamma: np.ndarray) -> list[tuple[str, np.ndarray]]:
             if np.any((gamma >= lo) & (gamma < hi))]
 
 
+def ranking_text(names: list[str], value: np.ndarray, half: np.ndarray) -> str:
+    """Inputs in decreasing order, ``>`` between resolved neighbours, ``~`` for ties.
+
+    Two neighbours are a tie when their intervals overlap
+    (``|a - b| <= half_a + half_b``).
+    """
+    order = sorted(range(len(names)), key=lambda i: -float(value[i]))
+    text = names[order[0]]
+    for prev, cur in zip(order[:-1], order[1:], strict=True):
+        tie = abs(float(value[prev]) - float(value[cur])) <= float(half[prev] + half[cur])
+        text += (" ~ " if tie else " > ") + names[cur]
+    return text
+
+
+def _pm(v: float, h: float, nd: int = 3) -> str:
+    return f"{_f(v, nd)} ± {_f(h, nd)}"
+
+
 def summarize_uq(ds: xr.Dataset) -> dict[str, Any]:
-    """Ranking per gamma band, noise share, band widths, PCE quality, domain counts."""
+    """The numbers of a UQ dataset a reader needs (all read from the dataset).
+
+    Per gamma: the Shapley ranking of the model inputs (with ties), every
+    index with its half-width, the interaction share, the noise's share, the
+    90 % band widths; plus the domain, the cross-check and the cost.
+    """
     gamma = ds.gamma.values
-    out: dict[str, Any] = {"gamma": gamma.tolist()}
-    st = ds.ST.sel(uq_method="sobol")
     params = [str(p) for p in ds.parameter.values]
-    ranking = {}
-    for name, sel in _bands(gamma):
-        mean_st = st.sel(with_noise=False).isel(gamma=np.flatnonzero(sel)).mean("gamma")
-        model_params = [p for p in params if p != "noise"]
-        order = sorted(model_params, key=lambda p: -float(mean_st.sel(parameter=p)))
-        ranking[name] = [(p, round(float(mean_st.sel(parameter=p)), 3)) for p in order]
-    out["ranking_model_only"] = ranking
-    if True in ds.with_noise.values and "noise" in params:
-        noisy = st.sel(with_noise=True, parameter="noise")
-        out["noise_ST_by_gamma"] = [round(float(v), 3) for v in noisy.values]
-    q = ds.zeta_quantile.sel(uq_method="pce")
-    widths = {}
+    model_params = [p for p in params if p != "noise"]
+    direct = ds.sel(uq_method="sobol")
+    out: dict[str, Any] = {"gamma": [float(g) for g in gamma], "target": ds.attrs.get("target"),
+                           "interval": ds.attrs.get("interval")}
     for noise in ds.with_noise.values:
-        w = (q.sel(with_noise=noise, quantile=0.95) - q.sel(with_noise=noise, quantile=0.05))
-        widths["prediction" if noise else "confidence"] = [round(float(v), 4) for v in w.values]
-    out["band_width_90"] = widths
-    out["zeta_mean_mc"] = [round(float(v), 4) for v in
-                           ds.zeta_mean.sel(uq_method="sobol", with_noise=False).values]
+        sub = direct.sel(with_noise=noise)
+        key = "with_noise" if noise else "model_only"
+        names = params if noise else model_params
+        out[key] = {
+            "ranking": [ranking_text(names, sub.shapley.sel(parameter=names).values[j],
+                                     sub.shapley_conf.sel(parameter=names).values[j])
+                        for j in range(gamma.size)],
+            **{f"{idx}{suffix}": {p: [round(float(v), 4) for v in
+                                      sub[f"{idx}{suffix}"].sel(parameter=p).values]
+                                  for p in names}
+               for idx in ("shapley", "S1", "ST") for suffix in ("", "_conf")},
+            "interaction_share": [round(1.0 - float(v), 4) for v in
+                                  sub.S1.sel(parameter=names).sum("parameter").values],
+        }
+    if True in ds.with_noise.values and "noise" in params:
+        out["noise_shapley_by_gamma"] = out["with_noise"]["shapley"]["noise"]
+    q = direct.zeta_quantile
+    out["band_width_90"] = {("prediction" if noise else "confidence"): [
+        round(float(v), 4) for v in (q.sel(with_noise=noise, quantile=0.95)
+                                     - q.sel(with_noise=noise, quantile=0.05)).values]
+        for noise in ds.with_noise.values}
+    out["zeta_mean"] = [round(float(v), 4) for v in
+                        direct.zeta_mean.sel(with_noise=False).values]
     out["pce_loo_error"] = [float(f"{v:.3g}") for v in
                             ds.pce_loo_error.sel(with_noise=False).values]
     out["pce_degree"] = [int(v) for v in ds.pce_degree.sel(with_noise=False).values]
-    dis = ds.methods_disagree.sel(with_noise=False).any("parameter").values
+    dis = ds.methods_disagree.any(("with_noise", "parameter")).values
     out["methods_disagree_gamma"] = [float(g) for g, d in zip(gamma, dis, strict=True) if d]
-    out["st_conf_max_sobol"] = float(ds.ST_conf.sel(uq_method="sobol").max())
-    out["st_conf_max_by_gamma"] = [round(float(v), 4) for v in ds.ST_conf.sel(
-        uq_method="sobol").max(("with_noise", "parameter")).values]
-    if "sobol_n_base" in ds:
-        out["sobol_n_base"] = [int(v) for v in ds.sobol_n_base.values]
-    target = json.loads(ds.attrs.get("sobol_settings", "{}")).get("target_st_conf")
-    if target is not None:
-        out["target_st_conf"] = float(target)
+    loo_bad = ~(ds.pce_loo_error.values <= float(ds.attrs["max_loo_error"])).all(axis=0)
+    out["pce_flagged_gamma"] = [float(g) for g, b in zip(gamma, loo_bad, strict=True) if b]
+    out["methods_disagree_unflagged_gamma"] = [g for g in out["methods_disagree_gamma"]
+                                               if g not in out["pce_flagged_gamma"]]
+    out["control_variate"] = [bool(v) for v in ds.control_variate.values]
+    half = xr.concat([direct.S1_conf, direct.ST_conf, direct.shapley_conf], "index")
+    out["half_width_max"] = float(half.max())
+    out["half_width_max_by_gamma"] = [round(float(v), 4) for v in
+                                      half.max(("index", "with_noise", "parameter")).values]
+    out["replicates"] = [int(v) for v in ds.sobol_replicates.values]
+    out["n_base"] = json.loads(ds.attrs.get("index_settings", "{}")).get("n_base")
+    out["target_half_width"] = json.loads(ds.attrs.get("index_settings", "{}")).get(
+        "target_half_width")
     out["n_evaluations"] = {str(m): int(v) for m, v in zip(ds.uq_method.values,
                                                            ds.n_evaluations.values, strict=True)}
     out["n_solves"] = {str(m): int(v) for m, v in zip(ds.uq_method.values,
                                                       ds.n_solves.values, strict=True)}
-    out["n_failed_max"] = {str(m): int(ds.n_failed.sel(uq_method=m).max())
-                           for m in ds.uq_method.values}
-    out["valid_fraction_min"] = float(ds.valid_fraction.min())
-    out["domain_treatment"] = ds.attrs.get("domain_treatment", "")
-    loo_bad = ds.pce_loo_error.sel(with_noise=False).values > float(ds.attrs["max_loo_error"])
-    out["pce_flagged_gamma"] = [float(g) for g, b in zip(gamma, loo_bad, strict=True) if b]
+    out["n_failed"] = {str(m): int(ds.n_failed.sel(uq_method=m).sum())
+                       for m in ds.uq_method.values}
+    out["excluded_fraction"] = round(float(ds.excluded_fraction[0]), 4)
+    out["excluded_fraction_conf"] = round(float(ds.excluded_fraction_conf[0]), 4)
+    out["validity_ST"] = {p: round(float(ds.validity_ST.sel(parameter=p)[0]), 3)
+                          for p in params}
     return out
 
 
-def _saltelli_size_line(config: StudyConfig, s: dict[str, Any]) -> str:
-    """The Saltelli sample size(s) of a UQ study, in words."""
-    sizes = s.get("sobol_n_base") or [config.sobol.n_base] * len(s["gamma"])
-    reuse = (f"{s['n_solves']['sobol']} model solves after reusing rows that differ only in "
-             "the noise")
-    if s.get("target_st_conf") is None:
-        return f"Saltelli N = {sizes[0]} ({s['n_evaluations']['sobol']} design rows, {reuse})"
-    per = ", ".join(f"{g:g}: 2^{int(np.log2(n))}" for g, n in zip(s["gamma"], sizes,
-                                                                   strict=True))
-    return (f"Saltelli N per gamma, grown from {config.sobol.n_base} until every ST_conf < "
-            f"{s.get('target_st_conf')} (cap {config.sobol.n_base_max}): {per} ({reuse})")
+_FIGURE_CAPTIONS = {
+    "shapley_stacked": "Shapley effects of zeta (model only, left) and of zeta_obs (with the "
+                       "noise, right) against gamma, stacked: they sum to 1.",
+    "indices": "Full first-order S1, independent total ST and Shapley effects against gamma, "
+               "direct estimator (lines, 95 % bands) and PCE surrogate (dotted; flagged "
+               "gammas not drawn).",
+    "zeta_bands": "zeta(gamma): 5-95 % band of the model alone and of a measurement (with the "
+                  "noise), the mean, the nominal curve and the steady line.",
+    "domain_map": "Box draws inside (dots) and outside (crosses) the model's domain in the two "
+                  "inputs that drive leaving it most.",
+    "pce_loo_error": "Leave-one-out error of the PCE per gamma against the flag threshold.",
+}
+
+
+def figure_lines(figures: list[str]) -> list[str]:
+    """One line per figure with its caption (the caption is keyed by the file's stem)."""
+    out = []
+    for path in figures:
+        stem = Path(path).stem
+        key = next((k for k in _FIGURE_CAPTIONS if stem.startswith(k)), None)
+        out.append(f"- `{Path(path).name}`: {_FIGURE_CAPTIONS.get(key, stem)}")
+    return out
 
 
 def uq_report(config: StudyConfig, ds: xr.Dataset, s: dict[str, Any],
               soil: str | None = None) -> str:
-    """Markdown report of a UQ study (of one soil)."""
+    """Markdown report of a UQ study (of one soil), from its dataset and summary."""
     gamma = ds.gamma.values
     params = [str(p) for p in ds.parameter.values]
+    model_params = [p for p in params if p != "noise"]
+    reps = s["replicates"]
     lines = [f"# {config.title}", "",
              f"Study `{config.name}` (kind `uq`), soil {soil or config.model.soil}, friction "
              f"{config.model.friction}, g = {config.model.gravity} m/s^2, "
-             f"{config.model.rpm:g} rpm, H = {config.model.depth} m, seed {config.seed}.",
-             _saltelli_size_line(config, s)
-             + f"; PCE {config.pce.method} ({s['n_evaluations']['pce']} rows).",
-             "", "## Domain", "",
-             f"Treatment: `{s['domain_treatment']}`. Smallest valid fraction over gamma: "
-             f"{_f(s['valid_fraction_min'])}; most failed rows at one gamma: "
-             f"{s['n_failed_max']}.", "",
-             "## Total Sobol' indices of zeta (Saltelli, model only)", "",
-             "| gamma | " + " | ".join(params) + " |",
-             "|---|" + "---|" * len(params)]
-    st = ds.ST.sel(uq_method="sobol", with_noise=False)
-    stc = ds.ST_conf.sel(uq_method="sobol", with_noise=False)
+             f"{config.model.rpm:g} rpm, H = {config.model.depth} m, seed {config.seed}.", "",
+             f"Every number is an estimate over {s['target']}. Intervals: {s['interval']}.",
+             "", "## The model's domain", "",
+             f"Prior mass of the box outside the domain: {_pm(s['excluded_fraction'], s['excluded_fraction_conf'])}"  # noqa: E501
+             " (no steady root, or a rising steady line: zeta > 1). Those inputs are excluded: "
+             "the prior is conditioned on the domain (docs/model.md).",
+             "Which inputs push a sample out (total index of the domain indicator over the "
+             "box): " + ", ".join(f"{p} {v:.2f}" for p, v in sorted(
+                 s["validity_ST"].items(), key=lambda kv: -kv[1]) if p != "noise") + ".",
+             f"Failed solves inside the domain: {s['n_failed']['sobol']} design rows dropped "
+             f"(direct), {s['n_failed']['pce']} (PCE design).", ""]
+    lines += ["## What drives zeta (Shapley effects, model only)", "",
+              "Ranking per gamma (`~`: the intervals overlap, a tie). The interaction share "
+              "1 - sum S1 is negative where dependence makes the full first-order indices "
+              "overlap.", "",
+              "| gamma | ranking | " + " | ".join(model_params) + " | 1 - sum S1 |",
+              "|---|---|" + "---|" * len(model_params) + "---|"]
+    mo = s["model_only"]
     for j, g in enumerate(gamma):
-        cells = [f"{_f(float(st[j, k]), 2)} ± {_f(float(stc[j, k]), 2)}"
-                 for k in range(len(params))]
-        lines.append(f"| {g:g} | " + " | ".join(cells) + " |")
-    lines += ["", "Ranking by mean ST per gamma band (model only): " + "; ".join(
-        f"{band}: " + " > ".join(f"{p} ({v})" for p, v in r)
-        for band, r in s["ranking_model_only"].items()), ""]
-    if "noise_ST_by_gamma" in s:
-        lines += ["## Share of the measurement noise", "",
-                  "ST of the noise in zeta_obs per gamma: " + ", ".join(
-                      f"{g:g}: {v}" for g, v in zip(gamma, s["noise_ST_by_gamma"],
-                                                    strict=True)), ""]
-    lines += ["## Bands on zeta(gamma) (PCE, 5-95 %)", "",
-              "| gamma | mean (MC) | confidence width | prediction width | PCE degree | LOO |",
-              "|---|---|---|---|---|---|"]
+        cells = [_pm(mo["shapley"][p][j], mo["shapley_conf"][p][j], 2) for p in model_params]
+        lines.append(f"| {g:.3g} | {mo['ranking'][j]} | " + " | ".join(cells)
+                     + f" | {_f(mo['interaction_share'][j], 2)} |")
+    lines += ["", "## Full first-order and independent total indices (model only)", "",
+              "| gamma | " + " | ".join(f"S1 {p}" for p in model_params) + " | "
+              + " | ".join(f"ST {p}" for p in model_params) + " |",
+              "|---|" + "---|" * (2 * len(model_params))]
+    for j, g in enumerate(gamma):
+        cells = [_pm(mo[i][p][j], mo[f"{i}_conf"][p][j], 2) for i in ("S1", "ST")
+                 for p in model_params]
+        lines.append(f"| {g:.3g} | " + " | ".join(cells) + " |")
+    if "with_noise" in s:
+        wn = s["with_noise"]
+        lines += ["", "## A measurement: zeta_obs with the 10 % noise", "",
+                  "| gamma | ranking | Shapley of the noise |", "|---|---|---|"]
+        for j, g in enumerate(gamma):
+            lines.append(f"| {g:.3g} | {wn['ranking'][j]} | "
+                         f"{_pm(wn['shapley']['noise'][j], wn['shapley_conf']['noise'][j], 2)} |")
     pred = s["band_width_90"].get("prediction", [float("nan")] * len(gamma))
+    lines += ["", "## Bands on zeta(gamma) (5-95 %, direct sample of the target)", "",
+              "| gamma | mean | model-only width | with-noise width | PCE degree | PCE LOO |",
+              "|---|---|---|---|---|---|"]
     for j, g in enumerate(gamma):
-        lines.append(f"| {g:g} | {_f(s['zeta_mean_mc'][j])} | "
+        lines.append(f"| {g:.3g} | {_f(s['zeta_mean'][j])} | "
                      f"{_f(s['band_width_90']['confidence'][j])} | {_f(pred[j])} | "
                      f"{s['pce_degree'][j]} | {_g(s['pce_loo_error'][j])} |")
-    lines += ["", "## Cross-check", "",
-              "Gammas where Saltelli and PCE ST differ beyond their uncertainty: "
-              + (", ".join(f"{g:g}" for g in s["methods_disagree_gamma"]) or "none") + ".",
-              "Gammas where the PCE's LOO error exceeds the flag threshold (trust the Monte "
-              "Carlo indices there): "
-              + (", ".join(f"{g:g}" for g in s["pce_flagged_gamma"]) or "none") + ".",
-              f"Largest Saltelli ST_conf: {_f(s['st_conf_max_sobol'])}; per gamma: "
-              + ", ".join(f"{g:g}: {_f(v)}" for g, v in zip(gamma, s["st_conf_max_by_gamma"],
-                                                            strict=True)) + ".", "",
-              "Figures: " + ", ".join(f"`{Path(p).name}`" for p in s.get("figures", [])), ""]
+    unflagged_bad = s["methods_disagree_unflagged_gamma"]
+    lines += ["", "## Direct against surrogate", "",
+              "Gammas where the PCE's LOO error is above the threshold (its indices are not "
+              "results there; the direct estimator then runs without the control variate): "
+              + (", ".join(f"{g:.3g}" for g in s["pce_flagged_gamma"]) or "none") + ".",
+              "Gammas where direct and surrogate indices differ beyond their joint interval "
+              "+ 0.01 at an unflagged gamma: "
+              + (", ".join(f"{g:.3g}" for g in unflagged_bad) or "none") + ".",
+              "", "## Cost", "",
+              f"{s['n_base']} base samples per replicate; replicates per gamma: "
+              + ", ".join(f"{g:.3g}: {r}" for g, r in zip(gamma, reps, strict=True))
+              + (f" (grown until every half-width <= {s['target_half_width']})"
+                 if s.get("target_half_width") else "")
+              + f"; {s['n_solves']['sobol']} model solves (direct), "
+              f"{s['n_solves']['pce']} (PCE design). Largest half-width: "
+              f"{_f(s['half_width_max'])}.", "",
+              "## Figures", "", *figure_lines(s.get("figures", [])), ""]
     return "\n".join(lines)
 
 
@@ -335,35 +404,27 @@ def _findings(s: dict[str, Any]) -> list[str]:
             out.append(f"- **Soil-{soil}**")
             out += ["  " + line for line in _findings({**part, "kind": "uq"})]
     elif kind == "uq":
-        conf = s.get("st_conf_max_sobol")
-        sizes = s.get("sobol_n_base")
-        grown = (f"; Saltelli N {min(sizes)} to {max(sizes)} by gamma, grown until ST_conf < "
-                 f"{s['target_st_conf']}" if sizes and "target_st_conf" in s else "")
-        out.append("- what drives zeta (Saltelli ST without noise, mean over each gamma band"
-                   + (f"; largest ST_conf {conf:.3f}" if conf is not None else "")
-                   + grown + "):")
-        if conf is not None and conf > UNRESOLVED_CONF:
-            out.append(f"  - (ST_conf above {UNRESOLVED_CONF} somewhere: the ranking is not "
-                       "resolved at this sample size where the indices are close)")
-        bands = sorted(s["ranking_model_only"].items(), key=lambda kv: _band_order(kv[0]))
-        for band, r in bands:
-            out.append(f"  - {band}: " + " > ".join(f"{p} (ST {v})" for p, v in r))
-        if "noise_ST_by_gamma" in s:
-            ns = s["noise_ST_by_gamma"]
-            out.append(f"- share of variance of zeta_obs carried by the 10 % noise (ST): "
-                       f"{min(ns):.2f} to {max(ns):.2f} over gamma {s['gamma'][0]:g}-"
-                       f"{s['gamma'][-1]:g}")
+        gamma = s["gamma"]
+        pick = sorted({0, len(gamma) // 2, len(gamma) - 1})
+        out.append(f"- target: {s['target']}; excluded prior mass "
+                   f"{s['excluded_fraction']:.3f} ± {s['excluded_fraction_conf']:.3f}")
+        out.append(f"- what drives zeta (Shapley effects, model only; largest half-width of "
+                   f"any index {s['half_width_max']:.3f}):")
+        for j in pick:
+            out.append(f"  - gamma {gamma[j]:.3g}: {s['model_only']['ranking'][j]}")
+        if "noise_shapley_by_gamma" in s:
+            ns = s["noise_shapley_by_gamma"]
+            out.append(f"- share of the variance of a measurement carried by the 10 % noise "
+                       f"(Shapley): {min(ns):.2f} to {max(ns):.2f} over gamma {gamma[0]:g}-"
+                       f"{gamma[-1]:g}")
         w = s["band_width_90"]
-        pick = sorted({0, len(s["gamma"]) // 2, len(s["gamma"]) - 1})
-        out.append("- 90 % band widths (confidence / prediction): " + "; ".join(
-            f"gamma {s['gamma'][j]:g}: {w['confidence'][j]:.3f} / "
-            f"{w.get('prediction', [float('nan')] * len(s['gamma']))[j]:.3f}" for j in pick))
-        flagged = ", ".join(f"{g:g}" for g in s["pce_flagged_gamma"]) or "none"
-        disagree = ", ".join(f"{g:g}" for g in s["methods_disagree_gamma"]) or "none"
-        out.append(f"- PCE flagged (LOO above threshold) at gamma: {flagged}; methods "
-                   f"disagree at: {disagree}")
-        out.append(f"- smallest valid fraction {s['valid_fraction_min']:.3f} "
-                   f"(treatment {s['domain_treatment']})")
+        out.append("- 90 % band widths (model only / with noise): " + "; ".join(
+            f"gamma {gamma[j]:.3g}: {w['confidence'][j]:.3f} / "
+            f"{w.get('prediction', [float('nan')] * len(gamma))[j]:.3f}" for j in pick))
+        flagged = ", ".join(f"{g:.3g}" for g in s["pce_flagged_gamma"]) or "none"
+        disagree = ", ".join(f"{g:.3g}" for g in s["methods_disagree_unflagged_gamma"]) or "none"
+        out.append(f"- PCE flagged (LOO above threshold) at gamma: {flagged}; direct and "
+                   f"surrogate disagree at an unflagged gamma: {disagree}")
     elif kind == "sweep":
         out.append("- spread over 80/120/160 rpm at equal gamma: " + ", ".join(
             f"{k} {v:.4f}" for k, v in s["rpm_spread_max"].items()))
@@ -386,10 +447,6 @@ def _findings(s: dict[str, Any]) -> list[str]:
     elif kind == "tradeoffs":
         out += _tradeoff_findings(s)
     return out
-
-
-UNRESOLVED_CONF = 0.05
-"""Largest ST_conf above which the results README warns that a ranking is not resolved."""
 
 
 def _band_order(name: str) -> int:

@@ -86,6 +86,8 @@ from .distributions import UncertainInput, from_unit_hypercube, to_salib_problem
 __all__ = [
     "GaussianPrior",
     "IndexEstimates",
+    "pooled_ratio",
+    "z_half_width",
     "TruncatedPrior",
     "replicate_estimates",
     "salib_indices",
@@ -215,7 +217,8 @@ class TruncatedPrior:
             kept += int(ok.sum())
             drawn += m
         else:
-            raise RuntimeError("TruncatedPrior.sample: the domain holds (almost) no mass of the box")
+            raise RuntimeError(
+                "TruncatedPrior.sample: the domain holds (almost) no mass of the box")
         x = np.concatenate(parts)
         # Count the draws up to the n-th accepted one, so n / n_drawn is unbiased-ish.
         extra = x.shape[0] - n
@@ -284,23 +287,34 @@ def shapley_weights(d: int) -> NDArray[np.float64]:
 
 @dataclass(frozen=True)
 class IndexEstimates:
-    """Indices per output and input; leading axis the output.
+    """Indices of one replicate per output and input; leading axis the output.
+
+    Every index is ``numerator / variance``, both means over the replicate's
+    blocks; replicates are pooled as ratios of sums (:func:`pooled_ratio`).
 
     Attributes
     ----------
     S1, ST, shapley : ndarray, shape (output, d)
         Full first-order, independent total, Shapley [-].
     variance : ndarray, shape (output,)
-        Output variance [output units^2].
+        Output variance ``c(all)`` [output units^2].
+    numerator : ndarray, shape (3, output, d)
+        Numerators of S1, ST, shapley [output units^2].
+    n_blocks : int
+        Blocks the means are over.
     """
 
     S1: NDArray[np.float64]
     ST: NDArray[np.float64]
     shapley: NDArray[np.float64]
     variance: NDArray[np.float64]
+    numerator: NDArray[np.float64]
+    n_blocks: int
 
 
-def subset_indices(y: NDArray[np.float64], d: int) -> IndexEstimates:
+def subset_indices(
+    y: NDArray[np.float64], d: int, centre: NDArray[np.float64] | float | None = None
+) -> IndexEstimates:
     """Indices of one replicate from the outputs of :func:`subset_design`.
 
     Parameters
@@ -309,6 +323,11 @@ def subset_indices(y: NDArray[np.float64], d: int) -> IndexEstimates:
         Outputs in the design's row order.
     d : int
         Number of inputs.
+    centre : float or ndarray, shape (output,), optional
+        Constant subtracted from ``Y_A`` in the first-order numerator
+        ``E[(Y_A - centre)(Y'' - Y_B)]`` (any constant keeps it unbiased; one
+        from an independent sample keeps it exactly unbiased). Default: the
+        replicate's own mean of ``Y_A`` (bias O(1/n)).
 
     Returns
     -------
@@ -322,17 +341,63 @@ def subset_indices(y: NDArray[np.float64], d: int) -> IndexEstimates:
     # c(J) for every redrawn set J: rows kept = full ^ J.
     cost = 0.5 * np.mean((ya[:, None, :] - blocks[:, full ^ np.arange(1 << d)]) ** 2, axis=0)
     variance = cost[full]  # c(all) = E[(Y_A - Y_B)^2] / 2
+    c0 = ya.mean(axis=0) if centre is None else np.broadcast_to(np.asarray(centre, float),
+                                                                (y.shape[1],))
+    ya_c = ya - c0
+    yb = blocks[:, 0]
+    s1 = np.stack([np.mean(ya_c * (blocks[:, 1 << i] - yb), axis=0) for i in range(d)])
+    st = np.stack([cost[1 << i] for i in range(d)])
+    gain = np.stack([cost[np.arange(1 << d) | (1 << i)] - cost for i in range(d)])
+    sh = np.einsum("im,imo->io", shapley_weights(d), gain)
+    num = np.stack([s1.T, st.T, sh.T])  # (3, output, d)
     with np.errstate(invalid="ignore", divide="ignore"):
-        scale = np.where(variance > 0.0, 1.0 / variance, np.nan)
-        ya_c = ya - ya.mean(axis=0)
-        yb = blocks[:, 0]
-        s1 = np.stack([np.mean(ya_c * (blocks[:, 1 << i] - yb), axis=0) for i in range(d)])
-        st = np.stack([cost[1 << i] for i in range(d)])
-        w = shapley_weights(d)
-        gain = np.stack([cost[np.arange(1 << d) | (1 << i)] - cost for i in range(d)])
-        sh = np.einsum("im,imo->io", w, gain)
-    return IndexEstimates(S1=(s1 * scale).T, ST=(st * scale).T, shapley=(sh * scale).T,
-                          variance=variance)
+        scale = np.where(variance > 0.0, 1.0 / variance, np.nan)[:, None]
+    return IndexEstimates(S1=num[0] * scale, ST=num[1] * scale, shapley=num[2] * scale,
+                          variance=variance, numerator=num, n_blocks=int(blocks.shape[0]))
+
+
+def pooled_ratio(
+    numerator: NDArray[np.float64], denominator: NDArray[np.float64],
+    n_blocks: NDArray[np.float64],
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Pooled ratio over replicates and its linearised per-replicate terms.
+
+    ``theta = sum_r n_r num_r / sum_r n_r den_r`` (a ratio of sums: its bias
+    is O(1/total blocks), not O(1/blocks per replicate)); ``z_r = n_r (num_r -
+    theta den_r) / sum n_r den_r`` are the replicates' terms of the delta
+    method, so ``Var(theta) ~ R / (R - 1) sum_r z_r^2`` (Cochran 1977,
+    "Sampling Techniques", eq. 6.13, replicates as clusters).
+
+    Parameters
+    ----------
+    numerator, denominator : ndarray, shape (R, ...)
+        Per-replicate means (denominator broadcastable to numerator).
+    n_blocks : ndarray, shape (R,) or broadcastable to ``numerator``
+        Blocks behind each replicate's means.
+
+    Returns
+    -------
+    theta : ndarray, shape (...)
+    z : ndarray, shape (R, ...)
+    """
+    num = np.asarray(numerator, float)
+    den = np.broadcast_to(np.asarray(denominator, float), num.shape)
+    n = np.asarray(n_blocks, float)
+    n = n.reshape(-1, *([1] * (num.ndim - 1))) if n.ndim == 1 else n
+    with np.errstate(invalid="ignore", divide="ignore"):
+        total = (n * den).sum(axis=0)
+        theta = (n * num).sum(axis=0) / total
+        z = n * (num - theta * den) / total
+    return theta, z
+
+
+def z_half_width(z: NDArray[np.float64], conf_level: float = 0.95) -> NDArray[np.float64]:
+    """Student-t half-width from the linearised terms of :func:`pooled_ratio` (R - 1 dof)."""
+    r = z.shape[0]
+    if r < 2:
+        raise ValueError(f"replicates: need at least 2, got {r}")
+    se = np.sqrt(r / (r - 1.0) * np.sum((z - z.mean(axis=0)) ** 2, axis=0))
+    return stats.t.ppf(0.5 + conf_level / 2.0, r - 1) * se
 
 
 def salib_indices(
@@ -405,8 +470,11 @@ def replicate_estimates(
     replicates: int,
     rng: np.random.Generator,
     conf_level: float = 0.95,
+    centre: float | None = None,
 ) -> dict[str, tuple[NDArray[np.float64], NDArray[np.float64]]]:
     """All indices of a vectorised model with their replicate intervals (small problems).
+
+    Replicates are pooled as ratios of sums (:func:`pooled_ratio`).
 
     Parameters
     ----------
@@ -419,19 +487,27 @@ def replicate_estimates(
         Independent replicates (>= 2).
     rng : numpy.random.Generator
     conf_level : float
+    centre : float, optional
+        See :func:`subset_indices`; default: a pilot mean from an independent draw.
 
     Returns
     -------
     dict
-        ``{"S1": (mean, half), "ST": ..., "shapley": ...}``, each (output, d).
+        ``{"S1": (estimate, half_width), "ST": ..., "shapley": ...}``, each (output, d).
     """
     d = prior.dim
+    if centre is None:
+        pilot, _ = prior.sample(max(256, n), rng)
+        centre = np.mean(np.asarray(model(pilot), dtype=float), axis=0)
     reps = []
     for r_rng in rng.spawn(replicates):
         x = subset_design(prior, n, r_rng)
-        reps.append(subset_indices(np.asarray(model(x), dtype=float), d))
-    return {name: t_interval(np.stack([getattr(e, name) for e in reps]), conf_level)
-            for name in ("S1", "ST", "shapley")}
+        reps.append(subset_indices(np.asarray(model(x), dtype=float), d, centre))
+    num = np.stack([e.numerator for e in reps])  # (R, 3, output, d)
+    den = np.stack([e.variance for e in reps])[:, None, :, None]
+    theta, z = pooled_ratio(num, den, np.array([e.n_blocks for e in reps]))
+    half = z_half_width(z, conf_level)
+    return {name: (theta[i], half[i]) for i, name in enumerate(("S1", "ST", "shapley"))}
 
 
 @dataclass(frozen=True)

@@ -35,10 +35,12 @@ from ..status import Status, flag_attrs
 from .dataset import build_dataset
 from .dependent import (
     TruncatedPrior,
+    pooled_ratio,
     salib_indices,
     subset_design,
     subset_indices,
     t_interval,
+    z_half_width,
 )
 from .diagnostics import UNRELIABLE_RULE, flag_unreliable, methods_disagree
 from .distributions import UncertainInput, check_inputs
@@ -183,30 +185,47 @@ class _Replicates:
 
 def _indices_of_replicate(
     y: NDArray[np.float64], ok: NDArray[np.bool_], d: int, inputs: Sequence[UncertainInput],
-    independent: bool,
-) -> tuple[NDArray[np.float64], int]:
-    """(3, d) indices (S1, ST, Shapley) of one output of one replicate; and blocks dropped.
+    independent: bool, centre: float,
+) -> tuple[NDArray[np.float64], float, int, int]:
+    """Numerators (3, d), denominator and blocks of one output of one replicate; dropped.
 
     Blocks with an invalid row are dropped (recorded: inside the analytic
-    domain a failed solve is rare, see ``n_failed``).
+    domain a failed solve is rare, see ``n_failed``). With independent inputs
+    S1 and ST are SALib's ratios (numerator = ratio, denominator 1, weight 1).
     """
     blocks = y.reshape(-1, 1 << d)
     good = ok.reshape(-1, 1 << d).all(axis=1)
+    lost = int((~good).sum())
     if good.sum() < 2:
-        return np.full((3, d), np.nan), int((~good).sum())
+        return np.full((3, d), np.nan), np.nan, 0, lost
     yb = blocks[good].reshape(-1)
-    est = subset_indices(yb, d)
-    s1, st = est.S1[0], est.ST[0]
-    if independent:
-        s1, st = (a[0] for a in salib_indices(yb, inputs, d))
-    return np.stack([s1, st, est.shapley[0]]), int((~good).sum())
+    est = subset_indices(yb, d, centre)
+    if not independent:
+        return est.numerator[:, 0], float(est.variance[0]), est.n_blocks, lost
+    s1, st = (a[0] for a in salib_indices(yb, inputs, d))
+    return np.stack([s1, st, est.shapley[0]]), 1.0, 1, lost
+
+
+@dataclass
+class _Parts:
+    """Per-replicate numerators (R, 3, with_noise, d), denominators and blocks (R, 1, w, 1)."""
+
+    num: NDArray[np.float64]
+    den: NDArray[np.float64]
+    n: NDArray[np.float64]
+    dropped: int
+
+    def pooled(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Estimate (3, with_noise, d) and the linearised terms (R, 3, with_noise, d)."""
+        return pooled_ratio(self.num, self.den, self.n)
 
 
 def _per_replicate(
     reps: _Replicates, g: int, n_rep: int, d: int, inputs: Sequence[UncertainInput],
-    noise_col: int | None, independent: bool, values: _Replicates | None = None,
-) -> tuple[NDArray[np.float64], int]:
-    """Indices (R, 3, with_noise, d) of each replicate at gamma ``g``; blocks dropped.
+    noise_col: int | None, independent: bool, centre: float,
+    values: _Replicates | None = None,
+) -> _Parts:
+    """The parts of every index of each replicate at gamma ``g``.
 
     ``values`` (same designs) replaces the outputs of ``reps`` while the
     validity still comes from ``reps`` (the surrogate on the direct design).
@@ -218,23 +237,26 @@ def _per_replicate(
     n_w = 1 if noise_col is None else 2
     k = d if noise_col is None else d - 1
     model_inputs = [inp for j, inp in enumerate(inputs) if j != noise_col]
-    out = np.full((n_rep, 3, n_w, d), np.nan)
-    dropped = 0
+    parts = _Parts(np.full((n_rep, 3, n_w, d), np.nan), np.ones((n_rep, 1, n_w, 1)),
+                   np.zeros((n_rep, 1, n_w, 1)), 0)
     for r in range(n_rep):
         z = src.zeta[r][:, g]
-        ok = (reps.status[r][:, g] == 0) & np.isfinite(reps.zeta[r][:, g])
+        ok = (reps.status[r][:, g] == 0) & np.isfinite(reps.zeta[r][:, g]) & np.isfinite(z)
         if noise_col is None:
-            out[r, :, 0], lost = _indices_of_replicate(z, ok, d, inputs, independent)
-            dropped += lost
+            num, den, nb, lost = _indices_of_replicate(z, ok, d, inputs, independent, centre)
+            parts.num[r, :, 0], parts.den[r, 0, 0], parts.n[r, 0, 0] = num, den, nb
+            parts.dropped += lost
             continue
         keep = (np.arange(z.size) % (1 << d)) >= (1 << k)  # masks with the noise bit
-        res, lost = _indices_of_replicate(z[keep], ok[keep], k, model_inputs, independent)
-        out[r, :, 0, :k] = res
-        out[r, :, 0, noise_col] = 0.0
-        out[r, :, 1], lost_obs = _indices_of_replicate(src.zeta_obs[r][:, g], ok, d, inputs,
-                                                       independent)
-        dropped += max(lost, lost_obs)
-    return out, dropped
+        num, den, nb, lost = _indices_of_replicate(z[keep], ok[keep], k, model_inputs,
+                                                   independent, centre)
+        parts.num[r, :, 0, :k], parts.den[r, 0, 0], parts.n[r, 0, 0] = num, den, nb
+        parts.num[r, :, 0, noise_col] = 0.0
+        num, den, nb, lost_obs = _indices_of_replicate(src.zeta_obs[r][:, g], ok, d, inputs,
+                                                       independent, centre)
+        parts.num[r, :, 1], parts.den[r, 0, 1], parts.n[r, 0, 1] = num, den, nb
+        parts.dropped += max(lost, lost_obs)
+    return parts
 
 
 @dataclass
@@ -252,16 +274,17 @@ def _direct(
     reps: _Replicates, sur_on_reps: _Replicates, n_rep: NDArray[np.int64], d: int,
     inputs: Sequence[UncertainInput], noise_col: int | None, independent: bool,
     big: tuple[NDArray[np.float64], NDArray[np.float64]], use_cv: NDArray[np.bool_],
-    conf_level: float,
+    centre: NDArray[np.float64], conf_level: float,
 ) -> _Direct:
-    """Per gamma: plain replicate means, and the control-variate estimate where ``use_cv``.
+    """Per gamma: the plain pooled estimate, and the control-variate estimate where ``use_cv``.
 
     Control variate (multifidelity Monte Carlo, Qian et al. 2018): with the
     surrogate's index ``theta_big`` from its own large design, ``theta =
-    theta_big + mean_r(theta_r(model) - theta_r(surrogate))`` on the same
-    rows; unbiased for the model's index whatever the surrogate, and as
-    precise as the surrogate is close to the model. Half-width: the two
-    independent parts in quadrature.
+    theta_big + (theta(model) - theta(surrogate))`` on the same rows;
+    unbiased for the model's index whatever the surrogate, and as precise as
+    the surrogate is close to the model. Half-width: the linearised
+    difference over replicates and the surrogate's own half-width in
+    quadrature (independent designs).
     """
     n_w = 1 if noise_col is None else 2
     n_gamma = n_rep.size
@@ -269,17 +292,18 @@ def _direct(
     out = _Direct(np.full(shape, np.nan), np.full(shape, np.nan), np.full(shape, np.nan),
                   np.full(shape, np.nan), np.zeros(n_gamma, dtype=np.int64))
     for g in range(n_gamma):
-        model_r, out.dropped[g] = _per_replicate(reps, g, int(n_rep[g]), d, inputs, noise_col,
-                                                 independent)
-        out.plain[:, :, g], out.plain_half[:, :, g] = t_interval(model_r, conf_level)
+        model_p = _per_replicate(reps, g, int(n_rep[g]), d, inputs, noise_col, independent,
+                                 float(centre[g]))
+        out.dropped[g] = model_p.dropped
+        theta_m, z_m = model_p.pooled()
+        out.plain[:, :, g], out.plain_half[:, :, g] = theta_m, z_half_width(z_m, conf_level)
         if not use_cv[g]:
             out.est[:, :, g], out.half[:, :, g] = out.plain[:, :, g], out.plain_half[:, :, g]
             continue
-        sur_r, _ = _per_replicate(reps, g, int(n_rep[g]), d, inputs, noise_col, independent,
-                                  values=sur_on_reps)
-        delta, delta_half = t_interval(model_r - sur_r, conf_level)
-        out.est[:, :, g] = big[0][:, :, g] + delta
-        out.half[:, :, g] = np.hypot(delta_half, big[1][:, :, g])
+        theta_s, z_s = _per_replicate(reps, g, int(n_rep[g]), d, inputs, noise_col,
+                                      independent, float(centre[g]), values=sur_on_reps).pooled()
+        out.est[:, :, g] = big[0][:, :, g] + theta_m - theta_s
+        out.half[:, :, g] = np.hypot(z_half_width(z_m - z_s, conf_level), big[1][:, :, g])
     return out
 
 
@@ -431,43 +455,47 @@ def _surrogate_estimates(
     surrogate: _Surrogate, prior: TruncatedPrior, indices: IndexSettings,
     target: float | None, n_gamma: int, d: int, inputs: Sequence[UncertainInput],
     noise: NoiseModel | None, noise_col: int | None, independent: bool,
-    rng: np.random.Generator,
+    centre: NDArray[np.float64], rng: np.random.Generator,
 ) -> tuple[NDArray, NDArray, NDArray, tuple[NDArray, NDArray, NDArray]]:
     """Indices and moments of the surrogate on its own replicates, streamed.
 
     Replicates are added (up to :data:`MAX_SURROGATE_REPLICATES`) until every
-    half-width is at most ``target``; only the per-replicate indices and the
+    half-width is at most ``target``; only the per-replicate parts and the
     base rows are kept, so memory does not grow with the design.
     """
-    n_w = 1 if noise_col is None else 2
-    per: list[NDArray[np.float64]] = []  # (gamma, 3, with_noise, d) per replicate
+    parts: list[list[_Parts]] = []  # per replicate, per gamma
     base: list[NDArray[np.float64]] = []  # (with_noise, blocks, gamma) base rows
     streams = iter(rng.spawn(MAX_SURROGATE_REPLICATES))
     r_goal = indices.surrogate_replicates
     while True:
-        while len(per) < r_goal:
+        while len(parts) < r_goal:
             one = _Replicates([], [], [], [])
             _new_replicate(one, prior, indices.surrogate_n_base, n_gamma, noise is not None,
                            next(streams))
             _solve_replicates(one, {0: list(range(n_gamma))}, surrogate, None, n_gamma, noise,
                               builtins.map, 1 << 16)
-            per.append(np.stack([_per_replicate(one, g, 1, d, inputs, noise_col,
-                                                independent)[0][0] for g in range(n_gamma)]))
+            parts.append([_per_replicate(one, g, 1, d, inputs, noise_col, independent,
+                                         float(centre[g])) for g in range(n_gamma)])
             a_rows = slice((1 << d) - 1, None, 1 << d)
             base.append(np.stack([one.zeta[0][a_rows]] + ([] if noise is None else
                                                           [one.zeta_obs[0][a_rows]])))
-        stack = np.stack(per)  # (R, gamma, 3, with_noise, d)
-        est, half = t_interval(np.moveaxis(stack, 1, 3), indices.conf_level)
+        est = np.full((3, 1 if noise is None else 2, n_gamma, d), np.nan)
+        half = np.full_like(est, np.nan)
+        for g in range(n_gamma):
+            joined = _Parts(*(np.concatenate([getattr(p[g], f) for p in parts])
+                              for f in ("num", "den", "n")), 0)
+            theta, z = joined.pooled()
+            est[:, :, g], half[:, :, g] = theta, z_half_width(z, indices.conf_level)
         worst = float(np.nanmax(half)) if np.isfinite(half).any() else 0.0
-        if target is None or worst <= target or len(per) >= MAX_SURROGATE_REPLICATES:
+        if target is None or worst <= target or len(parts) >= MAX_SURROGATE_REPLICATES:
             break
-        r_goal = min(MAX_SURROGATE_REPLICATES, max(len(per) + 2, math.ceil(
-            1.1 * len(per) * (worst / target) ** 2)))
+        r_goal = min(MAX_SURROGATE_REPLICATES, max(len(parts) + 2, math.ceil(
+            1.1 * len(parts) * (worst / target) ** 2)))
     y = np.concatenate(base, axis=1)  # (with_noise, rows, gamma)
     mean = y.mean(axis=1)
     std = y.std(axis=1, ddof=1)
     quant = np.moveaxis(np.quantile(y, QUANTILES, axis=1), 0, -1)
-    return est, half, np.full(n_gamma, len(per), dtype=np.int64), (mean, std, quant)
+    return est, half, np.full(n_gamma, len(parts), dtype=np.int64), (mean, std, quant)
 
 
 def run_uq(
@@ -560,9 +588,11 @@ def run_uq(
         fit, coefficients=np.where(fitted[:, None], fit.coefficients, 0.0)))
     target_s = (None if indices.target_half_width is None
                 else SURROGATE_TARGET_SHARE * indices.target_half_width)
+    centre = np.array([np.mean(ev_p.zeta[ev_p.valid[:, g], g]) if ev_p.valid[:, g].any()
+                       else 0.0 for g in range(n_gamma)])  # an independent pilot mean
     est_s, half_s, n_rep_s, (mean_s, std_s, quant_s) = _surrogate_estimates(
         surrogate, prior, indices, target_s, n_gamma, d, all_inputs, noise, noise_col,
-        not truncated, rng_sur)
+        not truncated, centre, rng_sur)
     for arr in (est_s, half_s):
         arr[:, :, ~fitted] = np.nan
     for arr in (mean_s, std_s, quant_s):
@@ -573,7 +603,7 @@ def run_uq(
         loo[1] = _surrogate_loo(fit.loo_error, ev_p.valid, np.where(
             ev_p.valid, ev_p.zeta, 0.0), std_s[1] ** 2, noise)
     too_rough = ~(loo <= pce.max_loo_error)  # (with_noise, gamma)
-    use_cv = fitted & ~too_rough.any(axis=0)
+    use_cv = fitted.copy()  # unbiased whatever the fit; the fit only sets its precision
 
     # -- direct estimator on the model, grown replicate by replicate where the target is missed
     reps = _Replicates([], [], [], [])
@@ -603,7 +633,7 @@ def run_uq(
                                      "gamma_index": list(range(n_gamma))}]
     while True:
         direct = _direct(reps, sur_on_reps, n_rep, d, all_inputs, noise_col, not truncated,
-                         (est_s, half_s), use_cv, indices.conf_level)
+                         (est_s, half_s), use_cv, centre, indices.conf_level)
         want = np.array([_wanted_replicates(
             int(n_rep[g]), float(np.nanmax(direct.half[:, :, g]))
             if np.isfinite(direct.half[:, :, g]).any() else np.inf, indices)
