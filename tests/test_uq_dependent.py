@@ -1,0 +1,278 @@
+"""Indices on a prior truncated to a domain: sampler, estimators against closed forms, coverage.
+
+References used by the assertions:
+- Ishigami (a = 7, b = 0.1): closed-form S1, ST and Shapley effects (Iooss & Prieur 2019,
+  section 4.1).
+- Linear model Y = beta^T X with correlated Gaussian X: every conditional variance is a
+  Schur complement, so c(J) = E[Var(Y | X_-J)], the full first-order and independent total
+  indices and the Shapley effects are exact linear algebra (Iooss & Prieur 2019, section 3).
+- A 2-D toy on a truncated box, Y = x1 + 2 x2 + x1 x2 on U(0,1)^2 conditioned on
+  x1 + x2 <= 1.2, whose conditional moments are one-dimensional integrals (quadrature).
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+import pytest
+from scipy import integrate, stats
+
+from auger_uq.ensemble import DomainPredicate
+from auger_uq.priors import study_inputs
+from auger_uq.uq import (
+    GaussianPrior,
+    TruncatedPrior,
+    salib_indices,
+    subset_design,
+    subset_indices,
+    t_interval,
+)
+from auger_uq.uq.dependent import pooled_ratio, replicate_estimates, z_half_width
+from auger_uq.uq.distributions import UncertainInput, Uniform
+
+A_ISH, B_ISH = 7.0, 0.1
+
+
+def ishigami(x: np.ndarray) -> np.ndarray:
+    return (np.sin(x[:, 0]) + A_ISH * np.sin(x[:, 1]) ** 2
+            + B_ISH * x[:, 2] ** 4 * np.sin(x[:, 0]))
+
+
+def ishigami_truth() -> dict[str, np.ndarray]:
+    a, b = A_ISH, B_ISH
+    v1 = 0.5 * (1 + b * np.pi**4 / 5) ** 2
+    v2 = a**2 / 8
+    v13 = b**2 * np.pi**8 * (1 / 18 - 1 / 50)
+    v = v1 + v2 + v13
+    return {"S1": np.array([v1, v2, 0.0]) / v, "ST": np.array([v1 + v13, v2, v13]) / v,
+            "shapley": np.array([v1 + v13 / 2, v2, v13 / 2]) / v}
+
+
+def ishigami_prior() -> TruncatedPrior:
+    return TruncatedPrior(tuple(UncertainInput(f"x{i}", "1", 0.0, Uniform(-np.pi, np.pi))
+                                for i in range(3)))
+
+
+BETA = np.array([1.0, 1.0, 1.0])
+COV = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 1.8], [0.0, 1.8, 4.0]])
+
+
+def linear_gaussian_truth(beta: np.ndarray, cov: np.ndarray) -> dict[str, np.ndarray]:
+    d = beta.size
+    v = beta @ cov @ beta
+
+    def closed(s: list[int]) -> float:  # Var(E[Y | X_S])
+        if not s:
+            return 0.0
+        c = cov[:, s]
+        return float(beta @ c @ np.linalg.solve(cov[np.ix_(s, s)], c.T) @ beta)
+
+    def cost(j: set[int]) -> float:  # E[Var(Y | X_-J)]
+        return v - closed([i for i in range(d) if i not in j])
+
+    sh = np.zeros(d)
+    for i in range(d):
+        others = [k for k in range(d) if k != i]
+        for size in range(d):
+            for j in itertools.combinations(others, size):
+                w = math.factorial(size) * math.factorial(d - size - 1) / math.factorial(d)
+                sh[i] += w * (cost(set(j) | {i}) - cost(set(j)))
+    return {"S1": np.array([closed([i]) for i in range(d)]) / v,
+            "ST": np.array([cost({i}) for i in range(d)]) / v, "shapley": sh / v}
+
+
+LIMIT = 1.2  # the toy's domain: x1 + x2 <= LIMIT on the unit square
+
+
+def toy(x: np.ndarray) -> np.ndarray:
+    return x[:, 0] + 2.0 * x[:, 1] + x[:, 0] * x[:, 1]
+
+
+def toy_prior() -> TruncatedPrior:
+    inputs = tuple(UncertainInput(f"x{i}", "1", 0.5, Uniform(0.0, 1.0)) for i in range(2))
+    return TruncatedPrior(inputs, lambda x: x[:, 0] + x[:, 1] <= LIMIT, (0, 1))
+
+
+def toy_truth() -> dict[str, np.ndarray]:
+    """Indices of the truncated toy by quadrature of its conditional moments."""
+    def f(a: float, b: float) -> float:
+        return a + 2.0 * b + a * b
+
+    def upper(a: float) -> float:
+        return min(1.0, LIMIT - a)
+
+    mass = integrate.quad(upper, 0.0, 1.0)[0]
+
+    def cond(i: int, value: float) -> tuple[float, float, float]:
+        """Density of X_i at value, E and E[Y^2] given X_i = value."""
+        hi = upper(value)
+        g = (lambda o: f(value, o)) if i == 0 else (lambda o: f(o, value))
+        m1 = integrate.quad(g, 0.0, hi)[0] / hi
+        m2 = integrate.quad(lambda o: g(o) ** 2, 0.0, hi)[0] / hi
+        return hi / mass, m1, m2
+
+    def moments(i: int) -> tuple[float, float, float]:
+        ey = integrate.quad(lambda t: cond(i, t)[0] * cond(i, t)[1], 0.0, 1.0, limit=200)[0]
+        ey2 = integrate.quad(lambda t: cond(i, t)[0] * cond(i, t)[2], 0.0, 1.0, limit=200)[0]
+        e_cm2 = integrate.quad(lambda t: cond(i, t)[0] * cond(i, t)[1] ** 2, 0.0, 1.0,
+                               limit=200)[0]
+        return ey, ey2, e_cm2
+
+    ey, ey2, e1 = moments(0)
+    _, _, e2 = moments(1)
+    v = ey2 - ey**2
+    closed = np.array([e1 - ey**2, e2 - ey**2])  # Var(E[Y | X_i])
+    cost = v - closed[::-1]  # c({i}) = E[Var(Y | X_-i)] = V - Var(E[Y | X_other])
+    sh = 0.5 * (cost + (v - cost[::-1]))
+    return {"S1": closed / v, "ST": cost / v, "shapley": sh / v}
+
+
+# ---------------------------------------------------------------------------- sampler
+
+
+def test_truncated_marginal_matches_the_analytic_cdf():
+    prior = toy_prior()
+    x, drawn = prior.sample(20000, np.random.default_rng(1))
+    assert np.all(x.sum(axis=1) <= LIMIT)
+    mass = 1.0 - 0.5 * (2.0 - LIMIT) ** 2
+
+    def cdf(t: np.ndarray) -> np.ndarray:  # P(X1 <= t) on the truncated square
+        t = np.clip(t, 0.0, 1.0)
+        return (np.minimum(t, LIMIT - 1.0) + np.where(
+            t > LIMIT - 1.0, (t - (LIMIT - 1.0)) * LIMIT - 0.5 * (t**2 - (LIMIT - 1.0)
+                                                                          ** 2), 0.0)) / mass
+    assert stats.kstest(x[:, 0], cdf).pvalue > 0.01
+    assert x.shape[0] / drawn == pytest.approx(mass, abs=0.01)
+
+
+def test_truncated_marginal_is_not_the_box_marginal():
+    """The same KS test rejects the box's uniform marginal (the test can fail)."""
+    x, _ = toy_prior().sample(20000, np.random.default_rng(1))
+    assert stats.kstest(x[:, 0], "uniform").pvalue < 1e-6
+
+
+def test_conditional_redraw_is_the_truncated_conditional():
+    prior = toy_prior()
+    x = np.tile([0.3, 0.7], (5000, 1))
+    out = prior.redraw(x, [0], np.random.default_rng(2))
+    assert np.all(out[:, 1] == 0.7)
+    assert stats.kstest(out[:, 0], stats.uniform(0.0, LIMIT - 0.7).cdf).pvalue > 0.01
+    assert stats.kstest(out[:, 0], "uniform").pvalue < 1e-6
+
+
+def test_conditional_of_eta_on_the_auger_domain_against_brute_force():
+    names = ("mu_s", "mu_0", "eta", "I_0")
+    inputs = study_inputs("II", names)
+    pred = DomainPredicate(names, "II")
+    prior = TruncatedPrior(tuple(inputs), pred, pred.reads)
+    rng = np.random.default_rng(3)
+    fixed = np.array([inputs[0].distribution.ppf(np.array([0.3]))[0],
+                      inputs[1].distribution.ppf(np.array([0.8]))[0], 0.0, 0.5])
+    draws = prior.redraw(np.tile(fixed, (4000, 1)), [2], rng)[:, 2]
+    box = prior.box(rng.random((200000, 4)))
+    box[:, [0, 1, 3]] = fixed[[0, 1, 3]]
+    brute = box[pred(box), 2]
+    assert brute.size > 20000 and brute.max() < inputs[2].distribution.support[1] * 0.999
+    assert stats.ks_2samp(draws, brute).pvalue > 0.01
+    assert stats.ks_2samp(draws, box[:4000, 2]).pvalue < 1e-6
+
+
+def test_subset_design_structure():
+    prior = toy_prior()
+    x = subset_design(prior, 64, np.random.default_rng(4)).reshape(64, 4, 2)
+    assert np.all(x.sum(axis=2) <= LIMIT)  # every row inside the domain
+    np.testing.assert_array_equal(x[:, 1, 0], x[:, 3, 0])  # mask 1 keeps x1 of A
+    np.testing.assert_array_equal(x[:, 2, 1], x[:, 3, 1])  # mask 2 keeps x2 of A
+    assert not np.any(x[:, 1, 1] == x[:, 3, 1])
+
+
+# ---------------------------------------------------------------------------- estimators
+
+
+def _within(est: dict, truth: dict, slack: float = 1.0) -> None:
+    for name in ("S1", "ST", "shapley"):
+        value, half = est[name]
+        assert np.all(np.abs(value[0] - truth[name]) <= slack * half[0] + 1e-12), (
+            name, value[0], half[0], truth[name])
+
+
+def test_ishigami_indices_within_their_intervals():
+    est = replicate_estimates(ishigami_prior(), ishigami, 1024, 16, np.random.default_rng(5))
+    _within(est, ishigami_truth())
+    assert np.sum(est["shapley"][0]) == pytest.approx(1.0, abs=1e-12)
+
+
+def test_linear_gaussian_indices_within_their_intervals():
+    prior = GaussianPrior(np.zeros(3), COV)
+    est = replicate_estimates(prior, lambda x: x @ BETA, 2048, 16, np.random.default_rng(6))
+    truth = linear_gaussian_truth(BETA, COV)
+    _within(est, truth)
+    assert truth["S1"][1] > truth["ST"][1] * 10  # dependence: full S1 far above ind. ST
+
+
+def test_truncated_toy_indices_within_their_intervals():
+    est = replicate_estimates(toy_prior(), toy, 4096, 16, np.random.default_rng(7))
+    truth = toy_truth()
+    _within(est, truth)
+    # the truncation matters: the box (independent) indices lie outside the intervals
+    box = replicate_estimates(TruncatedPrior(toy_prior().inputs), toy, 4096, 16,
+                              np.random.default_rng(7))
+    assert np.any(np.abs(box["ST"][0][0] - truth["ST"]) > 3 * est["ST"][1][0])
+
+
+def test_independent_case_reduces_to_salib():
+    """On an independent Sobol' design the subset estimator and SALib estimate the same S1/ST."""
+    prior = ishigami_prior()
+    rng = np.random.default_rng(8)
+    mine, theirs = [], []
+    for r_rng in rng.spawn(12):
+        x = subset_design(prior, 1024, r_rng)
+        y = ishigami(x)
+        e = subset_indices(y, 3, 3.5)
+        mine.append(np.stack([e.S1[0], e.ST[0]]))
+        theirs.append(np.stack([a[0] for a in salib_indices(y, list(prior.inputs), 3)]))
+    m, hm = t_interval(np.stack(mine))
+    s, hs = t_interval(np.stack(theirs))
+    assert np.all(np.abs(m - s) <= np.hypot(hm, hs) + 1e-3)
+    truth = ishigami_truth()
+    assert np.all(np.abs(s[0] - truth["S1"]) <= hs[0] + 2e-3)
+
+
+def test_pooled_ratio_is_the_ratio_of_sums():
+    num = np.array([[1.0], [3.0]])
+    den = np.array([[2.0], [2.0]])
+    theta, z = pooled_ratio(num, den, np.array([1.0, 3.0]))
+    assert theta[0] == pytest.approx((1 + 9) / (2 + 6))
+    assert np.sum(z) == pytest.approx(0.0, abs=1e-15)
+    assert z_half_width(np.array([[0.1], [-0.1]]))[0] > 0
+
+
+# ---------------------------------------------------------------------------- coverage
+
+
+def _coverage(prior, model, truth, n, reps, rng, centre=None) -> dict[str, float]:
+    hits = {k: [] for k in truth}
+    for r_rng in rng.spawn(reps):
+        est = replicate_estimates(prior, model, n, 10, r_rng, centre=centre)
+        for k in truth:
+            value, half = est[k]
+            hits[k].append(np.abs(value[0] - truth[k]) <= half[0])
+    return {k: float(np.mean(v)) for k, v in hits.items()}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case", ["ishigami", "linear_gaussian", "truncated_toy"])
+def test_interval_coverage(case):
+    """Over 120 repetitions the 95 % intervals cover the exact values in 90-99 % of them."""
+    rng = np.random.default_rng(9)
+    if case == "ishigami":
+        cov = _coverage(ishigami_prior(), ishigami, ishigami_truth(), 128, 120, rng, 3.5)
+    elif case == "linear_gaussian":
+        cov = _coverage(GaussianPrior(np.zeros(3), COV), lambda x: x @ BETA,
+                        linear_gaussian_truth(BETA, COV), 128, 120, rng, 0.0)
+    else:
+        cov = _coverage(toy_prior(), toy, toy_truth(), 128, 120, rng, 1.5)
+    for name, value in cov.items():
+        assert 0.90 <= value <= 0.99, (name, value)
