@@ -329,10 +329,13 @@ def summarize_breakdown(ds: xr.Dataset) -> dict[str, Any]:
                         soil=soil, gravity=g, tol=tol)), 2),
                     "censored": round(float(ds.gamma_break_censored_fraction.sel(
                         soil=soil, gravity=g, tol=tol)), 3)}
-                st = ds.ST.sel(soil=soil, gravity=g, tol=tol)
-                order = sorted(ds.parameter.values, key=lambda p: -float(st.sel(parameter=p)))
-                out["ranking"][key] = [(str(p), round(float(st.sel(parameter=p)), 3))
-                                       for p in order]
+                sh = ds.shapley.sel(soil=soil, gravity=g, tol=tol)
+                shc = ds.shapley_conf.sel(soil=soil, gravity=g, tol=tol)
+                names = [str(p) for p in ds.parameter.values]
+                out["ranking"][key] = ranking_text(names, sh.values, shc.values)
+                out.setdefault("shapley", {})[key] = {
+                    p: [round(float(sh.sel(parameter=p)), 3), round(float(shc.sel(parameter=p)),
+                                                                     3)] for p in names}
                 d = ds.depth_to_line.sel(soil=soil, gravity=g, tol=tol)
                 out["depth_to_line_m"][key] = {f"{gg:g}": (None if not np.isfinite(x)
                                                            else round(float(x), 4))
@@ -346,13 +349,15 @@ def summarize_breakdown(ds: xr.Dataset) -> dict[str, Any]:
 def breakdown_report(config: StudyConfig, ds: xr.Dataset, s: dict[str, Any]) -> str:
     lines = [f"# {config.title}", "",
              "gamma_break(tol) is the smallest gamma at which |zeta - zeta_s| exceeds tol "
-             "(interpolated on the gamma grid); over the input uncertainty (Saltelli design, "
-             f"N = {config.sobol.n_base}), its median and 90 % interval, its value at the "
-             "nominal inputs, and the total Sobol' indices of log(gamma_break).", "",
-             "| case | median | 5-95 % | nominal | censored | ST ranking |",
+             "(interpolated on the gamma grid); over the prior conditioned on the model's "
+             "domain, its median and 90 % interval, its value at the nominal inputs, and what "
+             "drives it: the inputs ranked by the Shapley effects of log(gamma_break) (`~`: "
+             "95 % intervals overlap).", "",
+             "| case | median | 5-95 % | nominal | censored | ranking (Shapley ± 95 %) |",
              "|---|---|---|---|---|---|"]
     for key, v in s["gamma_break"].items():
-        rank = ", ".join(f"{p} {x}" for p, x in s["ranking"][key])
+        rank = s["ranking"][key] + " (" + ", ".join(
+            f"{p} {x[0]:.2f} ± {x[1]:.2f}" for p, x in s["shapley"][key].items()) + ")"
         lines.append(f"| {key} | {v['median']} | {v['q05']}-{v['q95']} | {v['nominal']} | "
                      f"{v['censored']} | {rank} |")
     lines += ["", "Depth [m] beyond which the running zeta(h) stays within tol of the line "
@@ -362,11 +367,15 @@ def breakdown_report(config: StudyConfig, ds: xr.Dataset, s: dict[str, Any]) -> 
     for key, d in s["depth_to_line_m"].items():
         lines.append(f"| {key} | " + " | ".join(_g(x) if x is not None else "n/a"
                                                 for x in d.values()) + " |")
-    n_rows = s["n_evaluations"] // ds.sizes["gamma"]
-    lines += ["", f"Design rows excluded (outside the domain, or failed, at some gamma): "
-              f"{s['n_failed']} of {n_rows} ({s['n_evaluations']} solves); see "
-              "`domain_treatment` in the dataset.", "",
-              "Figures: " + ", ".join(f"`{Path(p).name}`" for p in s.get("figures", [])), ""]
+    lines += ["", "Prior mass outside the model's domain: " + ", ".join(
+              f"Soil-{soil} {float(v):.3f}" for soil, v in zip(ds.soil.values,
+                                                               ds.excluded_fraction.values,
+                                                               strict=True))
+              + f"; failed solves inside it: {s['n_failed']} ({s['n_evaluations']} solves "
+              "in all).", "", "## Figures", "",
+              *[f"- `{Path(p).name}`: |zeta - zeta_s| against gamma (median and 5-95 % over "
+                "the inputs) per soil and gravity, with the tolerances" for p in
+                s.get("figures", [])], ""]
     return "\n".join(lines)
 
 
@@ -442,7 +451,7 @@ def _findings(s: dict[str, Any]) -> list[str]:
             reach = ", ".join(f"{g}: {'> H' if d is None else f'{d:g}'}"
                               for g, d in sorted(depth.items(), key=lambda kv: float(kv[0])))
             out.append(f"- {key}: gamma_break median {v['median']} (90 % {v['q05']}-"
-                       f"{v['q95']}), driver {s['ranking'][key][0][0]}"
+                       f"{v['q95']}), drivers {s['ranking'][key]}"
                        + (f"; depth [m] to stay within tol at gamma {reach}" if reach else ""))
     elif kind == "tradeoffs":
         out += _tradeoff_findings(s)

@@ -376,6 +376,31 @@ def _check_pce(config: StudyConfig) -> None:
         raise StudyError(f"{config.path}: [pce] {message}") from None
 
 
+def _check_memory(config: StudyConfig) -> None:
+    """Refuse a uq study whose planned peak exceeds the 2 GiB limit (or this machine)."""
+    from .config import StudyError
+    from .uq.pce import PCESettings, n_regression_samples
+    from .uq.study import MEMORY_LIMIT_BYTES, estimate_peak_bytes
+
+    settings = config.sobol.settings()
+    pce = PCESettings(degrees=tuple(range(1, config.pce.max_degree + 1)),
+                      n_samples=config.pce.n_samples or None)
+    peak = estimate_peak_bytes(len(config.inputs), len(config.gamma), settings,
+                               config.noise.sigma > 0,
+                               n_regression_samples(pce, len(config.inputs)))
+    try:
+        available = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_AVPHYS_PAGES")
+    except (ValueError, OSError, AttributeError):
+        available = MEMORY_LIMIT_BYTES
+    limit = min(MEMORY_LIMIT_BYTES, available)
+    if peak > limit:
+        raise StudyError(
+            f"{config.path}: [sobol] max_replicates: the design would need about "
+            f"{peak / 2**30:.1f} GiB (max_replicates x n_base x 2^inputs rows at "
+            f"{len(config.gamma)} gammas), above the {limit / 2**30:.1f} GiB limit; lower "
+            "max_replicates or n_base, or use fewer gammas")
+
+
 def check_study(config: StudyConfig) -> None:
     """Checks of a study that need the model: the [priors] tables, before anything runs.
 
@@ -395,6 +420,7 @@ def check_study(config: StudyConfig) -> None:
     where = config.path
     if config.kind == "uq":
         _check_pce(config)
+        _check_memory(config)
     for name, table in config.priors.items():
         if not isinstance(table, dict):
             raise StudyError(f"{where}: [priors] {name}: must be a table such as "

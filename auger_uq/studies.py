@@ -12,6 +12,7 @@ import dataclasses
 import functools
 import math
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -34,14 +35,7 @@ from .runner import (
 from .solver import solve
 from .status import Status, flag_attrs
 from .sweeps import depth_profiles, sweep_zeta_gamma
-from .uq import (
-    NoiseModel,
-    PCESettings,
-    Provenance,
-    run_uq,
-    saltelli_design,
-    sobol_indices,
-)
+from .uq import NoiseModel, PCESettings, Provenance, TruncatedPrior, run_uq
 from .uq.evaluation import evaluate
 
 
@@ -220,33 +214,73 @@ def depth_to_line(soil: str, gamma: float, tol: float, *, gravity: float, fricti
     return math.nan if last == sol.depth.size - 1 else float(sol.depth[last + 1])
 
 
+@dataclass(frozen=True)
+class BreakModel:
+    """log gamma_break(tol) of design rows, one column per tolerance (a model for run_uq).
+
+    Parameters
+    ----------
+    gap : ZetaModel
+        ``output="gap"`` on the study's gamma grid.
+    tols : tuple of float
+        Tolerances on |zeta - zeta_s| [-].
+    """
+
+    gap: ZetaModel
+    tols: tuple[float, ...]
+
+    def __call__(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        g, status = self.gap(x)
+        ok = (status == 0) & np.isfinite(g)
+        grid = np.asarray(self.gap.gamma, dtype=float)
+        out = np.column_stack([np.log(gamma_break(grid, np.where(ok, g, np.inf), t)[0])
+                               for t in self.tols])
+        first_bad = np.where(ok.all(axis=1), 0, status[np.arange(x.shape[0]),
+                                                        np.argmax(~ok, axis=1)])
+        row_status = np.where(ok.all(axis=1), 0, np.where(first_bad == 0,
+                                                          int(Status.INTEGRATION_FAILED),
+                                                          first_bad))
+        return out, np.repeat(row_status[:, None], len(self.tols), axis=1).astype(np.int64)
+
+
 def run_breakdown_kind(config: StudyConfig, out_dir: Path, mapper: Callable) -> dict[str, Any]:
-    """Where the steady line stops describing the drill: gamma_break(tol) and its sensitivity."""
+    """Where the steady line stops describing the drill: gamma_break(tol) and what drives it.
+
+    Per soil and gravity: the gap |zeta - zeta_s| on a sample of the prior
+    conditioned on the model's domain (its quantiles per gamma, gamma_break's
+    quantiles and censored share), and the Shapley effects, full first-order
+    and independent total indices of log(gamma_break) on the same target
+    (:func:`auger_uq.uq.run_uq` on :class:`BreakModel`).
+    """
     gamma = np.asarray(config.gamma, dtype=float)
     soils, gravities, tols = config.soils, config.gravities, config.tolerances
     names = list(config.inputs)
-    n_base = config.sobol.n_base
     shape = (len(soils), len(gravities), len(tols))
     q_levels = np.array([0.05, 0.5, 0.95])
     gb_q = np.full((*shape, 3), np.nan)
     gb_censored = np.zeros(shape)
-    s1 = np.full((*shape, len(names)), np.nan)
-    st = np.full_like(s1, np.nan)
-    s1c = np.full_like(s1, np.nan)
-    stc = np.full_like(s1, np.nan)
+    idx = {k: np.full((*shape, len(names)), np.nan) for k in
+           ("S1", "S1_conf", "ST", "ST_conf", "shapley", "shapley_conf")}
     gap_q = np.full((len(soils), len(gravities), gamma.size, 3), np.nan)
     nominal_break = np.full(shape, np.nan)
     n_failed = np.zeros((len(soils), len(gravities)), dtype=np.int64)
+    excluded = np.zeros(len(soils))
+    n_solves = 0
     depth_needed = np.full((len(soils), len(gravities), len(tols), 4), np.nan)
     depth_gammas = np.array([2.0, 4.0, 8.0, 16.0])
     seeds = np.random.SeedSequence(config.seed).spawn(len(soils) * len(gravities))
     for a, soil in enumerate(soils):
         inputs = inputs_of(config, soil)
+        domain = DomainPredicate(tuple(names), soil)
+        prior = TruncatedPrior(tuple(inputs), domain, domain.reads)
         for b, grav in enumerate(gravities):
-            ss = seeds[a * len(gravities) + b].generate_state(2)
-            x = saltelli_design(inputs, n_base, int(ss[0]), second_order=False)
+            seq = seeds[a * len(gravities) + b]
+            rng_sample, rng_uq = np.random.default_rng(seq).spawn(2)
+            x, drawn = prior.sample(BREAKDOWN_SAMPLE, rng_sample)
+            excluded[a] = 1.0 - x.shape[0] / drawn
             model = zeta_model(config, soil=soil, gravity=grav, output="gap")
             ev = evaluate(model, x, map=mapper, chunk_size=config.chunk_size)
+            n_solves += ev.n_solves * gamma.size
             valid = ev.valid.all(axis=1)
             n_failed[a, b] = int((~valid).sum())
             gap_q[a, b] = np.nanquantile(np.where(ev.valid, ev.zeta, np.nan), q_levels,
@@ -256,16 +290,18 @@ def run_breakdown_kind(config: StudyConfig, out_dir: Path, mapper: Callable) -> 
                 gb, cens = gamma_break(gamma, np.where(ev.valid, ev.zeta, np.inf), tol)
                 gb_q[a, b, c] = np.quantile(gb[valid], q_levels)
                 gb_censored[a, b, c] = float(cens[valid].mean())
-                res = sobol_indices(np.log(gb)[:, None], inputs, n_base, second_order=False,
-                                    seed=int(ss[1]) + c, n_bootstrap=config.sobol.n_bootstrap,
-                                    conf_level=config.sobol.conf_level, valid=valid[:, None])
-                s1[a, b, c], st[a, b, c] = res.S1[0], res.ST[0]
-                s1c[a, b, c], stc[a, b, c] = res.S1_conf[0], res.ST_conf[0]
                 nominal_break[a, b, c] = gamma_break(gamma, nom_gap[None, :], tol)[0][0]
                 for d, gd in enumerate(depth_gammas):
                     depth_needed[a, b, c, d] = depth_to_line(
                         soil, float(gd), tol, gravity=grav, friction=config.model.friction,
                         rpm=config.model.rpm, depth=config.model.depth)
+            res = run_uq(BreakModel(model, tuple(tols)), inputs, np.asarray(tols),
+                         seed=int(rng_uq.integers(2**62)), indices=config.sobol.settings(),
+                         pce=PCESettings(degrees=(1, 2, 3)), noise=None, domain=domain,
+                         map=mapper, chunk_size=config.chunk_size)
+            n_solves += int(res.n_solves.sum()) * gamma.size // len(tols)
+            for k in idx:
+                idx[k][a, b] = res[k].sel(uq_method="sobol", with_noise=False).values
     dims = ("soil", "gravity", "tol")  # not "tolerance": that is an argument of .sel()
     attrs_idx = {"units": "1"}
     ds = xr.Dataset(
@@ -277,14 +313,10 @@ def run_breakdown_kind(config: StudyConfig, out_dir: Path, mapper: Callable) -> 
                                               "gamma grid (gamma_break set to the grid end)"}),
             "gamma_break_nominal": (dims, nominal_break, {"units": "1", "long_name":
                                     "gamma_break at the nominal inputs"}),
-            "S1": ((*dims, "parameter"), s1, {**attrs_idx, "long_name":
-                   "first-order Sobol' index of log(gamma_break)"}),
-            "S1_conf": ((*dims, "parameter"), s1c, {**attrs_idx, "long_name":
-                        "half-width of the confidence interval of S1"}),
-            "ST": ((*dims, "parameter"), st, {**attrs_idx, "long_name":
-                   "total-order Sobol' index of log(gamma_break)"}),
-            "ST_conf": ((*dims, "parameter"), stc, {**attrs_idx, "long_name":
-                        "half-width of the confidence interval of ST"}),
+            **{k: ((*dims, "parameter"), v, {**attrs_idx, "long_name": INDEX_LONG_NAMES[k]})
+               for k, v in idx.items()},
+            "excluded_fraction": (("soil",), excluded, {"units": "1", "long_name":
+                                  "prior mass of the box outside the model's domain"}),
             "gap_quantile": (("soil", "gravity", "gamma", "quantile"), gap_q,
                              {"units": "1", "long_name": "quantiles of |zeta - zeta_s| over "
                               "the input uncertainty"}),
@@ -292,8 +324,8 @@ def run_breakdown_kind(config: StudyConfig, out_dir: Path, mapper: Callable) -> 
                               {"units": "m", "long_name": "depth beyond which |zeta(h) - "
                                "zeta_s| stays within tol, nominal inputs (NaN: not by H)"}),
             "n_failed": (("soil", "gravity"), n_failed, {"units": "1", "long_name":
-                         "design rows outside the model's domain or failed (any gamma)"}),
-            "n_evaluations": ((), int(len(soils) * len(gravities) * x.shape[0] * gamma.size),
+                         "sample rows inside the domain whose solve failed (any gamma)"}),
+            "n_evaluations": ((), int(n_solves),
                               {"units": "1", "long_name": "model solves (sample x gamma)"}),
         },
         coords={
@@ -310,13 +342,27 @@ def run_breakdown_kind(config: StudyConfig, out_dir: Path, mapper: Callable) -> 
         },
     )
     ds.attrs.update(provenance_attrs(config, _settings(config)))
-    ds.attrs["domain_treatment"] = ("design rows with any failed gamma are excluded; Sobol' "
-                                    "indices use complete Saltelli blocks only")
+    ds.attrs["target"] = ("the prior truncated to the model's domain; indices of "
+                          "log(gamma_break) by auger_uq.uq.run_uq (Shapley, full first-order, "
+                          "independent total; 95 % Student-t over replicates)")
     save_netcdf(ds, out_dir / f"{config.name}.nc")
     figs = plots.plot_breakdown(ds, out_dir / config.name)
     summary = report.summarize_breakdown(ds)
     return _finish(config, out_dir, summary, figs,
                    lambda s: report.breakdown_report(config, ds, s))
+
+
+BREAKDOWN_SAMPLE = 2048
+"""Draws of the truncated prior behind the gap and gamma_break quantiles."""
+
+INDEX_LONG_NAMES = {
+    "S1": "full first-order Sobol' index of log(gamma_break)",
+    "S1_conf": "half-width of the 95 % interval of S1",
+    "ST": "independent total Sobol' index of log(gamma_break)",
+    "ST_conf": "half-width of the 95 % interval of ST",
+    "shapley": "Shapley effect of log(gamma_break)",
+    "shapley_conf": "half-width of the 95 % interval of shapley",
+}
 
 
 def run_tradeoffs_kind(config: StudyConfig, out_dir: Path, mapper: Callable) -> dict[str, Any]:

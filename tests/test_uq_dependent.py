@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -276,3 +277,107 @@ def test_interval_coverage(case):
         cov = _coverage(toy_prior(), toy, toy_truth(), 128, 120, rng, 1.5)
     for name, value in cov.items():
         assert 0.90 <= value <= 0.99, (name, value)
+
+
+# ---------------------------------------------------------------------------- the engine
+
+
+class _Columns:
+    """A vectorised function as a run_uq model: one output column, status 0."""
+
+    def __init__(self, f):
+        self.f = f
+
+    def __call__(self, x):
+        y = np.asarray(self.f(x), dtype=float)[:, None]
+        return y, np.zeros(y.shape, dtype=np.int64)
+
+
+class _ToyDomain:
+    reads = (0, 1)
+
+    def __call__(self, x):
+        return x[:, 0] + x[:, 1] <= LIMIT
+
+
+def _engine(model, inputs, seed, domain=None, degree=3):
+    from auger_uq.uq import IndexSettings, PCESettings, run_uq
+
+    return run_uq(_Columns(model), inputs, [2.0], seed=seed, noise=None, domain=domain,
+                  indices=IndexSettings(n_base=64, replicates=10, surrogate_n_base=256,
+                                        surrogate_replicates=10),
+                  pce=PCESettings(degrees=tuple(range(1, degree + 1)), n_samples=128),
+                  chunk_size=4096)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case", ["ishigami", "truncated_toy"])
+def test_engine_interval_coverage_with_the_control_variate(case):
+    """run_uq's intervals (direct with an imperfect PCE as control variate, and the PCE's own)
+    cover the exact indices in 90-99 % of 100 repetitions."""
+    if case == "ishigami":
+        inputs, model, truth, domain = (list(ishigami_prior().inputs), ishigami,
+                                        ishigami_truth(), None)
+    else:
+        inputs, model, truth, domain = (list(toy_prior().inputs), toy, toy_truth(),
+                                        _ToyDomain())
+    hits = {k: [] for k in truth}
+    for rep in range(100):
+        ds = _engine(model, inputs, 1000 + rep, domain).sel(uq_method="sobol", with_noise=False)
+        assert bool(ds.control_variate.all())
+        for k in truth:
+            value = ds[k].values[0]
+            half = ds[f"{k}_conf"].values[0]
+            hits[k].append(np.abs(value - truth[k]) <= half)
+    for k, h in hits.items():
+        assert 0.90 <= float(np.mean(h)) <= 0.99, (k, float(np.mean(h)))
+
+
+def test_engine_on_the_truncated_toy_reports_the_domain():
+    ds = _engine(toy, list(toy_prior().inputs), 3, _ToyDomain())
+    assert float(ds.excluded_fraction[0]) == pytest.approx(0.32, abs=0.01)
+    assert float(ds.excluded_fraction_conf[0]) < 0.005
+    direct = ds.sel(uq_method="sobol", with_noise=False)
+    assert float(direct.shapley.sum("parameter")[0]) == pytest.approx(1.0, abs=1e-12)
+    truth = toy_truth()
+    for k in truth:
+        assert np.all(np.abs(direct[k].values[0] - truth[k]) <= 3 * direct[f"{k}_conf"].values[0])
+    # the validity indicator depends on both inputs symmetrically
+    v = ds.validity_ST.isel(gamma=0).values
+    assert v[0] == pytest.approx(v[1], abs=0.05) and v[0] > 0.3
+
+
+SOIL_I_REFERENCE = Path(__file__).parent / "data" / "soil_I_gamma8_reference.json"
+
+
+@pytest.mark.slow
+def test_model_interval_coverage_against_a_2_18_reference():
+    """Soil-I at gamma 8 (no excluded mass: RQMC replicates, SALib's S1/ST): the direct
+    estimator's 95 % intervals from 10 replicates of 32 base samples cover the 2^18 reference
+    in 90-99 % of 100 repetitions (benchmarks/reference_soil_I_gamma8.py)."""
+    import json
+
+    from auger_uq.ensemble import ZetaModel
+
+    ref = json.loads(SOIL_I_REFERENCE.read_text())
+    names = tuple(ref["parameters"])
+    inputs = study_inputs("I", names)
+    prior = TruncatedPrior(tuple(inputs))
+    model = ZetaModel(parameters=names, gamma=(ref["gamma"],), soil="I")
+    hits = {k: [] for k in ("S1", "ST", "shapley")}
+    for r_rng in np.random.default_rng(11).spawn(100):
+        designs = [subset_design(prior, 32, g) for g in r_rng.spawn(10)]
+        zeta, _ = model(np.concatenate(designs))
+        ys = zeta[:, 0].reshape(10, -1)
+        salib = np.stack([np.stack([a[0] for a in salib_indices(y, inputs, 4)]) for y in ys])
+        s, hs = t_interval(salib)
+        parts = [subset_indices(y, 4, float(np.mean(ys))) for y in ys]
+        theta, z = pooled_ratio(np.stack([p.numerator[2, 0] for p in parts]),
+                                np.array([p.variance[0] for p in parts])[:, None],
+                                np.ones(10))
+        est = {"S1": (s[0], hs[0]), "ST": (s[1], hs[1]), "shapley": (theta, z_half_width(z))}
+        for k, (value, half) in est.items():
+            tol = np.hypot(half, np.asarray(ref[f"{k}_conf"]))
+            hits[k].append(np.abs(value - np.asarray(ref[k])) <= tol)
+    for k, h in hits.items():
+        assert 0.90 <= float(np.mean(h)) <= 0.99, (k, float(np.mean(h)))

@@ -48,7 +48,7 @@ from .evaluation import MapLike, Model, evaluate
 from .noise import NOISE_NAME, NoiseModel, noise_input
 from .pce import QUANTILES, PCESettings, fit_pce, n_regression_samples, pce_design
 
-__all__ = ["IndexSettings", "Provenance", "run_uq"]
+__all__ = ["MEMORY_LIMIT_BYTES", "IndexSettings", "Provenance", "estimate_peak_bytes", "run_uq"]
 
 DISAGREE_ATOL = 0.01
 """Absolute floor of the direct/surrogate cross-check [-] (the surrogate's own bias)."""
@@ -155,6 +155,30 @@ class Provenance:
     study_text: str = ""
     solver_settings: Mapping[str, Any] = field(default_factory=dict)
     history: str | None = None
+
+
+MEMORY_LIMIT_BYTES = 2 * 2**30
+"""Largest peak a study may plan for (2 GiB); larger designs are refused before any work."""
+
+
+def estimate_peak_bytes(n_inputs: int, n_gamma: int, settings: IndexSettings,
+                        noise: bool = True, pce_samples: int = 0) -> int:
+    """Planned peak memory of :func:`run_uq` [bytes], from its settings alone.
+
+    The direct design at its cap (``max_replicates * n_base * 2^d`` rows,
+    ``d`` counting the noise) holds per row the design, zeta, zeta_obs and the
+    status, twice (the model's and the surrogate's values on the same rows),
+    and once more when the dataset is assembled; the surrogate's replicates
+    are streamed (one at a time) and the PCE design is small. A factor 1.25
+    covers the temporaries of one evaluation.
+    """
+    d = n_inputs + (1 if noise else 0)
+    rows = int(settings.max_replicates) * settings.n_base * (1 << d)  # type: ignore[arg-type]
+    per_row = 8 * (2 * d + n_gamma * (2 * (3 if noise else 2) + 2))
+    surrogate_rows = settings.surrogate_n_base * (1 << d)
+    per_surrogate_row = 8 * (d + 3 * n_gamma) + 8 * n_gamma * 4
+    pce = pce_samples * 8 * (n_inputs + 2 * n_gamma + 200)
+    return int(1.25 * (rows * per_row + surrogate_rows * per_surrogate_row + pce)) + 200 * 2**20
 
 
 def _settings_json(obj: Any) -> str:
