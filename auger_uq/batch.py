@@ -211,6 +211,64 @@ def _stage_jacobian(j0, p, s, h0, h):
     return j0 + s * (h - h0)
 
 
+_MAX_SWITCHES = 100
+"""Times the column may empty again before a sample is given up (INTEGRATION_FAILED)."""
+_RESTART_OFFSET = 1e-4
+"""Where the free model resumes after a held empty column, as a fraction of that depth."""
+_EMPTY_TOLERANCE = 8.0 * 2.220446049250313e-16
+"""h_i > -8 ulp(h) counts as empty, not negative (the rounding of h - x)."""
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _release_depth(a_f, b_f, h):
+    """First depth >= h [m] where a held empty column refills (F0 = a_f + b_f h >= 0)."""
+    if a_f + b_f * h >= 0.0:
+        return h
+    if b_f > 0.0:
+        return -a_f / b_f
+    return math.inf
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _restart(h_s, depth, a_f, b_f, k_empty):
+    """(h, u, x, first step) just after the column starts filling at h_s.
+
+    As the reference solver (:meth:`auger_uq.solver._EmptyColumn.restart`): with
+    phi = k F0(h_s)/h_s = -du/dh and c = -k a_f / h_s^2 at (h_s, u = 1, h_i = 0),
+    u = 1 - phi d - c d^2/2 and h_i = phi d^2/2 + c d^3/6 at d = 1e-4 h_s.
+    """
+    d = min(_RESTART_OFFSET * h_s, 0.5 * (depth - h_s))
+    phi = k_empty * (a_f + b_f * h_s) / h_s
+    cc = -k_empty * a_f / (h_s * h_s)
+    h = h_s + d
+    u = 1.0 - phi * d - 0.5 * cc * d * d
+    x = h - (0.5 * phi * d * d + cc * d * d * d / 6.0)
+    return h, u, x, d
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _empty_depth(t, x, step, c, z):
+    """Depth in (t, t + step] where h_i = h - x(h) reaches 0, on the step's collocation
+    polynomial x(t + tau step) = x + sum_i z_x,i l_i(tau) (l_i(0) = 0, l_i(c_j) = delta_ij),
+    by bisection on h_i + tol h (> 0 at tau = 0, < 0 at tau = 1; tol = _EMPTY_TOLERANCE)."""
+    lo = 0.0
+    hi = 1.0
+    for _ in range(80):
+        mid = 0.5 * (lo + hi)
+        val = 0.0
+        for i in range(3):
+            li = mid / c[i]
+            for kk in range(3):
+                if kk != i:
+                    li *= (mid - c[kk]) / (c[i] - c[kk])
+            val += z[2 * i + 1] * li
+        if (t + mid * step) * (1.0 + _EMPTY_TOLERANCE) - (x + val) >= 0.0:
+            lo = mid
+        else:
+            hi = mid
+    return t + hi * step
+
+
 @numba.njit(cache=True, error_model="numpy")
 def _solve_one(prm, use_mu_i, depth, h0, rtol, atol_u, atol_x, max_steps, nodes, weights):
     """Radau IIA integration of one sample; returns (zeta, status, steps, rhs, u_end)."""
@@ -236,9 +294,30 @@ def _solve_one(prm, use_mu_i, depth, h0, rtol, atol_u, atol_x, max_steps, nodes,
     # Near gamma = 1 little leaves the tube and u = u_i/v is itself of order gamma - 1:
     # its absolute tolerance shrinks with it (unchanged for gamma >= 2).
     atol_u = atol_u * min(1.0, gamma - 1.0)
-    t = h0
-    u = ph.inner_start_ratio(gamma, beta, s_o, s_i)
-    x = u * h0
+    if not math.isfinite(consts[19]):  # g / v^2 overflows: v not representable
+        return math.nan, 6, 0, 0, math.nan
+    # The empty tube (docs/model.md): held with u = 1 while F0(h) = a_f + b_f h < 0.
+    a_f, b_f = ph.empty_column_force(consts, prm[4], prm[5], prm[7], prm[11], use_mu_i)
+    k_empty = math.sin(beta) / (prm[4] * s_i * prm[0] * prm[0])
+    if a_f < 0.0:
+        # gamma > 1 + K tan^2(beta): the start solution would have u > 1 (h_i < 0); the tube
+        # starts empty and held, and the free model resumes where F0 turns positive.
+        h_rel = _release_depth(a_f, b_f, 0.0)
+        if not h_rel < depth:
+            return 0.0, code, 0, 0, 1.0
+        if h_rel < h0:  # released above h0: start there, still empty (as the reference)
+            t = h0
+            u = 1.0
+            x = h0
+            step0 = 1e-2 * h0
+        else:
+            t, u, x, step0 = _restart(h_rel, depth, a_f, b_f, k_empty)
+    else:
+        t = h0
+        u = min(ph.inner_start_ratio(gamma, beta, s_o, s_i), 1.0)
+        x = u * h0
+        step0 = 1e-2 * h0
+    n_switch = 0
     p_last = math.nan
     atx = atol_x * depth
     n_rhs = 0
@@ -246,7 +325,7 @@ def _solve_one(prm, use_mu_i, depth, h0, rtol, atol_u, atol_x, max_steps, nodes,
     n_rhs += 1
     if not math.isfinite(f0):
         return math.nan, 6, 0, n_rhs, math.nan
-    step = min(1e-2 * h0, depth - t)
+    step = min(step0, depth - t)
     z = np.zeros(6)
     fz = np.zeros(6)
     mat = np.empty((6, 6))
@@ -449,6 +528,31 @@ def _solve_one(prm, use_mu_i, depth, h0, rtol, atol_u, atol_x, max_steps, nodes,
             n_rhs += 1
             if not math.isfinite(f_new) or abs(p_new) > 1.0e6:
                 return math.nan, 6, n_steps, n_rhs, math.nan
+            if not t_new - x_new >= -_EMPTY_TOLERANCE * t_new:
+                # The column emptied within the step (h_i = 0 with u > 1): locate the depth
+                # on the collocation polynomial, hold the tube empty while F0 < 0, and resume
+                # the free model on the local expansion where it refills.
+                n_switch += 1
+                if n_switch > _MAX_SWITCHES:
+                    return math.nan, 5, n_steps, n_rhs, math.nan
+                t_hit = _empty_depth(t, x, step, c, z)
+                h_rel = _release_depth(a_f, b_f, t_hit)
+                n_steps += 1
+                if not h_rel < depth:
+                    return 0.0, code, n_steps, n_rhs, 1.0
+                t, u, x, step = _restart(h_rel, depth, a_f, b_f, k_empty)
+                f0, p_last, fx0 = _dudh(t, u, x, consts, prm, use_mu_i, nodes, weights,
+                                        math.nan)
+                n_rhs += 1
+                if not math.isfinite(f0):
+                    return math.nan, 6, n_steps, n_rhs, math.nan
+                need_jac = True
+                t_jac = t
+                p_uu = p_ux = s_uu = s_ux = 0.0
+                have_prev = False
+                first = True
+                rejected = False
+                continue
             t = t_new
             u = u_new
             x = x_new

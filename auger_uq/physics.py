@@ -485,7 +485,14 @@ def model_state_core(
     # Fr and Phi from the parts already formed (same as friction_force)
     fr = -(k_lin * pressure + f0 + xi * c_theta * excess)
     phi = mu_s * (jj * pressure + length * p_c) + excess
-    dudh = g_vv - (pressure / rho + vv * u * (1.0 - u)) / (vv * h_i)
+    if h_i > 0.0:
+        dudh = g_vv - (pressure / rho + vv * u * (1.0 - u)) / (vv * h_i)
+    else:
+        # Empty column (h_i = 0 to rounding, only next to a held empty tube): the form above
+        # is 0/0 there. Substituting eq. pressure gives the same du/dh from the flight
+        # equation, regular at h_i = 0: sin(beta) (P S_o - C1(P)) / (rho S_i v^2 h).
+        c1 = rho * s_o * (h * gravity + v * u_s / sb) - fr
+        dudh = sb * (pressure * s_o - c1) / (rho * s_i * vv * h)
     # d(du/dh)/dx at fixed (h, u): x enters only through h_i = h - x, and E(P) does
     # not depend on h_i, so dP/dh_i = -(dR/dh_i)/(dR/dP) from the parts above.
     dudh_dx = math.nan
@@ -562,6 +569,131 @@ def model_state(
 
 
 @register_jitable
+def empty_column_force(
+    consts: tuple, rho: float, mu_s: float, mu_2: float, gravity: float, use_mu_i: bool
+) -> tuple:
+    """Flight force at zero bottom pressure with an empty tube, F0(h) = A + B h [N].
+
+    With the column empty (h_i = 0) and nothing entering (u_i = v), the kinematic
+    constraint fixes u_s = u_s(u_i = v) and the flight equation (eq. outacc with
+    du_s/dt = 0) alone fixes the pressure: P S_o = C1(P), C1 of eq. pressure.
+    F0 = C1(0) = rho S_o (g h + v u_s / sin(beta)) - Fr(P = 0). At P = 0 the
+    lateral stress is sigma_1 = p_c along the whole channel, so mu(I) is one
+    constant and every term is proportional to h = l sin(beta) except the momentum
+    flux rho S_o v u_s / sin(beta): F0 is exactly linear in h.
+
+    The empty, held column is consistent while F0(h) < 0: then P = C1/S_o < 0 and
+    the free dynamics at (u_i = v, h_i -> 0+) would drive u_i above v (tube losing
+    material it does not have); it releases where F0 turns positive (P through 0,
+    du_i/dt < 0). See docs/model.md, "Empty tube".
+
+    Parameters
+    ----------
+    consts : tuple of float
+        :func:`model_constants` of the sample.
+    rho : float
+        Bulk density [kg/m^3].
+    mu_s, mu_2 : float
+        Friction coefficients of mu(I) [-].
+    gravity : float
+        g [m/s^2].
+    use_mu_i : bool
+        mu(I) (True) or the constant mu_s (False).
+
+    Returns
+    -------
+    a_force : float
+        A = rho S_o v u_s / sin(beta) [N] (negative iff gamma > 1 + K tan^2(beta),
+        i.e. iff :func:`inner_start_ratio` exceeds 1).
+    b_force : float
+        B = rho S_o g + (xi c_theta mu(p_c) p_c + eta mu_0 rho g b cos^2(beta)) / sin(beta)
+        [N/m].
+
+    References
+    ----------
+    Eqs. outacc, pressure, volumeconservation, friction (at P = 0).
+    """
+    (v, rbar, xi, s_o, s_i, sb, cb, u_xi, k_ui, k_v, k_w, mu0_uxi, uxi_sb, rho_eta,
+     k_wall, k_grav, a_num, sqrt_rho, vv, g_vv) = consts
+    u_s = k_ui * v + k_v - k_w
+    speed = math.sqrt(u_s * u_s + u_xi * u_xi)
+    c_theta = (u_s + mu0_uxi) / speed
+    u_h = uxi_sb - u_s * cb
+    p_c = rho_eta * u_h * u_h / rbar
+    mu_p = mu_s * p_c  # mu(I) sigma_1 at sigma_1 = p_c (as _excess_friction at P = 0)
+    if use_mu_i and mu_2 > mu_s:
+        a_coef = a_num / (speed * sqrt_rho)
+        q_c = math.sqrt(p_c) if p_c > 0.0 else 0.0
+        mu_p += (mu_2 - mu_s) * p_c / (1.0 + a_coef * q_c)
+    a_force = rho * s_o * v * u_s / sb
+    b_force = rho * s_o * gravity + (xi * c_theta * mu_p + k_grav) / sb
+    return a_force, b_force
+
+
+@register_jitable
+def empty_column_state(
+    pressure: float,
+    h: float,
+    consts: tuple,
+    rho: float,
+    mu_s: float,
+    mu_2: float,
+    gravity: float,
+    janssen_length: float,
+    use_mu_i: bool,
+    nodes: np.ndarray,
+    weights: np.ndarray,
+) -> tuple:
+    """Flight balance with an empty, held tube (h_i = 0, u_i = v) at pressure P.
+
+    Parameters
+    ----------
+    pressure : float
+        Trial bottom pressure P [Pa].
+    h : float
+        Depth [m].
+    consts : tuple of float
+        :func:`model_constants` of the sample.
+    rho, mu_s, mu_2, gravity, janssen_length : float
+        As in :func:`model_state` [SI].
+    use_mu_i : bool
+        mu(I) friction (True) or constant mu_s.
+    nodes, weights : ndarray
+        Gauss-Legendre rule of the friction integral.
+
+    Returns
+    -------
+    residual : float
+        C1(P) - P S_o [N]; the held column's pressure is its root (eq. outacc with
+        du_s/dt = 0). It decreases in P where the pressure equation has a
+        positive slope; at P = 0 it is :func:`empty_column_force`.
+    fr, phi, u_s : float
+        Fr [N], int mu sigma_1 ds [N/m] and u_s [m/s] at that pressure.
+
+    References
+    ----------
+    Eqs. outacc, pressure, friction.
+    """
+    (v, rbar, xi, s_o, s_i, sb, cb, u_xi, k_ui, k_v, k_w, mu0_uxi, uxi_sb, rho_eta,
+     k_wall, k_grav, a_num, sqrt_rho, vv, g_vv) = consts
+    u_s = k_ui * v + k_v - k_w
+    speed = math.sqrt(u_s * u_s + u_xi * u_xi)
+    c_theta = (u_s + mu0_uxi) / speed
+    u_h = uxi_sb - u_s * cb
+    p_c = rho_eta * u_h * u_h / rbar
+    length = h / sb
+    jj = janssen_integral_factor(length, janssen_length)
+    phi = mu_s * (jj * pressure + length * p_c)
+    if use_mu_i and mu_2 > mu_s:
+        a_coef = a_num / (speed * sqrt_rho)
+        phi += _excess_friction(pressure, length, janssen_length, p_c, a_coef, mu_2 - mu_s,
+                                nodes, weights)[0]
+    fr = -(xi * c_theta * phi + k_wall * jj * pressure + k_grav * length)
+    residual = rho * s_o * (h * gravity + v * u_s / sb) - fr - pressure * s_o
+    return residual, fr, phi, u_s
+
+
+@register_jitable
 def inner_start_ratio(gamma: float, beta: float, s_o: float, s_i: float) -> float:
     """u_i/v of the start solution as h -> 0 [-] (regularises the singular start).
 
@@ -575,12 +707,18 @@ def inner_start_ratio(gamma: float, beta: float, s_o: float, s_i: float) -> floa
     obtained from P = -rho v^2 u (1 - u) (du/dh = 0 at h_i -> 0) and the
     leading order of eq. pressure. Starting at h0 on (u*, u* h0) instead of
     (0, 0) removes the O(u* h0 / H) memory of the start from zeta. u* > 1
-    (gamma above 1 + K tan^2(beta)) means the model starts with h_i < 0.
+    (gamma above 1 + K tan^2(beta)) would start with h_i < 0: the solvers start
+    there with an empty, held column instead (:func:`empty_column_force`). Above
+    gamma = 1 + (1 + K)^2 tan^2(beta) / 4 (927 for Soil-II) the quadratic has no
+    real root and NaN is returned (the solvers do not use u* there).
     """
     big_k = s_i / (s_o * math.sin(beta))
     c = (gamma - 1.0) / (math.tan(beta) ** 2)
     b = 1.0 + big_k
-    return 2.0 * c / (b + math.sqrt(b * b - 4.0 * c))
+    disc = b * b - 4.0 * c
+    if not disc >= 0.0:
+        return math.nan
+    return 2.0 * c / (b + math.sqrt(disc))
 
 
 @register_jitable

@@ -37,7 +37,9 @@ def theta_profile(sol) -> np.ndarray:
 def test_reference_case_soil_ii_gamma_16_constant_mu() -> None:
     sol = cached_solve("II", 16.0, friction="constant")
     assert sol.status == Status.OK
-    assert sol.zeta == pytest.approx(0.376550367, abs=1e-8)
+    # 0.376550367 without the empty-tube constraint (gamma 16 > gamma_c = 8.24: the tube
+    # is held empty to h = 27 micrometres instead of running 1.3 micrometres negative)
+    assert sol.zeta == pytest.approx(0.376550512, abs=1e-8)
     assert sol.zeta_steady == pytest.approx(0.288741001, abs=1e-8)
     # MODEL_NOTES: the transient gives about 0.87 / 0.38 / 0.05 at gamma 4 / 16 / 32
     assert cached_solve("II", 4.0, friction="constant").zeta == pytest.approx(0.87, abs=0.005)
@@ -84,8 +86,12 @@ def test_gamma_sweep_solves(name: str, gravity: float, friction: str) -> None:
                    (s.zeta, s.zeta_steady, s.theta_steady, s.theta_end, s.u_i_over_v_end))
         assert math.pi / 2 < s.theta_end < math.pi
         assert s.mass_balance_error < 1e-9
-    assert np.all(np.diff(zeta) < 0.0)  # zeta falls with gamma
-    assert np.all(zeta < 1.0)
+    # zeta falls with gamma until the tube stays empty to H (zeta = 0: Moon, Soil-II
+    # gamma >= 64 with constant mu, >= 40 with mu(I); Soil-I gamma 300)
+    filled = zeta > 0.0
+    assert np.all(np.diff(zeta[filled]) < 0.0)
+    assert np.all(np.diff(filled.astype(int)) <= 0)  # once 0, 0 at every larger gamma
+    assert np.all(zeta < 1.0) and np.all(zeta >= 0.0)
     soil = SOILS[name]
     zeta_s = [ph.steady_efficiency(g, soil.mu_s, soil.mu_0, soil.eta, 0.0155, 0.012)
               for g in GAMMAS]
@@ -94,30 +100,100 @@ def test_gamma_sweep_solves(name: str, gravity: float, friction: str) -> None:
         assert np.all(zeta > 0.0)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "known model defect: for gamma above 1 + S_i tan^2(beta)/(S_o sin(beta)) (8.24 for Soil-II, "
-    "32.2 for Soil-I) the start has u_i > v, i.e. a negative column h_i < 0; on the Moon it "
-    "does not recover by H, zeta < 0 with status OK (no h_i >= 0 constraint in the model)"))
-def test_zeta_is_never_negative_on_the_moon() -> None:
-    sol = cached_solve("II", GAMMAS[6], friction="constant", gravity=G_MOON, options=LOOSE)
-    assert sol.status == Status.OK
-    assert sol.zeta >= 0.0  # measured: -0.0105
+def gamma_critical(name: str) -> float:
+    """gamma_c = 1 + K tan^2(beta), K = S_i/(S_o sin beta): above it u* > 1 (docs/model.md)."""
+    _, beta, _, s_o, s_i, _ = ph.helix_geometry(0.0155, SOILS[name].eta, 0.012)
+    return 1.0 + s_i * math.tan(beta) ** 2 / (s_o * math.sin(beta))
+
+
+@pytest.mark.parametrize("name", ["I", "II"])
+@pytest.mark.parametrize("gravity", [G_EARTH, G_MARS, G_MOON])
+@pytest.mark.parametrize("friction", [
+    "constant", pytest.param("mu_i", marks=pytest.mark.slow)])
+def test_zeta_is_never_negative(name: str, gravity: float, friction: str) -> None:
+    """The tube cannot hold a negative column (the paper: zeta tends to 0 with gamma).
+
+    Without the empty-tube constraint, Soil-II on the Moon gave zeta = -0.0105 at
+    gamma 133.7 (constant mu) with status ok."""
+    sols = [cached_solve(name, g, friction=friction, gravity=gravity, options=LOOSE)
+            for g in GAMMAS]
+    assert [s.status for s in sols] == [Status.OK] * len(GAMMAS)
+    assert all(s.zeta >= 0.0 for s in sols)
+    # held empty only above gamma_c, and there from the start
+    assert all((s.empty_depth > 0.0) == (g > gamma_critical(name)) for s, g in
+               zip(sols, GAMMAS, strict=True))
 
 
 @pytest.mark.parametrize("name", ["I", "II"])
 @pytest.mark.parametrize("gravity", [G_EARTH, G_MOON])
-def test_negative_column_at_the_start_above_the_critical_gamma(name: str, gravity) -> None:
-    """Document where h_i < 0 appears: exactly where the inner start ratio u* exceeds 1."""
+def test_column_is_empty_at_the_start_above_the_critical_gamma(name: str, gravity) -> None:
+    """h_i >= 0 along the whole path; above gamma_c it is exactly 0 up to h_r = -A/B."""
     soil = SOILS[name]
-    _, beta, _, s_o, s_i, _ = ph.helix_geometry(0.0155, soil.eta, 0.012)
-    gamma_c = 1.0 + s_i * math.tan(beta) ** 2 / (s_o * math.sin(beta))
+    rbar, beta, _, s_o, s_i, _ = ph.helix_geometry(0.0155, soil.eta, 0.012)
+    gamma_c = gamma_critical(name)
     assert gamma_c == pytest.approx({"I": 32.21, "II": 8.24}[name], abs=0.005)
     for gamma in (0.8 * gamma_c, 1.25 * gamma_c):
         assert (ph.inner_start_ratio(gamma, beta, s_o, s_i) > 1.0) == (gamma > gamma_c)
         sol = cached_solve(name, gamma, friction="constant", gravity=gravity, options=LOOSE,
                            profiles=True)
         h_i = sol.depth * sol.profiles["zeta"]
-        assert (h_i.min() < 0.0) == (gamma > gamma_c)
+        assert h_i.min() >= 0.0
+        assert np.all(sol.profiles["mass_balance_error"] < 1e-9)
+        if gamma < gamma_c:
+            assert sol.empty_depth == 0.0 and np.all(h_i > 0.0)
+            continue
+        drive = Drive.from_gamma(gamma)
+        consts = ph.model_constants(drive.penetration_speed, drive.rotation_rate, 0.0155, 0.012,
+                                    soil.rho, soil.mu_0, soil.eta, soil.I_0, soil.n_band,
+                                    gravity)
+        a_f, b_f = ph.empty_column_force(consts, soil.rho, soil.mu_s, soil.mu_2, gravity, False)
+        assert sol.empty_depth == -a_f / b_f
+        held = sol.depth <= sol.empty_depth
+        assert np.all(h_i[held] == 0.0) and np.all(sol.profiles["u_i_over_v"][held] == 1.0)
+        assert np.all(h_i[~held] > 0.0)
+        # the held pressure is negative and passes through 0 at the release
+        p_held = sol.profiles["pressure"][held]
+        assert np.all(p_held < 0.0)
+        assert abs(sol.profiles["pressure"][~held][0]) < 0.01 * abs(p_held[0])
+
+
+@pytest.mark.parametrize("name", ["I", "II"])
+@pytest.mark.parametrize("use_mu_i", [False, True])
+@pytest.mark.parametrize("gravity", [G_EARTH, G_MOON])
+def test_empty_column_force_is_the_flight_balance_at_zero_pressure(name, use_mu_i,
+                                                                   gravity) -> None:
+    """F0(h) = A + B h is C1(0) of the flight balance, exactly linear in h, and the held
+    pressure (root of C1(P) = P S_o) changes sign where F0 does."""
+    from scipy.optimize import brentq
+
+    soil = SOILS[name]
+    drive = Drive.from_gamma(100.0)
+    consts = ph.model_constants(drive.penetration_speed, drive.rotation_rate, 0.0155, 0.012,
+                                soil.rho, soil.mu_0, soil.eta, soil.I_0, soil.n_band, gravity)
+    nodes, weights = np.polynomial.legendre.leggauss(24)
+    args = (soil.rho, soil.mu_s, soil.mu_2, gravity, 0.012, use_mu_i, nodes, weights)
+    a_f, b_f = ph.empty_column_force(consts, soil.rho, soil.mu_s, soil.mu_2, gravity, use_mu_i)
+    assert a_f < 0.0  # gamma 100 > gamma_c
+    for h in (1e-6, 1e-3, 0.1, 1.0):
+        f0 = ph.empty_column_state(0.0, h, consts, *args)[0]
+        assert f0 == pytest.approx(a_f + b_f * h, rel=1e-12, abs=1e-12 * abs(a_f))
+        p_held = brentq(lambda p, h=h: ph.empty_column_state(p, h, consts, *args)[0],
+                        -1e4, 1e4, xtol=1e-14)
+        assert (p_held < 0.0) == (a_f + b_f * h < 0.0)
+
+
+def test_zeta_independent_of_the_restart_offset(monkeypatch) -> None:
+    """The free model resumes at h_r (1 + 1e-4) on the local expansion; 1e-3 or 1e-5
+    instead moves zeta by far less than the solver's tolerance."""
+    import auger_uq.solver as solver_module
+
+    drive = Drive.from_gamma(20.0)
+    base = solve(SOIL_II, drive, friction="mu_i", gravity=G_MOON)
+    for offset in (1e-3, 1e-5):
+        monkeypatch.setattr(solver_module, "RESTART_OFFSET", offset)
+        other = solve(SOIL_II, drive, friction="mu_i", gravity=G_MOON)
+        assert other.empty_depth == base.empty_depth > 3e-4
+        assert abs(other.zeta - base.zeta) < 1e-9  # measured <= 1.5e-10 (1e-3, 1e-5, 1e-6)
 
 
 # ---------------------------------------------------------------------------
