@@ -28,7 +28,7 @@ from .params import (
     InputError,
     soil_preset,
 )
-from .solver import Solution, solve
+from .solver import Solution, SolverOptions, solve
 
 PROG = "auger-uq"
 
@@ -41,6 +41,13 @@ SOLVE_KEYS: tuple[str, ...] = (
     "status",
 )
 """Keys of ``auger-uq solve --json`` output, in order."""
+
+CLI_MAX_SECONDS = 5.0
+"""Default wall-clock budget of ``auger-uq solve`` [s]. Some drives make the reference
+solver (rtol 1e-10) crawl: rpm 1e-9, gamma 1.0000001, or gamma 1000 with mu(I) ran for
+about a minute before the library's 120 s budget or 2e6 evaluations stopped them. Here
+they end with status step_budget and a one-line note on stderr; ``--max-seconds``
+raises the budget."""
 
 # Soil field -> command-line option, to name the option in error messages.
 _SOIL_OPTIONS: dict[str, str] = {
@@ -226,6 +233,10 @@ def _add_solve_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParse
                       help="flowing-layer thickness [m], in (0, groove depth 0.002)")
     soil.add_argument("--I-0", dest="I_0", type=_number("> 0"),
                       help="inertial-number scale of mu(I), > 0")
+    p.add_argument("--max-seconds", dest="max_seconds", type=_number("> 0"),
+                   default=CLI_MAX_SECONDS,
+                   help="wall-clock budget of the single solve [s], > 0 (default "
+                   f"{CLI_MAX_SECONDS:g}); beyond it the status is step_budget")
     p.add_argument("--json", action="store_true",
                    help="print one JSON object with keys " + ", ".join(SOLVE_KEYS))
     many = p.add_argument_group("batch solve (compiled batch solver)")
@@ -270,8 +281,15 @@ def cmd_solve(args: argparse.Namespace) -> int:
         rho=args.rho, mu_s=args.mu_s, mu_0=args.mu_0, mu_2=args.mu_2, eta=args.eta, I_0=args.I_0
     )
     drive = Drive.from_gamma(args.gamma, rpm=args.rpm)
-    sol = solve(soil, drive, friction=args.friction, gravity=args.gravity, depth=args.depth)
+    if not args.max_seconds > 0.0:
+        raise InputError(f"--max-seconds: must be > 0 s, got {args.max_seconds:g}")
+    sol = solve(soil, drive, friction=args.friction, gravity=args.gravity, depth=args.depth,
+                options=SolverOptions(max_seconds=args.max_seconds))
     record = solution_record(sol)
+    if sol.status.name == "STEP_BUDGET":
+        print(f"{PROG} solve: step_budget: stopped after {sol.n_rhs} right-hand sides in "
+              f"--max-seconds {args.max_seconds:g} s (the solve is stiff or slow at this "
+              "drive; raise --max-seconds to continue)", file=sys.stderr)
     if args.json:
         print(json.dumps(record, allow_nan=False))
     else:

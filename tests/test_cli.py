@@ -196,3 +196,59 @@ def test_console_script_is_installed() -> None:
                          capture_output=True, text=True, timeout=120, check=False)
     assert res.returncode == 2
     assert res.stderr.count("\n") == 1 and "choking" in res.stderr
+
+
+# ---------------------------------------------------------------------------
+# Issue 13: drives that crashed or ran for a minute end with a status, exit 0
+
+
+def _timed_json(capsys, *args: str) -> tuple[dict, str, float]:
+    import time
+
+    t0 = time.perf_counter()
+    rc = main(["solve", *args, "--json"])
+    elapsed = time.perf_counter() - t0
+    out, err = capsys.readouterr()
+    assert rc == 0
+    assert "Traceback" not in err and len(err.strip().splitlines()) <= 1
+    return json.loads(out), err, elapsed
+
+
+def test_gamma_above_927_has_a_status_not_a_math_domain_error(capsys) -> None:
+    """inner_start_ratio has no real root above gamma 927 (Soil-II); the tube starts
+    empty there, so the start ratio is not used. Constant mu solves it (0.0208 on Earth)."""
+    from auger_uq.batch import solve_batch
+
+    record, _, _ = _timed_json(capsys, "--soil", "II", "--gamma", "1000", "--friction",
+                               "constant", "--max-seconds", "120")
+    assert record["status"] == "ok"
+    batch = solve_batch([1000.0], soil="II", friction="constant")
+    assert abs(record["zeta"] - batch.zeta[0]) < 1e-6  # measured 0.020774
+    record, err, elapsed = _timed_json(capsys, "--soil", "II", "--gamma", "1000")
+    assert record["status"] in ("ok", "step_budget") and elapsed < 5.0 + 3.0
+
+
+def test_gamma_1e300_is_a_runaway_as_in_the_batch_solver(capsys) -> None:
+    from auger_uq.batch import solve_batch
+
+    record, _, _ = _timed_json(capsys, "--soil", "II", "--gamma", "1e300")
+    batch = solve_batch([1e300], soil="II")
+    assert record["status"] == "runaway" == Status(int(batch.status[0])).name.lower()
+    assert record["zeta"] is None
+
+
+@pytest.mark.parametrize("args", [["--gamma", "1.0000001"], ["--gamma", "4", "--rpm", "1e-9"]])
+def test_slow_drives_end_within_the_budget(capsys, args) -> None:
+    """Formerly ~60 s to a step_budget; now the CLI's 5 s wall budget with a note."""
+    record, err, elapsed = _timed_json(capsys, "--soil", "II", *args)
+    assert record["status"] == "step_budget"
+    assert elapsed < 5.0 + 3.0
+    assert "step_budget" in err and "--max-seconds" in err
+    record, _, _ = _timed_json(capsys, "--soil", "II", *args, "--max-seconds", "0.5")
+    assert record["status"] == "step_budget"
+
+
+def test_max_seconds_must_be_positive(capsys) -> None:
+    assert main(["solve", "--soil", "II", "--gamma", "4", "--max-seconds", "0"]) == 2
+    _, err = capsys.readouterr()
+    assert err.count("\n") == 1 and "--max-seconds" in err and "> 0" in err
