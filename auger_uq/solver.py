@@ -249,24 +249,26 @@ def solve(
             # B h0^2 sin(beta) / (2 rho S_i v^2), < 1e-10 m, there).
             h_free = options.start_depth
             segments.append(("empty", 0.0, h_free))
-            y_free = (h_free, [1.0, h_free, soil.rho * s_i * h_free])
+            y_free = (h_free, [1.0, h_free, soil.rho * s_i * h_free], None)
         else:
             segments.append(("empty", 0.0, min(h_free, depth)))
             y_free = empty.restart(h_free, depth) if h_free < depth else None
     else:
         h0 = options.start_depth
         u_start = min(ph.inner_start_ratio(gamma, beta, s_o, s_i), 1.0)
-        y_free = (h0, [u_start, u_start * h0, soil.rho * s_i * u_start * h0])
+        y_free = (h0, [u_start, u_start * h0, soil.rho * s_i * u_start * h0], None)
     n_switch = 0
     try:
         while y_free is not None:
-            h_from, y0 = y_free
+            # after a held stretch the first step is the restart offset: the state is
+            # tiny there and an explicit method's own guess would step far past it
+            h_from, y0, first_step = y_free
             t_eval = None
             if h_eval is not None:
                 t_eval = h_eval[(h_eval >= h_from) & (h_eval <= depth)]
             sol = solve_ivp(rhs, (h_from, depth), y0, method=options.method,
                             rtol=options.rtol, atol=atol, t_eval=t_eval,
-                            events=column_empties)
+                            events=column_empties, first_step=first_step)
             if not sol.success:
                 return Solution(nan, zeta_s, theta_s, nan, nan, Status.INTEGRATION_FAILED,
                                 counter[0])
@@ -339,7 +341,7 @@ class _EmptyColumn:
         return math.inf
 
     def restart(self, h_s: float, depth: float) -> tuple:
-        """(h, state) just after the column starts filling at h_s, on the local expansion.
+        """(h, state, first step [m]) just after the column starts filling at h_s.
 
         With phi = k F0(h_s) / h_s = -du/dh and c = dphi/dh = -k A / h_s^2 at
         (h_s, u = 1, h_i = 0): u = 1 - phi d - c d^2 / 2, h_i = phi d^2 / 2 + c d^3 / 6
@@ -351,7 +353,7 @@ class _EmptyColumn:
         h = h_s + d
         u = 1.0 - phi * d - 0.5 * c * d * d
         x = h - (0.5 * phi * d * d + c * d * d * d / 6.0)
-        return h, [u, x, self.rho_s_i * x]
+        return h, [u, x, self.rho_s_i * x], d
 
     def state(self, h: float, p_guess: float) -> tuple:
         """P [Pa], Fr [N], Phi [N/m], u_s [m/s] of the held column at depth h."""
