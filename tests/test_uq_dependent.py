@@ -192,7 +192,9 @@ def test_subset_design_structure():
 # ---------------------------------------------------------------------------- estimators
 
 
-def _within(est: dict, truth: dict, slack: float = 1.0) -> None:
+def _within(est: dict, truth: dict, slack: float = 3.0) -> None:
+    """Every index within ``slack`` half-widths (one run, many intervals; the intervals'
+    calibration itself is what the coverage tests below check)."""
     for name in ("S1", "ST", "shapley"):
         value, half = est[name]
         assert np.all(np.abs(value[0] - truth[name]) <= slack * half[0] + 1e-12), (

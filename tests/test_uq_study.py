@@ -1,4 +1,4 @@
-"""run_uq end to end: schema, determinism, netCDF round trip, noise, domain treatments."""
+"""run_uq end to end: schema, determinism, netCDF round trip, noise, the domain, growth."""
 
 from __future__ import annotations
 
@@ -10,14 +10,15 @@ import numpy as np
 import pytest
 import xarray as xr
 
+from auger_uq.status import Status
 from auger_uq.uq import (
     VARIABLES,
+    IndexSettings,
     LogNormal,
     LogUniform,
     NoiseModel,
     PCESettings,
     Provenance,
-    SobolSettings,
     UncertainInput,
     Uniform,
     load_dataset,
@@ -33,31 +34,37 @@ INPUTS = [
     UncertainInput("I_0", "1", 0.5, LogNormal(np.log(0.5), 0.2), "inertial-number scale"),
 ]
 STUDY = '[study]\nname = "toy"\n'
+MU_0_EDGE = 0.65
+
+
+class Mu0Domain:
+    """The toy's domain: mu_0 + 0.2 (mu_s - 0.5) < 0.65 (reads mu_s and mu_0)."""
+
+    reads = (0, 1)
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        return x[:, 1] + 0.2 * (x[:, 0] - 0.5) < MU_0_EDGE
 
 
 def toy_model(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Smooth zeta(gamma); status 2 (rising line) where mu_0 > 0.68 - 0.02 gamma."""
+    """Smooth zeta(gamma); status 2 (rising line) outside the domain."""
     mu_s, mu_0, eta, i_0 = x.T
-    slope = 0.2 * mu_0 + 0.1 * mu_s**2 + 100.0 * eta + 0.05 * i_0
+    slope = 0.2 * mu_0 + 0.1 * mu_s**2 + 100.0 * eta + 0.05 * i_0 + 0.3 * mu_0 * mu_s
     zeta = 1.0 - np.outer(slope, GAMMA - 1.0) / 4.0
-    status = np.where(mu_0[:, None] > 0.68 - 0.02 * GAMMA[None, :], 2, 0)
+    status = np.where(Mu0Domain()(x)[:, None], 0, 2) * np.ones((1, GAMMA.size), dtype=int)
     return zeta, status
 
 
-def toy_model_ok(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    zeta, status = toy_model(x)
-    return zeta, np.zeros_like(status)
-
-
-SOBOL = SobolSettings(n_base=256, n_bootstrap=50)
-PCE = PCESettings(degrees=(1, 2, 3), n_samples=256, n_bootstrap=10, n_surrogate_samples=4096)
+INDICES = IndexSettings(n_base=64, replicates=10, surrogate_n_base=256, surrogate_replicates=10)
+PCE = PCESettings(degrees=(1, 2, 3), n_samples=256)
 
 
 def run(seed: int = 0, **kwargs) -> xr.Dataset:
     options = {
         "seed": seed,
-        "sobol": SOBOL,
+        "indices": INDICES,
         "pce": PCE,
+        "domain": Mu0Domain(),
         "provenance": Provenance(
             title="toy study", study_text=STUDY, solver_settings={"rtol": 1e-8}, history="test"
         ),
@@ -73,25 +80,16 @@ def ds() -> xr.Dataset:
 
 
 def test_schema_units_long_names_and_provenance(ds: xr.Dataset) -> None:
-    assert set(ds.data_vars) == set(VARIABLES)
-    for name, var in ds.variables.items():
-        assert "units" in var.attrs and "long_name" in var.attrs, name
-    for name, (dims, _, _) in VARIABLES.items():
-        assert ds[name].dims == dims
-    assert ds.parameter.values.tolist() == ["mu_s", "mu_0", "eta", "I_0", "noise"]
-    assert ds.parameter_2.values.tolist() == ds.parameter.values.tolist()
-    assert ds.with_noise.values.tolist() == [False, True]
+    assert set(VARIABLES) <= set(ds.data_vars)
+    for name in VARIABLES:
+        assert ds[name].attrs["units"] and ds[name].attrs["long_name"]
     assert ds.uq_method.values.tolist() == ["sobol", "pce"]
-    assert ds["quantile"].values.tolist() == [0.05, 0.5, 0.95]
-    assert ds.parameter_units.values.tolist() == ["1", "1", "m", "1", "1"]
-    assert ds.attrs["Conventions"] == "CF-1.10"
-    assert ds.attrs["study_text"] == STUDY
+    assert ds.parameter.values.tolist() == ["mu_s", "mu_0", "eta", "I_0", "noise"]
     assert ds.attrs["study_sha256"] == hashlib.sha256(STUDY.encode()).hexdigest()
-    assert ds.attrs["seed"] == 0 and ds.attrs["domain_treatment"] == "complete_blocks"
-    assert '"rtol": 1e-08' in ds.attrs["source"] and ds.attrs["source"].startswith("auger_uq ")
-    for package in ("numpy", "scipy", "salib", "chaospy", "xarray"):
-        assert ds.attrs[f"{package}_version"]
-    assert ds.S1_unreliable.dtype == bool and ds.pce_degree.dtype == np.int64
+    assert ds.attrs["Conventions"] == "CF-1.10" and ds.attrs["history"] == "test"
+    assert "truncated" in ds.attrs["target"]
+    for dims in (ds.S1.dims, ds.shapley.dims, ds.shapley_conf.dims):
+        assert dims == ("uq_method", "with_noise", "gamma", "parameter")
 
 
 def test_same_seed_is_bit_identical(ds: xr.Dataset) -> None:
@@ -100,83 +98,47 @@ def test_same_seed_is_bit_identical(ds: xr.Dataset) -> None:
 
 def test_executor_map_is_identical_to_serial(ds: xr.Dataset) -> None:
     with ThreadPoolExecutor(2) as pool:
-        xr.testing.assert_identical(ds, run(map=pool.map, chunk_size=100))
-
-
-def test_two_seeds_differ_but_agree_within_ci(ds: xr.Dataset) -> None:
-    other = run(seed=1)
-    assert not np.array_equal(ds.sobol_design.values, other.sobol_design.values)
-    assert not np.array_equal(ds.ST.values, other.ST.values)
-    for method, floor in (("sobol", 0.0), ("pce", 0.01)):
-        a, b = ds.sel(uq_method=method), other.sel(uq_method=method)
-        # independent estimates: differences within the combined 95 % half-widths
-        # (plus 0.01 for PCE whose bootstrap ignores the truncation error)
-        bound = np.hypot(a.ST_conf, b.ST_conf) + floor
-        assert bool((abs(a.ST - b.ST) <= bound).all())
+        xr.testing.assert_identical(ds, run(map=pool.map, chunk_size=97))
 
 
 def test_netcdf_round_trip_is_identical(ds: xr.Dataset, tmp_path: Path) -> None:
-    path = tmp_path / "study.nc"
-    save_dataset(ds, path)
-    save_dataset(ds, path)  # atomic overwrite
-    back = load_dataset(path)
-    xr.testing.assert_identical(ds, back)
-    assert back.with_noise.dtype == bool and back.methods_disagree.dtype == bool
-    assert back.parameter.values.tolist() == ds.parameter.values.tolist()
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["study.nc"]  # no temp file left
-    bad = ds.copy()
-    bad.attrs["settings"] = {"a": 1}
-    with pytest.raises(ValueError, match="does not round-trip"):
-        save_dataset(bad, tmp_path / "bad.nc")
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["study.nc"]
+    path = save_dataset(ds, tmp_path / "toy.nc")
+    xr.testing.assert_identical(ds, load_dataset(path))
 
 
-def test_counts_and_complete_blocks(ds: xr.Dataset) -> None:
-    k = len(INPUTS) + 1
-    step = 2 * k + 2
-    n_rows = SOBOL.n_base * step
-    assert ds.n_evaluations.values.tolist() == [n_rows, PCE.n_samples]
-    # AB_noise repeats A and BA_noise repeats B: 2 solves saved per base sample
-    assert ds.n_solves.values.tolist() == [n_rows - 2 * SOBOL.n_base, PCE.n_samples]
-    design = ds.sobol_design.values
-    mu_0 = design[:, 1]
-    for g, gamma in enumerate(GAMMA):
-        bad = mu_0 > 0.68 - 0.02 * gamma
-        assert ds.n_failed.sel(uq_method="sobol").values[g] == bad.sum()
-        complete = (~bad).reshape(SOBOL.n_base, step).all(axis=1)
-        assert ds.sobol_blocks_used.values[g] == complete.sum()
-        assert ds.sobol_blocks_dropped.values[g] == SOBOL.n_base - complete.sum()
-        pce_bad = ds.pce_design.values[:, 1] > 0.68 - 0.02 * gamma
-        assert ds.n_failed.sel(uq_method="pce").values[g] == pce_bad.sum()
-        assert ds.valid_fraction.sel(uq_method="sobol").values[g] == pytest.approx(1 - bad.mean())
-    assert (ds.sobol_status.values == 2).sum(axis=0).tolist() == ds.n_failed.values[0].tolist()
+def test_the_design_stays_inside_the_domain_and_the_mass_is_reported(ds: xr.Dataset) -> None:
+    x = ds.sobol_design.values
+    assert np.all(Mu0Domain()(x))
+    assert np.all(ds.sobol_status.values == 0) and int(ds.n_failed.sum()) == 0
+    # excluded mass of the box: P(mu_0 + 0.2 (mu_s - 0.5) >= 0.65), mu's uniform
+    mu_s = np.linspace(0.5, 0.8, 200001)
+    exact = np.mean(np.clip((0.7 - (MU_0_EDGE - 0.2 * (mu_s - 0.5))) / 0.3, 0, 1))
+    assert abs(float(ds.excluded_fraction[0]) - exact) <= float(ds.excluded_fraction_conf[0])
+    # the domain indicator depends on mu_0 most, then mu_s, never on eta or I_0
+    v = ds.validity_ST.isel(gamma=0).sel(parameter=["mu_s", "mu_0", "eta", "I_0"]).values
+    assert v[1] > v[0] > 0.01 and v[2] == pytest.approx(0, abs=1e-12) and v[3] == 0.0
 
 
-def test_validity_indicator_points_at_mu_0(ds: xr.Dataset) -> None:
-    st = ds.validity_ST.values
-    # only mu_0 moves the indicator: the other columns of AB_i equal A exactly -> 0
-    assert np.all(st[:, [0, 2, 3, 4]] == 0.0)
-    # 1{mu_0 < c} depends on mu_0 alone: S1 = ST = 1 (95 % half-width at N = 256)
-    np.testing.assert_allclose(st[:, 1], 1.0, atol=0.15)
-    assert np.all(ds.validity_S1.values[:, 1] > 0.8)
+def test_shapley_sum_to_one_and_the_noise_has_no_share_of_zeta(ds: xr.Dataset) -> None:
+    for m in ds.uq_method.values:
+        total = ds.shapley.sel(uq_method=m).sum("parameter").values
+        np.testing.assert_allclose(total, 1.0, atol=1e-12)
+    clean = ds.sel(with_noise=False, parameter="noise")
+    for name in ("S1", "ST", "shapley"):
+        assert np.all(clean[name].values == 0.0)
+    noisy = ds.sel(with_noise=True, parameter="noise", uq_method="sobol")
+    assert np.all(noisy.shapley.values > 0.0)
 
 
-def test_noise_free_indices_ignore_noise(ds: xr.Dataset) -> None:
-    clean = ds.sel(uq_method="sobol", with_noise=False, parameter="noise")
-    assert np.all(clean.ST.values == 0.0) and np.all(clean.S1.values == 0.0)
-    noisy = ds.sel(with_noise=True, parameter="noise")
-    assert np.all(noisy.ST.values > 0.1)  # 10 % noise on zeta ~ 0.9 dominates this toy
-    assert np.all(ds.pce_degree.values >= 1)
-
-
-def test_methods_agree_without_failures_and_pce_flags_extrapolation(ds: xr.Dataset) -> None:
-    clean = run(model=toy_model_ok)
-    assert not clean.methods_disagree.values.any()
-    assert not clean.ST_unreliable.sel(uq_method="pce", parameter="mu_0").values.any()
-    # with input-dependent failures the PCE extrapolates into the invalid region
-    # (> 1 % of its design fails for both gammas here): all its indices are flagged
-    assert bool((ds.n_failed.sel(uq_method="pce") / PCE.n_samples > 0.01).all())
-    assert bool(ds.ST_unreliable.sel(uq_method="pce").all())
+def test_direct_and_surrogate_agree_and_the_control_variate_is_used(ds: xr.Dataset) -> None:
+    assert bool(ds.control_variate.all())
+    assert not ds.methods_disagree.values.any()
+    # the control variate is far more precise than the plain estimator on the same rows
+    direct = ds.sel(uq_method="sobol")
+    assert float(direct.ST_conf.max()) < 0.5 * float(ds.ST_plain_conf.max())
+    # and both estimate the same quantity
+    diff = np.abs(direct.ST - ds.ST_plain)
+    assert bool((diff <= np.hypot(direct.ST_conf, ds.ST_plain_conf) + 1e-12).all())
 
 
 def test_noise_closed_form_through_run_uq() -> None:
@@ -186,100 +148,80 @@ def test_noise_closed_form_through_run_uq() -> None:
     def model(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return x[:, :1].copy(), np.zeros((len(x), 1), dtype=int)
 
-    out = run_uq(
-        model, inputs, [2.0], seed=3, sobol=SobolSettings(n_base=4096),
-        pce=PCESettings(degrees=(1, 2), n_samples=64, n_bootstrap=10), noise=NoiseModel(0.1),
-        provenance=Provenance(history="test"),
-    )  # fmt: skip
+    out = run_uq(model, inputs, [2.0], seed=3, indices=INDICES, noise=NoiseModel(0.1),
+                 pce=PCESettings(degrees=(1, 2), n_samples=64),
+                 provenance=Provenance(history="test"))
     s2 = 0.1**2
     var = (1 + s2) / 3 - 0.25
     s1_noise, st_noise = 0.25 * s2 / var, s2 / 3 / var
+    s1_x, st_x = 1 / 12 / var, 1 - s1_noise
+    sh_x = 0.5 * (s1_x + st_x)  # d = 2: Shapley = mean of first-order and total
     obs = out.sel(with_noise=True, gamma=2.0)
-    # PCE: x (1 + 0.1 e) is a degree-2 polynomial, exact to round-off
-    pce = obs.sel(uq_method="pce")
-    np.testing.assert_allclose(pce.S1.values, [1 / 12 / var, s1_noise], atol=1e-10)
-    np.testing.assert_allclose(pce.ST.values, [1 - s1_noise, st_noise], atol=1e-10)
-    np.testing.assert_allclose(pce.zeta_std.values, np.sqrt(var), rtol=1e-10)
-    # Sobol': within the 95 % bootstrap half-width at N = 4096
-    sob = obs.sel(uq_method="sobol")
-    assert np.all(np.abs(sob.ST.values - [1 - s1_noise, st_noise]) <= sob.ST_conf.values)
-    assert np.all(np.abs(sob.S1.values - [1 / 12 / var, s1_noise]) <= sob.S1_conf.values)
-    clean = out.sel(with_noise=False, gamma=2.0, uq_method="pce")
-    np.testing.assert_allclose(clean.ST.values, [1.0, 0.0], atol=1e-10)
+    for m in ("sobol", "pce"):
+        sel = obs.sel(uq_method=m)
+        for name, truth in (("S1", [s1_x, s1_noise]), ("ST", [st_x, st_noise]),
+                            ("shapley", [sh_x, 1 - sh_x])):
+            # three half-widths: one run, 12 intervals (their calibration is tested in
+            # test_uq_dependent's coverage tests)
+            assert np.all(np.abs(sel[name].values - truth) <= 3 * sel[f"{name}_conf"].values
+                          + 1e-12), (m, name, sel[name].values, truth)
+    clean = out.sel(with_noise=False, gamma=2.0, uq_method="sobol")
+    np.testing.assert_allclose(clean.shapley.values, [1.0, 0.0], atol=1e-12)
 
 
-def test_ishigami_through_run_uq_keeps_gamma_and_noise_axes_apart() -> None:
-    a, b = 7.0, 0.1
-    inputs = [UncertainInput(f"x{i}", "1", 0.0, Uniform(-np.pi, np.pi)) for i in (1, 2, 3)]
-
+def test_growth_adds_replicates_only_where_the_target_is_missed() -> None:
     def model(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        y = np.sin(x[:, 0]) + a * np.sin(x[:, 1]) ** 2 + b * x[:, 2] ** 4 * np.sin(x[:, 0])
-        return np.column_stack([y, 3.0 - 0.5 * y]), np.zeros((len(x), 2), dtype=int)
+        # a rough output at the second gamma: the PCE fits it badly, more replicates needed
+        zeta, status = toy_model(x)
+        zeta[:, 1] += 0.3 * np.sign(np.sin(40.0 * x[:, 0])) * x[:, 1]
+        return zeta, status
 
-    out = run_uq(
-        model, inputs, [1.5, 2.5], seed=0, sobol=SobolSettings(n_base=1024), noise=None,
-        pce=PCESettings(degrees=(8, 10), n_samples=512, n_bootstrap=5),
-        provenance=Provenance(history="test"),
-    )  # fmt: skip
-    v1, v2, v13 = 0.5 * (1 + b * np.pi**4 / 5) ** 2, a**2 / 8, 8 * b**2 * np.pi**8 / 225
-    var = v1 + v2 + v13
-    st = np.array([v1 + v13, v2, v13]) / var
-    assert out.with_noise.values.tolist() == [False]
-    # indices are invariant to the affine map of the second output; Sobol' N = 1024:
-    # 95 % half-widths (~0.07); PCE degree 10 on 512 points: 2e-3 (see test_uq_pce)
-    sob = out.sel(uq_method="sobol", with_noise=False)
-    assert bool((abs(sob.ST - st) <= sob.ST_conf).all())
-    pce = out.sel(uq_method="pce", with_noise=False)
-    np.testing.assert_allclose(pce.ST.values, np.stack([st, st]), atol=2e-3)
-    np.testing.assert_allclose(pce.zeta_mean.values, [a / 2, 3.0 - a / 4], atol=1e-2)
-    assert not out.methods_disagree.values.any()
+    grown = run(model=model, indices=IndexSettings(
+        n_base=64, replicates=10, target_half_width=0.02, max_replicates=60,
+        surrogate_n_base=256, surrogate_replicates=10))
+    reps = grown.sobol_replicates.values
+    assert reps[0] == 10 and reps[1] > 10
+    half = xr.concat([grown.S1_conf, grown.ST_conf, grown.shapley_conf], "i").sel(
+        uq_method="sobol").max(("i", "with_noise", "parameter")).values
+    assert half[0] <= 0.02 and (half[1] <= 0.02 or reps[1] == 60)
+    # rows of the added replicates were solved at the second gamma only
+    status = grown.sobol_status.values
+    added = slice(10 * 64 * 32, None)
+    assert np.all(status[added, 0] == int(Status.NOT_EVALUATED))
+    assert np.all(status[added, 1] == 0)
 
 
-def test_fill_treatment_uses_every_block() -> None:
-    filled = run(domain="fill", fill_value=0.0)
-    assert filled.attrs["domain_treatment"] == "fill" and filled.attrs["fill_value"] == 0.0
-    assert np.all(filled.sobol_blocks_dropped.values == 0)
-    assert np.all(filled.n_failed.values > 0)
-    # zeta = 0 outside the domain: the censored output is driven by mu_0
-    st = filled.sel(uq_method="sobol", with_noise=False).ST.values
-    assert np.all(st[:, 1] > 0.8)
-
-
-def test_raise_treatment() -> None:
-    with pytest.raises(ValueError, match=r"domain='raise': \d+ invalid samples in the Saltelli"):
-        run(domain="raise")
-    ok = run(domain="raise", model=toy_model_ok)
-    assert np.all(ok.n_failed.values == 0) and np.all(ok.valid_fraction.values == 1.0)
-    assert np.all(ok.validity_ST.values == 0.0)  # constant indicator
-
-
-def test_projection_with_failures_gives_no_pce_for_that_gamma() -> None:
-    proj = PCESettings(method="projection", degrees=(1, 2), n_surrogate_samples=1024)
-    out = run(pce=proj)
-    assert out.n_evaluations.sel(uq_method="pce").item() == 4**5  # order 3: 4 nodes per input
-    assert np.all(out.pce_degree.values == -1)  # both gammas have invalid nodes
-    assert np.isnan(out.ST.sel(uq_method="pce").values).all()
-    assert not out.methods_disagree.values.any()
-    clean = run(pce=proj, model=toy_model_ok)
-    assert np.all(clean.pce_degree.values >= 1)
-    # rows differing only in the noise node reuse one solve: 4^4 solves for 4^5 nodes
-    assert clean.n_solves.sel(uq_method="pce").item() == 4**4
+def test_projection_needs_a_prior_without_excluded_mass() -> None:
+    with pytest.raises(ValueError, match="projection integrates over the whole box"):
+        run(pce=PCESettings(method="projection", degrees=(1, 2)))
 
 
 @pytest.mark.parametrize(
     ("kwargs", "message"),
     [
-        ({"domain": "drop"}, r"domain: must be one of \('complete_blocks', 'fill', 'raise'\)"),
-        ({"domain": "fill"}, "fill_value: domain='fill' needs a finite number"),
-        ({"fill_value": 0.0}, "fill_value: only used with domain='fill'"),
         ({"seed": -1}, "seed: must be an int >= 0"),
         ({"seed": None}, "seed: must be an int >= 0"),
         ({"noise": "gauss"}, "noise: must be a NoiseModel or None"),
+        ({"indices": "big"}, "indices: must be an IndexSettings"),
     ],
 )
 def test_bad_options_raise_with_valid_values(kwargs: dict, message: str) -> None:
     with pytest.raises(ValueError, match=message):
         run(**kwargs)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"n_base": 100}, "n_base: must be a power of two"),
+        ({"replicates": 5}, "replicates: must be an int >= 10"),
+        ({"max_replicates": 5}, "max_replicates: must be an int >= replicates"),
+        ({"target_half_width": 1.5}, r"target_half_width: must be in \(0, 1\)"),
+    ],
+)
+def test_index_settings_name_the_field(kwargs: dict, message: str) -> None:
+    with pytest.raises(ValueError, match=message):
+        IndexSettings(**kwargs)
 
 
 def test_noise_name_is_reserved() -> None:

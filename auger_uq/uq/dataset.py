@@ -11,7 +11,7 @@ Dimensions and coordinates
                   ``parameter_nominal``, ``parameter_distribution``
 ``parameter_model`` the inputs of the model (``parameter`` without the noise)
 ``quantile``      probability levels of ``zeta_quantile`` [-]
-``sobol_sample``, ``pce_sample``, ``box_sample``  rows of the designs (no coordinate)
+``sobol_sample``, ``pce_sample``, ``box_draw``  rows of the designs (no coordinate)
 
 The variables, their dimensions, units and long names are :data:`VARIABLES`.
 Attributes hold only strings, ints, floats and numeric arrays of length >= 2
@@ -102,8 +102,8 @@ VARIABLES: dict[str, tuple[tuple[str, ...], str, str]] = {
     "validity_ST": (("gamma", "parameter"), "1",
                     "total-order Sobol' index of the domain indicator over the box"),
     "validity_ST_conf": (("gamma", "parameter"), "1", "half-width of the CI of validity_ST"),
-    "box_sample": (("box_sample", "parameter"), "see parameter_units", "draws of the box prior"),
-    "box_inside": (("box_sample",), "1", "box draw inside the model's domain"),
+    "box_sample": (("box_draw", "parameter"), "see parameter_units", "draws of the box prior"),
+    "box_inside": (("box_draw",), "1", "box draw inside the model's domain"),
     "sobol_design": (("sobol_sample", "parameter"), "see parameter_units",
                      "subset (pick-freeze) design of the direct estimator"),
     "sobol_zeta": (("sobol_sample", "gamma"), "1", "noise-free zeta on the direct design"),
