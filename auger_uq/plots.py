@@ -86,6 +86,18 @@ def plot_unify(ds: xr.Dataset, out_dir: Path) -> list[Path]:
     return [_save(fig, out_dir / "unify.png")]
 
 
+def _gamma_axis(ax, gamma: np.ndarray) -> None:
+    """Log gamma axis with plain-number ticks (no overlapping minor labels)."""
+    from matplotlib.ticker import FixedLocator, NullFormatter, ScalarFormatter
+
+    ax.set_xscale("log")
+    lo, hi = float(np.min(gamma)), float(np.max(gamma))
+    ticks = [t for t in (1, 1.5, 2, 3, 5, 10, 20, 30, 50, 100, 200, 300) if lo <= t <= hi]
+    ax.xaxis.set_major_locator(FixedLocator(ticks or [lo, hi]))
+    ax.xaxis.set_major_formatter(ScalarFormatter())
+    ax.xaxis.set_minor_formatter(NullFormatter())
+
+
 def _index_limits(*arrays: np.ndarray) -> tuple[float, float]:
     """y-limits that show every finite value (indices may dip below 0 within their CI)."""
     vals = np.concatenate([np.asarray(a, float).ravel() for a in arrays])
@@ -112,8 +124,9 @@ def plot_uq(ds: xr.Dataset, out_dir: Path, suffix: str = "") -> list[Path]:
         sh = direct.shapley.sel(with_noise=noise, parameter=names).values.T
         ax.stackplot(gamma, np.clip(sh, 0.0, None), labels=names,
                      colors=[colors[p] for p in names], alpha=0.85)
-        ax.set_xscale("log")
+        _gamma_axis(ax, gamma)
         ax.set_ylim(0.0, max(1.0, float(np.clip(sh, 0, None).sum(axis=0).max())))
+        ax.set_xlim(float(gamma.min()), float(gamma.max()))
         ax.set_xlabel(r"speed ratio $\gamma$")
         ax.set_ylabel("Shapley effect (stacked)")
         ax.set_title(r"$\zeta_\mathrm{obs}$ (with noise)" if noise else
@@ -136,7 +149,7 @@ def plot_uq(ds: xr.Dataset, out_dir: Path, suffix: str = "") -> list[Path]:
                 ax.plot(gamma, val, color=colors[p], label=p)
                 ax.fill_between(gamma, val - conf, val + conf, color=colors[p], alpha=0.2)
                 ax.plot(gamma, pce.sel(parameter=p), ls=":", marker=".", color=colors[p])
-            ax.set_xscale("log")
+            _gamma_axis(ax, gamma)
             ax.set_ylim(*_index_limits(sub[idx] - sub[f"{idx}_conf"],
                                        sub[idx] + sub[f"{idx}_conf"], pce))
             ax.axhline(0.0, color="0.6", lw=0.5)
@@ -164,13 +177,13 @@ def plot_uq(ds: xr.Dataset, out_dir: Path, suffix: str = "") -> list[Path]:
         ax.plot(gamma, ds.zeta_nominal, "k-", lw=1.2, label="nominal inputs")
         ax.plot(gamma, ds.zeta_steady_nominal, "k--", lw=1,
                 label=r"steady line $\zeta_s$ (nominal)")
-    ax.set_xscale("log")
+    _gamma_axis(ax, gamma)
     lo = float(np.nanmin(q.values)) if np.isfinite(q.values).any() else 0.0
     hi = float(np.nanmax(q.values)) if np.isfinite(q.values).any() else 1.0
     ax.set_ylim(min(-0.05, lo - 0.05), max(1.05, hi + 0.05))
     ax.set_xlabel(r"speed ratio $\gamma$")
     ax.set_ylabel(r"sampling efficiency $\zeta$")
-    ax.legend(fontsize=7, loc="upper right")
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=3)
     paths.append(_save(fig, out_dir / f"zeta_bands{suffix}.png"))
 
     fig, ax = plt.subplots(figsize=(5.5, 4.2))
@@ -187,7 +200,7 @@ def plot_uq(ds: xr.Dataset, out_dir: Path, suffix: str = "") -> list[Path]:
                 label="outside: excluded")
         ax.set_xlabel(f"{top[0]} [{units[jx]}]")
         ax.set_ylabel(f"{top[1]} [{units[jy]}]")
-        ax.legend(fontsize=8, loc="best")
+        ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=2)
     ax.set_title("the model's domain in the prior box", fontsize=10)
     paths.append(_save(fig, out_dir / f"domain_map{suffix}.png"))
 
@@ -197,10 +210,10 @@ def plot_uq(ds: xr.Dataset, out_dir: Path, suffix: str = "") -> list[Path]:
                     label="with noise" if noise else "model only")
     ax.axhline(float(ds.attrs.get("max_loo_error", 0.01)), color="k", ls="--", lw=1,
                label="flag threshold")
-    ax.set_xscale("log")
+    _gamma_axis(ax, gamma)
     ax.set_xlabel(r"speed ratio $\gamma$")
     ax.set_ylabel("relative LOO error of the PCE")
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.18), ncol=3)
     paths.append(_save(fig, out_dir / f"pce_loo_error{suffix}.png"))
     return paths
 

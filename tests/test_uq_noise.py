@@ -108,3 +108,26 @@ def test_model_contract_is_checked() -> None:
         evaluate(lambda a: (np.zeros((len(a), 1)), np.zeros((len(a), 1))), x)
     with pytest.raises(ValueError, match="chunk_size"):
         evaluate(CountingModel(), x, chunk_size=0)
+
+
+def test_multiplicative_noise_shifts_quantiles_down_as_the_second_order_formula_says():
+    """zeta_obs = zeta (1 + s e): F_obs(t) = F(t) + s^2 (t f(t) + t^2 f'(t) / 2) + O(s^4), so
+    each quantile moves by -s^2 (q + q^2 f'(q) / (2 f(q))). Where the density decays slowly at
+    the upper quantile (f'/f > -2/q) the upper end falls, and with the lower end near 0 the
+    measurement's 90 % band is narrower than the model's: why a prediction band can be
+    narrower than the confidence band (docs/notes.md, Soil-II at gamma 24-32)."""
+    from scipy import stats
+
+    s, n = 0.05, 4_000_000  # small s: the O(s^4) rest is below the tolerance
+    rng = np.random.default_rng(0)
+    for a, b in ((2.0, 2.0), (2.0, 5.0)):
+        dist = stats.beta(a, b)
+        z = dist.rvs(n, random_state=rng)
+        y = NoiseModel(s).apply(z[:, None], rng.standard_normal(n))[:, 0]
+        for p in (0.05, 0.95):
+            q = dist.ppf(p)
+            h = 1e-5
+            fp = (dist.pdf(q + h) - dist.pdf(q - h)) / (2 * h)
+            predicted = -s**2 * (q + 0.5 * q * q * fp / dist.pdf(q))
+            measured = np.quantile(y, p) - np.quantile(z, p)
+            assert measured == pytest.approx(predicted, rel=0.15, abs=3e-4), (a, b, p)
