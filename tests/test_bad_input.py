@@ -41,9 +41,9 @@ BASE: dict = {
     "inputs": {"names": ["mu_s", "mu_0", "eta", "I_0"]},
     "priors": {"mu_0": {"dist": "uniform", "lower": 0.5, "upper": 0.6}},
     "noise": {"sigma": 0.1, "form": "multiplicative"},
-    "sobol": {"n_base": 16, "second_order": False, "n_bootstrap": 20, "conf_level": 0.95},
+    "sobol": {"n_base": 16, "replicates": 10, "conf_level": 0.95},
     "pce": {"method": "regression", "max_degree": 2, "n_samples": 0, "max_loo_error": 0.01},
-    "domain": {"treatment": "complete_blocks"},
+    "domain": {"treatment": "truncate"},
     "run": {"workers": 0, "chunk_size": 64},
 }
 
@@ -171,12 +171,12 @@ OUT_OF_RANGE: dict[tuple[str, str], st.SearchStrategy] = {
                                   st.floats(min_value=1.0, exclude_min=True,
                                             allow_infinity=False)),
     ("noise", "form"): texts.filter(lambda s: s not in ("multiplicative", "additive")),
-    ("sobol", "n_base"): st.one_of(st.integers(-(2**40), 2**21).filter(_not_power_of_two),
-                                   st.just(2**23), st.just(2**30)),
-    ("sobol", "target_st_conf"): st.one_of(st.floats(max_value=0.0, allow_infinity=False),
-                                           st.floats(min_value=1.0, allow_infinity=False)),
-    ("sobol", "n_base_max"): st.one_of(st.integers(-(2**40), 2**21).filter(_not_power_of_two),
-                                       st.just(2**23), st.just(2**30)),
+    ("sobol", "n_base"): st.one_of(st.integers(-(2**40), 2**16).filter(_not_power_of_two),
+                                   st.just(2**17), st.just(2**30)),
+    ("sobol", "replicates"): st.one_of(st.integers(-(2**40), 9), st.integers(1001, 2**40)),
+    ("sobol", "target_half_width"): st.one_of(st.floats(max_value=0.0, allow_infinity=False),
+                                              st.floats(min_value=1.0, allow_infinity=False)),
+    ("sobol", "max_replicates"): st.one_of(st.integers(-(2**40), 9), st.integers(10001, 2**40)),
     ("sobol", "n_bootstrap"): st.one_of(st.integers(-(2**40), 9), st.integers(10001, 2**40)),
     ("sobol", "conf_level"): st.one_of(st.floats(max_value=0.0, allow_infinity=False),
                                        st.floats(min_value=1.0, allow_infinity=False)),
@@ -186,7 +186,7 @@ OUT_OF_RANGE: dict[tuple[str, str], st.SearchStrategy] = {
                                     st.integers(3, 2**20).filter(_not_power_of_two)),
     ("pce", "max_loo_error"): st.one_of(st.floats(max_value=0.0, allow_infinity=False),
                                         st.floats(min_value=1.0, allow_infinity=False)),
-    ("domain", "treatment"): texts.filter(lambda s: s != "complete_blocks"),
+    ("domain", "treatment"): texts.filter(lambda s: s != "truncate"),
     ("run", "workers"): st.one_of(st.integers(-(2**40), -1), st.integers(257, 2**40)),
     ("run", "chunk_size"): st.one_of(st.integers(-(2**40), 0), st.integers(100001, 2**40)),
 }
@@ -447,37 +447,32 @@ friction = "constant"
 [gamma]
 values = [2.0, 8.0, 32.0]
 [sobol]
-n_base = 32
-second_order = false
-n_bootstrap = 20
+n_base = 16
+replicates = 10
 [pce]
 max_degree = 2
 """
 
 
 def test_prior_box_partly_outside_the_domain_completes_and_reports_counts(tmp_path) -> None:
-    """Soil-II's default priors reach beyond the domain (MODEL_NOTES): samples fail, the
-    study does not; Sobol' indices use complete Saltelli blocks only, counts are saved."""
+    """Soil-II's default priors reach beyond the domain (MODEL_NOTES): the study samples the
+    prior conditioned on the domain, so no solve fails, and it says how much it excluded."""
     path = tmp_path / "s.toml"
     path.write_text(SOIL_II)
     summary = run_study(load_study(path), tmp_path / "out", progress=False)
     ds = load_dataset(tmp_path / "out" / "soil_II_box.nc")
     status = ds.sobol_status.values
-    failed_rows = (status != 0).any(axis=1)
-    assert 0 < failed_rows.sum() < status.shape[0]  # some, not all
-    # counts in the dataset match the statuses, per gamma and design
-    np.testing.assert_array_equal(ds.n_failed.sel(uq_method="sobol").values,
-                                  (status != 0).sum(axis=0))
-    np.testing.assert_array_equal(ds.n_failed.sel(uq_method="pce").values,
-                                  (ds.pce_status.values != 0).sum(axis=0))
-    # a Saltelli block (A, AB_1..AB_k, B: k + 2 rows) is used only if all its rows are valid
-    k = ds.sizes["parameter"]
-    blocks = (status != 0).reshape(32, k + 2, -1).any(axis=1)  # (block, gamma)
-    np.testing.assert_array_equal(ds.sobol_blocks_used.values, 32 - blocks.sum(axis=0))
-    assert (ds.sobol_blocks_dropped.values > 0).all()
-    assert np.isfinite(ds.ST.sel(uq_method="sobol").values).all()
-    # and the summary says so
-    assert summary["n_failed_max"]["sobol"] == int(ds.n_failed.sel(uq_method="sobol").max()) > 0
-    assert summary["valid_fraction_min"] == pytest.approx(float(ds.valid_fraction.min()))
-    assert summary["valid_fraction_min"] < 1.0
+    assert np.all(status == 0) and int(ds.n_failed.sum()) == 0
+    # every row lies inside the domain, and the excluded mass is MODEL_NOTES' 17.6 %
+    from auger_uq.ensemble import DomainPredicate
+
+    inputs = [str(p) for p in ds.parameter_model.values]
+    assert np.all(DomainPredicate(tuple(inputs), "II")(ds.sobol_design.values))
+    assert float(ds.excluded_fraction[0]) == pytest.approx(0.176, abs=0.006)
+    assert summary["excluded_fraction"] == pytest.approx(float(ds.excluded_fraction[0]),
+                                                         abs=1e-4)
+    # eta pushes samples out most (MODEL_NOTES: "eta drives it")
+    v = ds.validity_ST.isel(gamma=0)
+    assert str(v.idxmax("parameter").values) == "eta"
+    assert np.isfinite(ds.shapley.sel(uq_method="sobol").values).all()
     assert "flag_meanings" in ds.sobol_status.attrs

@@ -29,8 +29,7 @@ friction = "constant"
 values = [2.0, 8.0]
 [sobol]
 n_base = 16
-second_order = false
-n_bootstrap = 20
+replicates = 10
 [pce]
 max_degree = 2
 """
@@ -73,17 +72,19 @@ def test_tiny_uq_study_writes_a_reproducible_dataset(tmp_path) -> None:
     assert a.attrs["study_sha256"] == hashlib.sha256(TINY.encode()).hexdigest()
     assert a.attrs["study_text"] == TINY and a.attrs["seed"] == 3
     assert a.attrs["Conventions"] == "CF-1.10"
-    for f in ("report.md", "summary.json", "sobol_indices.png", "zeta_bands.png"):
+    for f in ("report.md", "summary.json", "indices.png", "shapley_stacked.png",
+              "zeta_bands.png", "domain_map.png"):
         assert (tmp_path / "a" / "tiny" / f).stat().st_size > 0
     assert (tmp_path / "a" / "README.md").read_text().count("## tiny") == 1
-    # Soil-I's default box lies inside the domain (MODEL_NOTES): nothing fails.
-    assert int(a.n_failed.sum()) == 0 and s1["valid_fraction_min"] == 1.0
-    # Saltelli design of 4 inputs + noise, no second order: N (k + 2) rows.
-    assert int(a.n_evaluations.sel(uq_method="sobol")) == 16 * (5 + 2)
-    # The noise reuse: AB_noise differs from A only in the noise column, so one solve
-    # serves both (N saved without second order; BA_noise = B saves N more with it).
-    assert int(a.n_solves.sel(uq_method="sobol")) == 16 * (5 + 2) - 16
-    assert s1["ranking_model_only"] == s2["ranking_model_only"]
+    # Soil-I's default box lies inside the domain (MODEL_NOTES): nothing excluded, the
+    # inputs stay independent (scrambled Sobol' replicates, SALib's S1/ST).
+    assert int(a.n_failed.sum()) == 0 and s1["excluded_fraction"] == 0.0
+    assert "independent" in a.attrs["target"]
+    # The subset design of 4 inputs + noise: 2^5 rows per base sample, 10 replicates of 16;
+    # rows differing only in the noise share a solve: 2^4 solves per base sample and gamma.
+    assert int(a.n_evaluations.sel(uq_method="sobol")) == 10 * 16 * 2**5
+    assert int(a.n_solves.sel(uq_method="sobol")) == 10 * 16 * 2**4 * 2
+    assert s1["model_only"]["ranking"] == s2["model_only"]["ranking"]
     # zeta at the nominal inputs is the deterministic solver's.
     from auger_uq.batch import solve_batch
 
@@ -96,8 +97,8 @@ def test_keep_samples_false_leaves_out_only_the_saltelli_samples(tmp_path) -> No
     path.write_text(TINY)
     lean_path = tmp_path / "lean" / "tiny.toml"
     lean_path.parent.mkdir()
-    lean_path.write_text(TINY.replace("n_bootstrap = 20\n",
-                                      "n_bootstrap = 20\nkeep_samples = false\n"))
+    lean_path.write_text(TINY.replace("replicates = 10\n",
+                                      "replicates = 10\nkeep_samples = false\n"))
     run_study(load_study(path), tmp_path / "a", progress=False)
     run_study(load_study(lean_path), tmp_path / "b", progress=False)
     full = load_dataset(tmp_path / "a" / "tiny.nc")
@@ -105,7 +106,7 @@ def test_keep_samples_false_leaves_out_only_the_saltelli_samples(tmp_path) -> No
     dropped = {"sobol_design", "sobol_zeta", "sobol_status"}
     assert set(full.data_vars) - set(lean.data_vars) == dropped
     assert "sobol_samples" in lean.attrs and "sobol_samples" not in full.attrs
-    for name in ("S1", "ST", "ST_conf", "zeta_quantile", "n_failed"):  # same numbers
+    for name in ("S1", "ST", "ST_conf", "shapley", "zeta_quantile", "n_failed"):  # same
         xr.testing.assert_equal(full[name], lean[name])
     assert (tmp_path / "b" / "tiny" / "report.md").stat().st_size > 0
 
@@ -123,16 +124,18 @@ def test_keep_samples_false_leaves_out_only_the_saltelli_samples(tmp_path) -> No
         ("[study]\nname='x'\nkind='uq'\n[extra]\n", "[extra]: unknown table"),
         ("[study]\nname='x'\nkind='uq'\n[model]\ngravity=-1\n", "gravity: must be > 0"),
         ("[study]\nname='x'\nkind='uq'\n[model]\nrpm='fast'\n", "rpm: must be > 0"),
-        ("[study]\nname='x'\nkind='uq'\n[sobol]\ntarget_st_conf=0.02\n",
-         "[sobol] n_base_max: required with target_st_conf"),
-        ("[study]\nname='x'\nkind='uq'\n[sobol]\nn_base_max=1024\n",
-         "[sobol] target_st_conf: required with n_base_max"),
-        ("[study]\nname='x'\nkind='uq'\n[sobol]\nn_base=1024\ntarget_st_conf=0.02\n"
-         "n_base_max=512\n", "[sobol] n_base_max: must be a power of two >= n_base = 1024"),
-        ("[study]\nname='x'\nkind='uq'\n[sobol]\ntarget_st_conf=2\nn_base_max=512\n",
-         "[sobol] target_st_conf: must be in (0, 1)"),
-        ("[study]\nname='x'\nkind='uq'\n[sobol]\ntarget_st_conf=0.1\nn_base_max=500\n",
-         "[sobol] n_base_max: must be a power of two in [2, 2^22]"),
+        ("[study]\nname='x'\nkind='uq'\n[sobol]\nmax_replicates=100\n",
+         "[sobol] target_half_width: required with max_replicates"),
+        ("[study]\nname='x'\nkind='uq'\n[sobol]\nreplicates=20\ntarget_half_width=0.02\n"
+         "max_replicates=15\n", "[sobol] max_replicates: must be >= replicates = 20"),
+        ("[study]\nname='x'\nkind='uq'\n[sobol]\ntarget_half_width=2\n",
+         "[sobol] target_half_width: must be in (0, 1)"),
+        ("[study]\nname='x'\nkind='uq'\n[sobol]\nreplicates=5\n",
+         "[sobol] replicates: must be an integer in [10, 1000]"),
+        ("[study]\nname='x'\nkind='uq'\n[sobol]\nn_base=2097152\n",
+         "[sobol] n_base: must be a power of two in [2, 2^16]"),
+        ("[study]\nname='x'\nkind='uq'\n[domain]\ntreatment='complete_blocks'\n",
+         "complete_blocks was removed"),
     ],
 )
 def test_bad_study_files_name_the_key(text: str, needle: str) -> None:
@@ -184,7 +187,7 @@ def test_gamma_break_interpolates_the_first_crossing() -> None:
 def test_tiny_breakdown_study(tmp_path) -> None:
     path = tmp_path / "bd.toml"
     path.write_text("[study]\nname='bd'\nkind='breakdown'\nseed=1\n[model]\nfriction='constant'\n"
-                    "[gamma]\nmin=2\nmax=120\nn=10\n[sobol]\nn_base=16\nn_bootstrap=20\n"
+                    "[gamma]\nmin=2\nmax=120\nn=10\n[sobol]\nn_base=16\nreplicates=10\n"
                     "[sweep]\nsoils=['I']\ngravities=[9.81]\ntolerances=[0.01]\n")
     summary = run_study(load_study(path), tmp_path, progress=False)
     ds = load_dataset(tmp_path / "bd.nc")
@@ -199,21 +202,21 @@ def test_tiny_breakdown_study(tmp_path) -> None:
     assert int(ds.n_failed.sum()) == 0
 
 
-def test_a_grown_saltelli_design_is_reported_per_gamma(tmp_path) -> None:
+def test_grown_replicates_are_reported_per_gamma(tmp_path) -> None:
     path = tmp_path / "tiny.toml"
-    path.write_text(TINY.replace("n_bootstrap = 20\n", "n_bootstrap = 20\ntarget_st_conf = 0.2\n"
-                                 "n_base_max = 256\n"))
+    path.write_text(TINY.replace("replicates = 10\n", "replicates = 10\n"
+                                 "target_half_width = 0.05\nmax_replicates = 40\n"))
     summary = run_study(load_study(path), tmp_path / "out", progress=False)
     ds = load_dataset(tmp_path / "out" / "tiny.nc")
-    sizes = ds.sobol_n_base.values
-    conf = ds.ST_conf.sel(uq_method="sobol").max(("with_noise", "parameter")).values
+    reps = ds.sobol_replicates.values
+    half = np.maximum.reduce([ds[f"{k}_conf"].sel(uq_method="sobol").max(
+        ("with_noise", "parameter")).values for k in ("S1", "ST", "shapley")])
     # every gamma either meets the target or stopped at the cap
-    assert np.all((conf < 0.2) | (sizes == 256)) and np.all(sizes >= 16)
-    assert summary["sobol_n_base"] == sizes.tolist() and summary["target_st_conf"] == 0.2
+    assert np.all((half <= 0.05) | (reps == 40)) and np.all(reps >= 10)
+    assert summary["replicates"] == reps.tolist() and summary["target_half_width"] == 0.05
     report = (tmp_path / "out" / "tiny" / "report.md").read_text()
-    assert "Saltelli N per gamma, grown from 16 until every ST_conf < 0.2 (cap 256): " \
-        f"2: 2^{int(np.log2(sizes[0]))}, 8: 2^{int(np.log2(sizes[1]))}" in report
-    assert "Largest Saltelli ST_conf: " in report and "; per gamma: 2: " in report
+    assert (f"16 base samples per replicate; replicates per gamma: 2: {reps[0]}, 8: {reps[1]} "
+            "(grown until every half-width <= 0.05)") in report
 
 
 def test_results_readme_states_the_committed_findings_in_sentences(tmp_path) -> None:
@@ -229,8 +232,9 @@ def test_results_readme_states_the_committed_findings_in_sentences(tmp_path) -> 
     text = write_results_readme(tmp_path).read_text()
     assert "{'" not in text and '{"' not in text
     lines = text.splitlines()
-    mid = [i for i, line in enumerate(lines) if line.lstrip().startswith("- 5 <= gamma < 20:")]
-    assert mid and all(lines[i - 1].lstrip().startswith("- gamma < 5:") for i in mid)
+    ranks = [line for line in lines if line.lstrip().startswith("- gamma ")
+             and (" > " in line or " ~ " in line)]
+    assert ranks, "no Shapley rankings in the results README"
     breakdown = json.loads((ROOT / "results/steady_breakdown/summary.json").read_text())
     key = "Soil-II g=9.81 tol=0.1"
     v = breakdown["gamma_break"][key]
