@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import builtins
 import hashlib
+import json
 import os
 import tempfile
 from collections.abc import Callable, Iterable, Iterator
@@ -45,6 +46,8 @@ from . import __version__
 __all__ = ["ChunkCheckpoint", "chunk_key"]
 
 SUFFIX = ".npz"
+META = "run.json"
+"""File of a checkpoint directory recording the chunk size its chunks were cut with."""
 
 
 def chunk_key(func: Callable[..., Any], chunk: np.ndarray, salt: str = "") -> str:
@@ -85,6 +88,11 @@ class ChunkCheckpoint:
         True: read back the chunks already checkpointed. False: evaluate every
         chunk (files from an earlier run are overwritten, not read, and stay
         available to a later ``resume`` until :meth:`remove`).
+    chunk_size : int, optional
+        Rows per chunk of the run, recorded in ``run.json``. Chunks are found again
+        by content, so another chunk size finds none of them: with ``resume``, a
+        directory holding chunks of another size is refused (:class:`InputError`)
+        rather than silently evaluated again and deleted.
 
     Attributes
     ----------
@@ -102,12 +110,36 @@ class ChunkCheckpoint:
     """
 
     def __init__(self, directory: str | os.PathLike[str],
-                 map: Callable[..., Iterable] = builtins.map, *, resume: bool = False) -> None:
+                 map: Callable[..., Iterable] = builtins.map, *, resume: bool = False,
+                 chunk_size: int | None = None) -> None:
         self.directory = Path(directory)
         self.inner = map
         self.resume = bool(resume)
+        self.chunk_size = chunk_size
+        self._meta_written = False
         self.evaluated = 0
         self.reused = 0
+        if self.resume and chunk_size is not None:
+            self._check_chunk_size()
+
+    def recorded_chunk_size(self) -> int | None:
+        """The chunk size recorded in the directory (None: none recorded or unreadable)."""
+        try:
+            value = json.loads((self.directory / META).read_text()).get("chunk_size")
+        except (OSError, ValueError, AttributeError):
+            return None
+        return value if isinstance(value, int) else None
+
+    def _check_chunk_size(self) -> None:
+        from .params import InputError
+
+        recorded = self.recorded_chunk_size()
+        if recorded is not None and recorded != self.chunk_size and self.files():
+            raise InputError(
+                f"--chunk-size: the {len(self.files())} checkpointed chunks in "
+                f"{self.directory} were cut with chunk_size {recorded}, got "
+                f"{self.chunk_size}; none would be reused (valid: --chunk-size {recorded} "
+                "with --resume, or no --resume to start over)")
 
     def __call__(self, func: Callable[..., Any], chunks: Iterable[np.ndarray]) -> Iterator[Any]:
         """Results of ``func`` on every chunk, in order (checkpointed, or evaluated and saved)."""
@@ -147,7 +179,7 @@ class ChunkCheckpoint:
         if not self.directory.is_dir():
             return
         for f in self.directory.iterdir():
-            if f.is_file() and (f.suffix == SUFFIX or f.name.endswith(".tmp")):
+            if f.is_file() and (f.suffix == SUFFIX or f.name.endswith(".tmp") or f.name == META):
                 f.unlink(missing_ok=True)
         for d in (self.directory, self.directory.parent):
             try:
@@ -161,6 +193,10 @@ class ChunkCheckpoint:
         arrays["key"] = np.array(key)
         arrays["is_tuple"] = np.array(isinstance(result, tuple))
         self.directory.mkdir(parents=True, exist_ok=True)
+        if self.chunk_size is not None and not self._meta_written:
+            if self.recorded_chunk_size() != self.chunk_size:
+                (self.directory / META).write_text(json.dumps({"chunk_size": self.chunk_size}))
+            self._meta_written = True
         fd, tmp = tempfile.mkstemp(dir=self.directory, prefix=f".{key[:16]}.", suffix=".tmp")
         try:
             with os.fdopen(fd, "wb") as fh:

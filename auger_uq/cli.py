@@ -142,17 +142,20 @@ def cmd_run(args: argparse.Namespace) -> int:
     import dataclasses
     import time
 
-    from .config import load_study
-    from .runner import check_study, checkpoint_dir, run_study
+    from .atomic import OutputError
+    from .budget import check_memory
+    from .config import check_scheduler_address, load_study
+    from .runner import StudyInterrupted, check_outputs, check_study, checkpoint_dir, run_study
 
     if args.workers is not None and not 0 <= args.workers <= 256:
         raise InputError(f"--workers: must be an integer in [0, 256], got {args.workers}")
     if args.chunk_size is not None and not 1 <= args.chunk_size <= 100_000:
         raise InputError(f"--chunk-size: must be an integer in [1, 100000], got "
                          f"{args.chunk_size}")
-    if args.scheduler is not None and not args.scheduler.strip():
-        raise InputError("--scheduler: must be a dask.distributed scheduler address such as "
-                         "tcp://10.0.0.5:8786, got ''")
+    if args.scheduler is not None:
+        check_scheduler_address(args.scheduler, "--scheduler")
+    if not args.out.strip():
+        raise InputError(f"--out: must be a directory path, got {args.out!r}")
     configs = [load_study(path) for path in args.studies]
     if args.chunk_size is not None:
         configs = [dataclasses.replace(c, chunk_size=args.chunk_size) for c in configs]
@@ -162,19 +165,34 @@ def cmd_run(args: argparse.Namespace) -> int:
             raise InputError(f"{config.path}: [study] name: {config.name!r} is the name of "
                              "another study of this run (valid: distinct names, one output each)")
         check_study(config)
+        check_outputs(config, args.out)
+        check_memory(config)
+    done: list[str] = []
     for config in configs:
         t0 = time.perf_counter()
+        ckpt = checkpoint_dir(config, args.out)
         try:
             summary = run_study(config, args.out, progress=False if args.no_progress else None,
                                 workers=args.workers, scheduler=args.scheduler,
                                 resume=args.resume)
+        except StudyInterrupted:
+            print(f"{PROG} run: interrupted: {config.name} written ({args.out}/{config.name}.nc, "
+                  f"{args.out}/{config.name}/){_not_run(configs, config)}", file=sys.stderr)
+            return 130
         except (KeyboardInterrupt, SystemError) as err:
             if not _interrupted(err):
                 raise
-            print(f"{PROG} run: interrupted: {config.name} not written; the chunks evaluated "
-                  f"so far are in {checkpoint_dir(config, args.out)}: run again with --resume "
-                  "to reuse them", file=sys.stderr)
+            print(f"{PROG} run: interrupted: {config.name} not written{_written(done)}; the "
+                  f"chunks evaluated so far are in {ckpt}: run again with --resume to reuse "
+                  "them", file=sys.stderr)
             return 130
+        except OutputError as err:
+            kept = (f"; the chunks evaluated are kept in {ckpt}: run again with --resume to "
+                    "reuse them" if ckpt.is_dir() else "")
+            print(f"{PROG} run: error: {config.name} not written: {str(err).splitlines()[0]}"
+                  f"{kept}", file=sys.stderr)
+            return 2
+        done.append(config.name)
         chunks = ""
         if "chunks_evaluated" in summary:
             chunks = (f"; {summary['chunks_evaluated']} chunks evaluated, "
@@ -182,6 +200,15 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(f"{config.name}: {args.out}/{config.name}.nc, {args.out}/{config.name}/ "
               f"({time.perf_counter() - t0:.1f} s{chunks})")
     return 0
+
+
+def _written(done: list[str]) -> str:
+    return f" (written before it: {', '.join(done)})" if done else ""
+
+
+def _not_run(configs: list, config) -> str:
+    after = [c.name for c in configs[configs.index(config) + 1:]]
+    return f"; not run: {', '.join(after)}" if after else ""
 
 
 def _interrupted(err: BaseException) -> bool:
@@ -286,7 +313,13 @@ def _solve_batch(args: argparse.Namespace) -> int:
     _require(args, "batch", "out")
     from .tables import solve_csv
 
-    counts = solve_csv(args.batch, args.out, friction=args.friction)
+    try:
+        counts = solve_csv(args.batch, args.out, friction=args.friction)
+    except (KeyboardInterrupt, SystemError) as err:
+        if not _interrupted(err):
+            raise
+        print(f"{PROG} solve: interrupted: {args.out} not written", file=sys.stderr)
+        return 130
     total = sum(counts.values())
     summary = ", ".join(f"{v} {k}" for k, v in sorted(counts.items()))
     print(f"{total} rows -> {args.out} ({summary})")

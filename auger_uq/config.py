@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+import re
 import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -26,6 +27,46 @@ DOMAIN_TREATMENTS: tuple[str, ...] = ("complete_blocks",)
 
 class StudyError(InputError):
     """A study file that cannot be run; the message names the file, the key and the valid range."""
+
+
+SEED_MAX = 2**63 - 1
+"""Largest seed (stored as a 64-bit netCDF attribute)."""
+GRAVITY_RANGE = (0.1, 100.0)
+"""Gravity [m/s^2] the batch solver is checked over (Ceres 0.28, Moon 1.62, Jupiter 24.8)."""
+RPM_RANGE = (1.0, 1000.0)
+"""Rotation rate [rev/min] the batch solver is checked over."""
+SCHEDULER_SCHEMES = ("tcp", "tls")
+
+_SCHEDULER = re.compile(r"^(?:(?P<scheme>[a-z]+)://)?(?P<host>\[[0-9a-fA-F:.]+\]|[A-Za-z0-9_.-]+)"
+                        r":(?P<port>[0-9]{1,5})/?$")
+
+
+def check_scheduler_address(address: object, where: str) -> tuple[str, str, int]:
+    """Split a scheduler address ``[tcp://]HOST:PORT`` (or ``tls://``) into its parts.
+
+    Raises
+    ------
+    StudyError
+        ``where: must be a dask.distributed scheduler address such as
+        tcp://10.0.0.5:8786, got ...``.
+    """
+    valid = ("must be a dask.distributed scheduler address [tcp://]HOST:PORT or "
+             "tls://HOST:PORT, e.g. tcp://10.0.0.5:8786")
+    m = _SCHEDULER.match(address) if isinstance(address, str) else None
+    scheme = (m.group("scheme") or "tcp") if m else ""
+    if not m or scheme not in SCHEDULER_SCHEMES or not 1 <= int(m.group("port")) <= 65535:
+        raise StudyError(f"{where}: {valid}, got {_short(address)}")
+    return scheme, m.group("host").strip("[]"), int(m.group("port"))
+
+
+def _short(value: object, width: int = 60) -> str:
+    """``repr(value)``, cut to ``width`` characters (a 400-digit number stays one short line)."""
+    text = repr(value)
+    return text if len(text) <= width else f"{text[:width - 20]}...{text[-12:]}"
+
+
+def _in(lo: float, hi: float):
+    return lambda v: lo <= v <= hi
 
 
 @dataclass(frozen=True)
@@ -113,20 +154,21 @@ _TABLES: dict[str, dict[str, tuple]] = {
         "name": (str, lambda v: v.isidentifier(), "an identifier"),
         "kind": (str, lambda v: v in STUDY_KINDS, f"one of {list(STUDY_KINDS)}"),
         "title": (str, lambda v: True, "a string"),
-        "seed": (int, lambda v: v >= 0, "an integer >= 0"),
+        "seed": (int, lambda v: 0 <= v <= SEED_MAX, "an integer in [0, 2^63 - 1]"),
     },
     "model": {
         "soil": (str, lambda v: v in SOIL_NAMES, f"one of {list(SOIL_NAMES)}"),
         "soils": (list, lambda v: len(v) > 0 and all(x in SOIL_NAMES for x in v)
                   and len(set(v)) == len(v), f"a list of distinct names from {list(SOIL_NAMES)}"),
         "friction": (str, lambda v: v in FRICTION_LAWS, f"one of {list(FRICTION_LAWS)}"),
-        "gravity": (float, lambda v: v > 0, "> 0 m/s^2"),
-        "rpm": (float, lambda v: v > 0, "> 0 rev/min"),
+        "gravity": (float, _in(*GRAVITY_RANGE), "in [0.1, 100] m/s^2"),
+        "rpm": (float, _in(*RPM_RANGE), "in [1, 1000] rev/min"),
         "depth": (float, lambda v: 0 < v <= 10, "in (0, 10] m"),
     },
     "gamma": {
-        "values": (list, lambda v: len(v) > 0 and all(_num(x) and x > 1 for x in v),
-                   "a non-empty list of numbers > 1"),
+        "values": (list, lambda v: len(v) > 0 and all(_num(x) and x > 1 for x in v)
+                   and len({float(x) for x in v}) == len(v),
+                   "a non-empty list of distinct numbers > 1"),
         "min": (float, lambda v: v > 1, "> 1"),
         "max": (float, lambda v: v > 1, "> 1"),
         "n": (int, lambda v: 2 <= v <= 1000, "an integer in [2, 1000]"),
@@ -164,18 +206,23 @@ _TABLES: dict[str, dict[str, tuple]] = {
         "treatment": (str, lambda v: v in DOMAIN_TREATMENTS, f"one of {list(DOMAIN_TREATMENTS)}"),
     },
     "sweep": {
-        "soils": (list, lambda v: len(v) > 0 and all(x in SOIL_NAMES for x in v),
-                  f"a list from {list(SOIL_NAMES)}"),
-        "rpms": (list, lambda v: len(v) > 0 and all(_num(x) and x > 0 for x in v),
-                 "a list of numbers > 0"),
-        "gravities": (list, lambda v: len(v) > 0 and all(_num(x) and x > 0 for x in v),
-                      "a list of numbers > 0 (m/s^2)"),
-        "tolerances": (list, lambda v: len(v) > 0 and all(_num(x) and 0 < x < 1 for x in v),
-                       "a list of numbers in (0, 1)"),
+        "soils": (list, lambda v: len(v) > 0 and all(x in SOIL_NAMES for x in v)
+                  and len(set(v)) == len(v), f"a list of distinct names from {list(SOIL_NAMES)}"),
+        "rpms": (list, lambda v: len(v) > 0 and all(_num(x) and _in(*RPM_RANGE)(x) for x in v)
+                 and len({float(x) for x in v}) == len(v),
+                 "a list of distinct numbers in [1, 1000] (rev/min)"),
+        "gravities": (list, lambda v: len(v) > 0 and all(_num(x) and _in(*GRAVITY_RANGE)(x)
+                                                          for x in v)
+                      and len({float(x) for x in v}) == len(v),
+                      "a list of distinct numbers in [0.1, 100] (m/s^2)"),
+        "tolerances": (list, lambda v: len(v) > 0 and all(_num(x) and 0 < x < 1 for x in v)
+                       and len({float(x) for x in v}) == len(v),
+                       "a list of distinct numbers in (0, 1)"),
     },
     "transients": {
-        "speeds_mm_per_min": (list, lambda v: len(v) > 0 and all(_num(x) and x > 0 for x in v),
-                              "a list of numbers > 0 (mm/min)"),
+        "speeds_mm_per_min": (list, lambda v: len(v) > 0 and all(_num(x) and x > 0 for x in v)
+                              and len({float(x) for x in v}) == len(v),
+                              "a list of distinct numbers > 0 (mm/min)"),
     },
     "tradeoffs": {
         "accuracy": (float, lambda v: 0 < v < 1, "in (0, 1)"),
@@ -183,14 +230,29 @@ _TABLES: dict[str, dict[str, tuple]] = {
     },
     "run": {
         "workers": (int, lambda v: 0 <= v <= 256, "an integer in [0, 256]"),
-        "scheduler": (str, lambda v: True, "a scheduler address such as tcp://host:8786"),
+        "scheduler": (str, lambda v: _scheduler_ok(v),
+                      "a dask.distributed scheduler address [tcp://]HOST:PORT or "
+                      "tls://HOST:PORT, e.g. tcp://10.0.0.5:8786"),
         "chunk_size": (int, lambda v: 1 <= v <= 100000, "an integer in [1, 100000]"),
     },
 }
 
 
 def _num(x: object) -> bool:
-    return isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x)
+    if not isinstance(x, int | float) or isinstance(x, bool):
+        return False
+    try:
+        return math.isfinite(x)
+    except OverflowError:  # an integer beyond the float range
+        return False
+
+
+def _scheduler_ok(v: str) -> bool:
+    try:
+        check_scheduler_address(v, "")
+    except StudyError:
+        return False
+    return True
 
 
 def _check(path: str, table: str, data: Mapping[str, Any]) -> dict[str, Any]:
@@ -210,7 +272,7 @@ def _check(path: str, table: str, data: Mapping[str, Any]) -> dict[str, Any]:
         good_type = (isinstance(value, typ) and not (typ is int and isinstance(value, bool))
                      and (typ is not float or math.isfinite(value)))
         if not good_type or not ok(value):
-            raise StudyError(f"{path}: [{table}] {key}: must be {valid}, got {value!r}")
+            raise StudyError(f"{path}: [{table}] {key}: must be {valid}, got {_short(value)}")
         out[key] = value
     return out
 
@@ -326,4 +388,9 @@ def _gamma_grid(path: str, table: Mapping[str, Any]) -> tuple[float, ...]:
         r = [lo * (hi / lo) ** (i / (n - 1)) for i in range(n)]
     else:
         r = [lo + (hi - lo) * i / (n - 1) for i in range(n)]
-    return tuple(float(f"{x:.6g}") for x in r)
+    grid = tuple(float(f"{x:.6g}") for x in r)
+    if len(set(grid)) != len(grid):
+        raise StudyError(f"{path}: [gamma] n: {n} points between {lo:g} and {hi:g} repeat "
+                         "values at the grid's 6 significant digits (valid: fewer points or "
+                         "a wider range)")
+    return grid

@@ -85,6 +85,90 @@ def provenance_attrs(config: StudyConfig, settings: dict[str, Any]) -> dict[str,
 
 SCHEDULER_VALID = "a dask.distributed scheduler address such as tcp://10.0.0.5:8786"
 
+SCHEDULER_TIMEOUT_ENV = "AUGER_UQ_SCHEDULER_TIMEOUT"
+"""Environment variable: seconds to wait for a scheduler's handshake (default 10)."""
+
+
+def _scheduler_timeout() -> float:
+    from .config import StudyError
+
+    text = os.environ.get(SCHEDULER_TIMEOUT_ENV, "10")
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and 0 < value <= 3600):
+        raise StudyError(f"{SCHEDULER_TIMEOUT_ENV}: must be a number of seconds in (0, 3600], "
+                         f"got {text!r}")
+    return value
+
+
+def probe_scheduler(host: str, port: int, timeout: float, where: str, address: str) -> None:
+    """Check that a dask.distributed scheduler answers at ``host:port`` within ``timeout`` s.
+
+    A dask TCP listener writes its handshake as soon as a connection is accepted:
+    an 8-byte length, then that many bytes of frames (a few hundred bytes). Its
+    absence (an HTTP server waits for a request) or a length that is no handshake's
+    (a server sending something else; distributed itself would try to allocate it,
+    e.g. 3 EiB) is refused here, before distributed's Client sees the connection.
+
+    Raises
+    ------
+    StudyError
+        One line: name not resolved, connection refused, no handshake, not a scheduler.
+    """
+    import struct
+    from concurrent.futures import ThreadPoolExecutor
+    from concurrent.futures import TimeoutError as FutureTimeout
+
+    from .config import StudyError
+
+    pool = ThreadPoolExecutor(max_workers=1)
+    try:
+        infos = pool.submit(socket.getaddrinfo, host, port, type=socket.SOCK_STREAM).result(
+            timeout)
+    except FutureTimeout:
+        raise StudyError(f"{where}: cannot resolve the host of {address!r} within "
+                         f"{timeout:g} s") from None
+    except OSError as err:
+        raise StudyError(f"{where}: cannot resolve the host of {address!r}: "
+                         f"{err.strerror or err}") from None
+    finally:
+        pool.shutdown(wait=False)
+    family, kind, proto, _, sockaddr = infos[0]
+    deadline = time.monotonic() + timeout
+    try:
+        with socket.socket(family, kind, proto) as sock:
+            sock.settimeout(timeout)
+            sock.connect(sockaddr)
+
+            def read(n: int) -> bytes:
+                data = b""
+                while len(data) < n:
+                    sock.settimeout(max(1e-3, deadline - time.monotonic()))
+                    part = sock.recv(n - len(data))
+                    if not part:
+                        raise ConnectionResetError("connection closed")
+                    data += part
+                return data
+
+            (size,) = struct.unpack("<Q", read(8))
+            if not 16 <= size <= 2**20:
+                raise ValueError(f"a first message of {size} bytes")
+            payload = read(size)
+            (n_frames,) = struct.unpack_from("<Q", payload)
+            if not 1 <= n_frames <= 64 or 8 * (n_frames + 1) > size:
+                raise ValueError(f"{n_frames} frames in the first message")
+    except TimeoutError:
+        raise StudyError(f"{where}: {address!r} is not a dask.distributed scheduler: no "
+                         f"handshake within {timeout:g} s (valid: {SCHEDULER_VALID})") from None
+    except ValueError as err:
+        raise StudyError(f"{where}: {address!r} is not a dask.distributed scheduler: {err} "
+                         f"(valid: {SCHEDULER_VALID})") from None
+    except OSError as err:
+        raise StudyError(f"{where}: cannot connect to {address!r}: "
+                         f"{err.strerror or type(err).__name__}") from None
+
 
 def connect_dask(address: str, where: str = "--scheduler"):
     """A :class:`distributed.Client` of the scheduler at ``address``; bad input otherwise.
@@ -95,36 +179,30 @@ def connect_dask(address: str, where: str = "--scheduler"):
     Parameters
     ----------
     address : str
-        Scheduler address, e.g. ``tcp://10.0.0.5:8786``.
+        Scheduler address, e.g. ``tcp://10.0.0.5:8786`` (checked by
+        :func:`auger_uq.config.check_scheduler_address`).
     where : str
         Names the setting in error messages (the option, or ``FILE: [run] scheduler``).
 
     Raises
     ------
     InputError
-        One line: malformed address, scheduler not reachable within
-        ``distributed.comm.timeouts.connect`` (30 s by default), workers that
-        cannot import auger_uq or run other versions of it, numpy or numba.
+        One line: malformed address, scheduler not answering its handshake within
+        ``AUGER_UQ_SCHEDULER_TIMEOUT`` seconds (:func:`probe_scheduler`, 10 by
+        default), workers that cannot import auger_uq or run other versions of it,
+        numpy or numba.
     """
-    import dask
     from distributed import Client
 
-    from .config import StudyError
+    from .config import StudyError, check_scheduler_address
 
-    # A plain TCP probe first: distributed's Client, pointed at a port where nobody
-    # listens, was seen to hang now and then instead of timing out (session 2, twice in
-    # tests/test_bad_input.py::test_unreachable_scheduler_in_the_study_file).
-    timeout = dask.utils.parse_timedelta(dask.config.get("distributed.comm.timeouts.connect"))
-    if address.startswith("tcp://"):
-        host, _, port = address[len("tcp://"):].rpartition(":")
-        if host and port.isdigit():
-            try:
-                socket.create_connection((host.strip("[]"), int(port)), timeout=timeout).close()
-            except OSError as err:
-                raise StudyError(f"{where}: cannot connect to {address!r}: "
-                                 f"{err.strerror or type(err).__name__}") from None
+    scheme, host, port = check_scheduler_address(address, where)
+    timeout = _scheduler_timeout()
+    if scheme == "tcp":
+        probe_scheduler(host, port, timeout, where, address)
     try:
-        client = Client(address, set_as_default=False, timeout=timeout)
+        client = Client(f"{scheme}://{address.split('://', 1)[-1]}", set_as_default=False,
+                        timeout=timeout)
     except ValueError as err:
         raise StudyError(f"{where}: {str(err).splitlines()[0]} (valid: {SCHEDULER_VALID}), "
                          f"got {address!r}") from None
@@ -255,6 +333,78 @@ def checkpoint_dir(config: StudyConfig, out_dir: str | Path) -> Path:
     return Path(out_dir) / ".checkpoints" / config.name
 
 
+RESULTS_README_MARK = "Generated by `auger-uq run`"
+"""Text every ``DIR/README.md`` written by :func:`auger_uq.report.write_results_readme` has
+in its first lines; a ``README.md`` without it is not auger_uq's and is never replaced."""
+
+
+def check_outputs(config: StudyConfig, out_dir: str | Path, where: str = "--out") -> None:
+    """Refuse, before any work, an output directory whose files a run would damage or fail on.
+
+    Every target must be new or of the kind a run replaces (``NAME.nc``,
+    ``NAME/report.md``, ``NAME/summary.json`` regular files; ``DIR``, ``NAME/``,
+    ``.checkpoints/NAME/`` directories); ``DIR/README.md`` must be one written by
+    auger_uq (:data:`RESULTS_README_MARK`); every other study's ``summary.json`` in
+    ``DIR`` must be readable (``DIR/README.md`` is rebuilt from all of them); and
+    files must be creatable in ``DIR``. Nothing is created.
+
+    Raises
+    ------
+    OutputError
+        One line naming ``--out`` and the path.
+    """
+    from .atomic import OutputError, check_target, probe_directory
+
+    if not str(out_dir).strip():
+        raise OutputError(f"{where}: must be a directory path, got {str(out_dir)!r}")
+    out_dir = Path(out_dir)
+    name = config.name
+    check_target(out_dir, where, directory=True)
+    check_target(out_dir / name, where, directory=True)
+    check_target(out_dir / ".checkpoints", where, directory=True)
+    check_target(checkpoint_dir(config, out_dir), where, directory=True)
+    for path in (out_dir / f"{name}.nc", out_dir / name / "report.md",
+                 out_dir / name / "summary.json", out_dir / "README.md"):
+        check_target(path, where)
+    readme = out_dir / "README.md"
+    if readme.is_file():
+        try:
+            head = readme.read_text(errors="replace")[:2000]
+        except OSError as err:
+            raise OutputError(f"{where}: cannot read {readme}: {err.strerror or err}") from None
+        if RESULTS_README_MARK not in head:
+            raise OutputError(f"{where}: {readme} was not written by auger-uq run and would be "
+                              "replaced (valid: a directory without a README.md, or an "
+                              "auger_uq results directory)")
+    if out_dir.is_dir():
+        for summary in sorted(out_dir.glob("*/summary.json")):
+            if summary.parent.name == name:
+                continue  # replaced by this run
+            try:
+                ok = isinstance(json.loads(summary.read_text()), dict)
+            except (OSError, UnicodeDecodeError, ValueError):
+                ok = False
+            if not ok:
+                raise OutputError(f"{where}: {summary} is not a readable summary (DIR/README.md "
+                                  "is rebuilt from every */summary.json; valid: rerun that "
+                                  "study or remove the file)")
+    probe_directory(out_dir / name, where)
+
+
+class StudyInterrupted(KeyboardInterrupt):
+    """Ctrl-C while a study's outputs were being written: they were all written first.
+
+    Attributes
+    ----------
+    summary : dict
+        The study's summary, as :func:`run_study` returns it.
+    """
+
+    def __init__(self, summary: dict[str, Any]) -> None:
+        super().__init__()
+        self.summary = summary
+
+
 def run_study(
     config: StudyConfig,
     out_dir: str | Path = "results",
@@ -286,53 +436,103 @@ def run_study(
     -------
     dict
         The summary written to ``summary.json``; ``chunks_evaluated`` and
-        ``chunks_from_checkpoint`` count the model calls made and skipped.
+        ``chunks_from_checkpoint`` count the model calls made and skipped;
+        ``memory_estimate_gb`` is the estimated peak (:mod:`auger_uq.budget`).
 
     Raises
     ------
     InputError
-        Bad study (:func:`check_study`), unwritable ``out_dir``, unreachable
-        scheduler; nothing is written then.
+        Bad study (:func:`check_study`), an output directory a run would damage
+        (:func:`check_outputs`), more memory than available
+        (:func:`auger_uq.budget.check_memory`), a checkpoint directory of another
+        chunk size with ``resume``, an unreachable scheduler: nothing is written then.
+        An output that cannot be written after the work (no space left, ...):
+        nothing of the study is written, its checkpoints are kept for ``resume``.
+    KeyboardInterrupt
+        Ctrl-C during the work: nothing of the study is written, the checkpoints
+        are kept. :class:`StudyInterrupted` if it came while the outputs were being
+        written: they were completed first.
+
+    Notes
+    -----
+    The study writes into a staging directory ``out_dir/.NAME.*.staging`` that is
+    moved into place only once every file is written, so a failure or an
+    interruption never leaves a partial result set, and an earlier result set
+    stays as it was.
     """
+    import shutil
+
     from . import studies
+    from .atomic import OutputError
+    from .budget import check_memory
     from .checkpoint import ChunkCheckpoint
+    from .interrupt import BoundedCalls, deferred_interrupt
 
     check_study(config)
     out_dir = Path(out_dir)
+    check_outputs(config, out_dir)
+    estimate = check_memory(config)
+    checkpoint = ChunkCheckpoint(checkpoint_dir(config, out_dir), resume=resume,
+                                 chunk_size=config.chunk_size)
     t0 = time.perf_counter()
     mapper, close = make_map(config, workers, scheduler)
+    checkpoint.inner = lambda func, chunks: mapper(BoundedCalls(func), chunks)
+    created = [p for p in (out_dir, *out_dir.parents) if not p.exists()]
+    staging: Path | None = None
     try:
-        _check_writable(out_dir / config.name)
-        checkpoint = ChunkCheckpoint(checkpoint_dir(config, out_dir), mapper, resume=resume)
-        summary = studies.KINDS[config.kind](config, out_dir, _progress_map(
-            checkpoint, config.name, progress))
-    finally:
-        close()
-    summary["run_seconds"] = round(time.perf_counter() - t0, 1)
-    summary["study"] = config.name
-    summary["kind"] = config.kind
-    if checkpoint.evaluated or checkpoint.reused:
-        summary["chunks_evaluated"] = checkpoint.evaluated
-        summary["chunks_from_checkpoint"] = checkpoint.reused
-    write_text_atomic(out_dir / config.name / "summary.json",
-                      json.dumps(summary, indent=1, sort_keys=True, default=_json_default))
-    from .report import write_results_readme
+        try:
+            out_dir.mkdir(parents=True, exist_ok=True)
+            staging = Path(tempfile.mkdtemp(prefix=f".{config.name}.", suffix=".staging",
+                                            dir=out_dir))
+            summary = studies.KINDS[config.kind](config, staging, _progress_map(
+                checkpoint, config.name, progress))
+        finally:
+            close()
+        summary["run_seconds"] = round(time.perf_counter() - t0, 1)
+        summary["study"] = config.name
+        summary["kind"] = config.kind
+        summary.update(estimate.summary())
+        if checkpoint.evaluated or checkpoint.reused:
+            summary["chunks_evaluated"] = checkpoint.evaluated
+            summary["chunks_from_checkpoint"] = checkpoint.reused
+        write_text_atomic(staging / config.name / "summary.json",
+                          json.dumps(summary, indent=1, sort_keys=True, default=_json_default))
+        from .report import write_results_readme
 
-    write_results_readme(out_dir)
-    checkpoint.remove()
+        with deferred_interrupt(raise_at_exit=False) as interrupts:
+            check_outputs(config, out_dir)  # still safe after the work
+            _publish(staging, out_dir)
+            write_results_readme(out_dir)
+            checkpoint.remove()
+        if interrupts.pending:
+            raise StudyInterrupted(summary)
+    except OutputError as err:  # name the final path, not the staging one
+        message = str(err) if staging is None else str(err).replace(str(staging), str(out_dir))
+        raise OutputError(message) from None
+    finally:
+        if staging is not None:
+            shutil.rmtree(staging, ignore_errors=True)
+        for d in created:  # directories this run created, if it left them empty
+            try:
+                d.rmdir()
+            except OSError:
+                break
     return summary
 
 
-def _check_writable(directory: Path) -> None:
-    """Create ``directory`` and write a probe file in it; InputError naming --out otherwise."""
-    try:
-        directory.mkdir(parents=True, exist_ok=True)
-        fd, probe = tempfile.mkstemp(prefix=".write_test.", suffix=".tmp", dir=directory)
-        os.close(fd)
-        os.unlink(probe)
-    except OSError as err:
-        raise InputError(f"--out: cannot write to {directory.parent}: "
-                         f"{err.strerror or err}") from None
+def _publish(staging: Path, out_dir: Path) -> None:
+    """Move every file of ``staging`` to the same place under ``out_dir`` (renames)."""
+    from .atomic import OutputError
+
+    for path in sorted(staging.rglob("*")):
+        if path.is_dir():
+            continue
+        target = out_dir / path.relative_to(staging)
+        try:
+            target.parent.mkdir(parents=True, exist_ok=True)
+            os.replace(path, target)
+        except OSError as err:
+            raise OutputError(f"cannot write {target}: {err.strerror or err}") from None
 
 
 def _input_ranges(soil: str) -> dict[str, tuple[float, float, bool, str]]:

@@ -1,0 +1,295 @@
+"""Memory budget of a study: its peak resident memory estimated from the study file alone.
+
+``auger-uq run`` calls :func:`check_memory` before any work: a study whose estimate
+exceeds the memory available (``MemAvailable`` of ``/proc/meminfo``, or the
+``AUGER_UQ_MEMORY_LIMIT`` environment variable, e.g. ``8G``) is refused with one line
+naming the study-file key that drives the estimate, instead of failing with
+``MemoryError`` (or the kernel's OOM killer) after minutes of work.
+
+The estimate is a sum of named terms, each an array count times the array size of
+the design it belongs to, plus :data:`BASELINE_BYTES` (the interpreter with numpy,
+scipy, numba, xarray, SALib, chaospy and matplotlib loaded). The counts come from
+reading the code paths (``auger_uq.uq.study``, ``.sobol``, ``.pce``, SALib's
+``sobol.analyze``) and are checked against measured peaks (``ru_maxrss``) in
+``tests/test_hardening.py``. The Sobol' part of the ``uq`` kind lives in one
+function, :func:`uq_sobol_bytes`, to be updated with the engine.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .config import StudyConfig, StudyError
+
+__all__ = [
+    "BASELINE_BYTES",
+    "MEMORY_LIMIT_ENV",
+    "MemoryEstimate",
+    "available_memory",
+    "check_memory",
+    "estimate_memory",
+    "uq_pce_bytes",
+    "uq_sobol_bytes",
+]
+
+MEMORY_LIMIT_ENV = "AUGER_UQ_MEMORY_LIMIT"
+"""Environment variable overriding the available memory (bytes, or with K/M/G/T)."""
+
+BASELINE_BYTES = 450 * 2**20
+"""Resident memory of a run before its arrays (imports, numba's compiled code, figures)."""
+
+F8 = 8
+"""Bytes of a float64 or int64."""
+
+
+@dataclass(frozen=True)
+class MemoryEstimate:
+    """Estimated peak memory of a study.
+
+    Attributes
+    ----------
+    total_bytes : int
+        Estimated peak resident memory [bytes], baseline included.
+    terms : dict
+        The named terms [bytes] whose largest phase makes the peak.
+    key : str
+        The study-file key that drives the largest term (e.g. ``[sobol] n_base``).
+    """
+
+    total_bytes: int
+    terms: dict[str, int] = field(default_factory=dict)
+    key: str = "[study] kind"
+
+    def summary(self) -> dict[str, float | str]:
+        """The estimate for a summary: ``memory_estimate_gb`` and ``memory_key``."""
+        return {"memory_estimate_gb": round(self.total_bytes / 1e9, 3), "memory_key": self.key}
+
+
+def _phase(terms: dict[str, tuple[int, str]]) -> MemoryEstimate:
+    total = BASELINE_BYTES + sum(b for b, _ in terms.values())
+    key = max(terms.items(), key=lambda kv: kv[1][0])[1][1] if terms else "[study] kind"
+    return MemoryEstimate(int(total), {k: int(b) for k, (b, _) in terms.items()}, key)
+
+
+def _peak(*phases: MemoryEstimate) -> MemoryEstimate:
+    return max(phases, key=lambda e: e.total_bytes)
+
+
+def uq_sobol_bytes(n_base: int, n_inputs: int, n_gamma: int, *, second_order: bool,
+                   n_bootstrap: int, noise: bool) -> MemoryEstimate:
+    """Peak of the Saltelli part of the ``uq`` kind (Saltelli design, SALib bootstrap).
+
+    Parameters
+    ----------
+    n_base : int
+        Base sample N (the largest one a grown design may reach).
+    n_inputs : int
+        Uncertain inputs d, the noise input included when there is noise.
+    n_gamma : int
+        Speed ratios.
+    second_order : bool
+        Saltelli design with the second-order blocks (2 d + 2 rows per base sample,
+        else d + 2).
+    n_bootstrap : int
+        SALib bootstrap resamples.
+    noise : bool
+        Whether the outputs come with and without noise (twice the outputs).
+
+    Notes
+    -----
+    Two phases, the larger one counts. Evaluation and analysis hold the design,
+    ``zeta``, ``zeta_obs``, ``status`` (kept for the dataset), the evaluation's
+    unique rows, its chunk results and their scatter back, and one gamma group's
+    outputs with their domain-treated copy: about 12 arrays of (rows, gamma). SALib's
+    bootstrap of one output draws an (N, n_bootstrap) index array and gathers A, B
+    and each AB column through it (about 6 arrays of (N, n_bootstrap)). The
+    redesigned estimator (2^d rows per base sample, no bootstrap) replaces both.
+    """
+    step = 2 * n_inputs + 2 if second_order else n_inputs + 2
+    rows = n_base * step
+    n_w = 2 if noise else 1
+    cells = rows * n_gamma * F8
+    evaluation = _phase({
+        "saltelli_design": (rows * n_inputs * F8 * 3, "[sobol] n_base"),
+        "saltelli_outputs": (12 * cells + 2 * n_w * cells, "[sobol] n_base"),
+    })
+    bootstrap = _phase({
+        "saltelli_outputs_kept": (4 * cells + 2 * n_w * cells, "[sobol] n_base"),
+        "salib_bootstrap": (6 * n_base * n_bootstrap * F8, "[sobol] n_bootstrap"),
+    })
+    return _peak(evaluation, bootstrap)
+
+
+def _n_terms(n_inputs: int, degree: int) -> int:
+    return math.comb(n_inputs + degree, degree)
+
+
+def uq_pce_bytes(method: str, max_degree: int, n_samples: int, n_inputs: int, n_gamma: int,
+                 *, noise: bool, n_surrogate: int = 2**14) -> MemoryEstimate:
+    """Peak of the PCE part of the ``uq`` kind (design, its evaluation, the fits).
+
+    Parameters
+    ----------
+    method : {"regression", "projection"}
+    max_degree : int
+        Largest total degree p; the basis has ``comb(d + p, p)`` terms.
+    n_samples : int
+        Regression points (0: twice the terms, rounded up to a power of two);
+        projection uses the full tensor Gauss grid of ``(p + 1)^d`` nodes.
+    n_inputs : int
+        Inputs d, the noise included when there is noise.
+    n_gamma : int
+        Speed ratios.
+    noise : bool
+        Outputs with and without noise.
+    n_surrogate : int
+        Draws of the surrogate for its quantiles (``PCESettings.n_surrogate_samples``).
+
+    Notes
+    -----
+    The basis evaluated on every point (Psi, points x terms), its weighted copy, the
+    rows of one validity group, the triangular solve of the hat diagonal and one
+    bootstrap refit: about 5 arrays of (points, terms); the evaluation holds about 12
+    arrays of (points, gamma); the surrogate quantiles evaluate the basis on
+    ``n_surrogate`` draws.
+    """
+    terms = _n_terms(n_inputs, max_degree)
+    if method == "projection":
+        points, key = (max_degree + 1) ** n_inputs, "[pce] max_degree"
+    else:
+        points = n_samples or 1 << max(1, (2 * terms - 1).bit_length())
+        key = "[pce] n_samples" if n_samples else "[pce] max_degree"
+    n_w = 2 if noise else 1
+    cells = points * n_gamma * F8
+    return _phase({
+        "pce_design": (points * n_inputs * F8 * 4, key),
+        "pce_outputs": (12 * cells + 2 * n_w * cells, key),
+        "pce_basis": (5 * points * terms * F8, key),
+        "pce_surrogate": (3 * n_surrogate * terms * F8, "[pce] max_degree"),
+    })
+
+
+def _uq(config: StudyConfig) -> MemoryEstimate:
+    noise = config.noise.sigma > 0
+    d = len(config.inputs) + (1 if noise else 0)
+    n_gamma = len(config.gamma)
+    n_base = max(config.sobol.n_base, config.sobol.n_base_max)
+    sobol = uq_sobol_bytes(n_base, d, n_gamma, second_order=config.sobol.second_order,
+                           n_bootstrap=config.sobol.n_bootstrap, noise=noise)
+    pce = uq_pce_bytes(config.pce.method, config.pce.max_degree, config.pce.n_samples, d,
+                       n_gamma, noise=noise)
+    # The Saltelli arrays are alive while the PCE runs (they go into the dataset).
+    step = 2 * d + 2 if config.sobol.second_order else d + 2
+    kept = 4 * n_base * step * n_gamma * F8
+    n_soils = len(config.model.soils) or 1
+    both = _phase({
+        **{k: (v, pce.key) for k, v in pce.terms.items()},
+        "saltelli_outputs_kept": (kept, "[sobol] n_base"),
+        "other_soils_datasets": ((n_soils - 1) * 2 * kept, "[model] soils"),
+    })
+    return _peak(sobol, both)
+
+
+def _breakdown(config: StudyConfig) -> MemoryEstimate:
+    d = len(config.inputs)
+    sobol = uq_sobol_bytes(config.sobol.n_base, d, len(config.gamma), second_order=False,
+                           n_bootstrap=config.sobol.n_bootstrap, noise=False)
+    return sobol
+
+
+def _small(config: StudyConfig) -> MemoryEstimate:
+    """sweep, transients, tradeoffs: fixed-size work (profiles, sweeps of the gamma grid)."""
+    cells = len(config.gamma) * max(1, len(config.soils) * len(config.rpms)) * F8
+    return _phase({"sweep_grid": (64 * cells + 100 * 2**20, "[gamma] values")})
+
+
+_KINDS: dict[str, Callable[[StudyConfig], MemoryEstimate]] = {
+    "uq": _uq, "breakdown": _breakdown, "sweep": _small, "transients": _small,
+    "tradeoffs": _small,
+}
+
+
+def estimate_memory(config: StudyConfig) -> MemoryEstimate:
+    """Estimated peak resident memory of running ``config`` in-process.
+
+    Parameters
+    ----------
+    config : StudyConfig
+        A validated study.
+
+    Returns
+    -------
+    MemoryEstimate
+        ``total_bytes`` and the key that drives it.
+    """
+    return _KINDS[config.kind](config)
+
+
+_UNITS = {"": 1, "B": 1, "K": 2**10, "M": 2**20, "G": 2**30, "T": 2**40}
+
+
+def _parse_bytes(text: str) -> int | None:
+    m = re.fullmatch(r"\s*([0-9]+(?:\.[0-9]*)?)\s*([KMGT]?)i?B?\s*", text, flags=re.I)
+    if not m:
+        return None
+    return int(float(m.group(1)) * _UNITS[m.group(2).upper()])
+
+
+def available_memory() -> int | None:
+    """Memory a run may use [bytes]: ``AUGER_UQ_MEMORY_LIMIT``, else MemAvailable; None if unknown.
+
+    Raises
+    ------
+    StudyError
+        ``AUGER_UQ_MEMORY_LIMIT`` is set but not a size such as ``8G`` or ``500M``.
+    """
+    text = os.environ.get(MEMORY_LIMIT_ENV)
+    if text is not None:
+        value = _parse_bytes(text)
+        if value is None:
+            raise StudyError(f"{MEMORY_LIMIT_ENV}: must be a size in bytes such as 8G, 500M "
+                             f"or 1000000, got {text!r}")
+        return value
+    try:
+        for line in Path("/proc/meminfo").read_text().splitlines():
+            if line.startswith("MemAvailable:"):
+                return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        import psutil  # optional
+
+        return int(psutil.virtual_memory().available)
+    except Exception:  # noqa: BLE001 - not installed or not supported: no check
+        return None
+
+
+def check_memory(config: StudyConfig) -> MemoryEstimate:
+    """Refuse a study whose estimated peak memory exceeds the available memory.
+
+    Returns
+    -------
+    MemoryEstimate
+        The estimate (for the summary: :meth:`MemoryEstimate.summary`).
+
+    Raises
+    ------
+    StudyError
+        ``FILE: [sobol] n_base: the study needs about 75.3 GB of memory at its peak,
+        23.1 GB are available (...)``.
+    """
+    estimate = estimate_memory(config)
+    available = available_memory()
+    if available is not None and estimate.total_bytes > available:
+        biggest = max(estimate.terms.items(), key=lambda kv: kv[1])[0]
+        raise StudyError(
+            f"{config.path}: {estimate.key}: the study needs about "
+            f"{estimate.total_bytes / 1e9:.3g} GB of memory at its peak ({biggest}), "
+            f"{available / 1e9:.3g} GB are available (valid: a smaller value; "
+            f"{MEMORY_LIMIT_ENV} overrides the available memory)")
+    return estimate
