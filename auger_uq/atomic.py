@@ -57,15 +57,16 @@ def check_target(path: str | os.PathLike[str], what: str, *, directory: bool = F
     except FileNotFoundError:
         return
     except OSError as err:
-        raise OutputError(f"{what}: cannot use {path}: {err.strerror or err}") from None
+        raise OutputError(f"{what}: cannot write to {path}: {err.strerror or err}") from None
     if directory:
         if stat.S_ISDIR(st.st_mode) or (stat.S_ISLNK(st.st_mode) and path.is_dir()):
             return
-        raise OutputError(f"{what}: {path} is {_kind(st.st_mode)} (valid: a directory or a "
-                          "new path)")
+        kind = "a regular file" if stat.S_ISREG(st.st_mode) else _kind(st.st_mode)
+        raise OutputError(f"{what}: cannot write to {path}: it is {kind} (valid: a directory "
+                          "or a new path)")
     if not stat.S_ISREG(st.st_mode):
-        raise OutputError(f"{what}: {path} is {_kind(st.st_mode)}, which a write would replace "
-                          "(valid: a regular file or a new path)")
+        raise OutputError(f"{what}: cannot write to {path}: it is {_kind(st.st_mode)}, which a "
+                          "write would replace (valid: a regular file or a new path)")
 
 
 def probe_directory(directory: str | os.PathLike[str], what: str) -> None:
@@ -83,13 +84,13 @@ def probe_directory(directory: str | os.PathLike[str], what: str) -> None:
     while not os.path.lexists(existing) and existing != existing.parent:
         existing = existing.parent
     if not existing.is_dir():
-        raise OutputError(f"{what}: cannot create {directory}: {existing} is not a directory")
+        raise OutputError(f"{what}: cannot write to {directory}: {existing} is not a directory")
     try:
         fd, probe = tempfile.mkstemp(prefix=".write_test.", suffix=".tmp", dir=existing)
         os.close(fd)
         os.unlink(probe)
     except OSError as err:
-        raise OutputError(f"{what}: cannot write to {existing}: {err.strerror or err}") from None
+        raise OutputError(f"{what}: cannot write to {directory}: {err.strerror or err}") from None
 
 
 def atomic_write(path: str | os.PathLike[str], write: Callable[[str], None]) -> Path:

@@ -107,7 +107,7 @@ def uq_sobol_bytes(n_base: int, n_inputs: int, n_gamma: int, *, second_order: bo
     unique rows, its chunk results and their scatter back, and one gamma group's
     outputs with their domain-treated copy: about 12 arrays of (rows, gamma). SALib's
     bootstrap of one output draws an (N, n_bootstrap) index array and gathers A, B
-    and each AB column through it (about 6 arrays of (N, n_bootstrap)). The
+    and each AB column through it (about 7.5 arrays of (N, n_bootstrap), measured). The
     redesigned estimator (2^d rows per base sample, no bootstrap) replaces both.
     """
     step = 2 * n_inputs + 2 if second_order else n_inputs + 2
@@ -120,7 +120,7 @@ def uq_sobol_bytes(n_base: int, n_inputs: int, n_gamma: int, *, second_order: bo
     })
     bootstrap = _phase({
         "saltelli_outputs_kept": (4 * cells + 2 * n_w * cells, "[sobol] n_base"),
-        "salib_bootstrap": (6 * n_base * n_bootstrap * F8, "[sobol] n_bootstrap"),
+        "salib_bootstrap": (7.5 * n_base * n_bootstrap * F8, "[sobol] n_bootstrap"),
     })
     return _peak(evaluation, bootstrap)
 
@@ -154,7 +154,8 @@ def uq_pce_bytes(method: str, max_degree: int, n_samples: int, n_inputs: int, n_
     -----
     The basis evaluated on every point (Psi, points x terms), its weighted copy, the
     rows of one validity group, the triangular solve of the hat diagonal and one
-    bootstrap refit: about 5 arrays of (points, terms); the evaluation holds about 12
+    bootstrap refit: 6 arrays of (points, terms) for regression, 10 for projection
+    (chaospy's quadrature and basis evaluation; measured); the evaluation holds about 12
     arrays of (points, gamma); the surrogate quantiles evaluate the basis on
     ``n_surrogate`` draws.
     """
@@ -169,7 +170,7 @@ def uq_pce_bytes(method: str, max_degree: int, n_samples: int, n_inputs: int, n_
     return _phase({
         "pce_design": (points * n_inputs * F8 * 4, key),
         "pce_outputs": (12 * cells + 2 * n_w * cells, key),
-        "pce_basis": (5 * points * terms * F8, key),
+        "pce_basis": ((10 if method == "projection" else 6) * points * terms * F8, key),
         "pce_surrogate": (3 * n_surrogate * terms * F8, "[pce] max_degree"),
     })
 

@@ -50,13 +50,21 @@ def check_scheduler_address(address: object, where: str) -> tuple[str, str, int]
         ``where: must be a dask.distributed scheduler address such as
         tcp://10.0.0.5:8786, got ...``.
     """
-    valid = ("must be a dask.distributed scheduler address [tcp://]HOST:PORT or "
-             "tls://HOST:PORT, e.g. tcp://10.0.0.5:8786")
-    m = _SCHEDULER.match(address) if isinstance(address, str) else None
-    scheme = (m.group("scheme") or "tcp") if m else ""
-    if not m or scheme not in SCHEDULER_SCHEMES or not 1 <= int(m.group("port")) <= 65535:
-        raise StudyError(f"{where}: {valid}, got {_short(address)}")
-    return scheme, m.group("host").strip("[]"), int(m.group("port"))
+    valid = "valid: [tcp://]HOST:PORT or tls://HOST:PORT, e.g. tcp://10.0.0.5:8786"
+    text = address if isinstance(address, str) else ""
+    m = _SCHEDULER.match(text)
+    scheme = text.split("://", 1)[0] if "://" in text else "tcp"
+    if not text.strip():
+        problem = "must be a dask.distributed scheduler address"
+    elif scheme not in SCHEDULER_SCHEMES:
+        problem = f"unknown address scheme {scheme!r}"
+    elif not re.search(r":[0-9]+/?$", text.split("://", 1)[-1]):
+        problem = "missing port number"
+    elif not m or not 1 <= int(m.group("port")) <= 65535:
+        problem = "not a scheduler address"
+    else:
+        return scheme, m.group("host").strip("[]"), int(m.group("port"))
+    raise StudyError(f"{where}: {problem} ({valid}), got {_short(address)}")
 
 
 def _short(value: object, width: int = 60) -> str:

@@ -388,7 +388,7 @@ def check_outputs(config: StudyConfig, out_dir: str | Path, where: str = "--out"
                 raise OutputError(f"{where}: {summary} is not a readable summary (DIR/README.md "
                                   "is rebuilt from every */summary.json; valid: rerun that "
                                   "study or remove the file)")
-    probe_directory(out_dir / name, where)
+    probe_directory(out_dir, where)
 
 
 class StudyInterrupted(KeyboardInterrupt):

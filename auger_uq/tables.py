@@ -115,9 +115,9 @@ def check_output_csv(out_path: str | Path, in_path: str | Path | None = None) ->
     OutputError
         One line naming ``--out``.
     """
-    out_path = Path(out_path)
     if not str(out_path).strip():
-        raise OutputError("--out: must be a file path, got ''")
+        raise OutputError(f"--out: must be a file path, got {str(out_path)!r}")
+    out_path = Path(out_path)
     check_target(out_path, "--out")
     if in_path is not None and out_path.exists():
         try:
@@ -169,8 +169,8 @@ def solve_csv(
         Ctrl-C, raised between two compiled calls of at most
         :data:`~auger_uq.interrupt.MAX_SOLVES_PER_CALL` rows; nothing is written.
     """
-    in_path, out_path = Path(in_path), Path(out_path)
     check_output_csv(out_path, in_path)
+    in_path, out_path = Path(in_path), Path(out_path)
     header, records = read_table(in_path)
     rows = [dict(zip(header, r, strict=True)) for r in records]
     gamma = np.array([_parse(r["gamma"]) for r in rows])

@@ -409,6 +409,8 @@ def test_bad_backend_options(extra, needle) -> None:
 
 def test_unreachable_scheduler_in_the_study_file() -> None:
     import dask
+    import distributed  # noqa: F401 - its config must be loaded before the set() below,
+    # or leaving the block removes every distributed.* key for the rest of the session
 
     study = copy_base()
     study["run"]["scheduler"] = "tcp://127.0.0.1:9"  # the discard port: nobody listens
