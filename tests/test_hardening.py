@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 from auger_uq import atomic
@@ -598,7 +598,7 @@ def studies(draw) -> dict[str, dict]:
             "sobol": {"n_base": 8, "second_order": False, "n_bootstrap": 10},
             "pce": {"max_degree": 1}}
     for (table, key), values in HOSTILE_VALUES.items():
-        if draw(st.integers(0, 9)) < 2:  # each key changed in one example out of five
+        if draw(st.integers(0, 19)) < 1:  # each key changed in one example out of twenty
             data.setdefault(table, {})[key] = draw(st.sampled_from(values))
     return data
 
@@ -620,11 +620,11 @@ def _prepare_out(root: Path, target: str) -> str:
     return str(out)
 
 
-@settings(max_examples=40, deadline=None, derandomize=True,
+@settings(max_examples=60, deadline=None, derandomize=True,
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
-@given(study=studies(), target=st.sampled_from(OUT_TARGETS),
-       chunk=st.sampled_from([None, "32", "0", "x", "100001"]),
-       workers=st.sampled_from([None, "0", "-1", "257"]))
+@given(study=studies(), target=st.sampled_from(["new"] * 6 + OUT_TARGETS),
+       chunk=st.sampled_from([None] * 6 + ["32", "1", "0", "x", "100001"]),
+       workers=st.sampled_from([None] * 6 + ["0", "1", "-1", "257"]))
 def test_every_input_gives_a_complete_result_or_one_line_and_nothing_new(
         tmp_path_factory, monkeypatch, study, target, chunk, workers):
     monkeypatch.setenv("AUGER_UQ_SCHEDULER_TIMEOUT", "1")
@@ -638,6 +638,7 @@ def test_every_input_gives_a_complete_result_or_one_line_and_nothing_new(
     argv += ["--workers", workers] if workers else []
     before = snapshot(root)
     rc, _, err = cli(*argv)
+    event(f"exit {rc}")
     assert rc in (0, 2), (rc, err)
     if rc == 2:
         assert len(err.splitlines()) == 1 and "Traceback" not in err, err

@@ -1,0 +1,377 @@
+"""Probe of issue 13: hostile study files, CLI solves, CSV files and output targets.
+
+Every case runs the real command (``python -m auger_uq.cli``) in a fresh directory that
+also holds a sentinel file and whatever the case puts in the way, and is classified:
+
+- ``clean``: exit 0 with the complete result set, or exit 2 with one line on stderr,
+  no traceback and nothing new written (checkpoints kept after a failure past the
+  work are allowed: that is what ``--resume`` reads);
+- ``crash``: any other exit status (a signal, 1), a traceback, more than one line on
+  stderr, no exit within the time limit (a hang), or files left behind on an error;
+- ``lost``: a file that existed before the command was changed or removed.
+
+Usage::
+
+    PYTHONPATH=. .venv/bin/python benchmarks/probe_hardening.py [--only WORD] [-v]
+
+It prints one line per case that is not clean and the counts ``tried / clean / crash /
+lost``; the servers it connects to are started here, on 127.0.0.1.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import hashlib
+import http.server
+import os
+import socket
+import stat
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+TIMEOUT = 120.0
+
+TINY = """\
+[study]
+name = "p"
+kind = "uq"
+seed = 3
+[model]
+soil = "I"
+friction = "constant"
+[gamma]
+values = [2.0, 8.0]
+[sobol]
+n_base = 16
+second_order = false
+n_bootstrap = 20
+[pce]
+max_degree = 2
+"""
+
+SETUP = Callable[[Path], list[str]]
+"""Prepares the case directory, returns the command-line arguments after ``auger-uq``."""
+
+
+@dataclass
+class Case:
+    family: str
+    name: str
+    setup: SETUP
+    outputs: tuple[str, ...] = ()
+    """Files a successful run must leave (relative to the case directory)."""
+    env: dict[str, str] = field(default_factory=dict)
+
+
+def snapshot(root: Path) -> dict[str, tuple]:
+    out: dict[str, tuple] = {}
+    for dirpath, dirnames, filenames in os.walk(root):
+        for name in dirnames + filenames:
+            p = Path(dirpath) / name
+            s = os.lstat(p)
+            if stat.S_ISREG(s.st_mode):
+                out[str(p.relative_to(root))] = ("f", hashlib.sha256(p.read_bytes()).hexdigest())
+            else:
+                out[str(p.relative_to(root))] = (stat.S_IFMT(s.st_mode),)
+    return out
+
+
+def study(text: str = TINY, **replace: str) -> SETUP:
+    """A run of the tiny study with ``old=new`` text replacements (keys are ignored)."""
+
+    def setup(d: Path) -> list[str]:
+        t = text
+        for pair in replace.values():
+            old, new = pair.split("=>")
+            t = t.replace(old, new)
+        (d / "p.toml").write_text(t)
+        return ["run", "p.toml", "--out", "out", "--no-progress"]
+
+    return setup
+
+
+def with_extra(extra: str) -> SETUP:
+    return study(TINY + extra)
+
+
+def run_into(prepare: Callable[[Path], None], *flags: str, out: str = "out") -> SETUP:
+    def setup(d: Path) -> list[str]:
+        (d / "p.toml").write_text(TINY)
+        prepare(d)
+        return ["run", "p.toml", "--out", out, "--no-progress", *flags]
+
+    return setup
+
+
+def csv_case(text: str | bytes, *, out: str = "o.csv",
+             prepare: Callable[[Path], None] | None = None) -> SETUP:
+    def setup(d: Path) -> list[str]:
+        data = text.encode() if isinstance(text, str) else text
+        (d / "in.csv").write_bytes(data)
+        if prepare:
+            prepare(d)
+        return ["solve", "--batch", "in.csv", "--out", out]
+
+    return setup
+
+
+def solve_args(*args: str) -> SETUP:
+    return lambda d: ["solve", "--soil", "II", *args]
+
+
+# --- servers that are no scheduler -------------------------------------------------------
+
+@contextlib.contextmanager
+def servers() -> Iterator[dict[str, int]]:
+    http_srv = http.server.ThreadingHTTPServer(("127.0.0.1", 0),
+                                               http.server.BaseHTTPRequestHandler)
+    threading.Thread(target=http_srv.serve_forever, daemon=True).start()
+    raw = socket.socket()
+    raw.bind(("127.0.0.1", 0))
+    raw.listen()
+
+    def serve() -> None:
+        while True:
+            try:
+                conn, _ = raw.accept()
+            except OSError:
+                return
+            with conn:
+                with contextlib.suppress(OSError):
+                    conn.sendall(os.urandom(64))
+
+    threading.Thread(target=serve, daemon=True).start()
+    try:
+        yield {"http": http_srv.server_address[1], "garbage": raw.getsockname()[1]}
+    finally:
+        http_srv.shutdown()
+        raw.close()
+
+
+def cases(ports: dict[str, int]) -> list[Case]:
+    big = "1" + "0" * 400
+    out_set = ("out/p.nc", "out/p/report.md", "out/p/summary.json", "out/README.md")
+    c: list[Case] = []
+    add = c.append
+    # study files: values
+    for label, rep in {
+        "seed 2^64": "seed = 3=>seed = 18446744073709551616",
+        "seed 2^63": "seed = 3=>seed = 9223372036854775808",
+        "seed -1": "seed = 3=>seed = -1",
+        "gamma 400 digits": f"values = [2.0, 8.0]=>values = [2.0, {big}]",
+        "duplicate gammas": "values = [2.0, 8.0]=>values = [2.0, 2.0, 8.0]",
+        "gamma grid rounding to duplicates":
+            "values = [2.0, 8.0]=>min = 2.0\nmax = 2.00001\nn = 1000",
+        "gamma empty": "values = [2.0, 8.0]=>values = []",
+        "gamma 1": "values = [2.0, 8.0]=>values = [1.0, 2.0]",
+        "gamma string": "values = [2.0, 8.0]=>values = [2.0, \"8\"]",
+        "gamma inf": "values = [2.0, 8.0]=>values = [2.0, inf]",
+        "gamma nan": "values = [2.0, 8.0]=>values = [2.0, nan]",
+        "gravity 1e300": 'friction = "constant"=>friction = "constant"\ngravity = 1e300',
+        "gravity 1e-300": 'friction = "constant"=>friction = "constant"\ngravity = 1e-300',
+        "gravity nan": 'friction = "constant"=>friction = "constant"\ngravity = nan',
+        "rpm 1e-300": 'friction = "constant"=>friction = "constant"\nrpm = 1e-300',
+        "rpm 1e300": 'friction = "constant"=>friction = "constant"\nrpm = 1e300',
+        "rpm 400 digits": f'friction = "constant"=>friction = "constant"\nrpm = {big}',
+        "depth 1e-300": 'friction = "constant"=>friction = "constant"\ndepth = 1e-300',
+        "n_base 2^18 x 1000 gammas": "values = [2.0, 8.0]=>min = 1.5\nmax = 100.0\nn = 1000",
+        "pce n_samples 2^30": f"max_degree = 2=>max_degree = 2\nn_samples = {2**30}",
+        "pce projection degree 12": "max_degree = 2=>max_degree = 12\nmethod = \"projection\"",
+        "pce n_samples 3": "max_degree = 2=>max_degree = 2\nn_samples = 3",
+        "n_bootstrap 400 digits": f"n_bootstrap = 20=>n_bootstrap = {big}",
+        "name too long": 'name = "p"=>name = "' + "p" * 300 + '"',
+        "name README": 'name = "p"=>name = "README"',
+        "unknown key": "seed = 3=>seed = 3\ncolour = 1",
+        "malformed": "[pce]=>[pce",
+    }.items():
+        if label == "n_base 2^18 x 1000 gammas":
+            setup = study(a=rep, b="n_base = 16\nsecond_order = false=>n_base = 262144\n"
+                          "second_order = true")
+        else:
+            setup = study(a=rep)
+        add(Case("study", label, setup))
+    add(Case("study", "valid tiny", study(), out_set))
+    add(Case("study", "valid seed 2^63-1", study(a="seed = 3=>seed = 9223372036854775807"),
+             out_set))
+    add(Case("study", "valid chunk_size 1", with_extra("[run]\nchunk_size = 1\n"), out_set))
+    add(Case("study", "valid chunk_size 100000", with_extra("[run]\nchunk_size = 100000\n"),
+             out_set))
+    for label, value in {"empty": '""', "garbage": '"garbage"',
+                         "http port": f'"tcp://127.0.0.1:{ports["http"]}"',
+                         "random bytes port": f'"tcp://127.0.0.1:{ports["garbage"]}"',
+                         "closed port": '"tcp://127.0.0.1:9"'}.items():
+        add(Case("scheduler", f"[run] scheduler {label}",
+                 with_extra(f"[run]\nscheduler = {value}\n"),
+                 env={"AUGER_UQ_SCHEDULER_TIMEOUT": "3"}))
+    for label, value in {"empty": "", "garbage": "garbage",
+                         "http port": f"tcp://127.0.0.1:{ports['http']}",
+                         "random bytes port": f"tcp://127.0.0.1:{ports['garbage']}"}.items():
+        add(Case("scheduler", f"--scheduler {label}",
+                 run_into(lambda d: None, "--scheduler", value),
+                 env={"AUGER_UQ_SCHEDULER_TIMEOUT": "3"}))
+    # other kinds
+    add(Case("study", "transients speed 1e300", study(
+        "[study]\nname = \"p\"\nkind = \"transients\"\n[transients]\n"
+        "speeds_mm_per_min = [1e300]\n")))
+    add(Case("study", "sweep duplicate rpms", study(
+        "[study]\nname = \"p\"\nkind = \"sweep\"\n[sweep]\nrpms = [120.0, 120.0]\n")))
+    # output targets of run
+    readme = ("README.md", "# the project\n")
+
+    def write(rel: str, text: str = "") -> Callable[[Path], None]:
+        def prepare(d: Path) -> None:
+            (d / rel).parent.mkdir(parents=True, exist_ok=True)
+            (d / rel).write_text(text)
+        return prepare
+
+    def mkdir(rel: str) -> Callable[[Path], None]:
+        return lambda d: (d / rel).mkdir(parents=True)
+
+    def fifo(rel: str) -> Callable[[Path], None]:
+        def prepare(d: Path) -> None:
+            (d / rel).parent.mkdir(parents=True, exist_ok=True)
+            os.mkfifo(d / rel)
+        return prepare
+
+    def symlink(rel: str, to: str) -> Callable[[Path], None]:
+        def prepare(d: Path) -> None:
+            (d / rel).parent.mkdir(parents=True, exist_ok=True)
+            (d / to).write_text("precious")
+            (d / rel).symlink_to(d / to)
+        return prepare
+
+    add(Case("out", "--out ''", run_into(write(*readme), out="")))
+    add(Case("out", "--out . with the project README", run_into(write(*readme), out=".")))
+    add(Case("out", "--out is a file", run_into(write("out", "x"))))
+    add(Case("out", "--out /dev/null", run_into(lambda d: None, out="/dev/null")))
+    add(Case("out", "--out /proc/x", run_into(lambda d: None, out="/proc/x")))
+    add(Case("out", "NAME.nc is a directory", run_into(mkdir("out/p.nc"))))
+    add(Case("out", "NAME.nc is a FIFO", run_into(fifo("out/p.nc"))))
+    add(Case("out", "NAME.nc is a symlink", run_into(symlink("out/p.nc", "keep.nc"))))
+    add(Case("out", "README.md is a directory", run_into(mkdir("out/README.md"))))
+    add(Case("out", ".checkpoints is a file", run_into(write("out/.checkpoints"))))
+    add(Case("out", "NAME is a file", run_into(write("out/p"))))
+    add(Case("out", "corrupt summary of another study",
+             run_into(write("out/other/summary.json", '{"study": "ot'))))
+    add(Case("out", "foreign README in --out", run_into(write("out/README.md", "# mine\n"))))
+    add(Case("out", "--resume with nothing to resume", run_into(lambda d: None, "--resume"),
+             out_set))
+    add(Case("out", "--chunk-size 0", run_into(lambda d: None, "--chunk-size", "0")))
+    add(Case("out", "--workers 300", run_into(lambda d: None, "--workers", "300")))
+    # CSV files
+    ok = ("o.csv",)
+    for label, text in {
+        "duplicate header": "gamma,gamma,rpm\n2,3,120\n",
+        "zeta column": "gamma,zeta\n2,0.5\n",
+        "status column": "gamma,status\n2,ok\n",
+        "zeta_steady column": "gamma,zeta_steady\n2,0.5\n",
+        "ragged row": "gamma,rpm\n2,120\n8,120,9\n",
+        "unnamed column": "gamma,,rpm\n2,1,120\n",
+        "empty": "",
+        "header only": "gamma\n",
+        "no gamma": "rpm\n120\n",
+        "NUL byte": "gamma\n2\x00\n",
+        "huge field": "gamma\n" + "9" * 200_000 + "\n",
+    }.items():
+        add(Case("csv", label, csv_case(text)))
+    add(Case("csv", "not UTF-8", csv_case(b"gamma,soil\n2,\xff\n")))
+    for label, text in {
+        "BOM and spaced names": "\ufeff gamma , rpm \r\n2,120\r\n8,\r\n",
+        "bad values become statuses": "gamma,soil,rpm\n1e400,II,1\nnan,III,\n-inf,I,x\n2,I,1e300\n",
+        "extra columns kept": "gamma,id,note\n2,a,\"multi\nline\"\n",
+        "blank trailing field": "gamma,rpm\n2,120,\n",
+    }.items():
+        add(Case("csv", f"valid: {label}", csv_case(text), ok))
+    base = "gamma\n2\n"
+    add(Case("csv", "--out FIFO", csv_case(base, out="f", prepare=fifo("f"))))
+    add(Case("csv", "--out symlink", csv_case(base, out="l.csv",
+                                              prepare=symlink("l.csv", "keep.txt"))))
+    add(Case("csv", "--out /dev/null", csv_case(base, out="/dev/null")))
+    add(Case("csv", "--out directory", csv_case(base, out="d", prepare=mkdir("d"))))
+    add(Case("csv", "--out is the input", csv_case(base, out="in.csv")))
+    add(Case("csv", "--out ''", csv_case(base, out="")))
+    add(Case("csv", "--out /proc/x.csv", csv_case(base, out="/proc/x.csv")))
+    add(Case("csv", "valid: --out in a new directory", csv_case(base, out="new/o.csv"),
+             ("new/o.csv",)))
+    # single solves (the solver-physics cases of the issue are someone else's: not here)
+    for args in (["--gamma", "nan"], ["--gamma", "1e400"], ["--gamma", "4", "--depth", "1e300"],
+                 ["--gamma", "4", "--depth", "1e-300"], ["--gamma", "4", "--rho", "1e300"],
+                 ["--gamma", "4", "--eta", "1e-300"], ["--gamma", "4", "--mu-s", "1e300"],
+                 ["--gamma", "4", "--mu-0", "1e-300"], ["--gamma", "4", "--I-0", "1e300"],
+                 ["--gamma", "4", "--gravity", "1e300"], ["--gamma", "4", "--rpm", "1e300"],
+                 ["--gamma", "4", "--mu-2", "0.1"], ["--gamma", "4", "--json"]):
+        add(Case("solve", " ".join(args), solve_args(*args)))
+    return c
+
+
+def classify(case: Case, root: Path = ROOT) -> tuple[str, str]:
+    with tempfile.TemporaryDirectory(prefix="probe.") as tmp:
+        d = Path(tmp)
+        (d / "sentinel.txt").write_text("must survive")
+        argv = case.setup(d)
+        before = snapshot(d)
+        env = {**os.environ, "PYTHONPATH": str(root), **case.env}
+        t0 = time.perf_counter()
+        try:
+            r = subprocess.run([sys.executable, "-m", "auger_uq.cli", *argv], cwd=d, env=env,
+                               capture_output=True, text=True, timeout=TIMEOUT,
+                               stdin=subprocess.DEVNULL)
+        except subprocess.TimeoutExpired:
+            return "crash", f"no exit within {TIMEOUT:g} s (hang)"
+        seconds = time.perf_counter() - t0
+        after = snapshot(d)
+        changed = [k for k, v in before.items() if after.get(k) != v]
+        if changed:
+            return "lost", f"rc {r.returncode}: changed or removed {changed[:3]}"
+        new = [k for k in after if k not in before]
+        lines = r.stderr.strip().splitlines()
+        if "Traceback" in r.stderr or r.returncode not in (0, 2):
+            tail = lines[-1] if lines else ""
+            return "crash", f"rc {r.returncode}: {tail[:160]}"
+        if r.returncode == 2:
+            if len(lines) != 1:
+                return "crash", f"rc 2 with {len(lines)} lines on stderr: {r.stderr[:160]!r}"
+            left = [k for k in new if not k.split("/")[-1] == ".checkpoints"
+                    and "/.checkpoints" not in f"/{k}"]
+            if left:
+                return "crash", f"rc 2 left {left[:3]}: {lines[0][:120]}"
+            return "clean", f"rc 2 ({seconds:.1f} s): {lines[0][:150]}"
+        missing = [o for o in case.outputs if not (d / o).is_file()]
+        if missing:
+            return "crash", f"rc 0 without {missing}"
+        return "clean", f"rc 0 ({seconds:.1f} s)"
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--only", help="run the cases whose family or name contains this")
+    parser.add_argument("-v", "--verbose", action="store_true", help="print every case")
+    parser.add_argument("--root", type=Path, default=ROOT,
+                        help="source tree of the auger_uq to probe (default: this one)")
+    args = parser.parse_args(argv)
+    counts = {"tried": 0, "clean": 0, "crash": 0, "lost": 0}
+    t0 = time.perf_counter()
+    with servers() as ports:
+        for case in cases(ports):
+            if args.only and args.only not in f"{case.family} {case.name}":
+                continue
+            verdict, detail = classify(case, args.root)
+            counts["tried"] += 1
+            counts[verdict] += 1
+            if verdict != "clean" or args.verbose:
+                print(f"{verdict:5s} [{case.family}] {case.name}: {detail}", flush=True)
+    print(f"tried {counts['tried']} / clean {counts['clean']} / crash {counts['crash']} / "
+          f"lost {counts['lost']} ({time.perf_counter() - t0:.0f} s)")
+    return 0 if counts["crash"] == counts["lost"] == 0 else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
