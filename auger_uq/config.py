@@ -35,6 +35,10 @@ GRAVITY_RANGE = (0.1, 100.0)
 """Gravity [m/s^2] the batch solver is checked over (Ceres 0.28, Moon 1.62, Jupiter 24.8)."""
 RPM_RANGE = (1.0, 1000.0)
 """Rotation rate [rev/min] the batch solver is checked over."""
+DEPTH_RANGE = (0.1, 10.0)
+"""Target depth [m]: below 0.1 m the start transient dominates (zeta < 0 or > 1 seen at 1 um)."""
+NAME_MAX = 100
+"""Longest study name (file names NAME.nc, .NAME.*.staging stay within 255 bytes)."""
 SCHEDULER_SCHEMES = ("tcp", "tls")
 
 _SCHEDULER = re.compile(r"^(?:(?P<scheme>[a-z]+)://)?(?P<host>\[[0-9a-fA-F:.]+\]|[A-Za-z0-9_.-]+)"
@@ -159,7 +163,8 @@ class StudyConfig:
 _TABLES: dict[str, dict[str, tuple]] = {
     # table -> key -> (type, check, valid-range text)
     "study": {
-        "name": (str, lambda v: v.isidentifier(), "an identifier"),
+        "name": (str, lambda v: v.isidentifier() and len(v) <= NAME_MAX,
+                 f"an identifier of at most {NAME_MAX} characters"),
         "kind": (str, lambda v: v in STUDY_KINDS, f"one of {list(STUDY_KINDS)}"),
         "title": (str, lambda v: True, "a string"),
         "seed": (int, lambda v: 0 <= v <= SEED_MAX, "an integer in [0, 2^63 - 1]"),
@@ -171,7 +176,7 @@ _TABLES: dict[str, dict[str, tuple]] = {
         "friction": (str, lambda v: v in FRICTION_LAWS, f"one of {list(FRICTION_LAWS)}"),
         "gravity": (float, _in(*GRAVITY_RANGE), "in [0.1, 100] m/s^2"),
         "rpm": (float, _in(*RPM_RANGE), "in [1, 1000] rev/min"),
-        "depth": (float, lambda v: 0 < v <= 10, "in (0, 10] m"),
+        "depth": (float, _in(*DEPTH_RANGE), "in [0.1, 10] m"),
     },
     "gamma": {
         "values": (list, lambda v: len(v) > 0 and all(_num(x) and x > 1 for x in v)

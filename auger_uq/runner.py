@@ -455,8 +455,9 @@ def run_study(
 
     Notes
     -----
-    The study writes into a staging directory ``out_dir/.NAME.*.staging`` that is
-    moved into place only once every file is written, so a failure or an
+    The study writes into a staging directory ``out_dir/.NAME.PID.*.staging`` that is
+    moved into place only once every file is written (one left by a killed run is
+    removed by the next run of the study), so a failure or an
     interruption never leaves a partial result set, and an earlier result set
     stays as it was.
     """
@@ -481,9 +482,14 @@ def run_study(
     staging: Path | None = None
     try:
         try:
-            out_dir.mkdir(parents=True, exist_ok=True)
-            staging = Path(tempfile.mkdtemp(prefix=f".{config.name}.", suffix=".staging",
-                                            dir=out_dir))
+            try:
+                out_dir.mkdir(parents=True, exist_ok=True)
+                _remove_stale_staging(out_dir, config.name)
+                staging = Path(tempfile.mkdtemp(prefix=f".{config.name}.{os.getpid()}.",
+                                                suffix=".staging", dir=out_dir))
+            except OSError as err:
+                raise OutputError(f"--out: cannot write to {out_dir}: "
+                                  f"{err.strerror or err}") from None
             summary = studies.KINDS[config.kind](config, staging, _progress_map(
                 checkpoint, config.name, progress))
         finally:
@@ -518,6 +524,22 @@ def run_study(
             except OSError:
                 break
     return summary
+
+
+def _remove_stale_staging(out_dir: Path, name: str) -> None:
+    """Remove the staging directories of ``name`` left by runs that were killed (``kill -9``)."""
+    import shutil
+
+    for path in out_dir.glob(f".{name}.*.staging"):
+        pid = path.name[len(name) + 2:].split(".", 1)[0]
+        if not pid.isdigit():
+            continue
+        try:
+            os.kill(int(pid), 0)
+        except ProcessLookupError:  # that run is gone
+            shutil.rmtree(path, ignore_errors=True)
+        except OSError:  # alive (or not ours to signal): leave it
+            pass
 
 
 def _publish(staging: Path, out_dir: Path) -> None:

@@ -352,6 +352,10 @@ def test_ctrl_c_during_a_run_with_large_chunks_exits_130(tmp_path):
      "[model] rpm: must be in [1, 1000] rev/min"),
     ("", ('friction = "constant"', 'friction = "constant"\nrpm = ' + "9" * 400),
      "[model] rpm: must be in [1, 1000] rev/min, got 999"),
+    ("", ('friction = "constant"', 'friction = "constant"\ndepth = 1e-300'),
+     "[model] depth: must be in [0.1, 10] m"),
+    ("", ('name = "tiny"', 'name = "' + "t" * 300 + '"'),
+     "[study] name: must be an identifier of at most 100 characters"),
     ("[run]\nscheduler = \"\"\n", None, "[run] scheduler: must be a dask.distributed"),
     ("[run]\nscheduler = \"garbage\"\n", None, "[run] scheduler: must be"),
 ])
@@ -366,6 +370,20 @@ def test_values_that_failed_after_the_work_are_refused_before_it(tmp_path, extra
     assert_refused(rc, err, str(path), needle)
     assert len(err) < 400 and time.perf_counter() - t0 < 5
     assert not out.exists()
+
+
+def test_a_killed_runs_staging_directory_is_removed_by_the_next_run(tmp_path):
+    out = tmp_path / "out"
+    stale = out / ".tiny.999999999.abc.staging"
+    (stale / "tiny").mkdir(parents=True)
+    (stale / "tiny.nc").write_text("half")
+    alive = out / f".tiny.{os.getppid()}.abc.staging"  # a live process: left alone
+    alive.mkdir()
+    rc, _, err = cli("run", tiny(tmp_path), "--out", out, "--no-progress")
+    assert rc == 0, err
+    assert not stale.exists() and alive.is_dir()
+    alive.rmdir()
+    assert_complete(out, "tiny")
 
 
 def test_largest_seed_is_stored_in_the_dataset(tmp_path):
