@@ -241,6 +241,16 @@ def cases(ports: dict[str, int]) -> list[Case]:
             os.mkfifo(d / rel)
         return prepare
 
+    def device(rel: str) -> Callable[[Path], None]:
+        """A copy of /dev/null's node in the case directory (never the real one: a tree
+        that replaces its --out would replace /dev/null for the whole machine)."""
+        def prepare(d: Path) -> None:
+            try:
+                os.mknod(d / rel, stat.S_IFCHR | 0o666, os.makedev(1, 3))
+            except PermissionError:  # not root: a FIFO stands in for a special file
+                os.mkfifo(d / rel)
+        return prepare
+
     def symlink(rel: str, to: str) -> Callable[[Path], None]:
         def prepare(d: Path) -> None:
             (d / rel).parent.mkdir(parents=True, exist_ok=True)
@@ -251,7 +261,7 @@ def cases(ports: dict[str, int]) -> list[Case]:
     add(Case("out", "--out ''", run_into(write(*readme), out="")))
     add(Case("out", "--out . with the project README", run_into(write(*readme), out=".")))
     add(Case("out", "--out is a file", run_into(write("out", "x"))))
-    add(Case("out", "--out /dev/null", run_into(lambda d: None, out="/dev/null")))
+    add(Case("out", "--out a device", run_into(device("null"), out="null")))
     add(Case("out", "--out /proc/x", run_into(lambda d: None, out="/proc/x")))
     add(Case("out", "NAME.nc is a directory", run_into(mkdir("out/p.nc"))))
     add(Case("out", "NAME.nc is a FIFO", run_into(fifo("out/p.nc"))))
@@ -294,7 +304,7 @@ def cases(ports: dict[str, int]) -> list[Case]:
     add(Case("csv", "--out FIFO", csv_case(base, out="f", prepare=fifo("f"))))
     add(Case("csv", "--out symlink", csv_case(base, out="l.csv",
                                               prepare=symlink("l.csv", "keep.txt"))))
-    add(Case("csv", "--out /dev/null", csv_case(base, out="/dev/null")))
+    add(Case("csv", "--out a device", csv_case(base, out="null", prepare=device("null"))))
     add(Case("csv", "--out directory", csv_case(base, out="d", prepare=mkdir("d"))))
     add(Case("csv", "--out is the input", csv_case(base, out="in.csv")))
     add(Case("csv", "--out ''", csv_case(base, out="")))

@@ -154,9 +154,12 @@ def test_batch_out_is_only_a_regular_file_or_a_new_path(tmp_path, batch_csv):
     link.symlink_to(precious)
     directory = tmp_path / "dir"
     directory.mkdir()
-    cases = {fifo: "it is a FIFO", link: "it is a symbolic link",
-             Path("/dev/null"): "it is a character device", directory: "it is a directory",
+    cases = {fifo: "it is a FIFO", link: "it is a symbolic link", directory: "it is a directory",
              batch_csv: "is the input file"}
+    device = tmp_path / "null"  # a copy of /dev/null's node: a regression replaces only it
+    with contextlib.suppress(PermissionError):
+        os.mknod(device, stat.S_IFCHR | 0o666, os.makedev(1, 3))
+        cases[device] = "it is a character device"
     for target, needle in cases.items():
         rc, _, err = cli("solve", "--batch", batch_csv, "--out", target)
         assert_refused(rc, err, "--out: ", needle)
