@@ -12,7 +12,7 @@ import hashlib
 import math
 import re
 import tomllib
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -51,8 +51,8 @@ def check_scheduler_address(address: object, where: str) -> tuple[str, str, int]
     Raises
     ------
     StudyError
-        ``where: must be a dask.distributed scheduler address such as
-        tcp://10.0.0.5:8786, got ...``.
+        ``where: missing port number (valid: [tcp://]HOST:PORT or tls://HOST:PORT,
+        e.g. tcp://10.0.0.5:8786), got 'garbage'`` (or: unknown address scheme, ...).
     """
     valid = "valid: [tcp://]HOST:PORT or tls://HOST:PORT, e.g. tcp://10.0.0.5:8786"
     text = address if isinstance(address, str) else ""
@@ -77,7 +77,7 @@ def _short(value: object, width: int = 60) -> str:
     return text if len(text) <= width else f"{text[:width - 20]}...{text[-12:]}"
 
 
-def _in(lo: float, hi: float):
+def _in(lo: float, hi: float) -> Callable[[float], bool]:
     return lambda v: lo <= v <= hi
 
 

@@ -314,6 +314,20 @@ def _sigint_after(cmd: list[str], delay: float, cwd: Path) -> subprocess.Complet
     return subprocess.CompletedProcess(cmd, p.returncode, out, err)
 
 
+def test_bounded_calls_give_the_same_arrays_as_one_call():
+    from auger_uq.ensemble import ZetaModel
+    from auger_uq.interrupt import BoundedCalls
+
+    model = ZetaModel(parameters=("mu_0", "eta"), gamma=(2.0, 8.0, 16.0), soil="I",
+                      friction="constant")
+    rng = np.random.default_rng(1)
+    x = np.column_stack([rng.uniform(0.4, 0.5, 23), rng.uniform(2e-4, 6e-4, 23)])
+    bounded = BoundedCalls(model, max_solves=7)  # 2 rows (6 solves) per call: 12 calls
+    assert bounded.rows_per_call() == 2
+    for got, want in zip(bounded(x), model(x), strict=True):
+        np.testing.assert_array_equal(got, want)
+
+
 @pytest.mark.slow
 def test_ctrl_c_during_a_large_batch_solve_exits_130(tmp_path):
     rng = np.random.default_rng(0)
