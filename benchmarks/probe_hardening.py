@@ -281,7 +281,7 @@ def cases(ports: dict[str, int]) -> list[Case]:
     for label, text in {
         "duplicate header": "gamma,gamma,rpm\n2,3,120\n",
         "zeta column": "gamma,zeta\n2,0.5\n",
-        "status column": "gamma,status\n2,ok\n",
+        "status column": "gamma,status\n2,measured\n",
         "zeta_steady column": "gamma,zeta_steady\n2,0.5\n",
         "ragged row": "gamma,rpm\n2,120\n8,120,9\n",
         "unnamed column": "gamma,,rpm\n2,1,120\n",
@@ -357,7 +357,38 @@ def classify(case: Case, root: Path = ROOT) -> tuple[str, str]:
         missing = [o for o in case.outputs if not (d / o).is_file()]
         if missing:
             return "crash", f"rc 0 without {missing}"
+        if case.family == "csv":
+            dropped = csv_cells_lost(d / "in.csv", d / argv[argv.index("--out") + 1])
+            if dropped:
+                return "lost", f"rc 0: the output lost input data: {dropped}"
         return "clean", f"rc 0 ({seconds:.1f} s)"
+
+
+def csv_cells_lost(src: Path, dst: Path) -> str:
+    """What of ``src`` is not in ``dst`` (a column, a cell, an overwritten value), or ''."""
+    import csv
+
+    def rows(path: Path) -> list[list[str]]:
+        with path.open(newline="", encoding="utf-8-sig", errors="replace") as fh:
+            return [r for r in csv.reader(fh) if r and any(c.strip() for c in r)]
+
+    if not dst.is_file():
+        return f"no output file {dst.name}"
+    a, b = rows(src), rows(dst)
+    head_a, head_b = [c.strip() for c in a[0]], b[0]
+    if head_b[:len(head_a)] != head_a:
+        return f"header {head_a} became {head_b}"
+    if len(a) != len(b):
+        return f"{len(a) - 1} rows became {len(b) - 1}"
+    for i, (ra, rb) in enumerate(zip(a[1:], b[1:], strict=True), start=2):
+        if any(c.strip() for c in ra[len(head_a):]):
+            return f"row {i} has values beyond the header: {ra[len(head_a):]}"
+        if [c.strip() for c in ra[:len(head_a)]] != [c.strip() for c in rb[:len(head_a)]] + [
+                ""] * (len(head_a) - len(rb)):
+            return f"row {i}: {ra} became {rb}"
+    if len(set(head_a)) != len(head_a):
+        return f"duplicate names in {head_a}: one column is lost in a dict per row"
+    return ""
 
 
 def main(argv: list[str] | None = None) -> int:
