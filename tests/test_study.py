@@ -122,8 +122,8 @@ def test_keep_samples_false_leaves_out_only_the_saltelli_samples(tmp_path) -> No
         ("[study]\nname='x'\nkind='uq'\n[gamma]\nmin=5\nmax=2\nn=4\n", "max: must be > min"),
         ("[study]\nkind='uq'\n", "name: missing"),
         ("[study]\nname='x'\nkind='uq'\n[extra]\n", "[extra]: unknown table"),
-        ("[study]\nname='x'\nkind='uq'\n[model]\ngravity=-1\n", "gravity: must be > 0"),
-        ("[study]\nname='x'\nkind='uq'\n[model]\nrpm='fast'\n", "rpm: must be > 0"),
+        ("[study]\nname='x'\nkind='uq'\n[model]\ngravity=-1\n", "gravity: must be in [0.1, 100]"),
+        ("[study]\nname='x'\nkind='uq'\n[model]\nrpm='fast'\n", "rpm: must be in [1, 1000]"),
         ("[study]\nname='x'\nkind='uq'\n[sobol]\nmax_replicates=100\n",
          "[sobol] target_half_width: required with max_replicates"),
         ("[study]\nname='x'\nkind='uq'\n[sobol]\nreplicates=20\ntarget_half_width=0.02\n"

@@ -163,7 +163,7 @@ MEMORY_LIMIT_BYTES = 2 * 2**30
 
 def estimate_peak_bytes(n_inputs: int, n_gamma: int, settings: IndexSettings,
                         noise: bool = True, pce_samples: int = 0) -> int:
-    """Planned peak memory of :func:`run_uq` [bytes], from its settings alone.
+    """Planned peak of the arrays of :func:`run_uq` [bytes] (interpreter not included).
 
     The direct design at its cap (``max_replicates * n_base * 2^d`` rows,
     ``d`` counting the noise) holds per row the design, zeta, zeta_obs and the
@@ -178,7 +178,7 @@ def estimate_peak_bytes(n_inputs: int, n_gamma: int, settings: IndexSettings,
     surrogate_rows = settings.surrogate_n_base * (1 << d)
     per_surrogate_row = 8 * (d + 3 * n_gamma) + 8 * n_gamma * 4
     pce = pce_samples * 8 * (n_inputs + 2 * n_gamma + 200)
-    return int(1.25 * (rows * per_row + surrogate_rows * per_surrogate_row + pce)) + 200 * 2**20
+    return int(1.25 * (rows * per_row + surrogate_rows * per_surrogate_row + pce))
 
 
 def _settings_json(obj: Any) -> str:
