@@ -51,8 +51,7 @@ friction = "constant"
 values = [2.0, 8.0]
 [sobol]
 n_base = 16
-second_order = false
-n_bootstrap = 20
+replicates = 10
 [pce]
 max_degree = 2
 """
@@ -182,19 +181,18 @@ def cases(ports: dict[str, int]) -> list[Case]:
         "rpm 1e300": 'friction = "constant"=>friction = "constant"\nrpm = 1e300',
         "rpm 400 digits": f'friction = "constant"=>friction = "constant"\nrpm = {big}',
         "depth 1e-300": 'friction = "constant"=>friction = "constant"\ndepth = 1e-300',
-        "n_base 2^18 x 1000 gammas": "values = [2.0, 8.0]=>min = 1.5\nmax = 100.0\nn = 1000",
+        "n_base 2^16 x 1000 gammas": "values = [2.0, 8.0]=>min = 1.5\nmax = 100.0\nn = 1000",
         "pce n_samples 2^30": f"max_degree = 2=>max_degree = 2\nn_samples = {2**30}",
         "pce projection degree 12": "max_degree = 2=>max_degree = 12\nmethod = \"projection\"",
         "pce n_samples 3": "max_degree = 2=>max_degree = 2\nn_samples = 3",
-        "n_bootstrap 400 digits": f"n_bootstrap = 20=>n_bootstrap = {big}",
+        "replicates 400 digits": f"replicates = 10=>replicates = {big}",
         "name too long": 'name = "p"=>name = "' + "p" * 300 + '"',
         "name README": 'name = "p"=>name = "README"',
         "unknown key": "seed = 3=>seed = 3\ncolour = 1",
         "malformed": "[pce]=>[pce",
     }.items():
-        if label == "n_base 2^18 x 1000 gammas":
-            setup = study(a=rep, b="n_base = 16\nsecond_order = false=>n_base = 262144\n"
-                          "second_order = true")
+        if label == "n_base 2^16 x 1000 gammas":
+            setup = study(a=rep, b="n_base = 16=>n_base = 65536")
         else:
             setup = study(a=rep)
         add(Case("study", label, setup))

@@ -50,8 +50,7 @@ friction = "constant"
 values = [2.0, 8.0]
 [sobol]
 n_base = 16
-second_order = false
-n_bootstrap = 20
+replicates = 10
 [pce]
 max_degree = 2
 """
@@ -226,8 +225,8 @@ def test_a_study_larger_than_the_memory_is_refused_before_work(tmp_path, monkeyp
     text = TINY.format(name="big", seed=0)
     if extra == "":
         text = text.replace("values = [2.0, 8.0]", "min = 1.5\nmax = 100.0\nn = 1000")
-        text = text.replace("n_base = 16\nsecond_order = false",
-                            "n_base = 262144\nsecond_order = true")
+        text = text.replace("n_base = 16\nreplicates = 10",
+                            "n_base = 65536\nreplicates = 10")
     elif extra == "PCE":
         text = text.replace("max_degree = 2", f"max_degree = 2\nn_samples = {2**30}")
     else:
@@ -245,14 +244,16 @@ def test_a_study_larger_than_the_memory_is_refused_before_work(tmp_path, monkeyp
     assert not out.exists()
 
 
-def test_the_2_18_by_1000_gamma_study_is_estimated_near_75_gb(tmp_path):
+def test_the_2_16_by_1000_gamma_study_is_estimated_above_its_output_arrays(tmp_path):
     text = TINY.format(name="big", seed=0).replace(
         "values = [2.0, 8.0]", "min = 1.5\nmax = 100.0\nn = 1000").replace(
-        "n_base = 16\nsecond_order = false", "n_base = 262144\nsecond_order = true")
+        "n_base = 16\nreplicates = 10", "n_base = 65536\nreplicates = 10")
     (tmp_path / "big.toml").write_text(text)
-    gb = estimate_memory(load_study(tmp_path / "big.toml")).total_bytes / 1e9
-    # 3 arrays of (2^18 * 12 rows, 1000 gamma) float64 are 75.5 GB; the engine holds more
-    assert 75 < gb < 600
+    total = estimate_memory(load_study(tmp_path / "big.toml")).total_bytes
+    # 10 replicates of 2^16 blocks of 2^5 rows at 1000 gammas: zeta, zeta_obs and status
+    # alone are 3 arrays of 8 bytes per cell (503 GB); the engine holds about 2.7 times that
+    cells = 10 * 2**16 * 2**5 * 1000
+    assert 3 * 8 * cells < total < 10 * 3 * 8 * cells
 
 
 def test_memory_override_and_its_bad_values(tmp_path, monkeypatch):
@@ -276,10 +277,8 @@ print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024, s["memory_estim
 """
 
 PEAK_STUDIES = {
-    # SALib's bootstrap dominates: 8 arrays of (N, n_bootstrap) = 524 MB
-    "bootstrap": ("n_base = 16\nsecond_order = false\nn_bootstrap = 20",
-                  "n_base = 2048\nsecond_order = false\nn_bootstrap = 4000", ""),
-    # the PCE basis on the 8^5 tensor Gauss grid dominates: 32768 x 792 terms
+    # the PCE basis on the 8^5 tensor Gauss grid dominates: 32768 x 792 terms (the index
+    # design's own plan is measured against traced allocations in test_uq_study)
     "projection": ("max_degree = 2", "max_degree = 7\nmethod = \"projection\"", ""),
 }
 
@@ -604,8 +603,8 @@ HOSTILE_VALUES: dict[tuple[str, str], list] = {
     ("gamma", "values"): [[2.0, 8.0], [8.0, 2.0], [4.0], [2.0, 2.0], [1.0, 2.0], [],
                           [2.0, 10**400], [2.0, "8"]],
     ("noise", "sigma"): [0.1, 0.0, 1.0, -0.1, 2.0],
-    ("sobol", "n_base"): [8, 16, 3, 0, 2**23, 2**400],
-    ("sobol", "n_bootstrap"): [10, 20, 9, 10**400],
+    ("sobol", "n_base"): [8, 16, 3, 0, 2**17, 2**400],
+    ("sobol", "replicates"): [10, 20, 9, 10**400],
     ("pce", "max_degree"): [1, 2, 0, 13],
     ("pce", "n_samples"): [0, 32, 3, 2**30, -1],
     ("run", "chunk_size"): [64, 1, 7, 0, 100001],
@@ -630,7 +629,7 @@ def _toml(value) -> str:
 def studies(draw) -> dict[str, dict]:
     data = {"study": {"name": "fz", "kind": "uq", "seed": 1},
             "model": {"soil": "I", "friction": "constant"}, "gamma": {"values": [2.0, 8.0]},
-            "sobol": {"n_base": 8, "second_order": False, "n_bootstrap": 10},
+            "sobol": {"n_base": 8, "replicates": 10},
             "pce": {"max_degree": 1}}
     for (table, key), values in HOSTILE_VALUES.items():
         if draw(st.integers(0, 19)) < 1:  # each key changed in one example out of twenty

@@ -228,3 +228,28 @@ def test_noise_name_is_reserved() -> None:
     clash = [*INPUTS[:1], UncertainInput("noise", "1", 0.0, Uniform(-1, 1))]
     with pytest.raises(ValueError, match="reserved"):
         run_uq(toy_model, clash, GAMMA, seed=0)
+
+
+def test_the_memory_plan_bounds_the_traced_peak_of_the_arrays() -> None:
+    """estimate_peak_bytes (the budget of uq studies) against numpy's traced allocations of a
+    run whose arrays dominate (20 gammas, 10 replicates of 1024 base samples, a cheap model)."""
+    import tracemalloc
+
+    from auger_uq.uq.study import estimate_peak_bytes
+
+    gamma = np.linspace(1.5, 20.0, 20)
+
+    def model(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        zeta = 1.0 - np.outer(0.2 * x[:, 1] + 0.1 * x[:, 0] ** 2 + 100 * x[:, 2], gamma - 1) / 40
+        return zeta, np.zeros(zeta.shape, dtype=np.int64)
+
+    settings = IndexSettings(n_base=1024, replicates=10, surrogate_n_base=256,
+                             surrogate_replicates=10)
+    tracemalloc.start()
+    run_uq(model, INPUTS, gamma, seed=0, indices=settings, pce=PCE, domain=Mu0Domain(),
+           chunk_size=1 << 16)
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    plan = estimate_peak_bytes(len(INPUTS), gamma.size, settings, True, 256)
+    assert peak > 2e8  # the arrays dominate
+    assert 0.9 * peak <= plan <= 2.0 * peak, (peak / 1e9, plan / 1e9)
