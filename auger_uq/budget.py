@@ -266,6 +266,7 @@ def check_memory(config: StudyConfig) -> MemoryEstimate:
         raise StudyError(
             f"{config.path}: {estimate.key}: the study needs about "
             f"{estimate.total_bytes / 1e9:.3g} GB of memory at its peak ({biggest}), "
-            f"{available / 1e9:.3g} GB are available (valid: a smaller value; "
-            f"{MEMORY_LIMIT_ENV} overrides the available memory)")
+            f"{available / 1e9:.3g} GB are available (valid: a smaller value; a uq or "
+            f"breakdown study plans for at most 2 GiB; {MEMORY_LIMIT_ENV} overrides the "
+            "available memory)")
     return estimate

@@ -234,7 +234,8 @@ def test_a_study_larger_than_the_memory_is_refused_before_work(tmp_path, monkeyp
     path = tmp_path / "big.toml"
     path.write_text(text)
     estimate = estimate_memory(load_study(path))
-    assert estimate.total_bytes > 16 * 2**30 and estimate.key == key
+    # uq studies plan for at most 2 GiB whatever the machine (auger_uq.uq.study)
+    assert estimate.total_bytes > 2 * 2**30 and estimate.key == key
     out = tmp_path / "out"
     t0 = time.perf_counter()
     rc, _, err = cli("run", path, "--out", out, "--no-progress")

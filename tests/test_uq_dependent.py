@@ -277,6 +277,7 @@ def test_interval_coverage(case):
                         linear_gaussian_truth(BETA, COV), 128, 120, rng, 0.0)
     else:
         cov = _coverage(toy_prior(), toy, toy_truth(), 128, 120, rng, 1.5)
+    print(f"coverage of the 95 % intervals, {case}:", cov)  # shown with pytest -s
     for name, value in cov.items():
         assert 0.90 <= value <= 0.99, (name, value)
 
@@ -331,6 +332,8 @@ def test_engine_interval_coverage_with_the_control_variate(case):
             value = ds[k].values[0]
             half = ds[f"{k}_conf"].values[0]
             hits[k].append(np.abs(value - truth[k]) <= half)
+    print(f"coverage of run_uq's 95 % intervals, {case}:",
+          {k: float(np.mean(h)) for k, h in hits.items()})  # shown with pytest -s
     for k, h in hits.items():
         assert 0.90 <= float(np.mean(h)) <= 0.99, (k, float(np.mean(h)))
 
@@ -381,5 +384,7 @@ def test_model_interval_coverage_against_a_2_18_reference():
         for k, (value, half) in est.items():
             tol = np.hypot(half, np.asarray(ref[f"{k}_conf"]))
             hits[k].append(np.abs(value - np.asarray(ref[k])) <= tol)
+    print("coverage of the model's 95 % intervals, Soil-I gamma 8:",
+          {k: float(np.mean(h)) for k, h in hits.items()})  # shown with pytest -s
     for k, h in hits.items():
         assert 0.90 <= float(np.mean(h)) <= 0.99, (k, float(np.mean(h)))
