@@ -82,7 +82,8 @@ VARIABLES: dict[str, tuple[tuple[str, ...], str, str]] = {
     "zeta_std": (_IDX[:3], "1", "standard deviation of the sampling efficiency"),
     "zeta_quantile": ((*_IDX[:3], "quantile"), "1", "quantiles of the sampling efficiency"),
     "pce_degree": (("with_noise", "gamma"), "1", "total degree of the PCE chosen by LOO error"),
-    "pce_loo_error": (("with_noise", "gamma"), "1", "relative leave-one-out error of the PCE"),
+    "pce_loo_error": (("with_noise", "gamma"), "1", "relative validation error of the PCE"),
+    "pce_log_transform": (("gamma",), "1", "the surrogate is exp of a PCE of log zeta"),
     "methods_disagree": (
         ("with_noise", "gamma", "parameter"),
         "1",

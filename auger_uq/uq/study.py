@@ -187,13 +187,87 @@ def _settings_json(obj: Any) -> str:
 
 @dataclass(frozen=True)
 class _Surrogate:
-    """A fitted PCE as a model: ``x -> (prediction, status 0)``."""
+    """A fitted PCE as a model: ``x -> (prediction, status 0)``.
+
+    Columns in ``log_columns`` are ``exp`` of a PCE of ``log zeta`` (``log_fit``).
+    """
 
     fit: Any
+    log_fit: Any = None
+    log_columns: tuple[int, ...] = ()
 
     def __call__(self, x: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
         y = self.fit.predict(x)
+        if self.log_columns:
+            cols = list(self.log_columns)
+            y[:, cols] = np.exp(self.log_fit.predict(x)[:, cols])
         return y, np.zeros(y.shape, dtype=np.int64)
+
+
+HOLDOUT_SHARE = 0.25
+"""Share of the PCE design held out to choose between a PCE of zeta and of log zeta."""
+
+
+def _zeroed(fit: Any) -> Any:
+    """The fit with unfitted outputs' coefficients set to 0 (they predict 0, flagged)."""
+    ok = fit.degree >= 0
+    return dataclasses.replace(fit, coefficients=np.where(ok[:, None], fit.coefficients, 0.0))
+
+
+def _fit_surrogate(
+    x: NDArray[np.float64], zeta: NDArray[np.float64], valid: NDArray[np.bool_],
+    inputs: Sequence[UncertainInput], pce: PCESettings, weights: NDArray[np.float64],
+    rng: np.random.Generator,
+) -> tuple[_Surrogate, NDArray[np.float64], NDArray[np.int64]]:
+    """The surrogate per gamma: a PCE of zeta, or of log zeta where that predicts zeta better.
+
+    zeta is positive with a heavy right tail at large gamma (most of the prior
+    collects little, the edge of the domain much), which a polynomial in zeta
+    fits poorly and one in log zeta well. Both are fitted (degree by LOO error)
+    on a random ``1 - HOLDOUT_SHARE`` of the design and compared by their
+    relative mean-square error in zeta on the rest; the better one is refitted
+    on every point (projection: zeta on every node, judged by its LOO error).
+    Returned: the surrogate, its validation error per gamma (relative to
+    Var(zeta)) and the chosen degrees.
+    """
+    settings = dataclasses.replace(pce, n_bootstrap=0)
+    if pce.method == "projection":  # quadrature needs every node: zeta itself, LOO error
+        fit = _zeroed(fit_pce(x, np.where(valid, zeta, 0.0), list(inputs), settings,
+                              weights=weights, valid=valid, seed=rng))
+        return _Surrogate(fit), fit.loo_error, fit.degree
+    n = x.shape[0]
+    hold = np.zeros(n, dtype=bool)
+    hold[rng.permutation(n)[: max(2, int(HOLDOUT_SHARE * n))]] = True
+    positive = valid & (zeta > 0.0)
+    can_log = positive.sum(axis=0) == valid.sum(axis=0)  # every valid zeta > 0
+
+    def fitted(rows: NDArray[np.bool_], log: bool) -> Any:
+        y = np.where(positive, np.log(np.where(positive, zeta, 1.0)), 0.0) if log else np.where(
+            valid, zeta, 0.0)
+        use = (positive if log else valid) & rows[:, None]
+        return _zeroed(fit_pce(x[rows], y[rows], list(inputs), settings, valid=use[rows],
+                               weights=weights[rows] / weights[rows].sum(), seed=rng))
+
+    def error(fit: Any, log: bool) -> NDArray[np.float64]:
+        pred = fit.predict(x[hold])
+        pred = np.exp(pred) if log else pred
+        ok = valid[hold]
+        out = np.full(zeta.shape[1], np.inf)
+        for g in range(zeta.shape[1]):
+            z = zeta[hold][ok[:, g], g]
+            if z.size >= 2 and np.var(z) > 0 and fit.degree[g] >= 0:
+                out[g] = np.mean((pred[ok[:, g], g] - z) ** 2) / np.var(z)
+        return out
+
+    err_id = error(fitted(~hold, False), False)
+    err_log = error(fitted(~hold, True), True) if can_log.any() else np.full_like(err_id, np.inf)
+    use_log = can_log & (err_log < err_id)
+    everything = np.ones(n, dtype=bool)
+    fit_id = fitted(everything, False)
+    fit_log = fitted(everything, True) if use_log.any() else None
+    degree = np.where(use_log, fit_log.degree if fit_log is not None else -1, fit_id.degree)
+    surrogate = _Surrogate(fit_id, fit_log, tuple(int(g) for g in np.flatnonzero(use_log)))
+    return surrogate, np.where(use_log, err_log, err_id), degree.astype(np.int64)
 
 
 @dataclass
@@ -604,12 +678,9 @@ def run_uq(
     else:
         xp, wp = pce_design(list(inputs), pce, rng_pce)
     ev_p = evaluate(model, xp, map=map, chunk_size=chunk_size)
-    fit = fit_pce(xp, np.where(ev_p.valid, ev_p.zeta, 0.0), list(inputs),
-                  dataclasses.replace(pce, n_bootstrap=0), weights=wp, valid=ev_p.valid,
-                  seed=rng_pce)
-    fitted = fit.degree >= 0
-    surrogate = _Surrogate(dataclasses.replace(
-        fit, coefficients=np.where(fitted[:, None], fit.coefficients, 0.0)))
+    surrogate, fit_error, fit_degree = _fit_surrogate(xp, ev_p.zeta, ev_p.valid, inputs, pce,
+                                                      wp, rng_pce)
+    fitted = fit_degree >= 0
     target_s = (None if indices.target_half_width is None
                 else SURROGATE_TARGET_SHARE * indices.target_half_width)
     centre = np.array([np.mean(ev_p.zeta[ev_p.valid[:, g], g]) if ev_p.valid[:, g].any()
@@ -622,9 +693,9 @@ def run_uq(
     for arr in (mean_s, std_s, quant_s):
         arr[:, ~fitted] = np.nan
     loo = np.full((n_w, n_gamma), np.nan)
-    loo[0] = fit.loo_error
+    loo[0] = fit_error
     if noise is not None:
-        loo[1] = _surrogate_loo(fit.loo_error, ev_p.valid, np.where(
+        loo[1] = _surrogate_loo(fit_error, ev_p.valid, np.where(
             ev_p.valid, ev_p.zeta, 0.0), std_s[1] ** 2, noise)
     too_rough = ~(loo <= pce.max_loo_error)  # (with_noise, gamma)
     use_cv = fitted.copy()  # unbiased whatever the fit; the fit only sets its precision
@@ -708,7 +779,8 @@ def run_uq(
         "control_variate": use_cv,
         "zeta_mean": grid(mean_d, mean_s), "zeta_std": grid(std_d, std_s),
         "zeta_quantile": grid(quant_d, quant_s),
-        "pce_degree": np.tile(fit.degree, (n_w, 1)), "pce_loo_error": loo,
+        "pce_degree": np.tile(fit_degree, (n_w, 1)), "pce_loo_error": loo,
+        "pce_log_transform": np.isin(np.arange(n_gamma), surrogate.log_columns),
         "methods_disagree": disagree,
         "n_evaluations": np.array([sum(x.shape[0] for x in reps.designs), xp.shape[0]],
                                   dtype=np.int64),
@@ -765,8 +837,10 @@ def run_uq(
         "zeta_std": {"comment": "as zeta_mean (ddof=1)"},
         "zeta_quantile": {"comment": "as zeta_mean; with_noise uses the same draws with the "
                           "noise applied"},
-        "pce_loo_error": {"comment": "with_noise: the LOO error of zeta relative to "
-                          "Var(zeta_obs) (the noise part of the surrogate is exact)"},
+        "pce_loo_error": {"comment": f"held-out error: mean-square error in zeta on "
+                          f"{HOLDOUT_SHARE:.0%} of the PCE design left out of the fit, "
+                          "relative to Var(zeta); with_noise: relative to Var(zeta_obs) (the "
+                          "noise part of the surrogate is exact)"},
         "pce_degree": {"comment": "-1: no PCE could be fitted (all PCE results NaN)"},
         "methods_disagree": {"comment": "|sobol - pce| > hypot(conf_sobol, conf_pce) + "
                              f"{DISAGREE_ATOL} for S1, ST or shapley"},
