@@ -16,10 +16,17 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
+from .calibration.schema import (
+    CALIBRATION_TABLES,
+    NOISE_KEYS,
+    check_calibration_tables,
+    split_noise,
+)
 from .params import FRICTION_LAWS, SOIL_NAMES, InputError
 
-StudyKind = Literal["uq", "sweep", "transients", "breakdown", "tradeoffs"]
-STUDY_KINDS: tuple[str, ...] = ("uq", "sweep", "transients", "breakdown", "tradeoffs")
+StudyKind = Literal["uq", "sweep", "transients", "breakdown", "tradeoffs", "calibration"]
+STUDY_KINDS: tuple[str, ...] = ("uq", "sweep", "transients", "breakdown", "tradeoffs",
+                                "calibration")
 UQ_INPUTS: tuple[str, ...] = ("mu_s", "mu_0", "eta", "I_0")
 DOMAIN_TREATMENTS: tuple[str, ...] = ("complete_blocks",)
 
@@ -105,6 +112,9 @@ class StudyConfig:
     workers: int = 0
     scheduler: str = ""
     chunk_size: int = 64
+    calibration: Mapping[str, Any] = field(default_factory=dict)
+    """calibration kind: [data], [predict], [mcmc] and the [noise] estimate keys
+    (:func:`auger_uq.calibration.schema.check_calibration_tables`)."""
 
 
 _TABLES: dict[str, dict[str, tuple]] = {
@@ -187,6 +197,8 @@ _TABLES: dict[str, dict[str, tuple]] = {
         "chunk_size": (int, lambda v: 1 <= v <= 100000, "an integer in [1, 100000]"),
     },
 }
+_TABLES.update(CALIBRATION_TABLES)  # calibration kind: [data], [predict], [mcmc]
+_TABLES["noise"] = {**_TABLES["noise"], **NOISE_KEYS}
 
 
 def _num(x: object) -> bool:
@@ -266,7 +278,7 @@ def parse_study(data: Mapping[str, Any], *, path: str = "<study>", text: str = "
         "sha256": hashlib.sha256(text.encode()).hexdigest(),
         "model": ModelConfig(**{k: (tuple(v) if k == "soils" else v)
                                 for k, v in t["model"].items()}),
-        "noise": _make(NoiseConfig, t["noise"]),
+        "noise": _make(NoiseConfig, split_noise(t["noise"])[0]),
         "sobol": _sobol_config(path, t["sobol"]),
         "pce": _make(PCEConfig, t["pce"]),
         "priors": dict(t["priors"]),
@@ -289,6 +301,11 @@ def parse_study(data: Mapping[str, Any], *, path: str = "<study>", text: str = "
         kw["speeds_mm_per_min"] = tuple(float(x) for x in t["transients"]["speeds_mm_per_min"])
     kw.update(t["run"])
     kw.update(t["tradeoffs"])
+    try:
+        kw["calibration"] = check_calibration_tables(path, study["kind"], {
+            **{k: t[k] for k in ("data", "predict", "mcmc")}, "noise": split_noise(t["noise"])[1]})
+    except ValueError as err:
+        raise StudyError(str(err)) from None
     return StudyConfig(**kw)
 
 

@@ -1,0 +1,172 @@
+"""Forward models of a calibration: design rows in, zeta at every data point out.
+
+A forward model is a picklable callable ``f(x) -> (zeta, status)`` with ``x``
+of shape (sample, parameter) in physical units and both outputs of shape
+(sample, point). :class:`BatchForward` is the transient model (one batch-solver
+call for every row and point); :class:`SteadyForward` is the closed-form
+steady line zeta_s (eq. prediction14), cheap enough for simulation-based
+calibration in the test suite.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..batch import BatchOptions, solve_batch
+from ..ensemble import MODEL_PARAMETERS
+from ..params import FRICTION_LAWS, Geometry, InputError, soil_preset
+from ..status import Status
+from .data import Measurements
+
+
+@dataclass(frozen=True)
+class BatchForward:
+    """zeta of the transient model at the data points (:func:`auger_uq.batch.solve_batch`).
+
+    Parameters
+    ----------
+    parameters : tuple of str
+        Design columns, each one of :data:`auger_uq.ensemble.MODEL_PARAMETERS`.
+    gamma, rpm, gravity, depth : tuple of float
+        Per data point: speed ratio [-], rotation rate [rev/min], g [m/s^2], depth H [m].
+    soil : {"I", "II"}
+        Preset for the parameters not in the design.
+    friction : {"mu_i", "constant"}
+        Friction law.
+    options : BatchOptions
+        Numerical settings of the batch solver.
+    """
+
+    parameters: tuple[str, ...]
+    gamma: tuple[float, ...]
+    rpm: tuple[float, ...]
+    gravity: tuple[float, ...]
+    depth: tuple[float, ...]
+    soil: str = "II"
+    friction: str = "mu_i"
+    options: BatchOptions = field(default_factory=BatchOptions)
+
+    def __post_init__(self) -> None:
+        for p in self.parameters:
+            if p not in MODEL_PARAMETERS:
+                raise InputError(f"parameter must be one of {list(MODEL_PARAMETERS)}, got {p!r}")
+        if self.friction not in FRICTION_LAWS:
+            raise InputError(f"friction must be one of {list(FRICTION_LAWS)}, "
+                             f"got {self.friction!r}")
+        if not len(self.gamma) == len(self.rpm) == len(self.gravity) == len(self.depth):
+            raise ValueError("gamma, rpm, gravity and depth must have one entry per point")
+
+    @classmethod
+    def at(cls, data: Measurements, parameters: tuple[str, ...], **kw) -> BatchForward:
+        """The forward model at the drive conditions of ``data``."""
+        return cls(tuple(parameters), tuple(map(float, data.gamma)), tuple(map(float, data.rpm)),
+                   tuple(map(float, data.gravity)), tuple(map(float, data.depth)), **kw)
+
+    def __call__(self, x: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+        """Solve every (row, point) pair in one batch call.
+
+        Parameters
+        ----------
+        x : ndarray, shape (sample, parameter)
+            Design rows [physical units].
+
+        Returns
+        -------
+        zeta : ndarray, shape (sample, point)
+            Transient zeta at the depth of each point [-].
+        status : ndarray, shape (sample, point)
+            :class:`auger_uq.status.Status` codes.
+        """
+        x = np.atleast_2d(np.asarray(x, dtype=float))
+        n, m = x.shape[0], len(self.gamma)
+        if n == 0:
+            return np.empty((0, m)), np.empty((0, m), dtype=np.int64)
+        cols = {p: np.repeat(x[:, j], m) for j, p in enumerate(self.parameters)}
+        res = solve_batch(np.tile(self.gamma, n), soil=self.soil, rpm=np.tile(self.rpm, n),
+                          gravity=np.tile(self.gravity, n), depth=np.tile(self.depth, n),
+                          friction=self.friction, options=self.options, **cols)
+        return res.zeta.reshape(n, m), res.status.reshape(n, m)
+
+
+def steady_line(gamma: NDArray[np.float64], mu_bar: NDArray[np.float64],
+                mu_0: NDArray[np.float64], eta: NDArray[np.float64],
+                geometry: Geometry | None = None) -> tuple[NDArray[np.float64],
+                                                           NDArray[np.int64]]:
+    """zeta_s of eq. prediction14 and the domain status, vectorised (broadcasting arrays).
+
+    The numpy form of :func:`auger_uq.physics.steady_efficiency` and
+    :func:`auger_uq.physics.domain_code`.
+
+    Parameters
+    ----------
+    gamma : array_like
+        Speed ratio [-].
+    mu_bar : array_like
+        Steady friction coefficient (mu_s) [-].
+    mu_0 : array_like
+        Wall friction [-].
+    eta : array_like
+        Flowing-layer thickness [m].
+    geometry : Geometry, optional
+        Drill geometry.
+
+    Returns
+    -------
+    zeta_s : ndarray
+        [-]; NaN outside the domain.
+    status : ndarray
+        0 (OK) inside the domain, NO_STEADY_ROOT (L >= 1), RISING_LINE
+        (L >= cos(beta) - mu_0 sin(beta)).
+
+    References
+    ----------
+    Eqs. L1, areas, prediction11 and prediction14 of Feng et al. (2022).
+    """
+    geo = geometry or Geometry()
+    gamma, mu_bar, mu_0, eta = np.broadcast_arrays(*(np.asarray(a, dtype=float)
+                                                     for a in (gamma, mu_bar, mu_0, eta)))
+    rbar = geo.r_i + 0.5 * eta
+    beta = np.arctan(geo.pitch / (2.0 * math.pi * rbar))
+    s_o = geo.pitch * np.cos(beta) * eta
+    s_i = math.pi * geo.r_i**2
+    big_l = (mu_0 / mu_bar) * (1.0 + 2.0 * eta / (geo.pitch * np.cos(beta)))
+    status = np.where(~(big_l < 1.0), int(Status.NO_STEADY_ROOT),
+                      np.where(~(big_l < np.cos(beta) - mu_0 * np.sin(beta)),
+                               int(Status.RISING_LINE), int(Status.OK))).astype(np.int64)
+    with np.errstate(invalid="ignore"):
+        theta = np.arctan(mu_0) + np.arccos(-big_l / np.sqrt(1.0 + mu_0**2))
+        slope = -(s_o * np.cos(beta) / s_i) * (1.0 / np.tan(beta) + 1.0 / np.tan(theta))
+    zeta = np.where(status == 0, 1.0 + slope * (gamma - 1.0), np.nan)
+    return zeta, status
+
+
+@dataclass(frozen=True)
+class SteadyForward:
+    """The closed-form steady line zeta_s at the data points (cheap; no I_0 dependence).
+
+    Parameters
+    ----------
+    parameters : tuple of str
+        Design columns from ``mu_s``, ``mu_0``, ``eta``, ``I_0`` (I_0 does not enter zeta_s).
+    gamma : tuple of float
+        Speed ratio of each point [-].
+    soil : {"I", "II"}
+        Preset for the parameters not in the design.
+    """
+
+    parameters: tuple[str, ...]
+    gamma: tuple[float, ...]
+    soil: str = "II"
+
+    def __call__(self, x: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+        """zeta_s and status, shape (sample, point); see :func:`steady_line`."""
+        x = np.atleast_2d(np.asarray(x, dtype=float))
+        preset = soil_preset(self.soil)
+        col = {p: x[:, j:j + 1] for j, p in enumerate(self.parameters)}
+        return steady_line(np.asarray(self.gamma)[None, :],
+                           col.get("mu_s", preset.mu_s), col.get("mu_0", preset.mu_0),
+                           col.get("eta", preset.eta))
