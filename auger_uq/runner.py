@@ -353,6 +353,8 @@ def study_soils(config: StudyConfig) -> tuple[str, ...]:
     """The soils whose priors a study samples (uq: [model] soils or soil; breakdown: [sweep])."""
     if config.kind == "uq":
         return config.model.soils or (config.model.soil,)
+    if config.kind == "calibration":
+        return (config.model.soil,)
     if config.kind == "breakdown":
         return tuple(dict.fromkeys(config.soils))
     return ()
@@ -395,6 +397,10 @@ def check_study(config: StudyConfig) -> None:
     where = config.path
     if config.kind == "uq":
         _check_pce(config)
+    if config.kind == "calibration":  # the measurements file, [mcmc], [noise]
+        from .calibration.study import check_calibration
+
+        check_calibration(config)
     for name, table in config.priors.items():
         if not isinstance(table, dict):
             raise StudyError(f"{where}: [priors] {name}: must be a table such as "

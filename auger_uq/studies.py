@@ -337,12 +337,21 @@ def run_tradeoffs_kind(config: StudyConfig, out_dir: Path, mapper: Callable) -> 
                    lambda s: report.tradeoffs_report(config, captions, s))
 
 
+def run_calibration_kind(config: StudyConfig, out_dir: Path, mapper: Callable
+                         ) -> dict[str, Any]:
+    """Posterior of the soil inputs from measured zeta (see :mod:`auger_uq.calibration`)."""
+    from .calibration.study import run_calibration_kind as run
+
+    return run(config, out_dir, mapper)
+
+
 KINDS: dict[str, Callable[[StudyConfig, Path, Callable], dict[str, Any]]] = {
     "uq": run_uq_kind,
     "sweep": run_sweep_kind,
     "transients": run_transients_kind,
     "breakdown": run_breakdown_kind,
     "tradeoffs": run_tradeoffs_kind,
+    "calibration": run_calibration_kind,
 }
 
 __all__ = ["KINDS", "depth_to_line", "gamma_break", "G_EARTH", "flag_attrs", "status_counts"]

@@ -1,8 +1,10 @@
 """Posterior sampling: emcee's affine-invariant ensemble with arviz convergence checks.
 
-Every step proposes a new position for all walkers and evaluates them in one
-call of the log-posterior (emcee ``vectorize=True``), hence in one batch-solver
-call over walkers x data points. Every ``check_every`` steps the second half of
+Every step proposes new positions for the walkers and evaluates them in
+vectorised calls of the log-posterior (emcee ``vectorize=True``), each one
+batch-solver call over walkers x data points. emcee's ensemble moves update the
+walkers in two halves (red-blue: each half moves relative to the other), so a
+step is two such calls of half the ensemble each. Every ``check_every`` steps the second half of
 the chain (the first half is burn-in) is checked with arviz: rank-normalised
 split R-hat and bulk and tail effective sample sizes, the walkers taken as
 chains. Sampling stops when every parameter has R-hat <= ``r_hat_max`` and bulk
@@ -136,7 +138,8 @@ def sample_posterior(log_prob: Callable[[NDArray[np.float64]], NDArray[np.float6
                      initial: NDArray[np.float64], names: tuple[str, ...],
                      rng: np.random.Generator, settings: SamplerSettings | None = None, *,
                      progress: bool | None = False, desc: str = "mcmc",
-                     fixed_steps: int | None = None) -> SamplerResult:
+                     fixed_steps: int | None = None,
+                     check_fixed: bool = True) -> SamplerResult:
     """Run emcee until converged (or the budget), the walkers of a step in one call.
 
     Parameters
@@ -158,6 +161,9 @@ def sample_posterior(log_prob: Callable[[NDArray[np.float64]], NDArray[np.float6
     fixed_steps : int, optional
         Run exactly this many steps with no convergence checks (simulation-based
         calibration); the second half is kept.
+    check_fixed : bool
+        With ``fixed_steps``, still compute the diagnostics of the kept half (False
+        leaves them empty: arviz's ESS costs as much as a cheap model's sampling).
 
     Returns
     -------
@@ -204,7 +210,7 @@ def sample_posterior(log_prob: Callable[[NDArray[np.float64]], NDArray[np.float6
     chain = sampler.get_chain()
     burn = done // 2
     kept = chain[burn:]
-    if fixed_steps:
+    if fixed_steps and check_fixed:
         rhat, bulk, tail = diagnostics(kept, names)
     return SamplerResult(chain=kept, log_prob=sampler.get_log_prob()[burn:], n_steps=done,
                          n_burn=burn, converged=converged, r_hat=rhat, ess_bulk=bulk,
