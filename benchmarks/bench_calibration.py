@@ -45,7 +45,7 @@ def _posterior(data, friction: str = "mu_i") -> LogPosterior:
                         NoiseSpec(sigma=0.10), InsideDomain(NAMES, "II"))
 
 
-def bench_sbc(n_datasets: int = 100, steps: int = 800, gammas=(3.0, 8.0, 16.0, 32.0)) -> dict:
+def bench_sbc(n_datasets: int = 100, steps: int = 600, gammas=(3.0, 8.0, 16.0, 32.0)) -> dict:
     """SBC on the transient model; returns the summary (coverage, chi-square p-values)."""
     design = measurements(list(gammas))
     res = simulation_based_calibration(_posterior, design, n_datasets,
@@ -91,7 +91,7 @@ def bench_recovery(sizes=(3, 8, 20), seed: int = 7) -> dict:
     return out
 
 
-def bench_speed(seeds=(0, 1, 2), walkers: int = 16) -> dict:
+def bench_speed(seeds=(0, 1), walkers: int = 16) -> dict:
     """Seconds to a converged posterior for the demo's 8 synthetic points."""
     from auger_uq.calibration.study import load_data, make_posterior
     from auger_uq.config import load_study

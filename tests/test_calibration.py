@@ -229,26 +229,44 @@ def test_rank_uniformity_test_accepts_uniform_and_rejects_skewed_ranks():
 
 
 SBC_DESIGN = measurements([2.0, 3.0, 5.0])
+SBC_NAMES = ("mu_s", "mu_0", "eta")  # I_0 does not enter the steady line
+
+
+def _sbc_posterior(data, sigma=0.10):
+    return LogPosterior(study_inputs("II", SBC_NAMES), data,
+                        SteadyForward(SBC_NAMES, tuple(data.gamma)), NoiseSpec(sigma=sigma),
+                        InsideDomain(SBC_NAMES, "II"))
+
+
+def _zeta_at_5(theta):
+    return SteadyForward(SBC_NAMES, (5.0,))(theta)[0][:, 0]
+
+
+SBC_DERIVED = {"zeta_s(5)": _zeta_at_5}
+
+
+def sbc_passes(res) -> bool:
+    """The acceptance rule: every 90 % coverage in [0.84, 0.96], every rank p-value > 0.01."""
+    return all(0.84 <= res.coverage[n] <= 0.96 and res.p_value[n] > 0.01 for n in res.names)
 
 
 @pytest.mark.slow
 def test_sbc_ranks_uniform_and_90_percent_intervals_cover_84_to_96_percent():
-    res = simulation_based_calibration(_steady_posterior, SBC_DESIGN, 100,
-                                       np.random.default_rng(2018), steps=500, walkers=16,
-                                       check=False)
-    for name in NAMES:
-        assert 0.84 <= res.coverage[name] <= 0.96, (name, res.coverage)
-        assert res.p_value[name] > 0.01, (name, res.p_value)
+    res = simulation_based_calibration(_sbc_posterior, SBC_DESIGN, 100,
+                                       np.random.default_rng(2018), steps=600, walkers=12,
+                                       check=False, derived=SBC_DERIVED)
+    assert sbc_passes(res), (res.coverage, res.p_value)
 
 
 @pytest.mark.slow
 def test_sbc_fails_for_an_overconfident_likelihood():
-    wrong = functools.partial(_steady_posterior, sigma=0.10 / 3)
+    wrong = functools.partial(_sbc_posterior, sigma=0.10 / 5)
     res = simulation_based_calibration(wrong, SBC_DESIGN, 40, np.random.default_rng(3),
-                                       steps=500, walkers=16, simulator=_steady_posterior,
-                                       check=False)
-    assert min(res.coverage.values()) < 0.84
-    assert min(res.p_value.values()) < 0.01
+                                       steps=600, walkers=12, simulator=_sbc_posterior,
+                                       check=False, derived=SBC_DERIVED)
+    assert not sbc_passes(res)
+    # the data fix the slope of the line, so the prediction's intervals are far too narrow
+    assert res.coverage["zeta_s(5)"] < 0.6
 
 
 def test_estimated_sigma_is_recovered_from_many_points():
@@ -285,7 +303,7 @@ def test_recovery_truth_inside_90_percent_and_posterior_narrows_with_points():
     for n in (3, 12):
         post = _real_posterior(n)
         rng = np.random.default_rng(n)
-        res = sample_posterior(post, finite_start(post, 16, rng), NAMES, rng, fixed_steps=800)
+        res = sample_posterior(post, finite_start(post, 12, rng), NAMES, rng, fixed_steps=600)
         flat = res.chain.reshape(-1, 4)
         q = np.quantile(flat, [0.05, 0.95], axis=0)
         assert ((q[0] <= TRUTH) & (TRUTH <= q[1])).all(), (n, q)

@@ -143,6 +143,7 @@ def simulation_based_calibration(
     simulator: Callable[[Measurements], LogPosterior] | None = None,
     progress: bool | None = False,
     check: bool = True,
+    derived: dict[str, Callable[[NDArray[np.float64]], NDArray[np.float64]]] | None = None,
 ) -> SBCResult:
     """Talts et al.'s algorithm 1 with this package's sampler.
 
@@ -175,6 +176,10 @@ def simulation_based_calibration(
         tqdm bar over data sets.
     check : bool
         Compute each chain's R-hat (``r_hat_max``); False saves arviz's cost.
+    derived : dict, optional
+        name -> ``f(theta (sample, parameter)) -> (sample,)``: functions of the parameters
+        ranked and covered like the parameters (Talts et al. test any function; a
+        prediction such as zeta at one gamma is what the data constrain most directly).
 
     Returns
     -------
@@ -184,7 +189,12 @@ def simulation_based_calibration(
 
     t0 = time.perf_counter()
     gen = (simulator or make_posterior)(design)
-    names = gen.names
+    derived = derived or {}
+    names = gen.names + tuple(derived)
+
+    def with_derived(x: NDArray[np.float64]) -> NDArray[np.float64]:
+        return np.column_stack([x] + [np.asarray(f(x), dtype=float) for f in derived.values()])
+
     truth = np.empty((n_datasets, len(names)))
     ranks = np.empty((n_datasets, len(names)), dtype=np.int64)
     covered = np.empty((n_datasets, len(names)), dtype=bool)
@@ -201,15 +211,16 @@ def simulation_based_calibration(
                 break
         post = make_posterior(design.with_zeta(zeta_obs[0], source="synthetic (SBC)"))
         x0 = _finite_start(post, walkers, rng)
-        res = sample_posterior(post, x0, names, rng, settings, fixed_steps=steps,
+        res = sample_posterior(post, x0, gen.names, rng, settings, fixed_steps=steps,
                                check_fixed=check)
         idx = np.linspace(0, res.chain.shape[0] - 1, n_rank_points).round().astype(int)
-        rank_draws = res.chain[idx].reshape(-1, len(names))
-        flat = res.chain.reshape(-1, len(names))
-        truth[k] = theta[0]
-        ranks[k] = (rank_draws < theta[0]).sum(axis=0)
+        rank_draws = with_derived(res.chain[idx].reshape(-1, len(gen.names)))
+        flat = with_derived(res.chain.reshape(-1, len(gen.names)))
+        true = with_derived(theta)[0]
+        truth[k] = true
+        ranks[k] = (rank_draws < true).sum(axis=0)
         q = np.quantile(flat, [lo, hi], axis=0)
-        covered[k] = (q[0] <= theta[0]) & (theta[0] <= q[1])
+        covered[k] = (q[0] <= true) & (true <= q[1])
         r_hat_max[k] = max(res.r_hat.values()) if check else np.nan
     chi2, pval = {}, {}
     for j, name in enumerate(names):
