@@ -98,6 +98,9 @@ def plot_calibration(post: LogPosterior, flat: NDArray[np.float64], prior: NDArr
     ax.errorbar(d.gamma, d.zeta, yerr=sd, fmt="o", color="k", ms=4, capsize=2,
                 label="data (+- 1 sd of the noise model)")
     ax.set_xscale("log")
+    ticks = [t for t in (1.5, 2, 3, 5, 10, 20, 30, 50, 100, 200) if grid[0] <= t <= grid[-1]]
+    ax.set_xticks(ticks, [f"{t:g}" for t in ticks])
+    ax.minorticks_off()
     ax.set_xlabel("gamma = omega b / (2 pi v)")
     ax.set_ylabel("zeta")
     ax.set_title(f"posterior-predictive zeta(gamma), {d.n} data points")
