@@ -376,3 +376,22 @@ def test_sampler_is_reproducible_with_the_same_generator():
                                      SamplerSettings(walkers=8), fixed_steps=50,
                                      check_fixed=False).chain)
     np.testing.assert_array_equal(runs[0], runs[1])
+
+
+@pytest.mark.slow
+def test_study_with_estimated_sigma_and_per_point_sigma(tmp_path):
+    import arviz as az
+
+    csv = "gamma,zeta,sigma\n2,0.95,0.05\n4,0.86,\n10,0.52,\n16,0.27,\n"
+    study = _study(tmp_path, csv, "[noise]\nestimate = true\nsigma_min = 0.02\n"
+                   "sigma_max = 0.4\n")
+    study.write_text(study.read_text().replace("walkers = 8", "walkers = 10"))  # 5 parameters
+    out = tmp_path / "out"
+    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+        assert main(["run", str(study), "--out", str(out), "--no-progress"]) == 0
+    idata = az.from_netcdf(out / "cal.nc")
+    s = idata.posterior["sigma"].values
+    assert s.min() >= 0.02 and s.max() <= 0.4
+    assert np.isnan(idata.observed_data.sigma.values[1:]).all()
+    summary = json.loads((out / "cal" / "summary.json").read_text())
+    assert set(summary["parameters"]) == {*NAMES, "sigma"}
