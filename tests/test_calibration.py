@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import xarray as xr
 from scipy import integrate
 
 from auger_uq import physics as ph
@@ -331,6 +332,9 @@ def test_calibration_study_writes_arviz_netcdf_figures_report_and_summary(tmp_pa
                                    "sample_stats", "prior"}
     assert idata.observed_data.zeta.values.tolist() == zeta
     assert idata.posterior.attrs["study_sha256"] == load_study(study).sha256
+    root = xr.load_dataset(out / "cal.nc")  # the root group carries the provenance too
+    assert root.attrs["study_sha256"] == load_study(study).sha256
+    assert root.attrs["seed"] == 1 and "m.csv" in root.attrs["source"]
     assert idata.posterior.sizes["chain"] == 8
     assert idata.posterior_predictive.zeta_predict.sizes["gamma_predict"] == 1
     s = json.loads((out / "cal" / "summary.json").read_text())

@@ -227,7 +227,8 @@ def inference_data(config: StudyConfig, post: LogPosterior, res: SamplerResult,
          for j, n in enumerate(names)},
         coords={"chain": [0], "draw": np.arange(prior.shape[0])})
     idata = az.InferenceData(posterior=posterior, posterior_predictive=ppd,
-                             observed_data=observed, sample_stats=stats, prior=prior_ds)
+                             observed_data=observed, sample_stats=stats, prior=prior_ds,
+                             attrs=attrs)  # root group too: xr.open_dataset sees provenance
     for group in idata.groups():
         idata[group].attrs.update(attrs)
     return idata
