@@ -215,20 +215,29 @@ _KINDS: dict[str, Callable[[StudyConfig], MemoryEstimate]] = {
 }
 
 
-def estimate_memory(config: StudyConfig) -> MemoryEstimate:
-    """Estimated peak resident memory of running ``config`` in-process.
+def estimate_memory(config: StudyConfig, workers: int | None = None) -> MemoryEstimate:
+    """Estimated peak resident memory of running ``config`` on this machine.
 
     Parameters
     ----------
     config : StudyConfig
         A validated study.
+    workers : int, optional
+        Local worker processes (default: the study's ``[run] workers``); each one
+        beyond the first adds :data:`BASELINE_BYTES` (the chunks it holds are small).
 
     Returns
     -------
     MemoryEstimate
         ``total_bytes`` and the key that drives it.
     """
-    return _KINDS[config.kind](config)
+    estimate = _KINDS[config.kind](config)
+    n = config.workers if workers is None else workers
+    if config.scheduler or n <= 1:
+        return estimate
+    extra = n * BASELINE_BYTES
+    return MemoryEstimate(estimate.total_bytes + extra,
+                          {**estimate.terms, "worker_processes": extra}, estimate.key)
 
 
 _UNITS = {"": 1, "B": 1, "K": 2**10, "M": 2**20, "G": 2**30, "T": 2**40}
@@ -270,8 +279,10 @@ def available_memory() -> int | None:
         return None
 
 
-def check_memory(config: StudyConfig) -> MemoryEstimate:
+def check_memory(config: StudyConfig, workers: int | None = None) -> MemoryEstimate:
     """Refuse a study whose estimated peak memory exceeds the available memory.
+
+    ``workers`` overrides the study's ``[run] workers`` (:func:`estimate_memory`).
 
     Returns
     -------
@@ -284,7 +295,7 @@ def check_memory(config: StudyConfig) -> MemoryEstimate:
         ``FILE: [sobol] n_base: the study needs about 75.3 GB of memory at its peak,
         23.1 GB are available (...)``.
     """
-    estimate = estimate_memory(config)
+    estimate = estimate_memory(config, workers)
     available = available_memory()
     if available is not None and estimate.total_bytes > available:
         biggest = max(estimate.terms.items(), key=lambda kv: kv[1])[0]

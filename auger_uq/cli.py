@@ -166,7 +166,7 @@ def cmd_run(args: argparse.Namespace) -> int:
                              "another study of this run (valid: distinct names, one output each)")
         check_study(config)
         check_outputs(config, args.out)
-        check_memory(config)
+        check_memory(config, None if args.scheduler else args.workers)
     done: list[str] = []
     for config in configs:
         t0 = time.perf_counter()

@@ -472,7 +472,7 @@ def run_study(
     check_study(config)
     out_dir = Path(out_dir)
     check_outputs(config, out_dir)
-    estimate = check_memory(config)
+    estimate = check_memory(config, None if scheduler else workers)
     checkpoint = ChunkCheckpoint(checkpoint_dir(config, out_dir), resume=resume,
                                  chunk_size=config.chunk_size)
     t0 = time.perf_counter()

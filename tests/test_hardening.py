@@ -255,6 +255,15 @@ def test_the_2_18_by_1000_gamma_study_is_estimated_near_75_gb(tmp_path):
     assert 75 < gb < 600
 
 
+def test_each_local_worker_process_adds_a_baseline(tmp_path):
+    from auger_uq.budget import BASELINE_BYTES
+
+    config = load_study(tiny(tmp_path))
+    one = estimate_memory(config).total_bytes
+    assert estimate_memory(config, workers=1).total_bytes == one
+    assert estimate_memory(config, workers=4).total_bytes == one + 4 * BASELINE_BYTES
+
+
 def test_memory_override_and_its_bad_values(tmp_path, monkeypatch):
     study = tiny(tmp_path)
     monkeypatch.setenv(MEMORY_LIMIT_ENV, "1M")
