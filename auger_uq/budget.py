@@ -185,20 +185,29 @@ _KINDS: dict[str, Callable[[StudyConfig], MemoryEstimate]] = {
 }
 
 
-def estimate_memory(config: StudyConfig) -> MemoryEstimate:
-    """Estimated peak resident memory of running ``config`` in-process.
+def estimate_memory(config: StudyConfig, workers: int | None = None) -> MemoryEstimate:
+    """Estimated peak resident memory of running ``config`` on this machine.
 
     Parameters
     ----------
     config : StudyConfig
         A validated study.
+    workers : int, optional
+        Local worker processes (default: the study's ``[run] workers``); each one
+        beyond the first adds :data:`BASELINE_BYTES` (the chunks it holds are small).
 
     Returns
     -------
     MemoryEstimate
         ``total_bytes`` and the key that drives it.
     """
-    return _KINDS[config.kind](config)
+    estimate = _KINDS[config.kind](config)
+    n = config.workers if workers is None else workers
+    if config.scheduler or n <= 1:
+        return estimate
+    extra = n * BASELINE_BYTES
+    return MemoryEstimate(estimate.total_bytes + extra,
+                          {**estimate.terms, "worker_processes": extra}, estimate.key)
 
 
 _UNITS = {"": 1, "B": 1, "K": 2**10, "M": 2**20, "G": 2**30, "T": 2**40}
@@ -240,8 +249,10 @@ def available_memory() -> int | None:
         return None
 
 
-def check_memory(config: StudyConfig) -> MemoryEstimate:
+def check_memory(config: StudyConfig, workers: int | None = None) -> MemoryEstimate:
     """Refuse a study whose estimated peak memory exceeds the available memory.
+
+    ``workers`` overrides the study's ``[run] workers`` (:func:`estimate_memory`).
 
     Returns
     -------
@@ -256,7 +267,7 @@ def check_memory(config: StudyConfig) -> MemoryEstimate:
     """
     from .uq.study import MEMORY_LIMIT_BYTES
 
-    estimate = estimate_memory(config)
+    estimate = estimate_memory(config, workers)
     available = available_memory()
     if config.kind in ("uq", "breakdown"):  # the engine plans for at most 2 GiB
         available = MEMORY_LIMIT_BYTES if available is None else min(available,

@@ -257,6 +257,15 @@ def test_the_2_16_by_1000_gamma_study_is_estimated_above_its_output_arrays(tmp_p
     assert 3 * 8 * cells < total < 10 * 3 * 8 * cells
 
 
+def test_each_local_worker_process_adds_a_baseline(tmp_path):
+    from auger_uq.budget import BASELINE_BYTES
+
+    config = load_study(tiny(tmp_path))
+    one = estimate_memory(config).total_bytes
+    assert estimate_memory(config, workers=1).total_bytes == one
+    assert estimate_memory(config, workers=4).total_bytes == one + 4 * BASELINE_BYTES
+
+
 def test_memory_override_and_its_bad_values(tmp_path, monkeypatch):
     study = tiny(tmp_path)
     monkeypatch.setenv(MEMORY_LIMIT_ENV, "1M")
