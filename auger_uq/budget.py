@@ -174,14 +174,15 @@ def _breakdown(config: StudyConfig) -> MemoryEstimate:
 
 
 def _small(config: StudyConfig) -> MemoryEstimate:
-    """sweep, transients, tradeoffs: fixed-size work (profiles, sweeps of the gamma grid)."""
+    """sweep, transients, tradeoffs, calibration: fixed-size work (profiles, sweeps of the
+    gamma grid, one walker ensemble over the data points)."""
     cells = len(config.gamma) * max(1, len(config.soils) * len(config.rpms)) * F8
     return _phase({"sweep_grid": (64 * cells + 100 * 2**20, "[gamma] values")})
 
 
 _KINDS: dict[str, Callable[[StudyConfig], MemoryEstimate]] = {
     "uq": _uq, "breakdown": _breakdown, "sweep": _small, "transients": _small,
-    "tradeoffs": _small,
+    "tradeoffs": _small, "calibration": _small,
 }
 
 
