@@ -49,7 +49,15 @@ import numba
 import numpy as np
 
 from . import physics as ph
-from .params import FRICTION_LAWS, G_EARTH, Geometry, InputError, soil_preset
+from .params import (
+    FRICTION_LAWS,
+    G_EARTH,
+    Geometry,
+    InputError,
+    eta_fits_groove,
+    geometry_is_valid,
+    soil_preset,
+)
 from .status import Status
 
 _S6 = math.sqrt(6.0)
@@ -659,6 +667,9 @@ def solve_batch(
     depth: np.ndarray | float = 1.0,
     friction: str = "mu_i",
     geometry: Geometry | None = None,
+    r_i: np.ndarray | float | None = None,
+    r_o: np.ndarray | float | None = None,
+    pitch: np.ndarray | float | None = None,
     options: BatchOptions | None = None,
 ) -> BatchResult:
     """Solve N samples at once; every argument may be a scalar or an array of length N.
@@ -684,7 +695,13 @@ def solve_batch(
     friction : {"mu_i", "constant"}
         Friction law (for all samples).
     geometry : Geometry, optional
-        Drill geometry.
+        Drill geometry of every sample (default: the paper's).
+    r_i, r_o, pitch : array_like, optional
+        Per-sample drill: coring-tube radius, flight radius and pitch b [m]; None
+        takes ``geometry``'s. A row with r_i <= 0, pitch <= 0, r_o <= r_i or eta
+        outside (0, r_o - r_i) (:func:`auger_uq.params.eta_fits_groove`, the rule of
+        the reference solver) is INVALID_INPUT. gamma is omega b / (2 pi v) with the
+        row's pitch.
     options : BatchOptions, optional
         Numerical settings.
 
@@ -715,12 +732,16 @@ def solve_batch(
     depth_a = np.broadcast_to(np.asarray(depth, dtype=float), (n,)).astype(float)
     n_band = _from_preset(soil_arr, "n_band")
     cols["rho"] = np.where(np.isnan(n_band), np.nan, cols["rho"])
+    drill = {name: np.broadcast_to(np.asarray(getattr(geometry, name) if given is None
+                                              else given, dtype=float), (n,))
+             for name, given in (("r_i", r_i), ("r_o", r_o), ("pitch", pitch))}
     status = np.full(n, int(Status.OK), dtype=np.int64)
-    a = geometry.groove_depth
     with np.errstate(invalid="ignore"):
         invalid = ~(
             (cols["rho"] > 0) & (cols["mu_s"] > 0) & (cols["mu_0"] > 0) & (cols["mu_2"] > 0)
-            & (cols["mu_2"] >= cols["mu_s"]) & (cols["eta"] > 0) & (cols["eta"] < a)
+            & (cols["mu_2"] >= cols["mu_s"])
+            & geometry_is_valid(drill["r_i"], drill["r_o"], drill["pitch"])
+            & eta_fits_groove(cols["eta"], drill["r_i"], drill["r_o"])
             & (cols["I_0"] > 0) & (g_a > 0) & (depth_a > 0) & (rpm_a > 0)
             & np.isfinite(gamma)
         )
@@ -730,12 +751,13 @@ def solve_batch(
     todo = status == int(Status.OK)
     omega = rpm_a * 2.0 * np.pi / 60.0
     with np.errstate(divide="ignore", invalid="ignore"):
-        v = omega * geometry.pitch / (2.0 * np.pi * gamma)
-    lam = options.janssen_length or geometry.pitch
+        v = omega * drill["pitch"] / (2.0 * np.pi * gamma)
+    lam = (np.full(n, options.janssen_length) if options.janssen_length
+           else drill["pitch"])
     prm = np.column_stack([
-        v, omega, np.full(n, geometry.r_i), np.full(n, geometry.pitch), cols["rho"],
+        v, omega, drill["r_i"], drill["pitch"], cols["rho"],
         cols["mu_s"], cols["mu_0"], cols["mu_2"], cols["eta"], cols["I_0"], n_band, g_a,
-        np.full(n, lam),
+        lam,
     ]).astype(float)
     prm[~todo] = np.nan
     nodes, weights = np.polynomial.legendre.leggauss(options.n_quadrature)

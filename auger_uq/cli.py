@@ -25,6 +25,7 @@ from .params import (
     G_EARTH,
     SOIL_NAMES,
     Drive,
+    Geometry,
     InputError,
     soil_preset,
 )
@@ -61,6 +62,9 @@ _SOIL_OPTIONS: dict[str, str] = {
     "rpm": "--rpm",
     "gravity": "--gravity",
     "depth": "--depth",
+    "r_i": "--r-i",
+    "r_o": "--r-o",
+    "pitch": "--pitch",
 }
 
 
@@ -256,10 +260,19 @@ def _add_solve_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParse
                       help="grain-wall friction coefficient, > 0")
     soil.add_argument("--mu-2", dest="mu_2", type=_number(">= mu_s"),
                       help="limiting friction coefficient of mu(I), >= mu_s")
-    soil.add_argument("--eta", type=_number("in (0, 0.002) m"),
-                      help="flowing-layer thickness [m], in (0, groove depth 0.002)")
+    soil.add_argument("--eta", type=_number("in (0, r_o - r_i) m, (0, 0.002) on the paper's drill"),
+                      help="flowing-layer thickness [m], in (0, groove depth r_o - r_i; "
+                      "0.002 on the paper's drill)")
     soil.add_argument("--I-0", dest="I_0", type=_number("> 0"),
                       help="inertial-number scale of mu(I), > 0")
+    drill = p.add_argument_group("drill (default: the paper's, section 2)")
+    drill.add_argument("--r-i", dest="r_i", type=_number("> 0"), default=Geometry.r_i,
+                       help=f"coring-tube radius [m], > 0 (default {Geometry.r_i})")
+    drill.add_argument("--r-o", dest="r_o", type=_number("> r_i"), default=Geometry.r_o,
+                       help=f"auger flight radius [m], > r_i (default {Geometry.r_o})")
+    drill.add_argument("--pitch", type=_number("> 0"), default=Geometry.pitch,
+                       help=f"flight pitch b [m], > 0 (default {Geometry.pitch}); gamma is "
+                       "omega b / (2 pi v) with this b")
     p.add_argument("--max-seconds", dest="max_seconds", type=_number("> 0"),
                    default=CLI_MAX_SECONDS,
                    help="wall-clock budget of the single solve [s], > 0 (default "
@@ -269,7 +282,8 @@ def _add_solve_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParse
     many = p.add_argument_group("batch solve (compiled batch solver)")
     many.add_argument("--batch", metavar="IN.csv",
                       help="CSV with a 'gamma' column and optional soil, rpm, mu_s, mu_0, "
-                      "mu_2, eta, I_0, rho, gravity columns; one sample per row")
+                      "mu_2, eta, I_0, rho, gravity, r_i, r_o, pitch columns; one sample per "
+                      "row")
     many.add_argument("--out", metavar="OUT.csv",
                       help="output CSV: the input columns plus zeta, zeta_steady, status")
     p.set_defaults(handler=cmd_solve)
@@ -307,11 +321,13 @@ def cmd_solve(args: argparse.Namespace) -> int:
     soil = soil_preset(args.soil).with_(
         rho=args.rho, mu_s=args.mu_s, mu_0=args.mu_0, mu_2=args.mu_2, eta=args.eta, I_0=args.I_0
     )
-    drive = Drive.from_gamma(args.gamma, rpm=args.rpm)
+    geometry = Geometry(r_i=args.r_i, r_o=args.r_o, pitch=args.pitch)
+    geometry.validate()
+    drive = Drive.from_gamma(args.gamma, rpm=args.rpm, pitch=geometry.pitch)
     if not args.max_seconds > 0.0:
         raise InputError(f"--max-seconds: must be > 0 s, got {args.max_seconds:g}")
     sol = solve(soil, drive, friction=args.friction, gravity=args.gravity, depth=args.depth,
-                options=SolverOptions(max_seconds=args.max_seconds))
+                geometry=geometry, options=SolverOptions(max_seconds=args.max_seconds))
     record = solution_record(sol)
     if sol.status.name == "STEP_BUDGET":
         print(f"{PROG} solve: step_budget: stopped after {sol.n_rhs} right-hand sides in "

@@ -98,7 +98,7 @@ from scipy.stats import qmc
 
 from . import physics as ph
 from .batch import BatchOptions, solve_batch
-from .params import G_EARTH, Geometry, InputError, soil_preset
+from .params import G_EARTH, Geometry, InputError, eta_fits_groove, soil_preset
 from .priors import default_priors
 from .status import Status, flag_attrs
 from .uq.distributions import UncertainInput
@@ -801,8 +801,7 @@ def _pre_status(x: NDArray[np.float64], soil: str) -> NDArray[np.int64]:
     out = np.zeros(x.shape[0], dtype=np.int64)
     for k, (mu_s, mu_0, eta, i_0) in enumerate(x):
         valid = (np.all(np.isfinite(x[k])) and mu_s > 0 and mu_0 > 0 and i_0 > 0
-                 and 0 < eta < geo.groove_depth
-                 and not math.isclose(eta, geo.groove_depth, rel_tol=1e-9)
+                 and bool(eta_fits_groove(eta, geo.r_i, geo.r_o))
                  and preset.mu_2 >= mu_s)
         if not valid:
             out[k] = Status.INVALID_INPUT

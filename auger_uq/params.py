@@ -16,6 +16,9 @@ import math
 from dataclasses import dataclass, fields, replace
 from typing import Literal
 
+import numpy as np
+from numpy.typing import ArrayLike
+
 SoilName = Literal["I", "II"]
 FrictionLaw = Literal["mu_i", "constant"]
 FRICTION_LAWS: tuple[str, ...] = ("mu_i", "constant")
@@ -57,11 +60,52 @@ class Geometry:
         return self.r_o - self.r_i
 
     def validate(self) -> None:
-        """Raise :class:`InputError` for a non-physical geometry."""
+        """Raise :class:`InputError` for a non-physical geometry (:func:`geometry_is_valid`)."""
         _positive("r_i", self.r_i, "m")
         _positive("pitch", self.pitch, "m")
-        if not self.r_o > self.r_i:
-            raise InputError(f"r_o must be > r_i = {self.r_i} m, got {self.r_o}")
+        if not (math.isfinite(self.r_o) and self.r_o > self.r_i):
+            raise InputError(f"r_o must be > r_i = {self.r_i:g} m, got {self.r_o!r}")
+
+    def eta_range(self) -> str:
+        """The valid range of eta on this drill, as error messages state it."""
+        return f"(0, {self.groove_depth:g}) m (the groove depth r_o - r_i)"
+
+
+GROOVE_REL_TOL = 1e-9
+"""eta within this fraction of the groove depth a counts as a = eta (rejected): a = r_o - r_i
+of the paper's drill is 0.0020000000000000018 in floating point, and eta = 0.002 must fail."""
+
+
+def eta_fits_groove(eta: ArrayLike, r_i: ArrayLike, r_o: ArrayLike) -> np.ndarray:
+    """The one rule for the layer thickness: 0 < eta < (r_o - r_i)(1 - GROOVE_REL_TOL).
+
+    Used by :meth:`Soil.validate` (reference solver, ``auger-uq solve``), the batch
+    solver, the CSV batches and the study checks, so that they accept the same eta.
+
+    Parameters
+    ----------
+    eta : array_like
+        Flowing-layer thickness [m].
+    r_i, r_o : array_like
+        Coring-tube and flight radii [m].
+
+    Returns
+    -------
+    numpy.ndarray of bool
+        Elementwise; False for NaN.
+    """
+    eta = np.asarray(eta, dtype=float)
+    a = np.asarray(r_o, dtype=float) - np.asarray(r_i, dtype=float)
+    with np.errstate(invalid="ignore"):
+        return (eta > 0.0) & (eta < a * (1.0 - GROOVE_REL_TOL))
+
+
+def geometry_is_valid(r_i: ArrayLike, r_o: ArrayLike, pitch: ArrayLike) -> np.ndarray:
+    """Elementwise :meth:`Geometry.validate`: finite r_i > 0, pitch > 0, r_o > r_i [m]."""
+    r_i, r_o, pitch = (np.asarray(x, dtype=float) for x in (r_i, r_o, pitch))
+    with np.errstate(invalid="ignore"):
+        return (np.isfinite(r_i) & np.isfinite(r_o) & np.isfinite(pitch)
+                & (r_i > 0.0) & (pitch > 0.0) & (r_o > r_i))
 
 
 @dataclass(frozen=True)
@@ -100,17 +144,15 @@ class Soil:
     def validate(self, geometry: Geometry | None = None) -> None:
         """Raise :class:`InputError` naming the first field outside its valid range."""
         geometry = geometry or Geometry()
-        a = geometry.groove_depth
         _positive("rho", self.rho, "kg/m^3")
         _positive("mu_s", self.mu_s, "")
         _positive("mu_0", self.mu_0, "")
         _positive("mu_2", self.mu_2, "")
         if not self.mu_2 >= self.mu_s:
             raise InputError(f"mu_2 must be >= mu_s = {self.mu_s:g}, got {self.mu_2:g}")
-        # a = r_o - r_i is 0.0020000000000000018 in floating point: eta = 0.002 (= a) must
-        # still be rejected, hence the isclose.
-        if not (0.0 < self.eta < a) or math.isclose(self.eta, a, rel_tol=1e-9):
-            raise InputError(f"eta must be in (0, {a:g}) m (the groove depth), got {self.eta:g}")
+        if not (isinstance(self.eta, int | float) and math.isfinite(self.eta)
+                and eta_fits_groove(self.eta, geometry.r_i, geometry.r_o)):
+            raise InputError(f"eta must be in {geometry.eta_range()}, got {self.eta:g}")
         _positive("I_0", self.I_0, "")
         _positive("n_band", self.n_band, "")
 

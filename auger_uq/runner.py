@@ -28,7 +28,7 @@ from .atomic import atomic_write
 from .batch import BatchOptions
 from .config import StudyConfig
 from .ensemble import ZetaModel
-from .params import InputError
+from .params import Geometry, InputError, eta_fits_groove
 from .priors import study_inputs
 from .status import STATUS_MEANINGS
 
@@ -634,9 +634,10 @@ def check_study(config: StudyConfig) -> None:
                 continue
             lo, hi = item.distribution.support
             low, high, closed, valid = ranges[item.name]
-            # an open upper end (eta < a) also rejects hi within rounding of it: a = r_o - r_i
-            # is 0.0020000000000000018 in floating point, so hi = 0.002 must not pass
-            open_ok = hi < high and not math.isclose(hi, high, rel_tol=1e-12)
+            # eta's open upper end is the one rule of the solvers (eta_fits_groove), which
+            # also rejects hi within rounding of a = r_o - r_i (0.0020000000000000018)
+            open_ok = (bool(eta_fits_groove(hi, Geometry().r_i, Geometry().r_o))
+                       if item.name == "eta" else hi < high)
             if not (lo > low and (hi <= high if closed else open_ok)):
                 raise StudyError(
                     f"{where}: [priors.{item.name}] support [{lo:g}, {hi:g}] of "

@@ -22,13 +22,16 @@ import numpy as np
 from .atomic import OutputError, atomic_write, check_target, probe_directory
 from .batch import BatchOptions, BatchResult, solve_batch
 from .interrupt import MAX_SOLVES_PER_CALL, deferred_interrupt
-from .params import SOILS, InputError
+from .params import SOILS, Geometry, InputError
 from .status import STATUS_MEANINGS, Status
 
 OPTIONAL_COLUMNS: tuple[str, ...] = (
-    "soil", "rpm", "mu_s", "mu_0", "mu_2", "eta", "I_0", "rho", "gravity",
+    "soil", "rpm", "mu_s", "mu_0", "mu_2", "eta", "I_0", "rho", "gravity", "r_i", "r_o", "pitch",
 )
+DRILL_COLUMNS: tuple[str, ...] = ("r_i", "r_o", "pitch")
+"""Per-row drill [m]; a blank cell takes the paper's (:class:`auger_uq.params.Geometry`)."""
 OUTPUT_COLUMNS: tuple[str, ...] = ("zeta", "zeta_steady", "status")
+DEFAULT_DRILL: dict[str, float] = {name: getattr(Geometry(), name) for name in DRILL_COLUMNS}
 
 
 def _parse(text: str) -> float:
@@ -145,7 +148,9 @@ def solve_csv(
         CSV with a header; column ``gamma`` [-] required; optional columns
         ``soil`` (I or II, default II), ``rpm`` [rev/min], ``mu_s``, ``mu_0``,
         ``mu_2``, ``I_0`` [-], ``eta`` [m], ``rho`` [kg/m^3], ``gravity`` [m/s^2]
-        override the preset per row; other columns are copied to the output.
+        override the preset per row, ``r_i``, ``r_o``, ``pitch`` [m] the paper's
+        drill (a blank cell: the paper's value; a bad drill or an eta outside
+        (0, r_o - r_i): ``invalid_input``); other columns are copied to the output.
     out_path : path
         Output CSV: the input columns plus ``zeta``, ``zeta_steady``, ``status``;
         a regular file (replaced) or a new path.
@@ -180,8 +185,8 @@ def solve_csv(
     for col in OPTIONAL_COLUMNS[1:]:
         if col in header:
             vals = [(r.get(col) or "").strip() for r in rows]
-            if col in ("rpm", "gravity"):
-                default = {"rpm": 120.0, "gravity": 9.81}[col]
+            if col in ("rpm", "gravity", *DRILL_COLUMNS):
+                default = {"rpm": 120.0, "gravity": 9.81, **DEFAULT_DRILL}[col]
                 kw[col] = np.array([_parse(v) if v else default for v in vals])
             elif all(vals):
                 kw[col] = np.array([_parse(v) for v in vals])
