@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .batch import BatchOptions, solve_batch
-from .params import FRICTION_LAWS, G_EARTH, InputError
+from .params import FRICTION_LAWS, G_EARTH, Geometry, InputError
 
 MODEL_PARAMETERS: tuple[str, ...] = ("mu_s", "mu_0", "mu_2", "eta", "I_0", "rho")
 """Soil parameters a design column may set (others come from the soil preset)."""
@@ -47,6 +47,8 @@ class ZetaModel:
     output : {"zeta", "gap"}
         "zeta": the transient zeta; "gap": |zeta - zeta_s| (the departure from
         the steady line).
+    geometry : Geometry
+        The drill (default: the paper's); gamma uses its pitch.
     """
 
     parameters: tuple[str, ...]
@@ -58,6 +60,7 @@ class ZetaModel:
     depth: float = 1.0
     options: BatchOptions = field(default_factory=BatchOptions)
     output: str = "zeta"
+    geometry: Geometry = field(default_factory=Geometry)
 
     def __post_init__(self) -> None:
         for p in self.parameters:
@@ -90,7 +93,7 @@ class ZetaModel:
         cols = {p: np.repeat(x[:, j], g.size) for j, p in enumerate(self.parameters)}
         res = solve_batch(np.tile(g, n), soil=self.soil, rpm=self.rpm, gravity=self.gravity,
                           depth=self.depth, friction=self.friction, options=self.options,
-                          **cols)
+                          geometry=self.geometry, **cols)
         out = res.zeta if self.output == "zeta" else np.abs(res.zeta - res.zeta_steady)
         return out.reshape(n, g.size), res.status.reshape(n, g.size)
 
@@ -111,10 +114,13 @@ class DomainPredicate:
         Names of the first design columns (extra columns, e.g. the noise, are ignored).
     soil : {"I", "II"}
         Preset for the parameters not in the design.
+    geometry : Geometry
+        The drill whose r_i and pitch enter beta and L (default: the paper's).
     """
 
     parameters: tuple[str, ...]
     soil: str = "II"
+    geometry: Geometry = field(default_factory=Geometry)
 
     @property
     def reads(self) -> tuple[int, ...]:
@@ -123,11 +129,11 @@ class DomainPredicate:
 
     def code(self, x: NDArray[np.float64]) -> NDArray[np.int64]:
         """Status code per row: 0 inside, 1 no steady root, 2 rising line."""
-        from .params import Geometry, soil_preset
+        from .params import soil_preset
 
         x = np.atleast_2d(np.asarray(x, dtype=float))
         preset = soil_preset(self.soil)
-        geo = Geometry()
+        geo = self.geometry
         col = {p: x[:, j] for j, p in enumerate(self.parameters)}
         n = x.shape[0]
         mu_s = col.get("mu_s", np.full(n, preset.mu_s))

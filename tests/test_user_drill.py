@@ -159,3 +159,44 @@ def test_cli_bad_drill_is_one_line_exit_2(capsys, args: list[str], needles: list
     assert "\n" not in line and "Traceback" not in line
     for needle in needles:
         assert needle in line
+
+
+# ---------------------------------------------------------------------------
+# The domain predicate and the UQ model follow the drill
+
+
+def test_domain_predicate_follows_the_drill() -> None:
+    """Row by row the predicate is physics.domain_code on the given drill."""
+    from auger_uq import physics as ph
+    from auger_uq.ensemble import DomainPredicate
+
+    rng = np.random.default_rng(0)
+    x = np.column_stack([rng.uniform(0.5, 0.7, 400), rng.uniform(0.38, 0.54, 400),
+                         rng.uniform(0.0005, 0.0019, 400)])
+    names = ("mu_s", "mu_0", "eta")
+    codes = {}
+    for label, geo in (("paper", Geometry()), ("user", USER_DRILL)):
+        pred = DomainPredicate(names, "II", geometry=geo)
+        codes[label] = pred.code(x)
+        ref = []
+        for mu_s, mu_0, eta in x:
+            _, beta, *_ = ph.helix_geometry(geo.r_i, eta, geo.pitch)
+            ref.append(ph.domain_code(mu_s, mu_0, eta, geo.pitch, beta))
+        np.testing.assert_array_equal(codes[label], ref)
+        assert set(codes[label]) == {0, 1, 2}  # the sample straddles the edge
+    # the user drill (larger pitch, larger r_i) widens the domain: 224 -> 263 of 400 rows
+    # inside, 16.8 % change code, none leaves it
+    changed = np.mean(codes["paper"] != codes["user"])
+    assert changed == pytest.approx(0.1675, abs=1e-12)
+    assert np.all(codes["user"][codes["paper"] == 0] == 0)
+
+
+def test_zeta_model_solves_on_its_drill() -> None:
+    from auger_uq.ensemble import ZetaModel
+
+    model = ZetaModel(("eta",), (4.0,), soil="II", friction="constant", geometry=USER_DRILL)
+    zeta, status = model(np.array([[USER_ETA]]))
+    ref = solve(SOIL_II.with_(eta=USER_ETA), Drive.from_gamma(4.0, pitch=USER_DRILL.pitch),
+                geometry=USER_DRILL, friction="constant")
+    assert int(status[0, 0]) == 0
+    assert abs(zeta[0, 0] - ref.zeta) < BATCH_ACCURACY
