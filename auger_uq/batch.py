@@ -663,6 +663,7 @@ def solve_batch(
     eta: np.ndarray | float | None = None,
     I_0: np.ndarray | float | None = None,  # noqa: N803 - the paper's symbol
     rho: np.ndarray | float | None = None,
+    n_band: np.ndarray | float | None = None,
     gravity: np.ndarray | float = G_EARTH,
     depth: np.ndarray | float = 1.0,
     friction: str = "mu_i",
@@ -688,6 +689,8 @@ def solve_batch(
         Flowing-layer thickness [m].
     rho : array_like, optional
         Bulk density [kg/m^3].
+    n_band : array_like, optional
+        Shear-band thickness N in grain diameters [-]; None takes the preset's.
     gravity : array_like
         g [m/s^2].
     depth : array_like
@@ -730,8 +733,11 @@ def solve_batch(
     rpm_a = np.broadcast_to(np.asarray(rpm, dtype=float), (n,))
     g_a = np.broadcast_to(np.asarray(gravity, dtype=float), (n,))
     depth_a = np.broadcast_to(np.asarray(depth, dtype=float), (n,)).astype(float)
-    n_band = _from_preset(soil_arr, "n_band")
-    cols["rho"] = np.where(np.isnan(n_band), np.nan, cols["rho"])
+    preset_n_band = _from_preset(soil_arr, "n_band")
+    # an unknown preset name marks the row invalid (its NaN n_band), explicit values or not
+    cols["rho"] = np.where(np.isnan(preset_n_band), np.nan, cols["rho"])
+    n_band = (preset_n_band if n_band is None
+              else np.broadcast_to(np.asarray(n_band, dtype=float), (n,)).copy())
     drill = {name: np.broadcast_to(np.asarray(getattr(geometry, name) if given is None
                                               else given, dtype=float), (n,))
              for name, given in (("r_i", r_i), ("r_o", r_o), ("pitch", pitch))}
@@ -742,7 +748,7 @@ def solve_batch(
             & (cols["mu_2"] >= cols["mu_s"])
             & geometry_is_valid(drill["r_i"], drill["r_o"], drill["pitch"])
             & eta_fits_groove(cols["eta"], drill["r_i"], drill["r_o"])
-            & (cols["I_0"] > 0) & (g_a > 0) & (depth_a > 0) & (rpm_a > 0)
+            & (cols["I_0"] > 0) & (n_band > 0) & (g_a > 0) & (depth_a > 0) & (rpm_a > 0)
             & np.isfinite(gamma)
         )
         choking = ~invalid & ~(gamma > 1.0)

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
-from .params import FRICTION_LAWS, SOIL_NAMES, InputError
+from .params import FRICTION_LAWS, SOIL_NAMES, Geometry, InputError, Soil, soil_preset
 from .uq.study import IndexSettings
 
 StudyKind = Literal["uq", "sweep", "transients", "breakdown", "tradeoffs"]
@@ -171,6 +171,14 @@ class StudyConfig:
     workers: int = 0
     scheduler: str = ""
     chunk_size: int = 64
+    user_soil: Soil | None = None
+    """The [soil] table resolved and validated (None: the [model] soil preset)."""
+    repose_deg: float = math.nan
+    """Angle of repose of the user soil [deg] (its mu_s prior), NaN without [soil]."""
+    soil_base: str = ""
+    """The preset the [soil] table starts from ("" for none)."""
+    geometry: Geometry = field(default_factory=Geometry)
+    """The [drill] table (default: the paper's drill)."""
 
 
 _TABLES: dict[str, dict[str, tuple]] = {
@@ -255,6 +263,23 @@ _TABLES: dict[str, dict[str, tuple]] = {
     "tradeoffs": {
         "accuracy": (float, lambda v: 0 < v < 1, "in (0, 1)"),
         "quick": (bool, lambda v: True, "true or false"),
+    },
+    "soil": {
+        "base": (str, lambda v: v in SOIL_NAMES, f"one of {list(SOIL_NAMES)}"),
+        "rho": (float, lambda v: v > 0, "> 0 kg/m^3"),
+        "mu_s": (float, lambda v: v > 0, "> 0"),
+        "mu_0": (float, lambda v: v > 0, "> 0"),
+        "mu_2": (float, lambda v: v > 0, "> 0 (and >= mu_s)"),
+        "eta": (float, lambda v: v > 0, "> 0 m (and < r_o - r_i of the drill)"),
+        "I_0": (float, lambda v: v > 0, "> 0"),
+        "n_band": (float, lambda v: v > 0, "> 0 (grain diameters)"),
+        "repose_deg": (float, lambda v: 1.0 < v < 89.0, "in (1, 89) deg"),
+        "psi": (float, lambda v: 0 < v < 1, "in (0, 1)"),
+    },
+    "drill": {
+        "r_i": (float, lambda v: v > 0, "> 0 m"),
+        "r_o": (float, lambda v: v > 0, "> 0 m (and > r_i)"),
+        "pitch": (float, lambda v: v > 0, "> 0 m"),
     },
     "run": {
         "workers": (int, lambda v: 0 <= v <= 256, "an integer in [0, 256]"),
@@ -379,7 +404,90 @@ def parse_study(data: Mapping[str, Any], *, path: str = "<study>", text: str = "
         kw["speeds_mm_per_min"] = tuple(float(x) for x in t["transients"]["speeds_mm_per_min"])
     kw.update(t["run"])
     kw.update(t["tradeoffs"])
+    kw.update(_scene(path, data, t["soil"], t["drill"], kw))
     return StudyConfig(**kw)
+
+
+SOIL_KEYS: tuple[str, ...] = ("rho", "mu_s", "mu_0", "mu_2", "eta", "I_0", "n_band", "psi")
+"""[soil] keys that are :class:`~auger_uq.params.Soil` fields (besides base, repose_deg)."""
+
+
+def _scene(path: str, data: Mapping[str, Any], soil_t: Mapping[str, Any],
+           drill_t: Mapping[str, Any], kw: Mapping[str, Any]) -> dict[str, Any]:
+    """The [soil] and [drill] tables resolved and validated once, with the solvers' rule.
+
+    A [soil] value not given comes from ``base``; with no base every key is required.
+    mu_s and repose_deg define each other (mu_s = tan(phi)) when one is missing; when both
+    are given mu_s must lie in tan(phi +- 1 deg), the support of its default prior.
+    """
+    out: dict[str, Any] = {}
+    if drill_t:
+        out["geometry"] = Geometry(**{k: drill_t.get(k, getattr(Geometry(), k))
+                                      for k in ("r_i", "r_o", "pitch")})
+        try:
+            out["geometry"].validate()
+        except InputError as err:
+            field_name = str(err).split(" ", 1)[0]
+            raise StudyError(f"{path}: [drill] {field_name}: {str(err).split(' ', 1)[1]}") \
+                from None
+    geometry = out.get("geometry", Geometry())
+    if not soil_t and not drill_t:
+        return out
+    if kw["kind"] != "uq":
+        table = "soil" if soil_t else "drill"
+        raise StudyError(f"{path}: [{table}]: only a study of kind 'uq' takes a user soil or "
+                         f"drill (valid: kind = \"uq\", or remove [{table}])")
+    model = data.get("model", {})
+    if soil_t and ("soil" in model or "soils" in model):
+        key = "soil" if "soil" in model else "soils"
+        raise StudyError(f"{path}: [model] {key}: not allowed with a [soil] table (valid: "
+                         "[soil] base = \"I\" or \"II\")")
+    if not soil_t:
+        # the preset soil(s) of [model] on the user's drill: their eta must fit its groove
+        for name in kw["model"].soils or (kw["model"].soil,):
+            try:
+                soil_preset(name).validate(geometry)
+            except InputError as err:
+                raise StudyError(f"{path}: [drill]: Soil-{name}'s {err} (valid: a groove "
+                                 "deeper than the soil's eta, or a [soil] eta)") from None
+        return out
+    base = soil_t.get("base", "")
+    preset = soil_preset(base) if base else None
+    values: dict[str, float] = {}
+    for key in SOIL_KEYS:
+        if key in soil_t:
+            values[key] = float(soil_t[key])
+        elif preset is not None and not (key == "mu_s" and "repose_deg" in soil_t):
+            values[key] = float(getattr(preset, key))
+    from .params import REPOSE_ANGLE_DEG
+
+    if "repose_deg" in soil_t:
+        repose = float(soil_t["repose_deg"])
+    elif "mu_s" in soil_t or preset is None:
+        repose = math.degrees(math.atan(values["mu_s"])) if "mu_s" in values else math.nan
+    else:
+        repose = REPOSE_ANGLE_DEG[base]
+    if "mu_s" not in values and math.isfinite(repose):
+        values["mu_s"] = math.tan(math.radians(repose))
+    schema = _TABLES["soil"]
+    for key in (*SOIL_KEYS, "repose_deg"):
+        have = math.isfinite(repose) if key == "repose_deg" else key in values
+        if not have:
+            raise StudyError(f"{path}: [soil] {key}: missing, and no base preset to take it "
+                             f"from (valid: {schema[key][2]}, or base = \"I\" or \"II\")")
+    lo, hi = (math.tan(math.radians(repose + d)) for d in (-1.0, 1.0))
+    if not lo <= values["mu_s"] <= hi:
+        raise StudyError(f"{path}: [soil] mu_s: must be tan(repose_deg +- 1 deg), in "
+                         f"[{lo:.4g}, {hi:.4g}] for repose_deg = {repose:g}, got "
+                         f"{values['mu_s']:g}")
+    soil = Soil(**values)
+    try:
+        soil.validate(geometry)
+    except InputError as err:
+        field_name, rest = str(err).split(" ", 1)
+        raise StudyError(f"{path}: [soil] {field_name}: {rest}") from None
+    out.update(user_soil=soil, repose_deg=repose, soil_base=base)
+    return out
 
 
 def _make(cls, table: Mapping[str, Any]):

@@ -49,6 +49,9 @@ class ZetaModel:
         the steady line).
     geometry : Geometry
         The drill (default: the paper's); gamma uses its pitch.
+    soil_values : tuple of (str, float)
+        A user soil: (field, value) pairs of :class:`~auger_uq.params.Soil` that replace
+        the preset's for the parameters not in the design (``()``: the preset).
     """
 
     parameters: tuple[str, ...]
@@ -61,6 +64,7 @@ class ZetaModel:
     options: BatchOptions = field(default_factory=BatchOptions)
     output: str = "zeta"
     geometry: Geometry = field(default_factory=Geometry)
+    soil_values: tuple[tuple[str, float], ...] = ()
 
     def __post_init__(self) -> None:
         for p in self.parameters:
@@ -91,6 +95,9 @@ class ZetaModel:
             raise ValueError(f"x: expected {len(self.parameters)} columns, got {k}")
         g = np.asarray(self.gamma, dtype=float)
         cols = {p: np.repeat(x[:, j], g.size) for j, p in enumerate(self.parameters)}
+        for name, value in self.soil_values:
+            if name in (*MODEL_PARAMETERS, "n_band") and name not in cols:
+                cols[name] = value
         res = solve_batch(np.tile(g, n), soil=self.soil, rpm=self.rpm, gravity=self.gravity,
                           depth=self.depth, friction=self.friction, options=self.options,
                           geometry=self.geometry, **cols)
@@ -116,11 +123,14 @@ class DomainPredicate:
         Preset for the parameters not in the design.
     geometry : Geometry
         The drill whose r_i and pitch enter beta and L (default: the paper's).
+    soil_values : tuple of (str, float)
+        A user soil's (field, value) pairs replacing the preset's (``()``: the preset).
     """
 
     parameters: tuple[str, ...]
     soil: str = "II"
     geometry: Geometry = field(default_factory=Geometry)
+    soil_values: tuple[tuple[str, float], ...] = ()
 
     @property
     def reads(self) -> tuple[int, ...]:
@@ -136,9 +146,11 @@ class DomainPredicate:
         geo = self.geometry
         col = {p: x[:, j] for j, p in enumerate(self.parameters)}
         n = x.shape[0]
-        mu_s = col.get("mu_s", np.full(n, preset.mu_s))
-        mu_0 = col.get("mu_0", np.full(n, preset.mu_0))
-        eta = col.get("eta", np.full(n, preset.eta))
+        fixed = {**{k: getattr(preset, k) for k in ("mu_s", "mu_0", "eta")},
+                 **dict(self.soil_values)}
+        mu_s = col.get("mu_s", np.full(n, fixed["mu_s"]))
+        mu_0 = col.get("mu_0", np.full(n, fixed["mu_0"]))
+        eta = col.get("eta", np.full(n, fixed["eta"]))
         beta = np.arctan(geo.pitch / (2.0 * np.pi * (geo.r_i + 0.5 * eta)))
         with np.errstate(divide="ignore", invalid="ignore"):
             big_l = (mu_0 / mu_s) * (1.0 + 2.0 * eta / (geo.pitch * np.cos(beta)))

@@ -158,9 +158,12 @@ def uq_report(config: StudyConfig, ds: xr.Dataset, s: dict[str, Any],
     model_params = [p for p in params if p != "noise"]
     reps = s["replicates"]
     lines = [f"# {config.title}", "",
-             f"Study `{config.name}` (kind `uq`), soil {soil or config.model.soil}, friction "
-             f"{config.model.friction}, g = {config.model.gravity} m/s^2, "
+             f"Study `{config.name}` (kind `uq`), soil "
+             f"{'user' if config.user_soil is not None else soil or config.model.soil}, "
+             f"friction {config.model.friction}, g = {config.model.gravity} m/s^2, "
              f"{config.model.rpm:g} rpm, H = {config.model.depth} m, seed {config.seed}.", "",
+             f"Soil: {ds.attrs.get('soil', 'not recorded')}.",
+             f"Drill: {ds.attrs.get('drill', 'not recorded')}.", "",
              f"Every number is an estimate over {s['target']}. Intervals: {s['interval']}.",
              "", "## The model's domain", "",
              f"Prior mass of the box outside the domain: {_pm(s['excluded_fraction'], s['excluded_fraction_conf'])}"  # noqa: E501

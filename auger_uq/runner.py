@@ -28,7 +28,7 @@ from .atomic import atomic_write
 from .batch import BatchOptions
 from .config import StudyConfig
 from .ensemble import ZetaModel
-from .params import Geometry, InputError, eta_fits_groove
+from .params import InputError, Soil, eta_fits_groove, soil_preset
 from .priors import study_inputs
 from .status import STATUS_MEANINGS
 
@@ -557,16 +557,16 @@ def _publish(staging: Path, out_dir: Path) -> None:
             raise OutputError(f"cannot write {target}: {err.strerror or err}") from None
 
 
-def _input_ranges(soil: str) -> dict[str, tuple[float, float, bool, str]]:
+def _input_ranges(config: StudyConfig,
+                  soil: str) -> dict[str, tuple[float, float, bool, str]]:
     """Valid range of each uncertain input: (low, high, high included, text); low excluded."""
-    from .params import Geometry, soil_preset
-
-    s = soil_preset(soil)
-    a = Geometry().groove_depth
+    s = soil_of(config, soil)
+    label = "the [soil] table" if config.user_soil is not None else f"Soil-{soil}"
+    geo = config.geometry
     return {
-        "mu_s": (0.0, s.mu_2, True, f"(0, {s.mu_2:g}] (mu_s <= mu_2 of Soil-{soil})"),
+        "mu_s": (0.0, s.mu_2, True, f"(0, {s.mu_2:g}] (mu_s <= mu_2 of {label})"),
         "mu_0": (0.0, math.inf, False, "(0, inf)"),
-        "eta": (0.0, a, False, f"(0, {a:g}) m (the groove depth)"),
+        "eta": (0.0, geo.groove_depth, False, geo.eta_range()),
         "I_0": (0.0, math.inf, False, "(0, inf)"),
     }
 
@@ -628,7 +628,7 @@ def check_study(config: StudyConfig) -> None:
             raise StudyError(f"{where}: {str(err).splitlines()[0]}") from None
         except (TypeError, ValueError) as err:  # a value of the wrong type deep in a table
             raise StudyError(f"{where}: [priors] {str(err).splitlines()[0]}") from None
-        ranges = _input_ranges(soil)
+        ranges = _input_ranges(config, soil)
         for item in inputs:
             if item.name not in config.priors or item.name not in ranges:
                 continue
@@ -636,7 +636,7 @@ def check_study(config: StudyConfig) -> None:
             low, high, closed, valid = ranges[item.name]
             # eta's open upper end is the one rule of the solvers (eta_fits_groove), which
             # also rejects hi within rounding of a = r_o - r_i (0.0020000000000000018)
-            open_ok = (bool(eta_fits_groove(hi, Geometry().r_i, Geometry().r_o))
+            open_ok = (bool(eta_fits_groove(hi, config.geometry.r_i, config.geometry.r_o))
                        if item.name == "eta" else hi < high)
             if not (lo > low and (hi <= high if closed else open_ok)):
                 raise StudyError(
@@ -652,19 +652,56 @@ def _json_default(obj: Any) -> Any:
     return str(obj)
 
 
+USER_SOIL = "user"
+"""Label of a study's [soil] table where a preset name would stand (reports, datasets)."""
+
+
+def soil_label(config: StudyConfig, soil: str | None = None) -> str:
+    """``"user"`` for a [soil] table, else the preset name."""
+    return USER_SOIL if config.user_soil is not None else (soil or config.model.soil)
+
+
+def soil_of(config: StudyConfig, soil: str | None = None) -> Soil:
+    """The nominal soil of a study: its [soil] table, else the preset ``soil``."""
+    return config.user_soil or soil_preset(soil or config.model.soil)
+
+
+def soil_values(config: StudyConfig) -> tuple[tuple[str, float], ...]:
+    """(field, value) of the user soil for :class:`ZetaModel` (``()`` for a preset)."""
+    if config.user_soil is None:
+        return ()
+    return tuple((f, float(getattr(config.user_soil, f)))
+                 for f in ("rho", "mu_s", "mu_0", "mu_2", "eta", "I_0", "n_band"))
+
+
 def zeta_model(config: StudyConfig, *, soil: str | None = None, gravity: float | None = None,
                output: str = "zeta", gamma: tuple[float, ...] | None = None) -> ZetaModel:
-    """The :class:`ZetaModel` of a study's [model] table and inputs."""
+    """The :class:`ZetaModel` of a study's [model], [soil] and [drill] tables and inputs."""
     m = config.model
+    base = (config.soil_base or "II") if config.user_soil is not None else (soil or m.soil)
     return ZetaModel(parameters=tuple(config.inputs), gamma=tuple(gamma or config.gamma),
-                     soil=soil or m.soil, rpm=m.rpm, friction=m.friction,
+                     soil=base, rpm=m.rpm, friction=m.friction,
                      gravity=m.gravity if gravity is None else gravity, depth=m.depth,
-                     options=BatchOptions(), output=output)
+                     options=BatchOptions(), output=output, geometry=config.geometry,
+                     soil_values=soil_values(config))
 
 
 def inputs_of(config: StudyConfig, soil: str | None = None):
-    """The study's uncertain inputs (defaults of the soil, overridden by [priors])."""
-    return study_inputs(soil or config.model.soil, config.inputs, config.priors)
+    """The study's uncertain inputs (defaults of the soil, overridden by [priors]).
+
+    A [soil] table's defaults follow the presets' rules from its own values
+    (:func:`auger_uq.priors.soil_priors`), I_0 between the paper's formula on the
+    study's drill and the given I_0.
+    """
+    if config.user_soil is None:
+        return study_inputs(soil or config.model.soil, config.inputs, config.priors)
+    from . import physics as ph
+    from .priors import i_0_formula, soil_priors
+
+    user, geo = config.user_soil, config.geometry
+    _, beta, *_ = ph.helix_geometry(geo.r_i, user.eta, geo.pitch)
+    defaults = soil_priors(user, config.repose_deg, i_0_formula(user.psi, beta))
+    return study_inputs(defaults, config.inputs, config.priors)
 
 
 def status_counts(status: np.ndarray) -> dict[str, int]:

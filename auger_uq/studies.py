@@ -23,11 +23,14 @@ from . import __version__, plots, report
 from .batch import solve_batch
 from .config import StudyConfig
 from .ensemble import DomainPredicate, ZetaModel
-from .params import G_EARTH, Drive, soil_preset
+from .params import G_EARTH, Drive, Geometry, soil_preset
 from .runner import (
     inputs_of,
     provenance_attrs,
     save_netcdf,
+    soil_label,
+    soil_of,
+    soil_values,
     status_counts,
     write_text_atomic,
     zeta_model,
@@ -58,9 +61,28 @@ def _finish(config: StudyConfig, out_dir: Path, summary: dict[str, Any], figs: l
 
 def _nominal_lines(config: StudyConfig, soil: str, gravity: float) -> tuple[np.ndarray, ...]:
     g = np.asarray(config.gamma, dtype=float)
-    res = solve_batch(g, soil=soil, rpm=config.model.rpm, friction=config.model.friction,
-                      gravity=gravity, depth=config.model.depth)
+    geo = config.geometry
+    res = solve_batch(g, soil=soil if config.user_soil is None else (config.soil_base or "II"),
+                      rpm=config.model.rpm, friction=config.model.friction,
+                      gravity=gravity, depth=config.model.depth, r_i=geo.r_i, r_o=geo.r_o,
+                      pitch=geo.pitch, **dict(soil_values(config)))
     return res.zeta, res.zeta_steady
+
+
+def scene_attrs(config: StudyConfig, soil: str) -> dict[str, str]:
+    """Dataset attributes naming the soil and the drill a study ran on."""
+    s, geo = soil_of(config, soil), config.geometry
+    values = ", ".join(f"{f} = {getattr(s, f):g}" for f in
+                       ("rho", "mu_s", "mu_0", "mu_2", "eta", "I_0", "n_band", "psi"))
+    if config.user_soil is not None:
+        base = f", base Soil-{config.soil_base}" if config.soil_base else ""
+        name = f"user soil ([soil] table{base}, repose angle {config.repose_deg:g} deg)"
+    else:
+        name = f"Soil-{soil} (Table 1)"
+    drill = "the paper's drill" if geo == Geometry() else "user drill ([drill] table)"
+    return {"soil": f"{name}: {values} (SI)",
+            "drill": f"{drill}"
+                     f": r_i = {geo.r_i:g} m, r_o = {geo.r_o:g} m, pitch = {geo.pitch:g} m"}
 
 
 def _at_gamma_columns(model: ZetaModel, columns: tuple[int, ...]) -> ZetaModel:
@@ -78,15 +100,18 @@ def _uq_one_soil(config: StudyConfig, soil: str, mapper: Callable, seed: int) ->
                         n_samples=pce.n_samples or None, max_loo_error=pce.max_loo_error),
         noise=NoiseModel(sigma=config.noise.sigma, form=config.noise.form)
         if config.noise.sigma > 0 else None,
-        domain=DomainPredicate(tuple(config.inputs), soil), map=mapper,
+        domain=DomainPredicate(tuple(config.inputs), model.soil, geometry=config.geometry,
+                               soil_values=soil_values(config)), map=mapper,
         chunk_size=config.chunk_size,
         provenance=Provenance(title=config.title, study_text=config.text,
-                              solver_settings={**_settings(config), "soil": soil},
+                              solver_settings={**_settings(config),
+                                               "soil": soil_label(config, soil)},
                               history=f"auger_uq {__version__}: study {config.name}"),
         restrict=functools.partial(_at_gamma_columns, model),
     )
     ds.attrs["domain_rule"] = ("auger_uq.ensemble.DomainPredicate: L = (mu_0/mu_s)(1 + 2 eta/"
                                "(b cos beta)) < cos(beta) - mu_0 sin(beta)")
+    ds.attrs.update(scene_attrs(config, soil))
     if not config.sobol.keep_samples:
         ds = ds.drop_vars(list(SALTELLI_SAMPLE_VARIABLES))
         ds.attrs["sobol_samples"] = (
