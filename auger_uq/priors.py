@@ -105,6 +105,16 @@ def study_inputs(soil: str | Mapping[str, UncertainInput], names: Sequence[str],
     An override table holds a distribution (``dist = "uniform"``, ``lower``, ``upper``, ...)
     and optionally ``nominal``; units and long name stay the defaults'.
 
+    Parameters
+    ----------
+    soil : {"I", "II"} or mapping
+        A preset name (its :func:`default_priors`) or the defaults themselves
+        (e.g. :func:`soil_priors` of a user soil).
+    names : sequence of str
+        The study's uncertain inputs.
+    overrides : mapping, optional
+        The ``[priors]`` tables.
+
     Raises
     ------
     InputError
