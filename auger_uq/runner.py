@@ -689,18 +689,23 @@ def zeta_model(config: StudyConfig, *, soil: str | None = None, gravity: float |
 def inputs_of(config: StudyConfig, soil: str | None = None):
     """The study's uncertain inputs (defaults of the soil, overridden by [priors]).
 
-    A [soil] table's defaults follow the presets' rules from its own values
-    (:func:`auger_uq.priors.soil_priors`), I_0 between the paper's formula on the
-    study's drill and the given I_0.
+    A [soil] table's defaults (or a preset's on a [drill] that is not the paper's)
+    follow the presets' rules from its own values (:func:`auger_uq.priors.soil_priors`),
+    I_0 between the paper's formula on the study's drill and the given I_0.
     """
-    if config.user_soil is None:
+    from .params import Geometry
+
+    if config.user_soil is None and config.geometry == Geometry():
         return study_inputs(soil or config.model.soil, config.inputs, config.priors)
     from . import physics as ph
+    from .params import REPOSE_ANGLE_DEG
     from .priors import i_0_formula, soil_priors
 
-    user, geo = config.user_soil, config.geometry
+    name = soil or config.model.soil
+    user, geo = soil_of(config, name), config.geometry
+    repose = config.repose_deg if config.user_soil is not None else REPOSE_ANGLE_DEG[name]
     _, beta, *_ = ph.helix_geometry(geo.r_i, user.eta, geo.pitch)
-    defaults = soil_priors(user, config.repose_deg, i_0_formula(user.psi, beta))
+    defaults = soil_priors(user, repose, i_0_formula(user.psi, beta))
     return study_inputs(defaults, config.inputs, config.priors)
 
 

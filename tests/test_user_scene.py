@@ -166,3 +166,22 @@ def test_bad_soil_or_drill(tables: dict, needles: list[str]) -> None:
 def test_preset_on_a_too_shallow_drill_is_refused() -> None:
     assert_bad(_with(soil=None, model={"soil": "II"}, drill={**DRILL, "r_o": 0.021}),
                "[drill]: Soil-II's eta must be in (0, 0.001) m")
+
+
+def test_preset_on_a_user_drill_takes_the_formula_i_0_of_that_drill() -> None:
+    data = study_data()
+    data.pop("soil")
+    data["model"]["soil"] = "II"
+    config = parse_study(data)
+    assert config.user_soil is None and config.geometry == USER_DRILL
+    prior = {i.name: i for i in inputs_of(config)}
+    _, beta, *_ = ph.helix_geometry(0.020, SOIL_II.eta, 0.015)
+    assert prior["I_0"].distribution.lower == pytest.approx(
+        0.206 / math.sqrt(SOIL_II.psi * math.cos(beta)), rel=1e-14)  # 0.2670 -> 0.2669
+    assert prior["I_0"].distribution.upper == SOIL_II.I_0
+    assert prior["mu_s"].distribution == default_priors("II")["mu_s"].distribution
+    # and the study model runs Soil-II on that drill
+    zeta, status = zeta_model(config, gamma=(4.0,))(
+        np.array([[SOIL_II.mu_s, SOIL_II.mu_0, SOIL_II.eta, SOIL_II.I_0]]))
+    ref = solve(SOIL_II, Drive.from_gamma(4.0, pitch=USER_DRILL.pitch), geometry=USER_DRILL)
+    assert int(status[0, 0]) == 0 and abs(zeta[0, 0] - ref.zeta) < BATCH_ACCURACY
