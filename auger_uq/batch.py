@@ -49,7 +49,15 @@ import numba
 import numpy as np
 
 from . import physics as ph
-from .params import FRICTION_LAWS, G_EARTH, Geometry, InputError, soil_preset
+from .params import (
+    FRICTION_LAWS,
+    G_EARTH,
+    Geometry,
+    InputError,
+    eta_fits_groove,
+    geometry_is_valid,
+    soil_preset,
+)
 from .status import Status
 
 _S6 = math.sqrt(6.0)
@@ -655,10 +663,14 @@ def solve_batch(
     eta: np.ndarray | float | None = None,
     I_0: np.ndarray | float | None = None,  # noqa: N803 - the paper's symbol
     rho: np.ndarray | float | None = None,
+    n_band: np.ndarray | float | None = None,
     gravity: np.ndarray | float = G_EARTH,
     depth: np.ndarray | float = 1.0,
     friction: str = "mu_i",
     geometry: Geometry | None = None,
+    r_i: np.ndarray | float | None = None,
+    r_o: np.ndarray | float | None = None,
+    pitch: np.ndarray | float | None = None,
     options: BatchOptions | None = None,
 ) -> BatchResult:
     """Solve N samples at once; every argument may be a scalar or an array of length N.
@@ -677,6 +689,8 @@ def solve_batch(
         Flowing-layer thickness [m].
     rho : array_like, optional
         Bulk density [kg/m^3].
+    n_band : array_like, optional
+        Shear-band thickness N in grain diameters [-]; None takes the preset's.
     gravity : array_like
         g [m/s^2].
     depth : array_like
@@ -684,7 +698,13 @@ def solve_batch(
     friction : {"mu_i", "constant"}
         Friction law (for all samples).
     geometry : Geometry, optional
-        Drill geometry.
+        Drill geometry of every sample (default: the paper's).
+    r_i, r_o, pitch : array_like, optional
+        Per-sample drill: coring-tube radius, flight radius and pitch b [m]; None
+        takes ``geometry``'s. A row with r_i <= 0, pitch <= 0, r_o <= r_i or eta
+        outside (0, r_o - r_i) (:func:`auger_uq.params.eta_fits_groove`, the rule of
+        the reference solver) is INVALID_INPUT. gamma is omega b / (2 pi v) with the
+        row's pitch.
     options : BatchOptions, optional
         Numerical settings.
 
@@ -713,15 +733,22 @@ def solve_batch(
     rpm_a = np.broadcast_to(np.asarray(rpm, dtype=float), (n,))
     g_a = np.broadcast_to(np.asarray(gravity, dtype=float), (n,))
     depth_a = np.broadcast_to(np.asarray(depth, dtype=float), (n,)).astype(float)
-    n_band = _from_preset(soil_arr, "n_band")
-    cols["rho"] = np.where(np.isnan(n_band), np.nan, cols["rho"])
+    preset_n_band = _from_preset(soil_arr, "n_band")
+    # an unknown preset name marks the row invalid (its NaN n_band), explicit values or not
+    cols["rho"] = np.where(np.isnan(preset_n_band), np.nan, cols["rho"])
+    n_band = (preset_n_band if n_band is None
+              else np.broadcast_to(np.asarray(n_band, dtype=float), (n,)).copy())
+    drill = {name: np.broadcast_to(np.asarray(getattr(geometry, name) if given is None
+                                              else given, dtype=float), (n,))
+             for name, given in (("r_i", r_i), ("r_o", r_o), ("pitch", pitch))}
     status = np.full(n, int(Status.OK), dtype=np.int64)
-    a = geometry.groove_depth
     with np.errstate(invalid="ignore"):
         invalid = ~(
             (cols["rho"] > 0) & (cols["mu_s"] > 0) & (cols["mu_0"] > 0) & (cols["mu_2"] > 0)
-            & (cols["mu_2"] >= cols["mu_s"]) & (cols["eta"] > 0) & (cols["eta"] < a)
-            & (cols["I_0"] > 0) & (g_a > 0) & (depth_a > 0) & (rpm_a > 0)
+            & (cols["mu_2"] >= cols["mu_s"])
+            & geometry_is_valid(drill["r_i"], drill["r_o"], drill["pitch"])
+            & eta_fits_groove(cols["eta"], drill["r_i"], drill["r_o"])
+            & (cols["I_0"] > 0) & (n_band > 0) & (g_a > 0) & (depth_a > 0) & (rpm_a > 0)
             & np.isfinite(gamma)
         )
         choking = ~invalid & ~(gamma > 1.0)
@@ -730,12 +757,13 @@ def solve_batch(
     todo = status == int(Status.OK)
     omega = rpm_a * 2.0 * np.pi / 60.0
     with np.errstate(divide="ignore", invalid="ignore"):
-        v = omega * geometry.pitch / (2.0 * np.pi * gamma)
-    lam = options.janssen_length or geometry.pitch
+        v = omega * drill["pitch"] / (2.0 * np.pi * gamma)
+    lam = (np.full(n, options.janssen_length) if options.janssen_length
+           else drill["pitch"])
     prm = np.column_stack([
-        v, omega, np.full(n, geometry.r_i), np.full(n, geometry.pitch), cols["rho"],
+        v, omega, drill["r_i"], drill["pitch"], cols["rho"],
         cols["mu_s"], cols["mu_0"], cols["mu_2"], cols["eta"], cols["I_0"], n_band, g_a,
-        np.full(n, lam),
+        lam,
     ]).astype(float)
     prm[~todo] = np.nan
     nodes, weights = np.polynomial.legendre.leggauss(options.n_quadrature)
