@@ -118,15 +118,17 @@ class SobolConfig:
     """Cap of the growth (0: replicates)."""
     conf_level: float = IndexSettings.conf_level
     keep_samples: bool = True
-    n_bootstrap: int = 200
-    """breakdown kind only (its Saltelli indices of log gamma_break)."""
+    surrogate_n_base: int = IndexSettings.surrogate_n_base
+    surrogate_replicates: int = IndexSettings.surrogate_replicates
 
     def settings(self) -> IndexSettings:
         """The engine's settings."""
         return IndexSettings(n_base=self.n_base, replicates=self.replicates,
                              target_half_width=self.target_half_width or None,
                              max_replicates=self.max_replicates or None,
-                             conf_level=self.conf_level)
+                             conf_level=self.conf_level,
+                             surrogate_n_base=self.surrogate_n_base,
+                             surrogate_replicates=self.surrogate_replicates)
 
 
 @dataclass(frozen=True)
@@ -236,8 +238,10 @@ _TABLES: dict[str, dict[str, tuple]] = {
         "max_replicates": (int, lambda v: 10 <= v <= 10000, "an integer in [10, 10000]"),
         "conf_level": (float, lambda v: 0 < v < 1, "in (0, 1)"),
         "keep_samples": (bool, lambda v: True, "true or false"),
-        "n_bootstrap": (int, lambda v: 10 <= v <= 10000,
-                        "an integer in [10, 10000] (breakdown kind)"),
+        "surrogate_n_base": (int, lambda v: 64 <= v <= 2**16 and (v & (v - 1)) == 0,
+                             "a power of two in [64, 2^16] (base samples per surrogate "
+                             "replicate)"),
+        "surrogate_replicates": (int, lambda v: 10 <= v <= 1000, "an integer in [10, 1000]"),
     },
     "pce": {
         "method": (str, lambda v: v in ("regression", "projection"),

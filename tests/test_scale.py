@@ -35,14 +35,13 @@ friction = "constant"
 [gamma]
 values = [2.0, 4.0, 8.0]
 [sobol]
-n_base = 32
-second_order = false
-n_bootstrap = 20
+n_base = 16
+replicates = 10
 [pce]
 max_degree = 2
 """
 
-# ~100 chunks of 8 rows, about 10 s in-process: long enough to be killed mid-run.
+# ~200 chunks of 8 rows, about 10 s in-process: long enough to be killed mid-run.
 LONG = """
 [study]
 name = "long"
@@ -54,9 +53,8 @@ friction = "mu_i"
 [gamma]
 values = [2.0, 4.0, 8.0, 16.0]
 [sobol]
-n_base = 128
-second_order = false
-n_bootstrap = 20
+n_base = 8
+replicates = 10
 [pce]
 max_degree = 2
 [run]

@@ -67,7 +67,7 @@ VALIDITY_RULE = ("a design row is inside the domain when the analytic domain pre
 
 INDEX_NAMES = ("S1", "ST", "shapley")
 
-SURROGATE_TARGET_SHARE = 0.5
+SURROGATE_TARGET_SHARE = 0.7
 """The surrogate's Monte Carlo half-width is grown to this share of the study's target."""
 
 MAX_SURROGATE_REPLICATES = 2000
@@ -110,7 +110,7 @@ class IndexSettings:
     max_replicates: int | None = None
     conf_level: float = 0.95
     surrogate_n_base: int = 1024
-    surrogate_replicates: int = 20
+    surrogate_replicates: int = 10
 
     def __post_init__(self) -> None:
         _check_power_of_two("IndexSettings.n_base", self.n_base)
