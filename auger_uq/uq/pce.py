@@ -406,13 +406,15 @@ class PCEResult:
     alpha: NDArray[np.int64]
     basis: OrthonormalBasis
 
-    def predict(self, x: ArrayLike) -> NDArray[np.float64]:
+    def predict(self, x: ArrayLike, outputs: Sequence[int] | None = None) -> NDArray[np.float64]:
         """Evaluate the surrogates (compiled, parallel over rows).
 
         Parameters
         ----------
         x : array_like, shape (sample, parameter)
             Input values [units of each input].
+        outputs : sequence of int, optional
+            Only these outputs (default: all).
 
         Returns
         -------
@@ -425,7 +427,10 @@ class PCEResult:
         t = (x - b.centre) / b.scale
         phi = np.stack([chebyshev.chebvander(t[:, d], c.shape[1] - 1) @ c.T
                         for d, c in enumerate(b.chebyshev)])  # (k, sample, degree+1)
-        return _predict_kernel(phi, b.alpha, np.ascontiguousarray(self.coefficients))
+        coef = self.coefficients if outputs is None else self.coefficients[list(outputs)]
+        used = np.flatnonzero(np.any(coef != 0.0, axis=0))  # terms beyond every chosen degree
+        return _predict_kernel(phi, np.ascontiguousarray(b.alpha[used]),
+                               np.ascontiguousarray(coef[:, used]))
 
 
 @numba.njit(parallel=True, cache=True)

@@ -70,7 +70,7 @@ INDEX_NAMES = ("S1", "ST", "shapley")
 SURROGATE_TARGET_SHARE = 0.7
 """The surrogate's Monte Carlo half-width is grown to this share of the study's target."""
 
-MAX_SURROGATE_REPLICATES = 2000
+MAX_SURROGATE_REPLICATES = 100
 """Cap of the surrogate's replicates."""
 
 
@@ -197,10 +197,14 @@ class _Surrogate:
     log_columns: tuple[int, ...] = ()
 
     def __call__(self, x: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
-        y = self.fit.predict(x)
-        if self.log_columns:
-            cols = list(self.log_columns)
-            y[:, cols] = np.exp(self.log_fit.predict(x)[:, cols])
+        n_out = self.fit.coefficients.shape[0]
+        logs = list(self.log_columns)
+        plain = [g for g in range(n_out) if g not in self.log_columns]
+        y = np.empty((x.shape[0], n_out))
+        if plain:
+            y[:, plain] = self.fit.predict(x, plain)
+        if logs:
+            y[:, logs] = np.exp(self.log_fit.predict(x, logs))
         return y, np.zeros(y.shape, dtype=np.int64)
 
 
