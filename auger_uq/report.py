@@ -415,6 +415,8 @@ def _findings(s: dict[str, Any]) -> list[str]:
         for soil, part in s["by_soil"].items():
             out.append(f"- **Soil-{soil}**")
             out += ["  " + line for line in _findings({**part, "kind": "uq"})]
+    elif kind == "uq" and "model_only" not in s:
+        out.append("- (summary written by an older auger_uq: rerun the study)")
     elif kind == "uq":
         gamma = s["gamma"]
         pick = sorted({0, len(gamma) // 2, len(gamma) - 1})
