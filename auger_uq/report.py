@@ -202,7 +202,11 @@ def uq_report(config: StudyConfig, ds: xr.Dataset, s: dict[str, Any],
                          f"{_pm(wn['shapley']['noise'][j], wn['shapley_conf']['noise'][j], 2)} |")
     pred = s["band_width_90"].get("prediction", [float("nan")] * len(gamma))
     lines += ["", "## Bands on zeta(gamma) (5-95 %, direct sample of the target)", "",
-              "| gamma | mean | model-only width | with-noise width | PCE degree | PCE LOO |",
+              "With the multiplicative noise a measurement's band lies a little lower than the "
+              "model's (each quantile moves by about -s^2 q (1 + q f'/(2 f))), so where zeta's "
+              "density decays slowly at its 95 % quantile it can be slightly narrower "
+              "(docs/notes.md).", "",
+              "| gamma | mean | model-only width | with-noise width | PCE degree | PCE error |",
               "|---|---|---|---|---|---|"]
     for j, g in enumerate(gamma):
         lines.append(f"| {g:.3g} | {_f(s['zeta_mean'][j])} | "
@@ -210,8 +214,9 @@ def uq_report(config: StudyConfig, ds: xr.Dataset, s: dict[str, Any],
                      f"{s['pce_degree'][j]} | {_g(s['pce_loo_error'][j])} |")
     unflagged_bad = s["methods_disagree_unflagged_gamma"]
     lines += ["", "## Direct against surrogate", "",
-              "Gammas where the PCE's LOO error is above the threshold (its indices are not "
-              "results there; the direct estimator then runs without the control variate): "
+              "Gammas where the PCE's validation error is above the threshold (its own indices "
+              "are not results there and are not drawn; the direct estimator still uses it as "
+              "control variate, unbiased, only less precise): "
               + (", ".join(f"{g:.3g}" for g in s["pce_flagged_gamma"]) or "none") + ".",
               "Gammas where direct and surrogate indices differ beyond their joint interval "
               "+ 0.01 at an unflagged gamma: "
