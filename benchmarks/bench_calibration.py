@@ -50,7 +50,7 @@ def bench_sbc(n_datasets: int = 100, steps: int = 600, gammas=(3.0, 8.0, 16.0, 3
     design = measurements(list(gammas))
     res = simulation_based_calibration(_posterior, design, n_datasets,
                                        np.random.default_rng(20180406), steps=steps,
-                                       walkers=16, n_rank_points=6, n_bins=10, progress=None)
+                                       walkers=16, n_rank_points=6, n_bins=10, progress=True)
     out = res.summary()
     out.update({"gammas": list(gammas), "steps": steps, "walkers": 16,
                 "model": "batch solver, mu_i friction, Soil-II, 10 % multiplicative noise",
