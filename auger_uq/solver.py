@@ -290,6 +290,9 @@ def solve(
         return Solution(nan, zeta_s, theta_s, nan, nan, Status.STEP_BUDGET, counter[0])
     except _Runaway:
         return Solution(nan, zeta_s, theta_s, nan, nan, Status.RUNAWAY, counter[0])
+    except ArithmeticError:  # e.g. eta = 1e-300: a division by zero in the right-hand side
+        # (the batch solver's numpy error model makes the same point a NaN and a status)
+        return Solution(nan, zeta_s, theta_s, nan, nan, Status.INTEGRATION_FAILED, counter[0])
     last = segments[-1]
     if last[0] == "free":
         u_end, x_end, m_rem = last[1].y[:, -1]

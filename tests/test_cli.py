@@ -252,3 +252,19 @@ def test_max_seconds_must_be_positive(capsys) -> None:
     assert main(["solve", "--soil", "II", "--gamma", "4", "--max-seconds", "0"]) == 2
     _, err = capsys.readouterr()
     assert err.count("\n") == 1 and "--max-seconds" in err and "> 0" in err
+
+
+def test_a_vanishing_layer_is_a_status_in_both_solvers() -> None:
+    """eta = 1e-300 m is legal (0 < eta < a) but divides by zero in the right-hand side: the
+    single solve ends with status integration_failed like the batch solver, exit 0."""
+    import json
+
+    from auger_uq.batch import solve_batch
+    from auger_uq.status import Status
+
+    res = _run("solve", "--soil", "II", "--gamma", "16", "--eta", "1e-300", "--json")
+    assert res.returncode == 0 and "Traceback" not in res.stderr, res.stderr
+    out = json.loads(res.stdout)
+    assert out["status"] == "integration_failed" and out["zeta"] is None
+    batch = solve_batch([16.0], soil="II", eta=[1e-300])
+    assert int(batch.status[0]) == int(Status.INTEGRATION_FAILED)
