@@ -7,26 +7,8 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from ..plots import _plt, _save
 from .posterior import LogPosterior
-
-
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def _save(fig, path: Path) -> Path:
-    from ..atomic import atomic_write
-
-    try:
-        return atomic_write(path, lambda tmp: fig.savefig(tmp, format="png", dpi=110,
-                                                          bbox_inches="tight"))
-    finally:
-        _plt().close(fig)
 
 
 def _scale(name: str) -> tuple[float, str]:

@@ -17,7 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..batch import BatchOptions, solve_batch
-from ..ensemble import MODEL_PARAMETERS
+from ..ensemble import MODEL_PARAMETERS, DomainPredicate
 from ..params import FRICTION_LAWS, Geometry, InputError, soil_preset
 from ..status import Status
 from .data import Measurements
@@ -172,30 +172,6 @@ class SteadyForward:
                            col.get("eta", preset.eta))
 
 
-@dataclass(frozen=True)
-class InsideDomain:
-    """The model's domain as a vectorised predicate on design rows (no solve).
-
-    The same criterion as :class:`auger_uq.ensemble.DomainPredicate` and
-    :func:`auger_uq.physics.domain_code` (L < cos(beta) - mu_0 sin(beta), mu_bar =
-    mu_s), in numpy for a whole ensemble at once (the per-row loop of
-    DomainPredicate costs more than the cheap forward model of the SBC test).
-
-    Parameters
-    ----------
-    parameters : tuple of str
-        Names of the first design columns (extra columns such as sigma are ignored).
-    soil : {"I", "II"}
-        Preset for the parameters not in the design.
-    """
-
-    parameters: tuple[str, ...]
-    soil: str = "II"
-
-    def __call__(self, x: NDArray[np.float64]) -> NDArray[np.bool_]:
-        x = np.atleast_2d(np.asarray(x, dtype=float))
-        preset = soil_preset(self.soil)
-        col = {p: x[:, j] for j, p in enumerate(self.parameters)}
-        _, status = steady_line(2.0, col.get("mu_s", preset.mu_s),
-                                col.get("mu_0", preset.mu_0), col.get("eta", preset.eta))
-        return np.broadcast_to(status == 0, (x.shape[0],)).copy()
+InsideDomain = DomainPredicate
+"""The model's domain on design rows: the package's one vectorised rule
+(:class:`auger_uq.ensemble.DomainPredicate`; extra columns such as sigma are ignored)."""
