@@ -108,7 +108,7 @@ def _n_terms(n_inputs: int, degree: int) -> int:
 
 
 def uq_pce_bytes(method: str, max_degree: int, n_samples: int, n_inputs: int, n_gamma: int,
-                 *, noise: bool, n_surrogate: int = 2**14) -> MemoryEstimate:
+                 *, noise: bool) -> MemoryEstimate:
     """Peak of the PCE part of the ``uq`` kind (design, its evaluation, the fits).
 
     Parameters
@@ -125,17 +125,14 @@ def uq_pce_bytes(method: str, max_degree: int, n_samples: int, n_inputs: int, n_
         Speed ratios.
     noise : bool
         Outputs with and without noise.
-    n_surrogate : int
-        Draws of the surrogate for its quantiles (``PCESettings.n_surrogate_samples``).
 
     Notes
     -----
-    The basis evaluated on every point (Psi, points x terms), its weighted copy, the
-    rows of one validity group, the triangular solve of the hat diagonal and one
-    bootstrap refit: 6 arrays of (points, terms) for regression, 10 for projection
-    (chaospy's quadrature and basis evaluation; measured); the evaluation holds about 12
-    arrays of (points, gamma); the surrogate quantiles evaluate the basis on
-    ``n_surrogate`` draws.
+    The basis evaluated on every point (Psi, points x terms), its weighted copy and the
+    rows of one validity group: 3 arrays of (points, terms) (measured: projection at
+    degree 11 on 4 inputs, 0.91 GB peak against 1.17 GB estimated); the evaluation holds
+    about 12 arrays of (points, gamma). The surrogate's Monte Carlo evaluates no basis
+    matrix (univariate values only) and is part of the index design's plan.
     """
     terms = _n_terms(n_inputs, max_degree)
     if method == "projection":
@@ -148,8 +145,7 @@ def uq_pce_bytes(method: str, max_degree: int, n_samples: int, n_inputs: int, n_
     return _phase({
         "pce_design": (points * n_inputs * F8 * 4, key),
         "pce_outputs": (12 * cells + 2 * n_w * cells, key),
-        "pce_basis": ((10 if method == "projection" else 6) * points * terms * F8, key),
-        "pce_surrogate": (3 * n_surrogate * terms * F8, "[pce] max_degree"),
+        "pce_basis": (3 * points * terms * F8, key),
     })
 
 

@@ -92,6 +92,7 @@ def _gamma_axis(ax, gamma: np.ndarray) -> None:
 
     ax.set_xscale("log")
     lo, hi = float(np.min(gamma)), float(np.max(gamma))
+    ax.set_xlim(lo / 1.05, hi * 1.05)  # also when every value drawn is NaN (no fit)
     ticks = [t for t in (1, 1.5, 2, 3, 5, 10, 20, 30, 50, 100, 200, 300) if lo <= t <= hi]
     ax.xaxis.set_major_locator(FixedLocator(ticks or [lo, hi]))
     ax.xaxis.set_major_formatter(ScalarFormatter())
@@ -205,9 +206,14 @@ def plot_uq(ds: xr.Dataset, out_dir: Path, suffix: str = "") -> list[Path]:
     paths.append(_save(fig, out_dir / f"domain_map{suffix}.png"))
 
     fig, ax = plt.subplots(figsize=(5.5, 3.8))
+    positive = False
     for noise in noises:
-        ax.semilogy(gamma, ds.pce_loo_error.sel(with_noise=noise), "o-",
-                    label="with noise" if noise else "model only")
+        err = ds.pce_loo_error.sel(with_noise=noise).values
+        err = np.where(np.isfinite(err) & (err > 0), err, np.nan)  # 0: exact; NaN: no fit
+        positive |= bool(np.isfinite(err).any())
+        ax.plot(gamma, err, "o-", label="with noise" if noise else "model only")
+    if positive:
+        ax.set_yscale("log")
     ax.axhline(float(ds.attrs.get("max_loo_error", 0.01)), color="k", ls="--", lw=1,
                label="flag threshold")
     _gamma_axis(ax, gamma)

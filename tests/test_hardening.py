@@ -221,7 +221,10 @@ def test_csv_bom_spaces_and_blank_trailing_fields_are_accepted(tmp_path):
 ])
 def test_a_study_larger_than_the_memory_is_refused_before_work(tmp_path, monkeypatch, extra,
                                                                key):
-    monkeypatch.setenv(MEMORY_LIMIT_ENV, "16G")
+    # projection at degree 12 over the 4 model inputs (13^4 nodes x 1820 terms, about
+    # 1.7 GB) fits the 2 GiB plan: it is refused on a machine with 1 GB
+    limit = "1G" if extra == "PROJ" else "16G"
+    monkeypatch.setenv(MEMORY_LIMIT_ENV, limit)
     text = TINY.format(name="big", seed=0)
     if extra == "":
         text = text.replace("values = [2.0, 8.0]", "min = 1.5\nmax = 100.0\nn = 1000")
@@ -235,7 +238,8 @@ def test_a_study_larger_than_the_memory_is_refused_before_work(tmp_path, monkeyp
     path.write_text(text)
     estimate = estimate_memory(load_study(path))
     # uq studies plan for at most 2 GiB whatever the machine (auger_uq.uq.study)
-    assert estimate.total_bytes > 2 * 2**30 and estimate.key == key
+    assert estimate.total_bytes > (2**30 if extra == "PROJ" else 2 * 2**30)
+    assert estimate.key == key
     out = tmp_path / "out"
     t0 = time.perf_counter()
     rc, _, err = cli("run", path, "--out", out, "--no-progress")
@@ -287,9 +291,10 @@ print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024, s["memory_estim
 """
 
 PEAK_STUDIES = {
-    # the PCE basis on the 8^5 tensor Gauss grid dominates: 32768 x 792 terms (the index
-    # design's own plan is measured against traced allocations in test_uq_study)
-    "projection": ("max_degree = 2", "max_degree = 7\nmethod = \"projection\"", ""),
+    # the PCE basis on the 12^4 tensor Gauss grid dominates: 20736 x 1365 terms (the PCE is
+    # over the 4 model inputs; the index design's own plan is measured against traced
+    # allocations in test_uq_study)
+    "projection": ("max_degree = 2", "max_degree = 11\nmethod = \"projection\"", ""),
 }
 
 
@@ -342,7 +347,7 @@ def test_ctrl_c_during_a_large_batch_solve_exits_130(tmp_path):
     rng = np.random.default_rng(0)
     gamma = np.exp(rng.uniform(np.log(2), np.log(32), 400_000))
     src = tmp_path / "big.csv"
-    src.write_text("gamma\n" + "\n".join(map(repr, gamma)) + "\n")
+    src.write_text("gamma\n" + "\n".join(repr(float(g)) for g in gamma) + "\n")
     out = tmp_path / "out.csv"
     r = _sigint_after([sys.executable, "-m", "auger_uq.cli", "solve", "--batch", str(src),
                        "--out", str(out)], 4.0, tmp_path)

@@ -99,10 +99,18 @@ def test_dataset_does_not_depend_on_workers_or_chunking(tiny, tmp_path, workers,
     cfg = dataclasses.replace(cfg, chunk_size=chunk_size)
     summary = run_study(cfg, tmp_path, progress=False, workers=workers)
     xr.testing.assert_identical(load_dataset(tmp_path / "tiny.nc"), ref)
-    # one model call per chunk of unique rows, for each of the two designs
-    per_design = [int(n) for n in ref.n_solves.values]
-    assert ref_summary["chunks_evaluated"] == sum(-(-n // 64) for n in per_design)
-    assert summary["chunks_evaluated"] == sum(-(-n // chunk_size) for n in per_design)
+    # one model call per chunk of solved rows: each replicate of the direct design (2^k of its
+    # 2^(k+1) rows per base sample differ in more than the noise), then the PCE design
+    settings = json.loads(ref.attrs["index_settings"])
+    reps = int(ref.sobol_replicates.max())
+    rows = settings["n_base"] * 2 ** ref.sizes["parameter_model"]
+    n_pce = int(ref.n_evaluations.sel(uq_method="pce"))
+
+    def chunks(size: int) -> int:
+        return reps * -(-rows // size) + -(-n_pce // size)
+
+    assert ref_summary["chunks_evaluated"] == chunks(64)
+    assert summary["chunks_evaluated"] == chunks(chunk_size)
 
 
 def test_cli_scheduler_key_of_the_study_file(tiny, cluster, tmp_path) -> None:
