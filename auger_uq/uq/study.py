@@ -65,7 +65,6 @@ VALIDITY_N_BASE = 2**11
 VALIDITY_RULE = ("a design row is inside the domain when the analytic domain predicate holds; "
                  "a solve is valid when status == 0 and zeta is finite")
 
-INDEX_NAMES = ("S1", "ST", "shapley")
 
 SURROGATE_TARGET_SHARE = 0.7
 """The surrogate's Monte Carlo half-width is grown to this share of the study's target."""
