@@ -22,6 +22,21 @@ MODEL_PARAMETERS: tuple[str, ...] = ("mu_s", "mu_0", "mu_2", "eta", "I_0", "rho"
 """Soil parameters a design column may set (others come from the soil preset)."""
 
 
+def check_model_options(parameters: tuple[str, ...], friction: str) -> None:
+    """Design columns are model parameters and the friction law is known (one rule).
+
+    Raises
+    ------
+    InputError
+        Naming the bad value and the valid ones.
+    """
+    for p in parameters:
+        if p not in MODEL_PARAMETERS:
+            raise InputError(f"parameter must be one of {list(MODEL_PARAMETERS)}, got {p!r}")
+    if friction not in FRICTION_LAWS:
+        raise InputError(f"friction must be one of {list(FRICTION_LAWS)}, got {friction!r}")
+
+
 @dataclass(frozen=True)
 class ZetaModel:
     """zeta(gamma) of the transient model for design rows.
@@ -67,12 +82,7 @@ class ZetaModel:
     soil_values: tuple[tuple[str, float], ...] = ()
 
     def __post_init__(self) -> None:
-        for p in self.parameters:
-            if p not in MODEL_PARAMETERS:
-                raise InputError(f"parameter must be one of {list(MODEL_PARAMETERS)}, got {p!r}")
-        if self.friction not in FRICTION_LAWS:
-            raise InputError(f"friction must be one of {list(FRICTION_LAWS)}, "
-                             f"got {self.friction!r}")
+        check_model_options(self.parameters, self.friction)
         if self.output not in ("zeta", "gap"):
             raise InputError(f"output must be one of ['zeta', 'gap'], got {self.output!r}")
 

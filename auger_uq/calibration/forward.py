@@ -17,8 +17,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..batch import BatchOptions, solve_batch
-from ..ensemble import MODEL_PARAMETERS, DomainPredicate
-from ..params import FRICTION_LAWS, Geometry, InputError, soil_preset
+from ..ensemble import DomainPredicate, check_model_options
+from ..params import Geometry, soil_preset
 from ..status import Status
 from .data import Measurements
 
@@ -51,12 +51,7 @@ class BatchForward:
     options: BatchOptions = field(default_factory=BatchOptions)
 
     def __post_init__(self) -> None:
-        for p in self.parameters:
-            if p not in MODEL_PARAMETERS:
-                raise InputError(f"parameter must be one of {list(MODEL_PARAMETERS)}, got {p!r}")
-        if self.friction not in FRICTION_LAWS:
-            raise InputError(f"friction must be one of {list(FRICTION_LAWS)}, "
-                             f"got {self.friction!r}")
+        check_model_options(self.parameters, self.friction)
         if not len(self.gamma) == len(self.rpm) == len(self.gravity) == len(self.depth):
             raise ValueError("gamma, rpm, gravity and depth must have one entry per point")
 
