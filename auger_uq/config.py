@@ -120,6 +120,7 @@ class SobolConfig:
     keep_samples: bool = True
     surrogate_n_base: int = IndexSettings.surrogate_n_base
     surrogate_replicates: int = IndexSettings.surrogate_replicates
+    max_surrogate_replicates: int = IndexSettings.max_surrogate_replicates
 
     def settings(self) -> IndexSettings:
         """The engine's settings."""
@@ -128,7 +129,8 @@ class SobolConfig:
                              max_replicates=self.max_replicates or None,
                              conf_level=self.conf_level,
                              surrogate_n_base=self.surrogate_n_base,
-                             surrogate_replicates=self.surrogate_replicates)
+                             surrogate_replicates=self.surrogate_replicates,
+                             max_surrogate_replicates=self.max_surrogate_replicates)
 
 
 @dataclass(frozen=True)
@@ -242,6 +244,8 @@ _TABLES: dict[str, dict[str, tuple]] = {
                              "a power of two in [64, 2^16] (base samples per surrogate "
                              "replicate)"),
         "surrogate_replicates": (int, lambda v: 10 <= v <= 1000, "an integer in [10, 1000]"),
+        "max_surrogate_replicates": (int, lambda v: 10 <= v <= 10000,
+                                     "an integer in [10, 10000]"),
     },
     "pce": {
         "method": (str, lambda v: v in ("regression", "projection"),
@@ -522,6 +526,10 @@ def _sobol_config(path: str, table: Mapping[str, Any]) -> SobolConfig:
                          f"{sobol.replicates}, got {sobol.max_replicates}")
     if sobol.max_replicates and not sobol.target_half_width:
         raise StudyError(f"{path}: [sobol] target_half_width: required with max_replicates")
+    if sobol.max_surrogate_replicates < sobol.surrogate_replicates:
+        raise StudyError(f"{path}: [sobol] max_surrogate_replicates: must be >= "
+                         f"surrogate_replicates = {sobol.surrogate_replicates}, got "
+                         f"{sobol.max_surrogate_replicates}")
     return sobol
 
 

@@ -30,7 +30,12 @@ from auger_uq.uq import (
     subset_indices,
     t_interval,
 )
-from auger_uq.uq.dependent import pooled_ratio, replicate_estimates, z_half_width
+from auger_uq.uq.dependent import (
+    control_variate,
+    pooled_ratio,
+    replicate_estimates,
+    z_half_width,
+)
 from auger_uq.uq.distributions import UncertainInput, Uniform
 
 A_ISH, B_ISH = 7.0, 0.1
@@ -388,3 +393,40 @@ def test_model_interval_coverage_against_a_2_18_reference():
           {k: float(np.mean(h)) for k, h in hits.items()})  # shown with pytest -s
     for k, h in hits.items():
         assert 0.90 <= float(np.mean(h)) <= 0.99, (k, float(np.mean(h)))
+
+
+def test_control_variate_coefficient_limits_and_variance():
+    """alpha -> 1 for a surrogate equal to the model, -> 0 for an unrelated one, and the
+    Rubinstein-Marcus coefficient for a correlated pair: Var(m - a s) = Var(m)(1 - rho^2)."""
+    rng = np.random.default_rng(4)
+    r = 4000
+    zm = rng.normal(size=(r, 1))
+    alpha, half = control_variate(zm, zm.copy(), np.zeros(1))
+    assert alpha[0] == pytest.approx(1.0, abs=1e-12) and half[0] == pytest.approx(0.0, abs=1e-12)
+    alpha, half = control_variate(zm, rng.normal(size=(r, 1)), np.zeros(1))
+    assert abs(alpha[0]) < 4 / math.sqrt(r)
+    assert half[0] == pytest.approx(float(z_half_width(zm)[0]), rel=0.01)
+    rho = 0.8
+    zs = rho * zm + math.sqrt(1 - rho**2) * rng.normal(size=(r, 1))
+    alpha, half = control_variate(zm, zs, np.zeros(1))
+    assert alpha[0] == pytest.approx(rho, abs=0.03)
+    assert half[0] == pytest.approx(float(z_half_width(zm)[0]) * math.sqrt(1 - rho**2), rel=0.05)
+    # the big design's variance shrinks alpha: alpha = cov / (var_s + var_big)
+    var_s = r / (r - 1.0) * float(np.sum((zs - zs.mean()) ** 2))  # Var(theta_s)
+    big_half = np.array([stats.norm.ppf(0.975) * math.sqrt(var_s)])  # Var(theta_big) = that
+    alpha_b, _ = control_variate(zm, zs, big_half)
+    assert alpha_b[0] == pytest.approx(alpha[0] / 2, rel=1e-9)
+
+
+def test_control_variate_shared_coefficient_keeps_a_sum():
+    """With one alpha along the parameter axis, estimates whose parts each sum to 1 still do."""
+    rng = np.random.default_rng(5)
+    zm = rng.normal(size=(12, 3))
+    zs = zm + 0.3 * rng.normal(size=(12, 3))
+    alpha, _ = control_variate(zm, zs, np.full(3, 0.01), shared_axis=-1)
+    assert np.ptp(alpha) == 0.0
+    theta_m, theta_s, big = np.array([0.5, 0.3, 0.2]), np.array([0.4, 0.4, 0.2]), np.array(
+        [0.45, 0.35, 0.2])
+    assert float(np.sum(theta_m - alpha * (theta_s - big))) == pytest.approx(1.0, abs=1e-12)
+    with pytest.raises(ValueError, match="at least 3"):
+        control_variate(zm[:2], zs[:2], np.zeros(3))

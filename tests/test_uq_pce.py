@@ -264,3 +264,21 @@ def test_projection_requires_weights() -> None:
     x, _ = pce_design(ISHIGAMI, settings, seed=0)
     with pytest.raises(ValueError, match="weights"):
         fit_pce(x, ishigami(x), ISHIGAMI, settings)
+
+
+@pytest.mark.parametrize("k", [1, 2, 3, 5])
+def test_predict_equals_the_basis_matrix_times_the_coefficients(k: int) -> None:
+    """The blocked bilinear evaluation is the plain sum of coefficients times basis polynomials
+    (rows over several blocks; any number of inputs, an odd number included)."""
+    from auger_uq.uq import pce as pce_module
+
+    inputs = [UncertainInput(f"x{i}", "1", 0.0, Uniform(-PI, PI)) for i in range(k)]
+    settings = PCESettings(method="regression", degrees=(4,), n_samples=256, n_bootstrap=0)
+    x, _ = pce_design(inputs, settings, seed=1)
+    rng = np.random.default_rng(2)
+    res = fit_pce(x, rng.normal(size=(x.shape[0], 3)), inputs, settings)
+    x_new = rng.uniform(-np.pi, np.pi, size=(2 * pce_module.PREDICT_CHUNK_ROWS + 17, k))
+    expected = res.basis(x_new) @ res.coefficients.T
+    np.testing.assert_allclose(res.predict(x_new), expected, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(res.predict(x_new, [2, 0]), expected[:, [2, 0]], rtol=1e-12,
+                               atol=1e-12)

@@ -78,6 +78,10 @@ VARIABLES: dict[str, tuple[tuple[str, ...], str, str]] = {
     "shapley_plain_conf": (_IDX[1:], "1", "half-width of the confidence interval of "
                            "shapley_plain"),
     "control_variate": (("gamma",), "1", "the direct estimator used the PCE as control variate"),
+    "S1_cv_coefficient": (_IDX[1:], "1", "estimated control-variate coefficient alpha of S1"),
+    "ST_cv_coefficient": (_IDX[1:], "1", "estimated control-variate coefficient alpha of ST"),
+    "shapley_cv_coefficient": (_IDX[1:], "1", "estimated control-variate coefficient alpha "
+                               "of shapley"),
     "zeta_mean": (_IDX[:3], "1", "mean of the sampling efficiency"),
     "zeta_std": (_IDX[:3], "1", "standard deviation of the sampling efficiency"),
     "zeta_quantile": ((*_IDX[:3], "quantile"), "1", "quantiles of the sampling efficiency"),

@@ -400,6 +400,65 @@ def z_half_width(z: NDArray[np.float64], conf_level: float = 0.95) -> NDArray[np
     return stats.t.ppf(0.5 + conf_level / 2.0, r - 1) * se
 
 
+def control_variate(
+    z_model: NDArray[np.float64], z_surrogate: NDArray[np.float64],
+    big_half: NDArray[np.float64], conf_level: float = 0.95, shared_axis: int | None = None,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Coefficient and half-width of a control variate with an independent mean.
+
+    The estimate is ``theta_m - alpha (theta_s - theta_big)``: ``theta_m`` and
+    ``theta_s`` the model's and the surrogate's index on the same replicates
+    (linearised terms ``z_model``, ``z_surrogate`` of :func:`pooled_ratio`),
+    ``theta_big`` the surrogate's index on its own independent design (half-
+    width ``big_half``). The coefficient minimising the variance is ``alpha =
+    Cov(theta_m, theta_s) / (Var(theta_s) + Var(theta_big))`` (Rubinstein &
+    Marcus 1985; Owen 2013, "Monte Carlo theory, methods and examples", ch.
+    8.9), estimated from the replicates; ``alpha = 1`` is the plain difference
+    (multifidelity Monte Carlo, Qian et al. 2018), which a poor surrogate can
+    make worse than no control variate, the estimated ``alpha`` not (to
+    O(1/R)). Estimating ``alpha`` costs one degree of freedom: the residual's
+    variance has ``R - 2`` and the interval is Student-t with ``R - 2``.
+
+    Parameters
+    ----------
+    z_model, z_surrogate : ndarray, shape (R, ...)
+        Linearised per-replicate terms (mean zero over replicates).
+    big_half : ndarray, shape (...)
+        Half-width of ``theta_big`` at ``conf_level`` [same units as theta].
+    conf_level : float
+    shared_axis : int, optional
+        One coefficient for every entry along this axis of ``...`` (the one
+        minimising the sum of their variances): estimates that sum to a
+        constant (Shapley effects, whose model, surrogate and big-design
+        values each sum to 1) then still sum to it.
+
+    Returns
+    -------
+    alpha : ndarray, shape (...)
+        0 where the surrogate's terms vanish.
+    half : ndarray, shape (...)
+        Half-width of the control-variate estimate.
+    """
+    r = z_model.shape[0]
+    if r < 3:
+        raise ValueError(f"replicates: a control variate needs at least 3, got {r}")
+    t = stats.t.ppf(0.5 + conf_level / 2.0, r - 2)
+    zm = z_model - z_model.mean(axis=0)
+    zs = z_surrogate - z_surrogate.mean(axis=0)
+    var_s = r / (r - 1.0) * np.sum(zs**2, axis=0)
+    var_big = (np.asarray(big_half, float) / stats.norm.ppf(0.5 + conf_level / 2.0)) ** 2
+    cov = r / (r - 1.0) * np.sum(zm * zs, axis=0)
+    var = var_s + var_big
+    if shared_axis is not None:
+        cov = np.broadcast_to(np.nansum(cov, axis=shared_axis, keepdims=True), cov.shape)
+        var = np.broadcast_to(np.nansum(var, axis=shared_axis, keepdims=True), var.shape)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        alpha = cov / var
+    alpha = np.where(np.isfinite(alpha), alpha, 0.0)
+    resid = r / (r - 2.0) * np.sum((zm - alpha * zs) ** 2, axis=0)
+    return alpha, np.hypot(t * np.sqrt(resid), alpha * np.asarray(big_half, float))
+
+
 def salib_indices(
     y: NDArray[np.float64], inputs: Sequence[UncertainInput], d: int
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:

@@ -407,7 +407,7 @@ class PCEResult:
     basis: OrthonormalBasis
 
     def predict(self, x: ArrayLike, outputs: Sequence[int] | None = None) -> NDArray[np.float64]:
-        """Evaluate the surrogates (compiled, parallel over rows).
+        """Evaluate the surrogates (BLAS, in blocks of rows).
 
         Parameters
         ----------
@@ -424,27 +424,69 @@ class PCEResult:
         b = self.basis
         if x.ndim != 2 or x.shape[1] != b.alpha.shape[1]:
             raise ValueError(f"x: expected shape (sample, {b.alpha.shape[1]}), got {x.shape}")
-        t = (x - b.centre) / b.scale
-        phi = np.stack([chebyshev.chebvander(t[:, d], c.shape[1] - 1) @ c.T
-                        for d, c in enumerate(b.chebyshev)])  # (k, sample, degree+1)
         coef = self.coefficients if outputs is None else self.coefficients[list(outputs)]
         used = np.flatnonzero(np.any(coef != 0.0, axis=0))  # terms beyond every chosen degree
-        return _predict_kernel(phi, np.ascontiguousarray(b.alpha[used]),
-                               np.ascontiguousarray(coef[:, used]))
+        return _bilinear_sum(x, b, b.alpha[used], coef[:, used])
 
 
-@numba.njit(parallel=True, cache=True)
-def _predict_kernel(phi, alpha, coef):  # pragma: no cover - compiled
-    """sum_alpha c_alpha prod_d phi[d, row, alpha_d] per row and output."""
-    k, n, _ = phi.shape
-    out = np.zeros((n, coef.shape[0]))
-    for i in numba.prange(n):
-        for a in range(alpha.shape[0]):
-            psi = 1.0
-            for d in range(k):
-                psi *= phi[d, i, alpha[a, d]]
-            for o in range(coef.shape[0]):
-                out[i, o] += coef[o, a] * psi
+PREDICT_CHUNK_ROWS = 1 << 12
+"""Rows per block of :func:`_bilinear_sum` (its work arrays stay in cache, ~1 MB)."""
+
+
+@numba.njit(cache=True)
+def _half_products(phi, index, first):  # pragma: no cover - compiled
+    """``prod_j phi[first + j, row, index[m, j]]``, shape (rows, len(index))."""
+    n = phi.shape[1]
+    m, kh = index.shape
+    out = np.ones((n, m))
+    for i in range(n):
+        for a in range(m):
+            v = 1.0
+            for j in range(kh):
+                v *= phi[first + j, i, index[a, j]]
+            out[i, a] = v
+    return out
+
+
+def _split(alpha: NDArray[np.int64], k1: int) -> tuple[tuple[NDArray[np.int64], ...], ...]:
+    """Distinct left/right multi-indices (first ``k1`` inputs / the rest) and each term's."""
+    halves = []
+    for cols in (alpha[:, :k1], alpha[:, k1:]):
+        if cols.shape[1] == 0:
+            halves.append((np.zeros((1, 0), dtype=np.int64), np.zeros(alpha.shape[0], int)))
+        else:
+            uniq, inv = np.unique(cols, axis=0, return_inverse=True)
+            halves.append((uniq, inv.reshape(-1)))
+    return tuple(halves)
+
+
+def _bilinear_sum(x: NDArray[np.float64], basis: OrthonormalBasis, alpha: NDArray[np.int64],
+                  coef: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``sum_a coef[o, a] prod_d phi_d(x[row, d])_{alpha[a, d]}`` per row and output.
+
+    The inputs are split in two halves; every term is a product of a left
+    factor (its multi-index on the first half) and a right one, so the sum is
+    the bilinear form ``L C_o R^T`` per row with ``L`` (rows, distinct left
+    multi-indices), ``R`` likewise and ``C_o`` the coefficients arranged by
+    (left, right). Matrix products (BLAS) do the work, block by block of
+    rows: for 4 inputs at degree 10, 2 x 66 x 66 flops per row instead of
+    5 x 1001 term by term (benchmarks/bench_pce_predict.py).
+    """
+    n, k = x.shape
+    k1 = k // 2
+    (left, l_of), (right, r_of) = _split(alpha, k1)
+    c = np.zeros((coef.shape[0], left.shape[0], right.shape[0]))
+    c[:, l_of, r_of] = coef
+    out = np.empty((n, coef.shape[0]))
+    for start in range(0, n, PREDICT_CHUNK_ROWS):
+        rows = slice(start, min(n, start + PREDICT_CHUNK_ROWS))
+        t = (x[rows] - basis.centre) / basis.scale
+        phi = np.stack([chebyshev.chebvander(t[:, d], cf.shape[1] - 1) @ cf.T
+                        for d, cf in enumerate(basis.chebyshev)])  # (k, rows, degree + 1)
+        lq = _half_products(phi, left, 0)
+        rq = _half_products(phi, right, k1)
+        for o in range(coef.shape[0]):
+            out[rows, o] = np.einsum("ij,ij->i", lq @ c[o], rq)
     return out
 
 

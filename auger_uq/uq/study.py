@@ -35,6 +35,7 @@ from ..status import Status, flag_attrs
 from .dataset import build_dataset
 from .dependent import (
     TruncatedPrior,
+    control_variate,
     pooled_ratio,
     salib_indices,
     subset_design,
@@ -69,9 +70,6 @@ VALIDITY_RULE = ("a design row is inside the domain when the analytic domain pre
 SURROGATE_TARGET_SHARE = 0.7
 """The surrogate's Monte Carlo half-width is grown to this share of the study's target."""
 
-MAX_SURROGATE_REPLICATES = 100
-"""Cap of the surrogate's replicates."""
-
 
 def _check_power_of_two(name: str, n: int) -> None:
     if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 2 or (n & (n - 1)):
@@ -101,6 +99,9 @@ class IndexSettings:
         Level of the Student-t intervals over replicates, in (0, 1).
     surrogate_n_base, surrogate_replicates : int
         The same design on the PCE surrogate (cheap: Monte Carlo on it).
+    max_surrogate_replicates : int
+        Cap of the surrogate's replicates, gamma by gamma (>= surrogate_replicates),
+        grown until its half-widths are at most 0.7 x ``target_half_width``.
     """
 
     n_base: int = 256
@@ -110,6 +111,7 @@ class IndexSettings:
     conf_level: float = 0.95
     surrogate_n_base: int = 1024
     surrogate_replicates: int = 10
+    max_surrogate_replicates: int = 100
 
     def __post_init__(self) -> None:
         _check_power_of_two("IndexSettings.n_base", self.n_base)
@@ -123,6 +125,12 @@ class IndexSettings:
             raise ValueError(f"IndexSettings.max_replicates: must be an int >= replicates = "
                              f"{self.replicates}, got {self.max_replicates!r}")
         object.__setattr__(self, "max_replicates", cap)
+        cap_s = self.max_surrogate_replicates
+        if (isinstance(cap_s, bool) or not isinstance(cap_s, int)
+                or not self.surrogate_replicates <= cap_s <= 10_000):
+            raise ValueError("IndexSettings.max_surrogate_replicates: must be an int in "
+                             f"[surrogate_replicates = {self.surrogate_replicates}, 10000], "
+                             f"got {cap_s!r}")
         t = self.target_half_width
         if t is not None and (isinstance(t, bool) or not isinstance(t, int | float)
                               or not 0.0 < t < 1.0):
@@ -176,8 +184,10 @@ def estimate_peak_bytes(n_inputs: int, n_gamma: int, settings: IndexSettings,
     per_row = 8 * (2 * d + n_gamma * (2 * (3 if noise else 2) + 2))
     surrogate_rows = settings.surrogate_n_base * (1 << d)
     per_surrogate_row = 8 * (d + 3 * n_gamma) + 8 * n_gamma * 4
+    base_rows = 8 * settings.max_surrogate_replicates * settings.surrogate_n_base * n_gamma * (
+        2 if noise else 1) * 2  # kept base rows, and their copy when joined for the moments
     pce = pce_samples * 8 * (n_inputs + 2 * n_gamma + 200)
-    return int(1.25 * (rows * per_row + surrogate_rows * per_surrogate_row + pce))
+    return int(1.25 * (rows * per_row + surrogate_rows * per_surrogate_row + base_rows + pce))
 
 
 def _settings_json(obj: Any) -> str:
@@ -194,16 +204,22 @@ class _Surrogate:
     fit: Any
     log_fit: Any = None
     log_columns: tuple[int, ...] = ()
+    columns: tuple[int, ...] | None = None  # evaluate only these outputs (None: all)
+
+    def restricted(self, columns: Sequence[int]) -> _Surrogate:
+        """The same surrogate evaluated only at the outputs ``columns`` (in that order)."""
+        return dataclasses.replace(self, columns=tuple(int(c) for c in columns))
 
     def __call__(self, x: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
-        n_out = self.fit.coefficients.shape[0]
-        logs = list(self.log_columns)
-        plain = [g for g in range(n_out) if g not in self.log_columns]
-        y = np.empty((x.shape[0], n_out))
+        cols = (range(self.fit.coefficients.shape[0]) if self.columns is None
+                else self.columns)
+        logs = [j for j, g in enumerate(cols) if g in self.log_columns]
+        plain = [j for j, g in enumerate(cols) if g not in self.log_columns]
+        y = np.empty((x.shape[0], len(cols)))
         if plain:
-            y[:, plain] = self.fit.predict(x, plain)
+            y[:, plain] = self.fit.predict(x, [cols[j] for j in plain])
         if logs:
-            y[:, logs] = np.exp(self.log_fit.predict(x, logs))
+            y[:, logs] = np.exp(self.log_fit.predict(x, [cols[j] for j in logs]))
         return y, np.zeros(y.shape, dtype=np.int64)
 
 
@@ -369,6 +385,7 @@ class _Direct:
     plain: NDArray[np.float64]
     plain_half: NDArray[np.float64]
     dropped: NDArray[np.int64]
+    alpha: NDArray[np.float64]  # control-variate coefficients (NaN: none used)
 
 
 def _direct(
@@ -379,19 +396,20 @@ def _direct(
 ) -> _Direct:
     """Per gamma: the plain pooled estimate, and the control-variate estimate where ``use_cv``.
 
-    Control variate (multifidelity Monte Carlo, Qian et al. 2018): with the
-    surrogate's index ``theta_big`` from its own large design, ``theta =
-    theta_big + (theta(model) - theta(surrogate))`` on the same rows;
-    unbiased for the model's index whatever the surrogate, and as precise as
-    the surrogate is close to the model. Half-width: the linearised
-    difference over replicates and the surrogate's own half-width in
-    quadrature (independent designs).
+    Control variate: with the surrogate's index ``theta_big`` from its own
+    large design, ``theta = theta(model) - alpha (theta(surrogate) -
+    theta_big)`` on the same rows, ``alpha`` estimated to minimise the
+    variance (:func:`~auger_uq.uq.dependent.control_variate`); consistent for
+    the model's index whatever the surrogate, never less precise than the
+    plain estimate (to O(1/R)), and as precise as the surrogate is close to
+    the model.
     """
     n_w = 1 if noise_col is None else 2
     n_gamma = n_rep.size
     shape = (3, n_w, n_gamma, d)
     out = _Direct(np.full(shape, np.nan), np.full(shape, np.nan), np.full(shape, np.nan),
-                  np.full(shape, np.nan), np.zeros(n_gamma, dtype=np.int64))
+                  np.full(shape, np.nan), np.zeros(n_gamma, dtype=np.int64),
+                  np.full(shape, np.nan))
     for g in range(n_gamma):
         model_p = _per_replicate(reps, g, int(n_rep[g]), d, inputs, noise_col, independent,
                                  float(centre[g]))
@@ -403,8 +421,12 @@ def _direct(
             continue
         theta_s, z_s = _per_replicate(reps, g, int(n_rep[g]), d, inputs, noise_col,
                                       independent, float(centre[g]), values=sur_on_reps).pooled()
-        out.est[:, :, g] = big[0][:, :, g] + theta_m - theta_s
-        out.half[:, :, g] = np.hypot(z_half_width(z_m - z_s, conf_level), big[1][:, :, g])
+        for i in range(3):  # S1, ST, Shapley; Shapley's share one alpha: they sum to 1
+            alpha, out.half[i, :, g] = control_variate(
+                z_m[:, i], z_s[:, i], big[1][i, :, g], conf_level,
+                shared_axis=-1 if i == 2 else None)
+            out.est[i, :, g] = theta_m[i] - alpha * (theta_s[i] - big[0][i, :, g])
+            out.alpha[i, :, g] = alpha
     return out
 
 
@@ -560,43 +582,54 @@ def _surrogate_estimates(
 ) -> tuple[NDArray, NDArray, NDArray, tuple[NDArray, NDArray, NDArray]]:
     """Indices and moments of the surrogate on its own replicates, streamed.
 
-    Replicates are added (up to :data:`MAX_SURROGATE_REPLICATES`) until every
-    half-width is at most ``target``; only the per-replicate parts and the
-    base rows are kept, so memory does not grow with the design.
+    Replicates are added, gamma by gamma (up to ``max_surrogate_replicates``),
+    until every half-width at that gamma is at most ``target``; only the
+    per-replicate parts and the base rows are kept, so memory does not grow
+    with the design.
     """
-    parts: list[list[_Parts]] = []  # per replicate, per gamma
-    base: list[NDArray[np.float64]] = []  # (with_noise, blocks, gamma) base rows
-    streams = iter(rng.spawn(MAX_SURROGATE_REPLICATES))
-    r_goal = indices.surrogate_replicates
+    cap = int(indices.max_surrogate_replicates)
+    parts: list[list[_Parts | None]] = []  # per replicate, per gamma (None: not evaluated)
+    base: list[NDArray[np.float64]] = []  # (with_noise, blocks, gamma) base rows, NaN: not
+    streams = iter(rng.spawn(cap))
+    n_rep = np.zeros(n_gamma, dtype=np.int64)
+    goal = np.full(n_gamma, indices.surrogate_replicates, dtype=np.int64)
+    est = np.full((3, 1 if noise is None else 2, n_gamma, d), np.nan)
+    half = np.full_like(est, np.nan)
+    a_rows = slice((1 << d) - 1, None, 1 << d)
     while True:
-        while len(parts) < r_goal:
+        while (n_rep < goal).any():
+            cols = [int(g) for g in np.flatnonzero(n_rep < goal)]
             one = _Replicates([], [], [], [])
             _new_replicate(one, prior, indices.surrogate_n_base, n_gamma, noise is not None,
                            next(streams))
-            _solve_replicates(one, {0: list(range(n_gamma))}, surrogate, None, n_gamma, noise,
-                              builtins.map, 1 << 16)
+            _solve_replicates(one, {0: cols}, surrogate, surrogate.restricted, n_gamma,
+                              noise, builtins.map, 1 << 16)
             parts.append([_per_replicate(one, g, 1, d, inputs, noise_col, independent,
-                                         float(centre[g])) for g in range(n_gamma)])
-            a_rows = slice((1 << d) - 1, None, 1 << d)
+                                         float(centre[g])) if g in cols else None
+                          for g in range(n_gamma)])
             base.append(np.stack([one.zeta[0][a_rows]] + ([] if noise is None else
                                                           [one.zeta_obs[0][a_rows]])))
-        est = np.full((3, 1 if noise is None else 2, n_gamma, d), np.nan)
-        half = np.full_like(est, np.nan)
+            n_rep[cols] += 1
         for g in range(n_gamma):
-            joined = _Parts(*(np.concatenate([getattr(p[g], f) for p in parts])
+            mine = [p[g] for p in parts if p[g] is not None]
+            joined = _Parts(*(np.concatenate([getattr(p, f) for p in mine])
                               for f in ("num", "den", "n")), 0)
             theta, z = joined.pooled()
             est[:, :, g], half[:, :, g] = theta, z_half_width(z, indices.conf_level)
-        worst = float(np.nanmax(half)) if np.isfinite(half).any() else 0.0
-        if target is None or worst <= target or len(parts) >= MAX_SURROGATE_REPLICATES:
+        worst = np.array([float(np.nanmax(half[:, :, g])) if np.isfinite(half[:, :, g]).any()
+                          else 0.0 for g in range(n_gamma)])
+        if target is None:
             break
-        r_goal = min(MAX_SURROGATE_REPLICATES, max(len(parts) + 2, math.ceil(
-            1.1 * len(parts) * (worst / target) ** 2)))
-    y = np.concatenate(base, axis=1)  # (with_noise, rows, gamma)
-    mean = y.mean(axis=1)
-    std = y.std(axis=1, ddof=1)
-    quant = np.moveaxis(np.quantile(y, QUANTILES, axis=1), 0, -1)
-    return est, half, np.full(n_gamma, len(parts), dtype=np.int64), (mean, std, quant)
+        missed = (worst > target) & (n_rep < cap)
+        if not missed.any():
+            break
+        goal = np.where(missed, np.minimum(cap, np.maximum(n_rep + 2, np.ceil(
+            1.1 * n_rep * (worst / target) ** 2).astype(np.int64))), n_rep)
+    y = np.concatenate(base, axis=1)  # (with_noise, rows, gamma), NaN where not evaluated
+    mean = np.nanmean(y, axis=1)
+    std = np.nanstd(y, axis=1, ddof=1)
+    quant = np.moveaxis(np.nanquantile(y, QUANTILES, axis=1), 0, -1)
+    return est, half, n_rep, (mean, std, quant)
 
 
 def run_uq(
@@ -780,6 +813,8 @@ def run_uq(
         "ST_plain": direct.plain[1], "ST_plain_conf": direct.plain_half[1],
         "shapley_plain": direct.plain[2], "shapley_plain_conf": direct.plain_half[2],
         "control_variate": use_cv,
+        "S1_cv_coefficient": direct.alpha[0], "ST_cv_coefficient": direct.alpha[1],
+        "shapley_cv_coefficient": direct.alpha[2],
         "zeta_mean": grid(mean_d, mean_s), "zeta_std": grid(std_d, std_s),
         "zeta_quantile": grid(quant_d, quant_s),
         "pce_degree": np.tile(fit_degree, (n_w, 1)), "pce_loo_error": loo,
