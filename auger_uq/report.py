@@ -104,6 +104,7 @@ def summarize_uq(ds: xr.Dataset) -> dict[str, Any]:
     out["pce_flagged_gamma"] = [float(g) for g, b in zip(gamma, loo_bad, strict=True) if b]
     out["methods_disagree_unflagged_gamma"] = [g for g in out["methods_disagree_gamma"]
                                                if g not in out["pce_flagged_gamma"]]
+    out["methods_disagree_detail"] = _disagreements(ds, out["methods_disagree_unflagged_gamma"])
     out["control_variate"] = [bool(v) for v in ds.control_variate.values]
     half = xr.concat([direct.S1_conf, direct.ST_conf, direct.shapley_conf], "index")
     out["half_width_max"] = float(half.max())
@@ -221,6 +222,14 @@ def uq_report(config: StudyConfig, ds: xr.Dataset, s: dict[str, Any],
               "Gammas where direct and surrogate indices differ beyond their joint interval "
               "+ 0.01 at an unflagged gamma: "
               + (", ".join(f"{g:.3g}" for g in unflagged_bad) or "none") + ".",
+              *(["", "There the surrogate is biased although its mean-square error is small: "
+                 "its error is concentrated where zeta is large (the heavy right tail at "
+                 "large gamma, near the edge of the domain), which is where the terms of the "
+                 "total and Shapley estimators are large. The published values are the "
+                 "direct estimates (the control variate keeps them consistent whatever the "
+                 "surrogate). Differences:", "",
+                 *(f"- {line}" for line in s.get("methods_disagree_detail", []))]
+                if unflagged_bad else []),
               "", "## Cost", "",
               f"{s['n_base']} base samples per replicate; replicates per gamma: "
               + ", ".join(f"{g:.3g}: {r}" for g, r in zip(gamma, reps, strict=True))
@@ -231,6 +240,25 @@ def uq_report(config: StudyConfig, ds: xr.Dataset, s: dict[str, Any],
               f"{_f(s['half_width_max'])}.", "",
               "## Figures", "", *figure_lines(s.get("figures", [])), ""]
     return "\n".join(lines)
+
+
+def _disagreements(ds: xr.Dataset, gammas: list[float]) -> list[str]:
+    """Each index where direct and surrogate differ beyond their joint interval + 0.01."""
+    out = []
+    for g in gammas:
+        at = ds.sel(gamma=g)
+        for noise in at.with_noise.values:
+            row = at.sel(with_noise=noise)
+            for k in ("S1", "ST", "shapley"):
+                for p in row.parameter.values:
+                    d, s_ = (row[k].sel(uq_method=m, parameter=p) for m in ("sobol", "pce"))
+                    hd, hs = (row[f"{k}_conf"].sel(uq_method=m, parameter=p)
+                              for m in ("sobol", "pce"))
+                    if abs(float(d - s_)) > float(np.hypot(hd, hs)) + 0.01:
+                        out.append(f"gamma {g:.3g}{' (with noise)' if noise else ''}: {k} of "
+                                   f"{p}, direct {float(d):.3f} +- {float(hd):.3f}, PCE "
+                                   f"{float(s_):.3f} +- {float(hs):.3f}")
+    return out
 
 
 def summarize_sweep(ds: xr.Dataset) -> dict[str, Any]:
