@@ -24,12 +24,22 @@ from .calibration.schema import (
     split_noise,
 )
 from .params import FRICTION_LAWS, SOIL_NAMES, Geometry, InputError, Soil, soil_preset
+from .priors import DEFAULT_PRIOR_INPUTS, PRIOR_KINDS_TEXT
+from .scene import DRILL_RANGES, SOIL_RANGES, SceneError, resolve_drill, resolve_soil
 from .uq.study import IndexSettings
 
 StudyKind = Literal["uq", "sweep", "transients", "breakdown", "tradeoffs", "calibration"]
 STUDY_KINDS: tuple[str, ...] = ("uq", "sweep", "transients", "breakdown", "tradeoffs",
                                 "calibration")
-UQ_INPUTS: tuple[str, ...] = ("mu_s", "mu_0", "eta", "I_0")
+UQ_INPUTS: tuple[str, ...] = DEFAULT_PRIOR_INPUTS
+"""The default [inputs] names: the inputs with a default prior."""
+INPUT_NAMES: tuple[str, ...] = (*UQ_INPUTS, "rho", "mu_2", "n_band", "r_i", "r_o", "pitch")
+"""Every model parameter [inputs] names may hold (the others need a [priors.NAME] table)."""
+SCENE_REFUSED: dict[str, str] = {
+    "tradeoffs": "it measures the solvers' speed and accuracy on the paper's two soils and "
+                 "drill (a benchmark of the solvers, not a study of a scene)",
+}
+"""Study kinds that take no [soil] or [drill] table, and why."""
 DOMAIN_TREATMENTS: tuple[str, ...] = ("truncate",)
 """The only target: the prior conditioned on the model's domain (docs/model.md)."""
 
@@ -221,8 +231,10 @@ _TABLES: dict[str, dict[str, tuple]] = {
         "spacing": (str, lambda v: v in ("log", "linear"), "one of ['log', 'linear']"),
     },
     "inputs": {
-        "names": (list, lambda v: len(v) > 0 and all(x in UQ_INPUTS for x in v)
-                  and len(set(v)) == len(v), f"a list of distinct names from {list(UQ_INPUTS)}"),
+        "names": (list, lambda v: len(v) > 0 and all(x in INPUT_NAMES for x in v)
+                  and len(set(v)) == len(v),
+                  f"a list of distinct names from {list(INPUT_NAMES)} (all but the first four "
+                  "need a [priors.NAME] table)"),
     },
     "priors": {},  # one sub-table per input, checked by the UQ engine's from_dict
     "noise": {
@@ -280,21 +292,9 @@ _TABLES: dict[str, dict[str, tuple]] = {
     },
     "soil": {
         "base": (str, lambda v: v in SOIL_NAMES, f"one of {list(SOIL_NAMES)}"),
-        "rho": (float, lambda v: v > 0, "> 0 kg/m^3"),
-        "mu_s": (float, lambda v: v > 0, "> 0"),
-        "mu_0": (float, lambda v: v > 0, "> 0"),
-        "mu_2": (float, lambda v: v > 0, "> 0 (and >= mu_s)"),
-        "eta": (float, lambda v: v > 0, "> 0 m (and < r_o - r_i of the drill)"),
-        "I_0": (float, lambda v: v > 0, "> 0"),
-        "n_band": (float, lambda v: v > 0, "> 0 (grain diameters)"),
-        "repose_deg": (float, lambda v: 1.0 < v < 89.0, "in (1, 89) deg"),
-        "psi": (float, lambda v: 0 < v < 1, "in (0, 1)"),
+        **{key: (float, ok, valid) for key, (ok, valid) in SOIL_RANGES.items()},
     },
-    "drill": {
-        "r_i": (float, lambda v: v > 0, "> 0 m"),
-        "r_o": (float, lambda v: v > 0, "> 0 m (and > r_i)"),
-        "pitch": (float, lambda v: v > 0, "> 0 m"),
-    },
+    "drill": {key: (float, ok, valid) for key, (ok, valid) in DRILL_RANGES.items()},
     "run": {
         "workers": (int, lambda v: 0 <= v <= 256, "an integer in [0, 256]"),
         "scheduler": (str, lambda v: _scheduler_ok(v),
@@ -409,6 +409,10 @@ def parse_study(data: Mapping[str, Any], *, path: str = "<study>", text: str = "
         if key not in kw.get("inputs", UQ_INPUTS):
             raise StudyError(f"{path}: [priors] {key}: not an uncertain input of this study "
                              f"(valid: {', '.join(kw.get('inputs', UQ_INPUTS))})")
+    for key in kw.get("inputs", ()):
+        if key not in UQ_INPUTS and key not in t["priors"]:
+            raise StudyError(f"{path}: [priors.{key}]: missing: {key} is an uncertain input "
+                             f"without a default prior (valid: {PRIOR_KINDS_TEXT})")
     if "treatment" in t["domain"]:
         kw["domain_treatment"] = t["domain"]["treatment"]
     sweep = t["sweep"]
@@ -429,85 +433,56 @@ def parse_study(data: Mapping[str, Any], *, path: str = "<study>", text: str = "
     return StudyConfig(**kw)
 
 
-SOIL_KEYS: tuple[str, ...] = ("rho", "mu_s", "mu_0", "mu_2", "eta", "I_0", "n_band", "psi")
-"""[soil] keys that are :class:`~auger_uq.params.Soil` fields (besides base, repose_deg)."""
+def _kind_soils(kind: str, kw: Mapping[str, Any]) -> tuple[str, ...]:
+    """The preset soils a study of ``kind`` solves (without a [soil] table)."""
+    model = kw["model"]
+    swept = kw.get("soils", StudyConfig.__dataclass_fields__["soils"].default)
+    return {"uq": model.soils or (model.soil,), "calibration": (model.soil,),
+            "sweep": swept, "breakdown": swept,
+            "transients": tuple(dict.fromkeys((model.soil, *swept)))}.get(kind, ())
 
 
 def _scene(path: str, data: Mapping[str, Any], soil_t: Mapping[str, Any],
            drill_t: Mapping[str, Any], kw: Mapping[str, Any]) -> dict[str, Any]:
     """The [soil] and [drill] tables resolved and validated once, with the solvers' rule.
 
-    A [soil] value not given comes from ``base``; with no base every key is required.
-    mu_s and repose_deg define each other (mu_s = tan(phi)) when one is missing; when both
-    are given mu_s must lie in tan(phi +- 1 deg), the support of its default prior.
+    :func:`auger_uq.scene.resolve_soil` and :func:`~auger_uq.scene.resolve_drill` (the rule
+    ``auger-uq solve`` applies too); a kind in :data:`SCENE_REFUSED` refuses both tables.
     """
     out: dict[str, Any] = {}
-    if drill_t:
-        out["geometry"] = Geometry(**{k: drill_t.get(k, getattr(Geometry(), k))
-                                      for k in ("r_i", "r_o", "pitch")})
-        try:
-            out["geometry"].validate()
-        except InputError as err:
-            field_name = str(err).split(" ", 1)[0]
-            raise StudyError(f"{path}: [drill] {field_name}: {str(err).split(' ', 1)[1]}") \
-                from None
-    geometry = out.get("geometry", Geometry())
     if not soil_t and not drill_t:
         return out
-    if kw["kind"] != "uq":
+    kind = kw["kind"]
+    if kind in SCENE_REFUSED:
         table = "soil" if soil_t else "drill"
-        raise StudyError(f"{path}: [{table}]: only a study of kind 'uq' takes a user soil or "
-                         f"drill (valid: kind = \"uq\", or remove [{table}])")
-    model = data.get("model", {})
-    if soil_t and ("soil" in model or "soils" in model):
-        key = "soil" if "soil" in model else "soils"
-        raise StudyError(f"{path}: [model] {key}: not allowed with a [soil] table (valid: "
-                         "[soil] base = \"I\" or \"II\")")
-    if not soil_t:
-        # the preset soil(s) of [model] on the user's drill: their eta must fit its groove
-        for name in kw["model"].soils or (kw["model"].soil,):
-            try:
-                soil_preset(name).validate(geometry)
-            except InputError as err:
-                raise StudyError(f"{path}: [drill]: Soil-{name}'s {err} (valid: a groove "
-                                 "deeper than the soil's eta, or a [soil] eta)") from None
-        return out
-    base = soil_t.get("base", "")
-    preset = soil_preset(base) if base else None
-    values: dict[str, float] = {}
-    for key in SOIL_KEYS:
-        if key in soil_t:
-            values[key] = float(soil_t[key])
-        elif preset is not None and not (key == "mu_s" and "repose_deg" in soil_t):
-            values[key] = float(getattr(preset, key))
-    from .params import REPOSE_ANGLE_DEG
-
-    if "repose_deg" in soil_t:
-        repose = float(soil_t["repose_deg"])
-    elif "mu_s" in soil_t or preset is None:
-        repose = math.degrees(math.atan(values["mu_s"])) if "mu_s" in values else math.nan
-    else:
-        repose = REPOSE_ANGLE_DEG[base]
-    if "mu_s" not in values and math.isfinite(repose):
-        values["mu_s"] = math.tan(math.radians(repose))
-    schema = _TABLES["soil"]
-    for key in (*SOIL_KEYS, "repose_deg"):
-        have = math.isfinite(repose) if key == "repose_deg" else key in values
-        if not have:
-            raise StudyError(f"{path}: [soil] {key}: missing, and no base preset to take it "
-                             f"from (valid: {schema[key][2]}, or base = \"I\" or \"II\")")
-    lo, hi = (math.tan(math.radians(repose + d)) for d in (-1.0, 1.0))
-    if not lo <= values["mu_s"] <= hi:
-        raise StudyError(f"{path}: [soil] mu_s: must be tan(repose_deg +- 1 deg), in "
-                         f"[{lo:.4g}, {hi:.4g}] for repose_deg = {repose:g}, got "
-                         f"{values['mu_s']:g}")
-    soil = Soil(**values)
+        raise StudyError(f"{path}: [{table}]: kind {kind!r} takes no user soil or drill: "
+                         f"{SCENE_REFUSED[kind]} (valid: remove [{table}])")
     try:
-        soil.validate(geometry)
-    except InputError as err:
-        field_name, rest = str(err).split(" ", 1)
-        raise StudyError(f"{path}: [soil] {field_name}: {rest}") from None
-    out.update(user_soil=soil, repose_deg=repose, soil_base=base)
+        geometry = resolve_drill(drill_t)
+    except SceneError as err:
+        raise StudyError(f"{path}: [drill] {err.key}: {err.problem}") from None
+    if drill_t:
+        out["geometry"] = geometry
+    if soil_t:
+        for table, key in (("model", "soil"), ("model", "soils"), ("sweep", "soils")):
+            if key in data.get(table, {}):
+                raise StudyError(f"{path}: [{table}] {key}: not allowed with a [soil] table "
+                                 "(the study runs on the [soil] soil; valid: [soil] base = "
+                                 "\"I\" or \"II\")")
+        values = {k: v for k, v in soil_t.items() if k != "base"}
+        try:
+            user = resolve_soil(values, base=soil_t.get("base", ""), geometry=geometry)
+        except SceneError as err:
+            raise StudyError(f"{path}: [soil] {err.key}: {err.problem}") from None
+        out.update(user_soil=user.soil, repose_deg=user.repose_deg, soil_base=user.base)
+        return out
+    # the preset soil(s) of the study on the user's drill: their eta must fit its groove
+    for name in _kind_soils(kind, kw):
+        try:
+            soil_preset(name).validate(geometry)
+        except InputError as err:
+            raise StudyError(f"{path}: [drill]: Soil-{name}'s {err} (valid: a groove "
+                             "deeper than the soil's eta, or a [soil] eta)") from None
     return out
 
 

@@ -16,10 +16,15 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .batch import BatchOptions, solve_batch
-from .params import FRICTION_LAWS, G_EARTH, Geometry, InputError
-
-MODEL_PARAMETERS: tuple[str, ...] = ("mu_s", "mu_0", "mu_2", "eta", "I_0", "rho")
-"""Soil parameters a design column may set (others come from the soil preset)."""
+from .params import (
+    FRICTION_LAWS,
+    G_EARTH,
+    MODEL_PARAMETERS,
+    Geometry,
+    InputError,
+    eta_fits_groove,
+    geometry_is_valid,
+)
 
 
 def check_model_options(parameters: tuple[str, ...], friction: str) -> None:
@@ -44,9 +49,12 @@ class ZetaModel:
     Parameters
     ----------
     parameters : tuple of str
-        Names of the design columns, each one of :data:`MODEL_PARAMETERS`.
+        Names of the design columns, each one of :data:`MODEL_PARAMETERS` (soil values
+        and the drill's r_i, r_o, pitch [SI], per row).
     gamma : tuple of float
-        Speed ratios [-] at which zeta is computed for every row.
+        Speed ratios [-] at which zeta is computed for every row. gamma is held fixed:
+        with the pitch a design column, each row's penetration speed is
+        omega b / (2 pi gamma) with its own b (eq. L3).
     soil : {"I", "II"}
         Preset for the parameters not in the design.
     rpm : float
@@ -63,7 +71,7 @@ class ZetaModel:
         "zeta": the transient zeta; "gap": |zeta - zeta_s| (the departure from
         the steady line).
     geometry : Geometry
-        The drill (default: the paper's); gamma uses its pitch.
+        The drill for r_i, r_o, pitch not in the design (default: the paper's).
     soil_values : tuple of (str, float)
         A user soil: (field, value) pairs of :class:`~auger_uq.params.Soil` that replace
         the preset's for the parameters not in the design (``()``: the preset).
@@ -106,7 +114,7 @@ class ZetaModel:
         g = np.asarray(self.gamma, dtype=float)
         cols = {p: np.repeat(x[:, j], g.size) for j, p in enumerate(self.parameters)}
         for name, value in self.soil_values:
-            if name in (*MODEL_PARAMETERS, "n_band") and name not in cols:
+            if name in MODEL_PARAMETERS and name not in cols:
                 cols[name] = value
         res = solve_batch(np.tile(g, n), soil=self.soil, rpm=self.rpm, gravity=self.gravity,
                           depth=self.depth, friction=self.friction, options=self.options,
@@ -115,24 +123,32 @@ class ZetaModel:
         return out.reshape(n, g.size), res.status.reshape(n, g.size)
 
 
+DOMAIN_INPUTS: tuple[str, ...] = ("mu_s", "mu_0", "eta", "r_i", "r_o", "pitch")
+"""The parameters the domain rule reads (mu_bar = mu_s, mu_0, eta and the drill)."""
+
+
 @dataclass(frozen=True)
 class DomainPredicate:
     """Is a design row inside the model's domain? (analytic, no solve, vectorised)
 
-    The criterion of MODEL_NOTES: with L = (mu_0/mu_s)(1 + 2 eta/(b cos beta)),
-    the steady line falls, and the model is physical, iff L < cos(beta) -
-    mu_0 sin(beta) (:func:`auger_uq.physics.domain_code` == 0, here on numpy
-    arrays with the same formulas: :func:`~auger_uq.physics.helix_geometry`,
-    :func:`~auger_uq.physics.domain_parameter`).
+    A row is inside when its drill is valid and its layer fits the groove (r_i > 0,
+    pitch > 0, eta in (0, r_o - r_i) by :func:`~auger_uq.params.eta_fits_groove`, the
+    solvers' rule: else INVALID_INPUT, code 4), and, with
+    L = (mu_0/mu_s)(1 + 2 eta/(b cos beta)), a steady root exists (L < 1, else code 1)
+    and the steady line falls (L < cos(beta) - mu_0 sin(beta), else code 2), with beta
+    of eq. L1 on the row's r_i, eta and pitch. These are the checks and the order of
+    :func:`auger_uq.batch.solve_batch` and of :func:`auger_uq.physics.domain_code`,
+    here on numpy arrays with the same formulas.
 
     Parameters
     ----------
     parameters : tuple of str
         Names of the first design columns (extra columns, e.g. the noise, are ignored).
+        Columns named mu_s, mu_0, eta, r_i, r_o or pitch give that value per row [SI].
     soil : {"I", "II"}
         Preset for the parameters not in the design.
     geometry : Geometry
-        The drill whose r_i and pitch enter beta and L (default: the paper's).
+        The drill for r_i, r_o, pitch not in the design (default: the paper's).
     soil_values : tuple of (str, float)
         A user soil's (field, value) pairs replacing the preset's (``()``: the preset).
     """
@@ -144,29 +160,47 @@ class DomainPredicate:
 
     @property
     def reads(self) -> tuple[int, ...]:
-        """Design columns the rule depends on (mu_s, mu_0, eta where they are inputs)."""
-        return tuple(j for j, p in enumerate(self.parameters) if p in ("mu_s", "mu_0", "eta"))
+        """Design columns the rule depends on: those of :data:`DOMAIN_INPUTS`."""
+        return tuple(j for j, p in enumerate(self.parameters) if p in DOMAIN_INPUTS)
 
-    def code(self, x: NDArray[np.float64]) -> NDArray[np.int64]:
-        """Status code per row: 0 inside, 1 no steady root, 2 rising line."""
+    def values(self, x: NDArray[np.float64]) -> dict[str, NDArray[np.float64]]:
+        """The rule's inputs per row: design columns, else the soil's and the drill's values.
+
+        Parameters
+        ----------
+        x : ndarray, shape (sample, parameter)
+            Design rows [SI].
+
+        Returns
+        -------
+        dict
+            :data:`DOMAIN_INPUTS` -> array of shape (sample,) [SI].
+        """
         from .params import soil_preset
 
         x = np.atleast_2d(np.asarray(x, dtype=float))
         preset = soil_preset(self.soil)
-        geo = self.geometry
-        col = {p: x[:, j] for j, p in enumerate(self.parameters)}
-        n = x.shape[0]
         fixed = {**{k: getattr(preset, k) for k in ("mu_s", "mu_0", "eta")},
-                 **dict(self.soil_values)}
-        mu_s = col.get("mu_s", np.full(n, fixed["mu_s"]))
-        mu_0 = col.get("mu_0", np.full(n, fixed["mu_0"]))
-        eta = col.get("eta", np.full(n, fixed["eta"]))
-        beta = np.arctan(geo.pitch / (2.0 * np.pi * (geo.r_i + 0.5 * eta)))
+                 **dict(self.soil_values),
+                 **{k: getattr(self.geometry, k) for k in ("r_i", "r_o", "pitch")}}
+        col = {p: x[:, j] for j, p in enumerate(self.parameters)}
+        return {k: col[k] if k in col else np.full(x.shape[0], float(fixed[k]))
+                for k in DOMAIN_INPUTS}
+
+    def code(self, x: NDArray[np.float64]) -> NDArray[np.int64]:
+        """Status code per row: 0 inside, 1 no steady root, 2 rising line, 4 invalid input."""
+        v = self.values(x)
+        mu_s, mu_0, eta, pitch = v["mu_s"], v["mu_0"], v["eta"], v["pitch"]
         with np.errstate(divide="ignore", invalid="ignore"):
-            big_l = (mu_0 / mu_s) * (1.0 + 2.0 * eta / (geo.pitch * np.cos(beta)))
-        out = np.zeros(n, dtype=np.int64)
-        out[~(big_l < np.cos(beta) - mu_0 * np.sin(beta))] = 2
+            beta = np.arctan(pitch / (2.0 * np.pi * (v["r_i"] + 0.5 * eta)))
+            big_l = (mu_0 / mu_s) * (1.0 + 2.0 * eta / (pitch * np.cos(beta)))
+            rising = ~(big_l < np.cos(beta) - mu_0 * np.sin(beta))
+        out = np.zeros(mu_s.shape[0], dtype=np.int64)
+        out[rising] = 2
         out[~(big_l < 1.0)] = 1
+        fits = geometry_is_valid(v["r_i"], v["r_o"], pitch) & eta_fits_groove(eta, v["r_i"],
+                                                                              v["r_o"])
+        out[~fits] = 4
         return out
 
     def __call__(self, x: NDArray[np.float64]) -> NDArray[np.bool_]:

@@ -23,6 +23,10 @@ SoilName = Literal["I", "II"]
 FrictionLaw = Literal["mu_i", "constant"]
 FRICTION_LAWS: tuple[str, ...] = ("mu_i", "constant")
 SOIL_NAMES: tuple[str, ...] = ("I", "II")
+MODEL_PARAMETERS: tuple[str, ...] = ("mu_s", "mu_0", "mu_2", "eta", "I_0", "rho", "n_band",
+                                     "r_i", "r_o", "pitch")
+"""Model parameters a design column (an uncertain input) may set: the :class:`Soil` fields
+the solvers read and the :class:`Geometry` of the drill; the others come from the scene."""
 
 G_EARTH = 9.81
 """Gravity on Earth [m s^-2] (the paper's value)."""

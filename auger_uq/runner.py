@@ -28,7 +28,7 @@ from .atomic import atomic_write
 from .batch import BatchOptions
 from .config import StudyConfig
 from .ensemble import ZetaModel
-from .params import InputError, Soil, eta_fits_groove, soil_preset
+from .params import InputError, Soil, soil_preset
 from .priors import study_inputs
 from .status import STATUS_MEANINGS
 
@@ -557,18 +557,12 @@ def _publish(staging: Path, out_dir: Path) -> None:
             raise OutputError(f"cannot write {target}: {err.strerror or err}") from None
 
 
-def _input_ranges(config: StudyConfig,
-                  soil: str) -> dict[str, tuple[float, float, bool, str]]:
-    """Valid range of each uncertain input: (low, high, high included, text); low excluded."""
-    s = soil_of(config, soil)
+def _input_ranges(config: StudyConfig, soil: str, inputs):
+    """Valid range of each input's prior support (:func:`auger_uq.priors.support_ranges`)."""
+    from .priors import support_ranges
+
     label = "the [soil] table" if config.user_soil is not None else f"Soil-{soil}"
-    geo = config.geometry
-    return {
-        "mu_s": (0.0, s.mu_2, True, f"(0, {s.mu_2:g}] (mu_s <= mu_2 of {label})"),
-        "mu_0": (0.0, math.inf, False, "(0, inf)"),
-        "eta": (0.0, geo.groove_depth, False, geo.eta_range()),
-        "I_0": (0.0, math.inf, False, "(0, inf)"),
-    }
+    return support_ranges(soil_of(config, soil), config.geometry, inputs, label)
 
 
 def study_soils(config: StudyConfig) -> tuple[str, ...]:
@@ -634,20 +628,17 @@ def check_study(config: StudyConfig) -> None:
             raise StudyError(f"{where}: {str(err).splitlines()[0]}") from None
         except (TypeError, ValueError) as err:  # a value of the wrong type deep in a table
             raise StudyError(f"{where}: [priors] {str(err).splitlines()[0]}") from None
-        ranges = _input_ranges(config, soil)
+        ranges = _input_ranges(config, soil, inputs)
         for item in inputs:
             if item.name not in config.priors or item.name not in ranges:
                 continue
             lo, hi = item.distribution.support
-            low, high, closed, valid = ranges[item.name]
             # eta's open upper end is the one rule of the solvers (eta_fits_groove), which
             # also rejects hi within rounding of a = r_o - r_i (0.0020000000000000018)
-            open_ok = (bool(eta_fits_groove(hi, config.geometry.r_i, config.geometry.r_o))
-                       if item.name == "eta" else hi < high)
-            if not (lo > low and (hi <= high if closed else open_ok)):
+            if not ranges[item.name].contains(lo, hi):
                 raise StudyError(
                     f"{where}: [priors.{item.name}] support [{lo:g}, {hi:g}] of "
-                    f"{item.distribution!r}: must lie in {valid}")
+                    f"{item.distribution!r}: must lie in {ranges[item.name].text}")
 
 
 def _json_default(obj: Any) -> Any:
@@ -705,14 +696,14 @@ def inputs_of(config: StudyConfig, soil: str | None = None):
         return study_inputs(soil or config.model.soil, config.inputs, config.priors)
     from . import physics as ph
     from .params import REPOSE_ANGLE_DEG
-    from .priors import i_0_formula, soil_priors
+    from .priors import i_0_formula, scene_nominals, soil_priors
 
     name = soil or config.model.soil
     user, geo = soil_of(config, name), config.geometry
     repose = config.repose_deg if config.user_soil is not None else REPOSE_ANGLE_DEG[name]
     _, beta, *_ = ph.helix_geometry(geo.r_i, user.eta, geo.pitch)
     defaults = soil_priors(user, repose, i_0_formula(user.psi, beta))
-    return study_inputs(defaults, config.inputs, config.priors)
+    return study_inputs(defaults, config.inputs, config.priors, scene_nominals(user, geo))
 
 
 def status_counts(status: np.ndarray) -> dict[str, int]:

@@ -156,8 +156,8 @@ SOIL = study_data()["soil"]
     ({"soil": {**SOIL, "base": "III"}}, ["[soil] base: must be one of ['I', 'II']"]),
     ({"soil": {**SOIL, "rho": -1.0}}, ["[soil] rho: must be > 0 kg/m^3"]),
     ({"model": {"soil": "II"}}, ["[model] soil: not allowed with a [soil] table"]),
-    ({"study": {"name": "s", "kind": "sweep"}},
-     ["[soil]: only a study of kind 'uq' takes a user soil or drill"]),
+    ({"study": {"name": "s", "kind": "tradeoffs"}},
+     ["[soil]: kind 'tradeoffs' takes no user soil or drill: it measures the solvers'"]),
 ])
 def test_bad_soil_or_drill(tables: dict, needles: list[str]) -> None:
     assert_bad(_with(**tables), *needles)
