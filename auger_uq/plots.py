@@ -7,6 +7,8 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
+from .scene import soil_title
+
 
 def _plt():
     import matplotlib
@@ -48,7 +50,7 @@ def plot_zeta_gamma(ds: xr.Dataset, out_dir: Path) -> list[Path]:
         ax.axhline(0, color="0.5", lw=0.5)
         ax.set_xlabel("speed ratio gamma")
         ax.set_ylabel("sampling efficiency zeta")
-        ax.set_title(f"Soil-{soil}")
+        ax.set_title(soil_title(str(soil)))
         ax.legend(fontsize=7)
     return [_save(fig, out_dir / "zeta_gamma.png")]
 
@@ -75,7 +77,7 @@ def plot_unify(ds: xr.Dataset, out_dir: Path) -> list[Path]:
     fig, ax = plt.subplots(figsize=(4.8, 4.4))
     for soil in ds.soil.values:
         z = ds.zeta.sel(soil=soil, friction="mu_i").isel(rpm=ds.sizes["rpm"] // 2)
-        ax.plot(ds.zeta_steady.sel(soil=soil), z, "o", ms=3, label=f"Soil-{soil}")
+        ax.plot(ds.zeta_steady.sel(soil=soil), z, "o", ms=3, label=soil_title(str(soil)))
     lim = np.array([-0.6, 1.05])
     ax.plot(lim, lim, "k--", lw=1, label="zeta = Gamma")
     ax.set_xlim(*lim)
@@ -242,7 +244,7 @@ def plot_breakdown(ds: xr.Dataset, out_dir: Path) -> list[Path]:
         ax.set_ylim(1e-5, 2)
         ax.set_xlabel("speed ratio gamma")
         ax.set_ylabel("|zeta - zeta_s| (median, 5-95 %)")
-        ax.set_title(f"Soil-{soil}: departure from the steady line")
+        ax.set_title(f"{soil_title(str(soil))}: departure from the steady line")
         ax.legend(fontsize=7)
     fig.tight_layout()
     return [_save(fig, out_dir / "breakdown.png")]

@@ -15,6 +15,7 @@ import numpy as np
 import xarray as xr
 
 from .config import StudyConfig
+from .scene import soil_title
 
 
 def _f(x: float, nd: int = 3) -> str:
@@ -162,8 +163,7 @@ def uq_report(config: StudyConfig, ds: xr.Dataset, s: dict[str, Any],
              f"{'user' if config.user_soil is not None else soil or config.model.soil}, "
              f"friction {config.model.friction}, g = {config.model.gravity} m/s^2, "
              f"{config.model.rpm:g} rpm, H = {config.model.depth} m, seed {config.seed}.", "",
-             f"Soil: {ds.attrs.get('soil', 'not recorded')}.",
-             f"Drill: {ds.attrs.get('drill', 'not recorded')}.", "",
+             *scene_lines(ds),
              f"Every number is an estimate over {s['target']}. Intervals: {s['interval']}.",
              "", "## The model's domain", "",
              f"Prior mass of the box outside the domain: {_pm(s['excluded_fraction'], s['excluded_fraction_conf'])}"  # noqa: E501
@@ -258,13 +258,21 @@ def summarize_sweep(ds: xr.Dataset) -> dict[str, Any]:
     return out
 
 
+def scene_lines(ds: xr.Dataset) -> list[str]:
+    """The ``Soil: ...`` and ``Drill: ...`` lines of a report, from the dataset's attributes."""
+    return [f"Soil: {ds.attrs.get('soil', 'not recorded')}.",
+            f"Drill: {ds.attrs.get('drill', 'not recorded')}.", ""]
+
+
 def sweep_report(config: StudyConfig, ds: xr.Dataset, s: dict[str, Any]) -> str:
+    soils = ", ".join(soil_title(str(x)) for x in ds.soil.values)
     lines = [f"# {config.title}", "",
-             f"zeta(gamma) of the transient model at H = {config.model.depth} m for soils "
-             f"{', '.join(config.soils)} at {', '.join(f'{r:g}' for r in config.rpms)} rpm, "
+             f"zeta(gamma) of the transient model at H = {config.model.depth} m for "
+             f"{soils} at {', '.join(f'{r:g}' for r in config.rpms)} rpm, "
              "both friction laws, with the steady line zeta_s (eq. prediction14) and the "
              f"{100 * config.noise.sigma:g} % measurement band (figs. expsample, expcomparison).",
-             "", "| soil | gamma | zeta (mu(I), middle rpm) | zeta_s |", "|---|---|---|---|"]
+             "", *scene_lines(ds),
+             "| soil | gamma | zeta (mu(I), middle rpm) | zeta_s |", "|---|---|---|---|"]
     for soil, row in s["zeta_at"].items():
         for g, z in row.items():
             lines.append(f"| {soil} | {g} | {_f(z)} | {_f(s['zeta_steady_at'][soil][g])} |")
@@ -303,9 +311,11 @@ def summarize_transients(ds: xr.Dataset) -> dict[str, Any]:
 
 
 def transients_report(config: StudyConfig, ds: xr.Dataset, s: dict[str, Any]) -> str:
+    label = "user" if config.user_soil is not None else config.model.soil
     lines = [f"# {config.title}", "",
-             f"Soil-{config.model.soil}, {config.model.rpm:g} rpm, friction "
+             f"{soil_title(label)}, {config.model.rpm:g} rpm, friction "
              f"{config.model.friction}: profiles against depth (figs. IOvel, liu-2, liu-3).", "",
+             *scene_lines(ds),
              "| v [mm/min] | gamma | zeta(H) | u_i/v at H | tan(theta) at H | dP/dh [Pa/m] "
              "(R^2, h > H/2) | min Fr [N] | Fr(H) [N] | T(H) [N m] |",
              "|---|---|---|---|---|---|---|---|---|"]
@@ -328,7 +338,7 @@ def summarize_breakdown(ds: xr.Dataset) -> dict[str, Any]:
     for soil in ds.soil.values:
         for g in ds.gravity.values:
             for tol in ds.tol.values:
-                key = f"Soil-{soil} g={g:g} tol={tol:g}"
+                key = f"{soil_title(str(soil))} g={g:g} tol={tol:g}"
                 q = ds.gamma_break_quantile.sel(soil=soil, gravity=g, tol=tol).values
                 out["gamma_break"][key] = {
                     "median": round(float(q[1]), 2), "q05": round(float(q[0]), 2),
@@ -360,7 +370,7 @@ def breakdown_report(config: StudyConfig, ds: xr.Dataset, s: dict[str, Any]) -> 
              "(interpolated on the gamma grid); over the prior conditioned on the model's "
              "domain, its median and 90 % interval, its value at the nominal inputs, and what "
              "drives it: the inputs ranked by the Shapley effects of log(gamma_break) (`~`: "
-             "95 % intervals overlap).", "",
+             "95 % intervals overlap).", "", *scene_lines(ds),
              "| case | median | 5-95 % | nominal | censored | ranking (Shapley ± 95 %) |",
              "|---|---|---|---|---|---|"]
     for key, v in s["gamma_break"].items():
@@ -376,7 +386,7 @@ def breakdown_report(config: StudyConfig, ds: xr.Dataset, s: dict[str, Any]) -> 
         lines.append(f"| {key} | " + " | ".join(_g(x) if x is not None else "n/a"
                                                 for x in d.values()) + " |")
     lines += ["", "Prior mass outside the model's domain: " + ", ".join(
-              f"Soil-{soil} {float(v):.3f}" for soil, v in zip(ds.soil.values,
+              f"{soil_title(str(soil))} {float(v):.3f}" for soil, v in zip(ds.soil.values,
                                                                ds.excluded_fraction.values,
                                                                strict=True))
               + f"; failed solves inside it: {s['n_failed']} ({s['n_evaluations']} solves "

@@ -30,6 +30,7 @@ from .config import StudyConfig
 from .ensemble import ZetaModel
 from .params import InputError, Soil, soil_preset
 from .priors import study_inputs
+from .scene import USER_SOIL  # the label of a [soil] table where a preset name would stand
 from .status import STATUS_MEANINGS
 
 
@@ -649,8 +650,6 @@ def _json_default(obj: Any) -> Any:
     return str(obj)
 
 
-USER_SOIL = "user"
-"""Label of a study's [soil] table where a preset name would stand (reports, datasets)."""
 
 
 def soil_label(config: StudyConfig, soil: str | None = None) -> str:

@@ -44,6 +44,10 @@ DRILL_RANGES: dict[str, tuple[Callable[[float], bool], str]] = {
 }
 """Drill key -> (range check, valid range) [m]."""
 
+USER_SOIL = "user"
+"""Label of a user's soil where a preset name would stand (datasets' ``soil`` coordinate,
+reports)."""
+
 REPOSE_HALF_WIDTH_DEG = 1.0
 """mu_s given with repose_deg must lie in tan(repose_deg +- this) [deg]: the support of its
 default prior (the angle read to about a degree, :mod:`auger_uq.priors`)."""
@@ -193,3 +197,8 @@ def resolve_soil(values: Mapping[str, float], *, base: str = "",
     except InputError as err:
         raise _reraise(err) from None
     return UserSoil(soil=soil, repose_deg=repose, base=base)
+
+
+def soil_title(label: str) -> str:
+    """How figures and reports name a soil label: ``Soil-I``, ``Soil-II``, ``user soil``."""
+    return "user soil" if label == USER_SOIL else f"Soil-{label}"

@@ -23,7 +23,7 @@ from . import __version__, plots, report
 from .batch import solve_batch
 from .config import StudyConfig
 from .ensemble import DomainPredicate, ZetaModel
-from .params import G_EARTH, Drive, Geometry, soil_preset
+from .params import G_EARTH, Drive, Geometry, Soil, soil_preset
 from .runner import (
     inputs_of,
     provenance_attrs,
@@ -35,6 +35,7 @@ from .runner import (
     write_text_atomic,
     zeta_model,
 )
+from .scene import USER_SOIL
 from .solver import solve
 from .status import Status, flag_attrs
 from .sweeps import depth_profiles, sweep_zeta_gamma
@@ -49,6 +50,8 @@ def _settings(config: StudyConfig) -> dict[str, Any]:
 
 
 SALTELLI_SAMPLE_VARIABLES: tuple[str, ...] = ("sobol_design", "sobol_zeta", "sobol_status")
+DOMAIN_RULE = ("auger_uq.ensemble.DomainPredicate: eta in (0, r_o - r_i) and L = (mu_0/mu_s)"
+               "(1 + 2 eta/(b cos beta)) < cos(beta) - mu_0 sin(beta), on each row's drill")
 
 
 def _finish(config: StudyConfig, out_dir: Path, summary: dict[str, Any], figs: list[Path],
@@ -80,9 +83,31 @@ def scene_attrs(config: StudyConfig, soil: str) -> dict[str, str]:
     else:
         name = f"Soil-{soil} (Table 1)"
     drill = "the paper's drill" if geo == Geometry() else "user drill ([drill] table)"
-    return {"soil": f"{name}: {values} (SI)",
+    uncertain = {part: [p for p in config.inputs if (p in ("r_i", "r_o", "pitch")) == is_drill]
+                 for part, is_drill in (("soil", False), ("drill", True))}
+    note = {part: (f"; uncertain: {', '.join(names)} (the values given are nominal)"
+                   if names and config.kind in ("uq", "breakdown", "calibration") else "")
+            for part, names in uncertain.items()}
+    return {"soil": f"{name}: {values} (SI){note['soil']}",
             "drill": f"{drill}"
-                     f": r_i = {geo.r_i:g} m, r_o = {geo.r_o:g} m, pitch = {geo.pitch:g} m"}
+                     f": r_i = {geo.r_i:g} m, r_o = {geo.r_o:g} m, pitch = {geo.pitch:g} m"
+                     f"{note['drill']}"}
+
+
+
+def scene_soils(config: StudyConfig, names: tuple[str, ...]) -> dict[str, Soil]:
+    """The soils a study solves, by label: its [soil] table alone (label ``"user"``), else the
+    presets ``names``."""
+    if config.user_soil is not None:
+        return {USER_SOIL: config.user_soil}
+    return {name: soil_preset(name) for name in names}
+
+
+def domain_of(config: StudyConfig, soil: str) -> DomainPredicate:
+    """The domain rule of a study's inputs on its scene (``soil``: a preset or ``"user"``)."""
+    base = (config.soil_base or "II") if config.user_soil is not None else soil
+    return DomainPredicate(tuple(config.inputs), base, geometry=config.geometry,
+                           soil_values=soil_values(config))
 
 
 def _at_gamma_columns(model: ZetaModel, columns: tuple[int, ...]) -> ZetaModel:
@@ -100,8 +125,7 @@ def _uq_one_soil(config: StudyConfig, soil: str, mapper: Callable, seed: int) ->
                         n_samples=pce.n_samples or None, max_loo_error=pce.max_loo_error),
         noise=NoiseModel(sigma=config.noise.sigma, form=config.noise.form)
         if config.noise.sigma > 0 else None,
-        domain=DomainPredicate(tuple(config.inputs), model.soil, geometry=config.geometry,
-                               soil_values=soil_values(config)), map=mapper,
+        domain=domain_of(config, soil), map=mapper,
         chunk_size=config.chunk_size,
         provenance=Provenance(title=config.title, study_text=config.text,
                               solver_settings={**_settings(config),
@@ -109,8 +133,7 @@ def _uq_one_soil(config: StudyConfig, soil: str, mapper: Callable, seed: int) ->
                               history=f"auger_uq {__version__}: study {config.name}"),
         restrict=functools.partial(_at_gamma_columns, model),
     )
-    ds.attrs["domain_rule"] = ("auger_uq.ensemble.DomainPredicate: L = (mu_0/mu_s)(1 + 2 eta/"
-                               "(b cos beta)) < cos(beta) - mu_0 sin(beta)")
+    ds.attrs["domain_rule"] = DOMAIN_RULE
     ds.attrs.update(scene_attrs(config, soil))
     if not config.sobol.keep_samples:
         ds = ds.drop_vars(list(SALTELLI_SAMPLE_VARIABLES))
@@ -123,6 +146,15 @@ def _uq_one_soil(config: StudyConfig, soil: str, mapper: Callable, seed: int) ->
     ds["zeta_steady_nominal"] = ("gamma", zeta_s, {"units": "1", "long_name":
                                  "steady line zeta_s at the nominal inputs (eq. prediction14)"})
     return ds
+
+
+SOIL_COORD_LONG_NAME = "soil: a Table 1 preset, or user (the study's [soil] table)"
+
+
+def _scenes_attrs(config: StudyConfig, soils: tuple[str, ...]) -> dict[str, str]:
+    """:func:`scene_attrs` of several soils: one ``soil`` attribute, lines joined by "; "."""
+    parts = [scene_attrs(config, s) for s in soils]
+    return {"soil": "; ".join(p["soil"] for p in parts), "drill": parts[0]["drill"]}
 
 
 def run_uq_kind(config: StudyConfig, out_dir: Path, mapper: Callable) -> dict[str, Any]:
@@ -154,10 +186,12 @@ def run_uq_kind(config: StudyConfig, out_dir: Path, mapper: Callable) -> dict[st
 
 def run_sweep_kind(config: StudyConfig, out_dir: Path, mapper: Callable) -> dict[str, Any]:
     """zeta(gamma) for soils x rotation rates, both friction laws, steady line, noise band."""
-    ds = sweep_zeta_gamma(np.asarray(config.gamma), soils=config.soils, rpms=config.rpms,
+    soils = scene_soils(config, config.soils)
+    ds = sweep_zeta_gamma(np.asarray(config.gamma), soils=soils, rpms=config.rpms,
                           gravity=config.model.gravity, depth=config.model.depth,
-                          noise_sigma=config.noise.sigma)
+                          noise_sigma=config.noise.sigma, geometry=config.geometry)
     ds.attrs.update(provenance_attrs(config, _settings(config)))
+    ds.attrs.update(_scenes_attrs(config, tuple(soils)))
     save_netcdf(ds, out_dir / f"{config.name}.nc")
     figs = plots.plot_zeta_gamma(ds, out_dir / config.name)
     figs += plots.plot_unify(ds, out_dir / config.name)
@@ -169,15 +203,19 @@ def run_sweep_kind(config: StudyConfig, out_dir: Path, mapper: Callable) -> dict
 def run_transients_kind(config: StudyConfig, out_dir: Path, mapper: Callable) -> dict[str, Any]:
     """Depth profiles at several speeds (figs. IOvel, liu-2, liu-3) and zeta against Gamma."""
     m = config.model
-    ds = depth_profiles(m.soil, rpm=m.rpm, speeds_mm_per_min=config.speeds_mm_per_min,
-                        friction=m.friction, gravity=m.gravity, depth=m.depth)
-    sweep = sweep_zeta_gamma(np.asarray(config.gamma), soils=config.soils, rpms=(m.rpm,),
-                             gravity=m.gravity, depth=m.depth, noise_sigma=config.noise.sigma)
+    label, soil = next(iter(scene_soils(config, (m.soil,)).items()))
+    ds = depth_profiles(soil, rpm=m.rpm, speeds_mm_per_min=config.speeds_mm_per_min,
+                        friction=m.friction, gravity=m.gravity, depth=m.depth,
+                        geometry=config.geometry)
+    sweep = sweep_zeta_gamma(np.asarray(config.gamma), soils=scene_soils(config, config.soils),
+                             rpms=(m.rpm,), gravity=m.gravity, depth=m.depth,
+                             noise_sigma=config.noise.sigma, geometry=config.geometry)
     unify = sweep[["zeta", "zeta_steady", "status"]].rename(
         {"gamma": "gamma_unify", "zeta": "unify_zeta", "zeta_steady": "unify_zeta_steady",
          "status": "unify_status", "soil": "unify_soil"})
     ds = xr.merge([ds, unify.isel(rpm=0, drop=True)], combine_attrs="override")
     ds.attrs.update(provenance_attrs(config, _settings(config)))
+    ds.attrs.update(scene_attrs(config, label))
     save_netcdf(ds, out_dir / f"{config.name}.nc")
     figs = plots.plot_profiles(ds, out_dir / config.name)
     figs += plots.plot_unify(sweep, out_dir / config.name)
@@ -223,12 +261,35 @@ def gamma_break(gamma: np.ndarray, gap: np.ndarray, tol: float) -> tuple[np.ndar
     return out, first < 0
 
 
-def depth_to_line(soil: str, gamma: float, tol: float, *, gravity: float, friction: str,
-                  rpm: float = 120.0, depth: float = 1.0) -> float:
-    """Depth [m] beyond which |zeta(h) - zeta_s| stays within ``tol`` (NaN: not by ``depth``)."""
-    preset = soil_preset(soil)
-    sol = solve(preset, Drive.from_gamma(gamma, rpm=rpm), friction=friction, gravity=gravity,
-                depth=depth, profiles=True)
+def depth_to_line(soil: str | Soil, gamma: float, tol: float, *, gravity: float,
+                  friction: str, rpm: float = 120.0, depth: float = 1.0,
+                  geometry: Geometry | None = None) -> float:
+    """Depth [m] beyond which |zeta(h) - zeta_s| stays within ``tol`` (NaN: not by ``depth``).
+
+    Parameters
+    ----------
+    soil : {"I", "II"} or Soil
+        A preset or the soil's values.
+    gamma : float
+        Speed ratio [-] (eq. L3, with the drill's pitch).
+    tol : float
+        Tolerance on |zeta - zeta_s| [-].
+    gravity : float
+        g [m/s^2].
+    friction : {"mu_i", "constant"}
+        Friction law.
+    rpm : float
+        Rotation rate [rev/min].
+    depth : float
+        Target depth H [m].
+    geometry : Geometry, optional
+        The drill (default: the paper's).
+    """
+    preset = soil_preset(soil) if isinstance(soil, str) else soil
+    geometry = geometry or Geometry()
+    sol = solve(preset, Drive.from_gamma(gamma, rpm=rpm, pitch=geometry.pitch),
+                friction=friction, gravity=gravity, depth=depth, profiles=True,
+                geometry=geometry)
     if sol.status != Status.OK:
         return math.nan
     gap = np.abs(sol.profiles["zeta"] - sol.zeta_steady)
@@ -294,9 +355,11 @@ def run_breakdown_kind(config: StudyConfig, out_dir: Path, mapper: Callable) -> 
     depth_needed = np.full((len(soils), len(gravities), len(tols), 4), np.nan)
     depth_gammas = np.array([2.0, 4.0, 8.0, 16.0])
     seeds = np.random.SeedSequence(config.seed).spawn(len(soils) * len(gravities))
+    scene = scene_soils(config, soils)
+    soils = tuple(scene)
     for a, soil in enumerate(soils):
         inputs = inputs_of(config, soil)
-        domain = DomainPredicate(tuple(names), soil)
+        domain = domain_of(config, soil)
         prior = TruncatedPrior(tuple(inputs), domain, domain.reads)
         for b, grav in enumerate(gravities):
             seq = seeds[a * len(gravities) + b]
@@ -318,8 +381,9 @@ def run_breakdown_kind(config: StudyConfig, out_dir: Path, mapper: Callable) -> 
                 nominal_break[a, b, c] = gamma_break(gamma, nom_gap[None, :], tol)[0][0]
                 for d, gd in enumerate(depth_gammas):
                     depth_needed[a, b, c, d] = depth_to_line(
-                        soil, float(gd), tol, gravity=grav, friction=config.model.friction,
-                        rpm=config.model.rpm, depth=config.model.depth)
+                        scene[soil], float(gd), tol, gravity=grav,
+                        friction=config.model.friction, rpm=config.model.rpm,
+                        depth=config.model.depth, geometry=config.geometry)
             res = run_uq(BreakModel(model, tuple(tols)), inputs, np.asarray(tols),
                          seed=int(rng_uq.integers(2**62)), indices=config.sobol.settings(),
                          pce=PCESettings(degrees=(1, 2, 3)), noise=None, domain=domain,
@@ -354,7 +418,7 @@ def run_breakdown_kind(config: StudyConfig, out_dir: Path, mapper: Callable) -> 
                               {"units": "1", "long_name": "model solves (sample x gamma)"}),
         },
         coords={
-            "soil": ("soil", list(soils), {"long_name": "soil preset"}),
+            "soil": ("soil", list(soils), {"long_name": SOIL_COORD_LONG_NAME}),
             "gravity": ("gravity", np.asarray(gravities), {"units": "m s-2",
                         "long_name": "gravitational acceleration"}),
             "tol": ("tol", np.asarray(tols), {"units": "1", "long_name":
@@ -367,6 +431,8 @@ def run_breakdown_kind(config: StudyConfig, out_dir: Path, mapper: Callable) -> 
         },
     )
     ds.attrs.update(provenance_attrs(config, _settings(config)))
+    ds.attrs.update(_scenes_attrs(config, soils))
+    ds.attrs["domain_rule"] = DOMAIN_RULE
     ds.attrs["target"] = ("the prior truncated to the model's domain; indices of "
                           "log(gamma_break) by auger_uq.uq.run_uq (Shapley, full first-order, "
                           "independent total; 95 % Student-t over replicates)")

@@ -8,32 +8,51 @@ of fig. unify.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 import numpy as np
 import xarray as xr
 
 from .batch import solve_batch
-from .params import G_EARTH, Drive, soil_preset
+from .params import G_EARTH, Drive, Geometry, Soil, soil_preset
 from .solver import solve
 from .status import flag_attrs
+
+SOIL_COLUMNS: tuple[str, ...] = ("rho", "mu_s", "mu_0", "mu_2", "eta", "I_0", "n_band")
+"""The :class:`Soil` fields the batch solver reads (psi enters only the priors)."""
+
+
+def soil_columns(soil: Soil) -> dict[str, float]:
+    """A soil's values as :func:`auger_uq.batch.solve_batch` keyword arguments [SI]."""
+    return {name: float(getattr(soil, name)) for name in SOIL_COLUMNS}
+
+
+def _soil_map(soils: tuple[str, ...] | Mapping[str, Soil]) -> dict[str, Soil]:
+    """label -> Soil: presets by name, or the mapping itself."""
+    if isinstance(soils, Mapping):
+        return dict(soils)
+    return {name: soil_preset(name) for name in soils}
 
 
 def sweep_zeta_gamma(
     gamma: np.ndarray,
     *,
-    soils: tuple[str, ...] = ("I", "II"),
+    soils: tuple[str, ...] | Mapping[str, Soil] = ("I", "II"),
     rpms: tuple[float, ...] = (80.0, 120.0, 160.0),
     gravity: float = G_EARTH,
     depth: float = 1.0,
     noise_sigma: float = 0.10,
+    geometry: Geometry | None = None,
 ) -> xr.Dataset:
     """zeta(gamma) for every soil and rotation rate, both friction laws, with the steady line.
 
     Parameters
     ----------
     gamma : ndarray
-        Speed ratios [-].
-    soils : tuple of str
-        Soil presets.
+        Speed ratios [-] (eq. L3, with the drill's pitch).
+    soils : tuple of str or mapping
+        Soil presets, or label -> :class:`Soil` (e.g. ``{"user": soil}``); the labels
+        are the ``soil`` coordinate.
     rpms : tuple of float
         Rotation rates [rev/min].
     gravity : float
@@ -42,6 +61,8 @@ def sweep_zeta_gamma(
         Target depth H [m].
     noise_sigma : float
         Relative measurement uncertainty of zeta for the band [-] (fig. expsample: ~10 %).
+    geometry : Geometry, optional
+        The drill of every solve (default: the paper's).
 
     Returns
     -------
@@ -49,6 +70,9 @@ def sweep_zeta_gamma(
         Dimensions (friction, soil, rpm, gamma).
     """
     gamma = np.asarray(gamma, dtype=float)
+    scene = _soil_map(soils)
+    soils = tuple(scene)
+    geometry = geometry or Geometry()
     frictions = ("mu_i", "constant")
     shape = (len(frictions), len(soils), len(rpms), gamma.size)
     zeta = np.empty(shape)
@@ -58,7 +82,8 @@ def sweep_zeta_gamma(
         for b, soil in enumerate(soils):
             g = np.tile(gamma, len(rpms))
             r = np.repeat(np.asarray(rpms, dtype=float), gamma.size)
-            res = solve_batch(g, soil=soil, rpm=r, friction=fr, gravity=gravity, depth=depth)
+            res = solve_batch(g, rpm=r, friction=fr, gravity=gravity, depth=depth,
+                              geometry=geometry, **soil_columns(scene[soil]))
             zeta[a, b] = res.zeta.reshape(len(rpms), gamma.size)
             status[a, b] = res.status.reshape(len(rpms), gamma.size)
             steady[b] = res.zeta_steady[: gamma.size]
@@ -83,7 +108,8 @@ def sweep_zeta_gamma(
         },
         coords={
             "friction": ("friction", list(frictions), {"long_name": "friction law"}),
-            "soil": ("soil", list(soils), {"long_name": "soil preset (Table 1)"}),
+            "soil": ("soil", list(soils), {"long_name": "soil: a Table 1 preset, or user "
+                                           "(a [soil] table)"}),
             "rpm": ("rpm", np.asarray(rpms, dtype=float),
                     {"units": "rev/min", "long_name": "rotation rate"}),
             "gamma": ("gamma", gamma, {"units": "1", "long_name": "speed ratio omega b/(2 pi v)"}),
@@ -106,7 +132,7 @@ PROFILE_VARIABLES: dict[str, tuple[str, str]] = {
 
 
 def depth_profiles(
-    soil: str = "II",
+    soil: str | Soil = "II",
     *,
     rpm: float = 120.0,
     speeds_mm_per_min: tuple[float, ...] = (72.0, 144.0, 288.0),
@@ -114,13 +140,14 @@ def depth_profiles(
     gravity: float = G_EARTH,
     depth: float = 1.0,
     n_depth: int = 400,
+    geometry: Geometry | None = None,
 ) -> xr.Dataset:
     """Profiles along depth at several penetration speeds (figs. IOvel, liu-2, liu-3).
 
     Parameters
     ----------
-    soil : {"I", "II"}
-        Soil preset.
+    soil : {"I", "II"} or Soil
+        Soil preset, or the soil's values (attribute ``soil`` then ``"user"``).
     rpm : float
         Rotation rate [rev/min].
     speeds_mm_per_min : tuple of float
@@ -131,13 +158,16 @@ def depth_profiles(
         g [m/s^2] and H [m].
     n_depth : int
         Points of the common depth grid (log-spaced from 10 um to H).
+    geometry : Geometry, optional
+        The drill (default: the paper's); gamma is omega b / (2 pi v) with its pitch b.
 
     Returns
     -------
     xarray.Dataset
         Dimensions (speed, depth).
     """
-    preset = soil_preset(soil)
+    preset = soil_preset(soil) if isinstance(soil, str) else soil
+    geometry = geometry or Geometry()
     omega = rpm * 2 * np.pi / 60
     grid = np.geomspace(1e-5, depth, n_depth)
     data = {k: np.empty((len(speeds_mm_per_min), grid.size)) for k in PROFILE_VARIABLES}
@@ -145,10 +175,10 @@ def depth_profiles(
     for j, v_mm in enumerate(speeds_mm_per_min):
         drive = Drive(penetration_speed=v_mm / 60e3, rotation_rate=omega)
         sol = solve(preset, drive, friction=friction, gravity=gravity, depth=depth,
-                    profiles=True)
+                    profiles=True, geometry=geometry)
         for k in PROFILE_VARIABLES:
             data[k][j] = np.interp(grid, sol.depth, sol.profiles[k])
-        gammas.append(drive.gamma())
+        gammas.append(drive.gamma(geometry.pitch))
         zetas.append(sol.zeta)
         statuses.append(int(sol.status))
     vars_ = {k: (("speed", "depth"), data[k], {"units": u, "long_name": ln})
@@ -163,5 +193,6 @@ def depth_profiles(
                       {"units": "mm/min", "long_name": "penetration speed v"}),
             "depth": ("depth", grid, {"units": "m", "long_name": "penetration depth h = v t"}),
         },
-        attrs={"soil": soil, "rpm": rpm, "friction": friction, "gravity": gravity},
+        attrs={"soil": soil if isinstance(soil, str) else "user", "rpm": rpm,
+               "friction": friction, "gravity": gravity},
     )

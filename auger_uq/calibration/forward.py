@@ -39,6 +39,11 @@ class BatchForward:
         Friction law.
     options : BatchOptions
         Numerical settings of the batch solver.
+    geometry : Geometry
+        The drill for r_i, r_o, pitch not in the design (default: the paper's).
+    soil_values : tuple of (str, float)
+        A user soil's (field, value) pairs replacing the preset's for the parameters not
+        in the design (``()``: the preset).
     """
 
     parameters: tuple[str, ...]
@@ -49,6 +54,8 @@ class BatchForward:
     soil: str = "II"
     friction: str = "mu_i"
     options: BatchOptions = field(default_factory=BatchOptions)
+    geometry: Geometry = field(default_factory=Geometry)
+    soil_values: tuple[tuple[str, float], ...] = ()
 
     def __post_init__(self) -> None:
         check_model_options(self.parameters, self.friction)
@@ -81,9 +88,12 @@ class BatchForward:
         if n == 0:
             return np.empty((0, m)), np.empty((0, m), dtype=np.int64)
         cols = {p: np.repeat(x[:, j], m) for j, p in enumerate(self.parameters)}
+        for name, value in self.soil_values:
+            cols.setdefault(name, value)
         res = solve_batch(np.tile(self.gamma, n), soil=self.soil, rpm=np.tile(self.rpm, n),
                           gravity=np.tile(self.gravity, n), depth=np.tile(self.depth, n),
-                          friction=self.friction, options=self.options, **cols)
+                          friction=self.friction, options=self.options,
+                          geometry=self.geometry, **cols)
         return res.zeta.reshape(n, m), res.status.reshape(n, m)
 
 

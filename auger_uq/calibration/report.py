@@ -16,11 +16,17 @@ def _g(x: float, name: str = "") -> str:
 def calibration_report(config: StudyConfig, s: dict[str, Any], settings: SamplerSettings
                        ) -> str:
     """Markdown report: convergence, identification, predictions, domain counts."""
+    from ..studies import scene_attrs
+
+    scene = scene_attrs(config, config.model.soil)
+    soil = "the [soil] table" if config.user_soil is not None else \
+        f"the Soil-{config.model.soil} preset"
     lines = [f"# {config.title}", "",
              f"Study `{config.name}` (kind `calibration`, seed {config.seed}): posterior of "
              f"{', '.join(s['parameters'])} given {s['n_points']} measured zeta(gamma) "
-             f"points from `{s['data_file']}` (Soil-{config.model.soil} preset for everything "
-             f"else, {config.model.friction} friction).", ""]
+             f"points from `{s['data_file']}` ({soil} for everything "
+             f"else, {config.model.friction} friction).", "",
+             f"Soil: {scene['soil']}.", f"Drill: {scene['drill']}.", ""]
     noise = s["noise"]
     if noise["estimate"]:
         lines.append(f"Noise: {noise['form']}, sigma inferred (log-uniform prior on "

@@ -23,7 +23,7 @@ from numpy.typing import NDArray
 
 from ..config import StudyConfig, StudyError
 from .data import Measurements, read_measurements
-from .forward import BatchForward, InsideDomain
+from .forward import BatchForward
 from .posterior import SIGMA_NAME, LogPosterior, NoiseSpec, sample_truncated_prior
 from .sampler import SamplerResult, SamplerSettings, sample_posterior, thin
 
@@ -93,13 +93,16 @@ def check_calibration(config: StudyConfig) -> Measurements:
 
 def make_posterior(config: StudyConfig, data: Measurements) -> LogPosterior:
     """The log-posterior of a study for ``data`` (batch solver at the data's conditions)."""
-    from ..runner import inputs_of
+    from ..runner import inputs_of, soil_values
+    from ..studies import domain_of
 
     names = tuple(config.inputs)
     m = config.model
-    return LogPosterior(inputs_of(config), data,
-                        BatchForward.at(data, names, soil=m.soil, friction=m.friction),
-                        noise_spec(config), InsideDomain(names, m.soil))
+    base = (config.soil_base or "II") if config.user_soil is not None else m.soil
+    forward = BatchForward.at(data, names, soil=base, friction=m.friction,
+                              geometry=config.geometry, soil_values=soil_values(config))
+    return LogPosterior(inputs_of(config), data, forward, noise_spec(config),
+                        domain_of(config, m.soil))
 
 
 def predictive_gammas(config: StudyConfig, data: Measurements) -> tuple[NDArray, NDArray]:
@@ -333,8 +336,11 @@ def run_calibration_kind(config: StudyConfig, out_dir: Path, mapper: Callable
                                 np.random.default_rng(seeds[2]))
     prior = sample_truncated_prior(post.priors, N_PRIOR_DRAWS, np.random.default_rng(seeds[3]),
                                    post.inside)
+    from ..runner import soil_label
+    from ..studies import scene_attrs
+
     m = config.model
-    settings_attr = {"soil": m.soil, "friction": m.friction, "gravity": m.gravity,
+    settings_attr = {"soil": soil_label(config), "friction": m.friction, "gravity": m.gravity,
                      "rpm": m.rpm, "depth": m.depth,
                      "solver": "auger_uq.batch (Radau IIA, per-sample error control)",
                      "sampler": "emcee EnsembleSampler, DEMove 0.8 + DESnookerMove 0.2",
@@ -348,8 +354,9 @@ def run_calibration_kind(config: StudyConfig, out_dir: Path, mapper: Callable
                     f"bulk ESS >= {settings.ess_bulk_min:g}",
         "diagnostics": json.dumps({"r_hat": res.r_hat, "ess_bulk": res.ess_bulk,
                                    "ess_tail": res.ess_tail}),
-        "prior_domain": "prior truncated to the model's domain "
-                        "(L < cos(beta) - mu_0 sin(beta)); log-prior -inf outside",
+        **scene_attrs(config, m.soil),
+        "prior_domain": "prior truncated to the model's domain (eta in (0, r_o - r_i), "
+                        "L < cos(beta) - mu_0 sin(beta)); log-prior -inf outside",
         "posterior_draws_outside_domain": n_outside,
         "data_text": Path(data_path(config)).read_text(),
     })
