@@ -339,7 +339,8 @@ def run_breakdown_kind(config: StudyConfig, out_dir: Path, mapper: Callable) -> 
     (:func:`auger_uq.uq.run_uq` on :class:`BreakModel`).
     """
     gamma = np.asarray(config.gamma, dtype=float)
-    soils, gravities, tols = config.soils, config.gravities, config.tolerances
+    scene = scene_soils(config, config.soils)
+    soils, gravities, tols = tuple(scene), config.gravities, config.tolerances
     names = list(config.inputs)
     shape = (len(soils), len(gravities), len(tols))
     q_levels = np.array([0.05, 0.5, 0.95])
@@ -355,8 +356,6 @@ def run_breakdown_kind(config: StudyConfig, out_dir: Path, mapper: Callable) -> 
     depth_needed = np.full((len(soils), len(gravities), len(tols), 4), np.nan)
     depth_gammas = np.array([2.0, 4.0, 8.0, 16.0])
     seeds = np.random.SeedSequence(config.seed).spawn(len(soils) * len(gravities))
-    scene = scene_soils(config, soils)
-    soils = tuple(scene)
     for a, soil in enumerate(soils):
         inputs = inputs_of(config, soil)
         domain = domain_of(config, soil)
