@@ -27,8 +27,9 @@ from .params import (
     Drive,
     Geometry,
     InputError,
-    soil_preset,
+    Soil,
 )
+from .scene import DRILL_RANGES, SOIL_RANGES, resolve_drill, resolve_soil
 from .solver import Solution, SolverOptions, solve
 
 PROG = "auger-uq"
@@ -58,6 +59,9 @@ _SOIL_OPTIONS: dict[str, str] = {
     "mu_2": "--mu-2",
     "eta": "--eta",
     "I_0": "--I-0",
+    "n_band": "--n-band",
+    "repose_deg": "--repose-deg",
+    "psi": "--psi",
     "gamma": "--gamma",
     "rpm": "--rpm",
     "gravity": "--gravity",
@@ -241,7 +245,8 @@ def _add_solve_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParse
         "the steady-state prediction zeta_s (eq. prediction14) and the status.",
     )
     one = p.add_argument_group("single solve")
-    one.add_argument("--soil", choices=SOIL_NAMES, help="Table 1 soil preset (required)")
+    one.add_argument("--soil", choices=SOIL_NAMES,
+                     help="Table 1 soil preset; without it every soil value below is required")
     one.add_argument("--gamma", type=_number("> 1"),
                      help="speed ratio omega b / (2 pi v) (eq. L3), > 1 (required)")
     one.add_argument("--rpm", type=_number("> 0"), default=120.0,
@@ -252,10 +257,16 @@ def _add_solve_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParse
                    help=f"gravity [m/s^2] (default {G_EARTH}; Moon 1.62, Mars 3.71)")
     p.add_argument("--depth", type=_number("> 0"), default=1.0,
                    help="target depth H [m] (default 1.0)")
-    soil = p.add_argument_group("soil overrides (default: the preset's Table 1 value)")
+    soil = p.add_argument_group(
+        "soil (with --soil: overrides of the preset's Table 1 values; without --soil: all "
+        "required, mu_s or --repose-deg; the rule of a study's [soil] table)")
     soil.add_argument("--rho", type=_number("> 0"), help="bulk density [kg/m^3], > 0")
     soil.add_argument("--mu-s", dest="mu_s", type=_number("> 0"),
-                      help="static friction coefficient of mu(I), > 0")
+                      help="static friction coefficient of mu(I), > 0; with --repose-deg "
+                      "within tan(repose +- 1 deg)")
+    soil.add_argument("--repose-deg", dest="repose_deg", type=_number("in (1, 89) deg"),
+                      help="angle of repose phi [deg], in (1, 89); mu_s = tan(phi) unless "
+                      "--mu-s is given")
     soil.add_argument("--mu-0", dest="mu_0", type=_number("> 0"),
                       help="grain-wall friction coefficient, > 0")
     soil.add_argument("--mu-2", dest="mu_2", type=_number(">= mu_s"),
@@ -263,8 +274,13 @@ def _add_solve_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParse
     soil.add_argument("--eta", type=_number("in (0, r_o - r_i) m, (0, 0.002) on the paper's drill"),
                       help="flowing-layer thickness [m], in (0, groove depth r_o - r_i; "
                       "0.002 on the paper's drill)")
-    soil.add_argument("--I-0", dest="I_0", type=_number("> 0"),
+    soil.add_argument("--I-0", "--i-0", dest="I_0", type=_number("> 0"),
                       help="inertial-number scale of mu(I), > 0")
+    soil.add_argument("--n-band", dest="n_band", type=_number("> 0"),
+                      help="shear-band thickness N in grain diameters, > 0 (Table 1: 10)")
+    soil.add_argument("--psi", type=_number("in (0, 1)"),
+                      help="packing fraction, in (0, 1) (enters only the paper's I_0 formula, "
+                      "not the solve; required without --soil, as in a [soil] table)")
     drill = p.add_argument_group("drill (default: the paper's, section 2)")
     drill.add_argument("--r-i", dest="r_i", type=_number("> 0"), default=Geometry.r_i,
                        help=f"coring-tube radius [m], > 0 (default {Geometry.r_i})")
@@ -313,16 +329,28 @@ def solution_record(sol: Solution) -> dict[str, float | str | None]:
     }
 
 
+def scene_of(args: argparse.Namespace) -> tuple[Geometry, Soil]:
+    """The drill and the soil of ``auger-uq solve``'s options, by the rule of a study's
+    [drill] and [soil] tables (:func:`auger_uq.scene.resolve_drill`,
+    :func:`~auger_uq.scene.resolve_soil`).
+
+    Raises
+    ------
+    InputError
+        :class:`~auger_uq.scene.SceneError` naming the first bad or missing value.
+    """
+    geometry = resolve_drill({k: getattr(args, k) for k in DRILL_RANGES})
+    values = {k: getattr(args, k) for k in SOIL_RANGES if getattr(args, k) is not None}
+    user = resolve_soil(values, base=args.soil or "", geometry=geometry, preset_key="--soil")
+    return geometry, user.soil
+
+
 def cmd_solve(args: argparse.Namespace) -> int:
     """Handler of ``auger-uq solve``."""
     if args.batch is not None or args.out is not None:
         return _solve_batch(args)
-    _require(args, "soil", "gamma")
-    soil = soil_preset(args.soil).with_(
-        rho=args.rho, mu_s=args.mu_s, mu_0=args.mu_0, mu_2=args.mu_2, eta=args.eta, I_0=args.I_0
-    )
-    geometry = Geometry(r_i=args.r_i, r_o=args.r_o, pitch=args.pitch)
-    geometry.validate()
+    _require(args, "gamma")
+    geometry, soil = scene_of(args)
     drive = Drive.from_gamma(args.gamma, rpm=args.rpm, pitch=geometry.pitch)
     if not args.max_seconds > 0.0:
         raise InputError(f"--max-seconds: must be > 0 s, got {args.max_seconds:g}")
