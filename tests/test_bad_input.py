@@ -164,7 +164,7 @@ OUT_OF_RANGE: dict[tuple[str, str], st.SearchStrategy] = {
     ("gamma", "values"): st.one_of(st.just([]), st.lists(st.floats(max_value=1.0,
                                    allow_infinity=False), min_size=1, max_size=3)),
     ("inputs", "names"): st.one_of(st.just([]), st.just(["mu_s", "mu_s"]),
-                                   st.lists(st.sampled_from(["mu_2", "rho", "zeta"]),
+                                   st.lists(st.sampled_from(["psi", "repose_deg", "zeta", "gamma"]),
                                             min_size=1, max_size=2)),
     ("noise", "sigma"): st.one_of(st.floats(max_value=0.0, exclude_max=True,
                                             allow_infinity=False),
