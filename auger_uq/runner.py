@@ -640,6 +640,9 @@ def check_study(config: StudyConfig) -> None:
                 raise StudyError(
                     f"{where}: [priors.{item.name}] support [{lo:g}, {hi:g}] of "
                     f"{item.distribution!r}: must lie in {ranges[item.name].text}")
+        from .studies import check_domain_mass
+
+        check_domain_mass(config, soil, inputs)
 
 
 def _json_default(obj: Any) -> Any:

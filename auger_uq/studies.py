@@ -110,6 +110,40 @@ def domain_of(config: StudyConfig, soil: str) -> DomainPredicate:
                            soil_values=soil_values(config))
 
 
+DOMAIN_PROBE_DRAWS = 4096
+"""Box draws :func:`check_domain_mass` tries (none inside: the domain's share of the box is
+below 1e-3 with probability 0.98)."""
+
+
+def check_domain_mass(config: StudyConfig, soil: str, inputs) -> None:
+    """Refuse, before any work, a prior box of which no draw lies in the model's domain.
+
+    A deterministic probe (its own seed, not the study's streams) of
+    :data:`DOMAIN_PROBE_DRAWS` box draws through :func:`domain_of`; the truncated-prior
+    sampler could not draw from such a box.
+
+    Raises
+    ------
+    StudyError
+        One line naming [priors] and what excluded the draws.
+    """
+    from .config import StudyError
+    from .status import STATUS_MEANINGS
+
+    box = TruncatedPrior(tuple(inputs))
+    x = box.box(np.random.default_rng(0).random((DOMAIN_PROBE_DRAWS, box.dim)))
+    codes = domain_of(config, soil).code(x)
+    if np.any(codes == 0):
+        return
+    gloss = {1: " (L >= 1)", 2: " (zeta > 1)", 4: " (eta >= r_o - r_i)"}
+    why = ", ".join(f"{n} {STATUS_MEANINGS[int(c)]}{gloss.get(int(c), '')}" for c, n in
+                    zip(*np.unique(codes, return_counts=True), strict=True))
+    raise StudyError(f"{config.path}: [priors]: no draw of the prior box of "
+                     f"{', '.join(i.name for i in inputs)} lies in the model's domain (0 of "
+                     f"{DOMAIN_PROBE_DRAWS}: {why}) (valid: priors that reach the domain, "
+                     "docs/model.md)")
+
+
 def _at_gamma_columns(model: ZetaModel, columns: tuple[int, ...]) -> ZetaModel:
     """The same model solved only at ``model.gamma[columns]``."""
     return dataclasses.replace(model, gamma=tuple(model.gamma[c] for c in columns))

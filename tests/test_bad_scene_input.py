@@ -140,6 +140,19 @@ PRIOR_CASES = [
 ]
 
 
+@pytest.mark.parametrize(("names", "priors", "needle"), [
+    # every layer thicker than its groove, or on a rising line: nothing to sample
+    (["eta", "r_o"], {"eta": U(0.0015, 0.00155, nominal=0.00152),
+                      "r_o": U(0.0165, 0.0171, nominal=0.017)},
+     "[priors]: no draw of the prior box of eta, r_o lies in the model's domain (0 of 4096: "
+     "492 rising_line (zeta > 1), 3604 invalid_input (eta >= r_o - r_i))"),
+    (["mu_0"], {"mu_0": U(0.7, 0.75, nominal=0.72)},
+     "(0 of 4096: 4096 no_steady_root (L >= 1))"),
+])
+def test_a_prior_box_outside_the_domain_is_refused(names, priors, needle) -> None:
+    assert_bad(uq(names, priors), needle)
+
+
 @pytest.mark.parametrize(("names", "priors", "needle"), PRIOR_CASES)
 def test_bad_prior_of_an_uncertain_model_parameter(names, priors, needle) -> None:
     assert_bad(uq(names, priors), needle)
