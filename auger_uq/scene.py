@@ -29,13 +29,14 @@ SOIL_RANGES: dict[str, tuple[Callable[[float], bool], str]] = {
     "mu_s": (lambda v: v > 0, "> 0"),
     "mu_0": (lambda v: v > 0, "> 0"),
     "mu_2": (lambda v: v > 0, "> 0 (and >= mu_s)"),
-    "eta": (lambda v: v > 0, "> 0 m (and < r_o - r_i of the drill)"),
+    "eta": (lambda v: True, "in (0, r_o - r_i) m"),  # checked on the drill: Soil.validate
     "I_0": (lambda v: v > 0, "> 0"),
     "n_band": (lambda v: v > 0, "> 0 (grain diameters)"),
     "repose_deg": (lambda v: 1.0 < v < 89.0, "in (1, 89) deg"),
     "psi": (lambda v: 0 < v < 1, "in (0, 1)"),
 }
-"""Soil key -> (range check of one finite value, valid range as messages state it)."""
+"""Soil key -> (range check of one finite value, valid range as messages state it). eta's
+range depends on the drill: :func:`resolve_soil` checks it there, naming that drill's range."""
 
 DRILL_RANGES: dict[str, tuple[Callable[[float], bool], str]] = {
     "r_i": (lambda v: v > 0, "> 0 m"),

@@ -145,7 +145,8 @@ def test_bad_input_is_one_line_exit_2(capsys, args: list[str], needles: list[str
 @pytest.mark.parametrize(("argv", "needles"), [
     ([], ["COMMAND", "required"]),
     (["frobnicate"], ["invalid choice", "solve"]),
-    (["solve", "--gamma", "4"], ["--soil", "required"]),
+    # without --soil every soil value is required; the first missing one is named
+    (["solve", "--gamma", "4"], ["--rho", "missing", "--soil I or II"]),
     (["solve", "--soil", "III", "--gamma", "4"], ["--soil", "'I'", "'II'"]),
     (["solve", "--soil", "II", "--gamma", "4", "--bogus", "1"], ["unrecognized", "--bogus"]),
 ])

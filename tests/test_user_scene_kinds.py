@@ -187,6 +187,8 @@ ONE_RULE_CASES = [
      "must be >= mu_s = 0.649408, got 0.6"),
     (_with(USER_FLAGS, "--eta", "0.003"), ("soil", "eta", 0.003), "eta",
      "must be in (0, 0.003) m (the groove depth r_o - r_i), got 0.003"),
+    (_with(USER_FLAGS, "--eta", "0"), ("soil", "eta", 0.0), "eta",
+     "must be in (0, 0.003) m (the groove depth r_o - r_i), got 0"),
     (_with(USER_FLAGS, "--psi", "1.5"), ("soil", "psi", 1.5), "psi",
      "must be in (0, 1), got 1.5"),
     (_with(USER_FLAGS, "--rho", "-5"), ("soil", "rho", -5.0), "rho",
