@@ -653,8 +653,6 @@ def _json_default(obj: Any) -> Any:
     return str(obj)
 
 
-
-
 def soil_label(config: StudyConfig, soil: str | None = None) -> str:
     """``"user"`` for a [soil] table, else the preset name."""
     return USER_SOIL if config.user_soil is not None else (soil or config.model.soil)
