@@ -133,8 +133,9 @@ def _add_run_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         "--resume reuses them after an interruption.",
     )
     p.add_argument("studies", nargs="+", metavar="STUDY.toml", help="study file(s)")
-    p.add_argument("--out", default="results", metavar="DIR",
-                   help="output directory (default results/)")
+    p.add_argument("--out", default="runs", metavar="DIR",
+                   help="output directory (default runs/, untracked; the committed results/ "
+                   "are regenerated with --out results)")
     p.add_argument("--workers", type=int, default=None, metavar="N",
                    help="local worker processes, 0 to 256 (default: the study's [run] workers, "
                    "else 0 = in-process)")

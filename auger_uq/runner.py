@@ -408,7 +408,7 @@ class StudyInterrupted(KeyboardInterrupt):
 
 def run_study(
     config: StudyConfig,
-    out_dir: str | Path = "results",
+    out_dir: str | Path = "runs",
     *,
     progress: bool | None = None,
     workers: int | None = None,
