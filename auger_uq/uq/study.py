@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 from numpy.typing import ArrayLike, NDArray
+from threadpoolctl import threadpool_limits
 
 from .. import __version__
 from ..status import Status, flag_attrs
@@ -686,7 +687,27 @@ def run_uq(
     -------
     xarray.Dataset
         The schema of :mod:`auger_uq.uq.dataset`.
+
+    Notes
+    -----
+    BLAS runs on one thread here (``threadpoolctl``): the PCE's least-squares
+    fits then give the same bits whatever the machine's core count (with two
+    OpenBLAS threads the coefficients moved by ~1e-14 and the control-variate
+    coefficients by ~1e-12), so a study regenerates identically.
     """
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _run_uq(model, inputs, gamma, seed=seed, indices=indices, pce=pce, noise=noise,
+                       domain=domain, map=map, chunk_size=chunk_size, provenance=provenance,
+                       restrict=restrict)
+
+
+def _run_uq(
+    model: Model, inputs: Sequence[UncertainInput], gamma: ArrayLike, *, seed: int,
+    indices: IndexSettings, pce: PCESettings, noise: NoiseModel | None,
+    domain: Callable[[NDArray[np.float64]], NDArray[np.bool_]] | None, map: MapLike,
+    chunk_size: int, provenance: Provenance,
+    restrict: Callable[[tuple[int, ...]], Model] | None,
+) -> xr.Dataset:
     gamma_arr = _validate(inputs, seed, noise, gamma)
     if not isinstance(indices, IndexSettings):
         raise ValueError(f"indices: must be an IndexSettings, got {indices!r}")

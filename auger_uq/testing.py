@@ -1,0 +1,150 @@
+"""Public test helpers (as ``xarray.testing`` and ``SALib.test_functions``).
+
+* Reference functions with closed-form sensitivity indices: the Ishigami
+  function (evaluated by SALib) over its uniform box, with its exact first-order,
+  total and Shapley indices.
+* The tiny study text the tests run end to end (Soil-I, constant friction,
+  two gammas, seconds in-process).
+* :func:`assert_regenerates`: a study file, run again, gives back the committed
+  dataset (every group of its netCDF file) exactly.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from pathlib import Path
+
+import netCDF4
+import numpy as np
+import xarray as xr
+from numpy.typing import NDArray
+from SALib.test_functions import Ishigami
+
+from .uq.distributions import UncertainInput, Uniform
+
+ISHIGAMI_A, ISHIGAMI_B = 7.0, 0.1
+"""The usual constants of the Ishigami function (Ishigami & Homma 1990)."""
+
+
+def ishigami(x: NDArray[np.float64], a: float = ISHIGAMI_A,
+             b: float = ISHIGAMI_B) -> NDArray[np.float64]:
+    """sin x1 + a sin^2 x2 + b x3^4 sin x1 (SALib's implementation), shape (n,)."""
+    return Ishigami.evaluate(np.asarray(x, dtype=float), A=a, B=b)
+
+
+def ishigami_inputs() -> list[UncertainInput]:
+    """x1, x2, x3 independent uniform on [-pi, pi] [-]."""
+    return [UncertainInput(f"x{i}", "1", 0.0, Uniform(-math.pi, math.pi)) for i in (1, 2, 3)]
+
+
+def ishigami_indices(a: float = ISHIGAMI_A, b: float = ISHIGAMI_B) -> dict[str, NDArray | float]:
+    """Exact indices and moments of :func:`ishigami` over :func:`ishigami_inputs`.
+
+    Partial variances (Sobol' & Levitan 1999): V1 = (1 + b pi^4 / 5)^2 / 2,
+    V2 = a^2 / 8, V13 = b^2 pi^8 (1/18 - 1/50); the Shapley effects split V13
+    equally between x1 and x3 (Owen 2014: an interaction is shared by its inputs).
+
+    Returns
+    -------
+    dict
+        ``S1``, ``ST``, ``shapley`` (arrays over x1, x2, x3), ``S13``, ``mean``
+        (a / 2) and ``var``.
+    """
+    v1 = 0.5 * (1.0 + b * math.pi**4 / 5.0) ** 2
+    v2 = a**2 / 8.0
+    v13 = b**2 * math.pi**8 * (1.0 / 18.0 - 1.0 / 50.0)
+    var = v1 + v2 + v13
+    return {"S1": np.array([v1, v2, 0.0]) / var, "ST": np.array([v1 + v13, v2, v13]) / var,
+            "shapley": np.array([v1 + v13 / 2, v2, v13 / 2]) / var, "S13": v13 / var,
+            "mean": a / 2.0, "var": var}
+
+
+def tiny_study_text(name: str = "tiny", seed: int = 3,
+                    gammas: Sequence[float] = (2.0, 8.0)) -> str:
+    """The smallest ``uq`` study the tests run end to end (Soil-I, constant friction).
+
+    16 base samples x 10 replicates, PCE up to degree 2: a few seconds in-process.
+    """
+    values = ", ".join(f"{float(g)!r}" for g in gammas)
+    return (f'[study]\nname = "{name}"\nkind = "uq"\nseed = {int(seed)}\n'
+            '[model]\nsoil = "I"\nfriction = "constant"\n'
+            f"[gamma]\nvalues = [{values}]\n"
+            "[sobol]\nn_base = 16\nreplicates = 10\n"
+            "[pce]\nmax_degree = 2\n")
+
+
+def netcdf_groups(path: str | Path) -> list[str | None]:
+    """The root (None) and every group path of a netCDF file, depth first."""
+    groups: list[str | None] = [None]
+    with netCDF4.Dataset(path) as nc:
+        stack = [nc]
+        while stack:
+            node = stack.pop()
+            for child in node.groups.values():
+                groups.append(child.path)
+                stack.append(child)
+    return groups
+
+
+def _assert_same(a: xr.Dataset, b: xr.Dataset, rtol: float) -> None:
+    if rtol == 0.0:
+        xr.testing.assert_identical(a, b)
+        return
+    # everything identical but the floating-point data, which is close
+    floats = [v for v in b.variables if b[v].dtype.kind in "fc"]
+    xr.testing.assert_identical(a.drop_vars(floats, errors="ignore"),
+                                b.drop_vars(floats, errors="ignore"))
+    for v in floats:
+        if v not in a.variables:
+            raise AssertionError(f"variable {v} missing")
+        if a[v].attrs != b[v].attrs or a[v].dims != b[v].dims:
+            raise AssertionError(f"variable {v}: attributes or dimensions differ")
+        np.testing.assert_allclose(a[v].values, b[v].values, rtol=rtol, atol=rtol * 1e-3,
+                                   equal_nan=True, err_msg=f"variable {v}")
+
+
+def assert_same_datasets(new: str | Path, committed: str | Path, *, rtol: float = 0.0) -> None:
+    """Every group of two netCDF files holds identical datasets.
+
+    Parameters
+    ----------
+    new, committed : path
+    rtol : float
+        0 (default): ``xarray.testing.assert_identical``, bit for bit. Above 0,
+        everything is identical except floating-point data, which must agree
+        to this relative tolerance: for comparing with results made on another
+        CPU, where BLAS and the numba kernels are compiled for other
+        instructions and the last bits differ.
+    """
+    new_groups, old_groups = netcdf_groups(new), netcdf_groups(committed)
+    if sorted(map(str, new_groups)) != sorted(map(str, old_groups)):
+        raise AssertionError(f"{new}: groups {new_groups} differ from {old_groups}")
+    for group in old_groups:
+        with xr.open_dataset(new, group=group) as a, xr.open_dataset(committed,
+                                                                    group=group) as b:
+            try:
+                _assert_same(a.load(), b.load(), rtol)
+            except AssertionError as err:
+                raise AssertionError(f"{Path(new).name}, group {group or '/'}: {err}") from None
+
+
+def assert_regenerates(study: str | Path, committed: str | Path, out_dir: str | Path, *,
+                       rtol: float = 0.0) -> Path:
+    """Run ``study`` into ``out_dir`` and check its NAME.nc against ``committed``.
+
+    ``rtol`` as in :func:`assert_same_datasets`.
+
+    Returns
+    -------
+    pathlib.Path
+        The regenerated dataset.
+    """
+    from .config import load_study
+    from .runner import run_study
+
+    config = load_study(study)
+    run_study(config, out_dir, progress=False)
+    new = Path(out_dir) / f"{config.name}.nc"
+    assert_same_datasets(new, committed, rtol=rtol)
+    return new
