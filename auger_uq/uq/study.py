@@ -338,9 +338,34 @@ class _Parts:
         return pooled_ratio(self.num, self.den, self.n)
 
 
+@dataclass(frozen=True)
+class _Layout:
+    """The shape of one run: every input (the noise last), the gammas, what is estimated."""
+
+    inputs: tuple[UncertainInput, ...]
+    n_gamma: int
+    noise: NoiseModel | None
+    independent: bool  # nothing excluded: SALib's S1/ST on the Saltelli rows
+    conf_level: float
+
+    @property
+    def d(self) -> int:
+        """Inputs of a design row (the noise included)."""
+        return len(self.inputs)
+
+    @property
+    def noise_col(self) -> int | None:
+        """Column of the noise in a design row (None: no noise)."""
+        return None if self.noise is None else self.d - 1
+
+    @property
+    def n_w(self) -> int:
+        """Entries of the ``with_noise`` dimension."""
+        return 1 if self.noise is None else 2
+
+
 def _per_replicate(
-    reps: _Replicates, g: int, n_rep: int, d: int, inputs: Sequence[UncertainInput],
-    noise_col: int | None, independent: bool, centre: float,
+    reps: _Replicates, g: int, n_rep: int, lay: _Layout, centre: float,
     values: _Replicates | None = None,
 ) -> _Parts:
     """The parts of every index of each replicate at gamma ``g``.
@@ -352,11 +377,11 @@ def _per_replicate(
     zeta are 0.
     """
     src = reps if values is None else values
-    n_w = 1 if noise_col is None else 2
+    d, noise_col, inputs, independent = lay.d, lay.noise_col, list(lay.inputs), lay.independent
     k = d if noise_col is None else d - 1
     model_inputs = [inp for j, inp in enumerate(inputs) if j != noise_col]
-    parts = _Parts(np.full((n_rep, 3, n_w, d), np.nan), np.ones((n_rep, 1, n_w, 1)),
-                   np.zeros((n_rep, 1, n_w, 1)), 0)
+    parts = _Parts(np.full((n_rep, 3, lay.n_w, d), np.nan), np.ones((n_rep, 1, lay.n_w, 1)),
+                   np.zeros((n_rep, 1, lay.n_w, 1)), 0)
     for r in range(n_rep):
         z = src.zeta[r][:, g]
         ok = (reps.status[r][:, g] == 0) & np.isfinite(reps.zeta[r][:, g]) & np.isfinite(z)
@@ -390,10 +415,9 @@ class _Direct:
 
 
 def _direct(
-    reps: _Replicates, sur_on_reps: _Replicates, n_rep: NDArray[np.int64], d: int,
-    inputs: Sequence[UncertainInput], noise_col: int | None, independent: bool,
+    reps: _Replicates, sur_on_reps: _Replicates, n_rep: NDArray[np.int64], lay: _Layout,
     big: tuple[NDArray[np.float64], NDArray[np.float64]], use_cv: NDArray[np.bool_],
-    centre: NDArray[np.float64], conf_level: float,
+    centre: NDArray[np.float64],
 ) -> _Direct:
     """Per gamma: the plain pooled estimate, and the control-variate estimate where ``use_cv``.
 
@@ -405,23 +429,21 @@ def _direct(
     plain estimate (to O(1/R)), and as precise as the surrogate is close to
     the model.
     """
-    n_w = 1 if noise_col is None else 2
-    n_gamma = n_rep.size
-    shape = (3, n_w, n_gamma, d)
+    n_gamma, conf_level = n_rep.size, lay.conf_level
+    shape = (3, lay.n_w, n_gamma, lay.d)
     out = _Direct(np.full(shape, np.nan), np.full(shape, np.nan), np.full(shape, np.nan),
                   np.full(shape, np.nan), np.zeros(n_gamma, dtype=np.int64),
                   np.full(shape, np.nan))
     for g in range(n_gamma):
-        model_p = _per_replicate(reps, g, int(n_rep[g]), d, inputs, noise_col, independent,
-                                 float(centre[g]))
+        model_p = _per_replicate(reps, g, int(n_rep[g]), lay, float(centre[g]))
         out.dropped[g] = model_p.dropped
         theta_m, z_m = model_p.pooled()
         out.plain[:, :, g], out.plain_half[:, :, g] = theta_m, z_half_width(z_m, conf_level)
         if not use_cv[g]:
             out.est[:, :, g], out.half[:, :, g] = out.plain[:, :, g], out.plain_half[:, :, g]
             continue
-        theta_s, z_s = _per_replicate(reps, g, int(n_rep[g]), d, inputs, noise_col,
-                                      independent, float(centre[g]), values=sur_on_reps).pooled()
+        theta_s, z_s = _per_replicate(reps, g, int(n_rep[g]), lay, float(centre[g]),
+                                      values=sur_on_reps).pooled()
         for i in range(3):  # S1, ST, Shapley; Shapley's share one alpha: they sum to 1
             alpha, out.half[i, :, g] = control_variate(
                 z_m[:, i], z_s[:, i], big[1][i, :, g], conf_level,
@@ -576,9 +598,7 @@ def _surrogate_loo(loo: NDArray, valid: NDArray, y: NDArray, obs_var: NDArray,
 
 
 def _surrogate_estimates(
-    surrogate: _Surrogate, prior: TruncatedPrior, indices: IndexSettings,
-    target: float | None, n_gamma: int, d: int, inputs: Sequence[UncertainInput],
-    noise: NoiseModel | None, noise_col: int | None, independent: bool,
+    surrogate: _Surrogate, prior: TruncatedPrior, indices: IndexSettings, lay: _Layout,
     centre: NDArray[np.float64], rng: np.random.Generator,
 ) -> tuple[NDArray, NDArray, NDArray, tuple[NDArray, NDArray, NDArray]]:
     """Indices and moments of the surrogate on its own replicates, streamed.
@@ -588,6 +608,9 @@ def _surrogate_estimates(
     per-replicate parts and the base rows are kept, so memory does not grow
     with the design.
     """
+    target = (None if indices.target_half_width is None
+              else SURROGATE_TARGET_SHARE * indices.target_half_width)
+    n_gamma, d, noise = lay.n_gamma, lay.d, lay.noise
     cap = int(indices.max_surrogate_replicates)
     parts: list[list[_Parts | None]] = []  # per replicate, per gamma (None: not evaluated)
     base: list[NDArray[np.float64]] = []  # (with_noise, blocks, gamma) base rows, NaN: not
@@ -605,9 +628,8 @@ def _surrogate_estimates(
                            next(streams))
             _solve_replicates(one, {0: cols}, surrogate, surrogate.restricted, n_gamma,
                               noise, builtins.map, 1 << 16)
-            parts.append([_per_replicate(one, g, 1, d, inputs, noise_col, independent,
-                                         float(centre[g])) if g in cols else None
-                          for g in range(n_gamma)])
+            parts.append([_per_replicate(one, g, 1, lay, float(centre[g])) if g in cols
+                          else None for g in range(n_gamma)])
             base.append(np.stack([one.zeta[0][a_rows]] + ([] if noise is None else
                                                           [one.zeta_obs[0][a_rows]])))
             n_rep[cols] += 1
@@ -695,79 +717,138 @@ def run_uq(
     OpenBLAS threads the coefficients moved by ~1e-14 and the control-variate
     coefficients by ~1e-12), so a study regenerates identically.
     """
-    with threadpool_limits(limits=1, user_api="blas"):
-        return _run_uq(model, inputs, gamma, seed=seed, indices=indices, pce=pce, noise=noise,
-                       domain=domain, map=map, chunk_size=chunk_size, provenance=provenance,
-                       restrict=restrict)
-
-
-def _run_uq(
-    model: Model, inputs: Sequence[UncertainInput], gamma: ArrayLike, *, seed: int,
-    indices: IndexSettings, pce: PCESettings, noise: NoiseModel | None,
-    domain: Callable[[NDArray[np.float64]], NDArray[np.bool_]] | None, map: MapLike,
-    chunk_size: int, provenance: Provenance,
-    restrict: Callable[[tuple[int, ...]], Model] | None,
-) -> xr.Dataset:
     gamma_arr = _validate(inputs, seed, noise, gamma)
     if not isinstance(indices, IndexSettings):
         raise ValueError(f"indices: must be an IndexSettings, got {indices!r}")
-    all_inputs = [*inputs, noise_input()] if noise is not None else list(inputs)
-    d, k, n_gamma = len(all_inputs), len(inputs), gamma_arr.size
-    noise_col = k if noise is not None else None
-    n_w = 1 if noise is None else 2
-    rng_design, rng_pce, rng_sur, rng_valid, rng_mass = np.random.default_rng(
-        np.random.SeedSequence(int(seed))).spawn(5)
-    reads = tuple(getattr(domain, "reads", range(k))) if domain is not None else ()
+    problem = _Problem(model, restrict, map, chunk_size, domain, indices, pce, int(seed))
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _run_uq(problem, inputs, gamma_arr, noise, provenance)
 
+
+@dataclass(frozen=True)
+class _Problem:
+    """The model and how to run it, the domain, the settings and the seed of one run."""
+
+    model: Model
+    restrict: Callable[[tuple[int, ...]], Model] | None
+    map: MapLike
+    chunk_size: int
+    domain: Callable[[NDArray[np.float64]], NDArray[np.bool_]] | None
+    indices: IndexSettings
+    pce: PCESettings
+    seed: int
+
+    def solve(self, reps: _Replicates, todo: dict[int, list[int]], lay: _Layout) -> None:
+        """:func:`_solve_replicates` of the model (in place)."""
+        _solve_replicates(reps, todo, self.model, self.restrict, lay.n_gamma, lay.noise,
+                          self.map, self.chunk_size)
+
+
+@dataclass(frozen=True)
+class _Target:
+    """The prior the run estimates under, and what is known about its domain."""
+
+    box: TruncatedPrior  # every input, nothing excluded
+    prior: TruncatedPrior  # every input, conditioned on the domain where it excludes mass
+    model_prior: TruncatedPrior  # the model inputs alone (the PCE's design)
+    truncated: bool
+    excluded: float
+    excluded_hw: float
+    map_x: NDArray[np.float64]
+    map_in: NDArray[np.bool_]
+
+
+def _target(problem: _Problem, inputs: Sequence[UncertainInput], all_inputs: list,
+            rng_mass: np.random.Generator) -> _Target:
+    """The box, its excluded mass (Wilson interval) and the conditioned priors."""
+    domain, k = problem.domain, len(inputs)
+    reads = tuple(getattr(domain, "reads", range(k))) if domain is not None else ()
     box = TruncatedPrior(tuple(all_inputs))
     excluded, excluded_hw, map_x, map_in = _excluded_mass(box, domain, rng_mass)
     truncated = domain is not None and excluded > 0.0
-    prior = TruncatedPrior(tuple(all_inputs), domain if truncated else None, reads)
-    if pce.method == "projection" and truncated:
+    if problem.pce.method == "projection" and truncated:
         raise ValueError("pce.method: projection integrates over the whole box; with "
                          f"{excluded:.1%} of the box outside the domain use 'regression'")
+    on = domain if truncated else None
+    return _Target(box, TruncatedPrior(tuple(all_inputs), on, reads),
+                   TruncatedPrior(tuple(inputs), on, reads), truncated, excluded, excluded_hw,
+                   map_x, map_in)
 
-    # -- surrogate: PCE of zeta over the model inputs, on the same target
-    model_prior = TruncatedPrior(tuple(inputs), domain if truncated else None, reads)
-    if truncated:
-        xp, _ = model_prior.sample(n_regression_samples(pce, k), rng_pce)
+
+@dataclass
+class _SurrogatePart:
+    """The PCE: its design and fit, and its own indices, moments and validation error."""
+
+    surrogate: _Surrogate
+    xp: NDArray[np.float64]
+    ev: Any  # the evaluation of the model on xp
+    degree: NDArray[np.int64]
+    centre: NDArray[np.float64]  # pilot mean of zeta per gamma (centres the estimators)
+    est: NDArray[np.float64]
+    half: NDArray[np.float64]
+    n_rep: NDArray[np.int64]
+    moments: tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]
+    loo: NDArray[np.float64]  # (with_noise, gamma)
+
+
+def _surrogate_part(problem: _Problem, inputs: Sequence[UncertainInput], lay: _Layout,
+                    target: _Target, rng_pce: np.random.Generator,
+                    rng_sur: np.random.Generator) -> _SurrogatePart:
+    """Fit the PCE of zeta on the target and estimate its indices by Monte Carlo."""
+    pce = problem.pce
+    if target.truncated:
+        xp, _ = target.model_prior.sample(n_regression_samples(pce, len(inputs)), rng_pce)
         wp = np.full(xp.shape[0], 1.0 / xp.shape[0])
     else:
         xp, wp = pce_design(list(inputs), pce, rng_pce)
-    ev_p = evaluate(model, xp, map=map, chunk_size=chunk_size)
+    ev_p = evaluate(problem.model, xp, map=problem.map, chunk_size=problem.chunk_size)
     surrogate, fit_error, fit_degree = _fit_surrogate(xp, ev_p.zeta, ev_p.valid, inputs, pce,
                                                       wp, rng_pce)
     fitted = fit_degree >= 0
-    target_s = (None if indices.target_half_width is None
-                else SURROGATE_TARGET_SHARE * indices.target_half_width)
     centre = np.array([np.mean(ev_p.zeta[ev_p.valid[:, g], g]) if ev_p.valid[:, g].any()
-                       else 0.0 for g in range(n_gamma)])  # an independent pilot mean
+                       else 0.0 for g in range(lay.n_gamma)])  # an independent pilot mean
     est_s, half_s, n_rep_s, (mean_s, std_s, quant_s) = _surrogate_estimates(
-        surrogate, prior, indices, target_s, n_gamma, d, all_inputs, noise, noise_col,
-        not truncated, centre, rng_sur)
+        surrogate, target.prior, problem.indices, lay, centre, rng_sur)
     for arr in (est_s, half_s):
         arr[:, :, ~fitted] = np.nan
     for arr in (mean_s, std_s, quant_s):
         arr[:, ~fitted] = np.nan
-    loo = np.full((n_w, n_gamma), np.nan)
+    loo = np.full((lay.n_w, lay.n_gamma), np.nan)
     loo[0] = fit_error
-    if noise is not None:
+    if lay.noise is not None:
         loo[1] = _surrogate_loo(fit_error, ev_p.valid, np.where(
-            ev_p.valid, ev_p.zeta, 0.0), std_s[1] ** 2, noise)
-    too_rough = ~(loo <= pce.max_loo_error)  # (with_noise, gamma)
-    use_cv = fitted.copy()  # unbiased whatever the fit; the fit only sets its precision
+            ev_p.valid, ev_p.zeta, 0.0), std_s[1] ** 2, lay.noise)
+    return _SurrogatePart(surrogate, xp, ev_p, fit_degree, centre, est_s, half_s, n_rep_s,
+                          (mean_s, std_s, quant_s), loo)
 
-    # -- direct estimator on the model, grown replicate by replicate where the target is missed
+
+@dataclass
+class _DirectPart:
+    """The direct estimator's replicates, replicate counts, estimates and growth record."""
+
+    reps: _Replicates
+    n_rep: NDArray[np.int64]
+    direct: _Direct
+    growth: list[dict[str, Any]]
+
+
+def _direct_part(problem: _Problem, lay: _Layout, target: _Target, sur: _SurrogatePart,
+                 rng_design: np.random.Generator) -> _DirectPart:
+    """The direct estimator on the model, grown replicate by replicate where the target is
+    missed, with the PCE as control variate wherever it was fitted."""
+    indices, n_gamma = problem.indices, lay.n_gamma
     reps = _Replicates([], [], [], [])
     sur_on_reps = _Replicates([], [], [], [])
     r_streams = rng_design.spawn(int(indices.max_replicates))  # type: ignore[arg-type]
     n_rep = np.full(n_gamma, indices.replicates, dtype=np.int64)
+    use_cv = sur.degree >= 0  # unbiased whatever the fit; the fit only sets its precision
 
     def add_replicate() -> None:
-        _new_replicate(reps, prior, indices.n_base, n_gamma, noise is not None,
+        _new_replicate(reps, target.prior, indices.n_base, n_gamma, lay.noise is not None,
                        r_streams[len(reps.designs)])
         x = reps.designs[-1]
-        if not truncated and domain is not None and not np.all(domain(x)):
+        if not target.truncated and problem.domain is not None and not np.all(
+                problem.domain(x)):
             raise RuntimeError("run_uq: a design row of an 'independent' prior lies outside "
                                "the domain; raise BOX_MASS_SAMPLES")
         sur_on_reps.designs.append(x)
@@ -775,110 +856,146 @@ def _run_uq(
             getattr(sur_on_reps, name).append(getattr(reps, name)[-1].copy()
                                               if getattr(reps, name)[-1] is not None else None)
         _solve_replicates(sur_on_reps, {len(sur_on_reps.designs) - 1: list(range(n_gamma))},
-                          surrogate, None, n_gamma, noise, builtins.map, 1 << 16)
+                          sur.surrogate, None, n_gamma, lay.noise, builtins.map, 1 << 16)
 
     for _ in range(indices.replicates):
         add_replicate()
-    _solve_replicates(reps, {r: list(range(n_gamma)) for r in range(indices.replicates)},
-                      model, restrict, n_gamma, noise, map, chunk_size)
+    problem.solve(reps, {r: list(range(n_gamma)) for r in range(indices.replicates)}, lay)
     growth: list[dict[str, Any]] = [{"replicates": int(indices.replicates),
                                      "gamma_index": list(range(n_gamma))}]
     while True:
-        direct = _direct(reps, sur_on_reps, n_rep, d, all_inputs, noise_col, not truncated,
-                         (est_s, half_s), use_cv, centre, indices.conf_level)
+        direct = _direct(reps, sur_on_reps, n_rep, lay, (sur.est, sur.half), use_cv,
+                         sur.centre)
         want = np.array([_wanted_replicates(
             int(n_rep[g]), float(np.nanmax(direct.half[:, :, g]))
             if np.isfinite(direct.half[:, :, g]).any() else np.inf, indices)
             for g in range(n_gamma)])
         pending = np.flatnonzero(want > n_rep)
         if pending.size == 0:
-            break
+            return _DirectPart(reps, n_rep, direct, growth)
         while len(reps.designs) < int(want.max()):
             add_replicate()
-        todo = {r: [int(g) for g in pending if n_rep[g] <= r < want[g]]
-                for r in range(int(n_rep[pending].min()), int(want.max()))}
-        _solve_replicates(reps, todo, model, restrict, n_gamma, noise, map, chunk_size)
+        problem.solve(reps, {r: [int(g) for g in pending if n_rep[g] <= r < want[g]]
+                             for r in range(int(n_rep[pending].min()), int(want.max()))}, lay)
         growth.append({"replicates": {str(int(g)): int(want[g]) for g in pending},
                        "gamma_index": [int(g) for g in pending]})
         n_rep[pending] = want[pending]
-    est, half, dropped = direct.est, direct.half, direct.dropped
-    mean_d, std_d, quant_d = _moments(reps, n_rep, d, noise is not None, QUANTILES)
 
-    # -- flags, cross-check, domain
-    def flags(est_: NDArray, half_: NDArray) -> tuple[NDArray, NDArray, NDArray]:
-        s1_bad, st_bad = flag_unreliable(est_[0], half_[0], est_[1], half_[1],
-                                         dependent=truncated)
-        sh_bad = flag_unreliable(est_[2], half_[2], est_[2], half_[2], dependent=True)[1]
-        return s1_bad, st_bad, sh_bad
 
-    bad_d = flags(est, half)
-    bad_s = [b | too_rough[:, :, None] for b in flags(est_s, half_s)]
-    disagree = np.zeros((n_w, n_gamma, d), dtype=bool)
+def _run_uq(problem: _Problem, inputs: Sequence[UncertainInput], gamma_arr: NDArray[np.float64],
+            noise: NoiseModel | None, provenance: Provenance) -> xr.Dataset:
+    all_inputs = [*inputs, noise_input()] if noise is not None else list(inputs)
+    rng_design, rng_pce, rng_sur, rng_valid, rng_mass = np.random.default_rng(
+        np.random.SeedSequence(problem.seed)).spawn(5)
+    target = _target(problem, inputs, all_inputs, rng_mass)
+    lay = _Layout(tuple(all_inputs), gamma_arr.size, noise, not target.truncated,
+                  problem.indices.conf_level)
+    sur = _surrogate_part(problem, inputs, lay, target, rng_pce, rng_sur)
+    dp = _direct_part(problem, lay, target, sur, rng_design)
+    validity = _validity_indices(target.box, problem.domain, problem.indices, rng_valid)
+    return _assemble(problem, lay, target, sur, dp, validity, gamma_arr, provenance)
+
+
+def _flags(est: NDArray, half: NDArray, dependent: bool) -> tuple[NDArray, NDArray, NDArray]:
+    """Unreliable S1, ST and Shapley entries (see ``UNRELIABLE_RULE``)."""
+    s1_bad, st_bad = flag_unreliable(est[0], half[0], est[1], half[1], dependent=dependent)
+    sh_bad = flag_unreliable(est[2], half[2], est[2], half[2], dependent=True)[1]
+    return s1_bad, st_bad, sh_bad
+
+
+def _grid(direct: NDArray, surrogate: NDArray) -> NDArray:
+    """Stack the direct and the surrogate's values along ``uq_method``."""
+    return np.stack([direct, surrogate])
+
+
+def _data_vars(problem: _Problem, lay: _Layout, target: _Target, sur: _SurrogatePart,
+               dp: _DirectPart, validity: tuple[NDArray, ...]) -> dict[str, Any]:
+    """Every variable of the dataset, by name (dimensions in :mod:`auger_uq.uq.dataset`)."""
+    n_gamma = lay.n_gamma
+    est, half, dropped = dp.direct.est, dp.direct.half, dp.direct.dropped
+    mean_d, std_d, quant_d = _moments(dp.reps, dp.n_rep, lay.d, lay.noise is not None,
+                                      QUANTILES)
+    too_rough = ~(sur.loo <= problem.pce.max_loo_error)  # (with_noise, gamma)
+    bad_d = _flags(est, half, target.truncated)
+    bad_s = [b | too_rough[:, :, None] for b in _flags(sur.est, sur.half, target.truncated)]
+    disagree = np.zeros((lay.n_w, n_gamma, lay.d), dtype=bool)
     for i in range(3):
-        disagree |= methods_disagree(est[i], half[i], est_s[i], half_s[i], DISAGREE_ATOL)
-    v_s1, v_s1c, v_st, v_stc = _validity_indices(box, domain, indices, rng_valid)
-
-    def grid(direct: NDArray, surrogate: NDArray) -> NDArray:
-        return np.stack([direct, surrogate])
-
+        disagree |= methods_disagree(est[i], half[i], sur.est[i], sur.half[i], DISAGREE_ATOL)
+    v_s1, v_s1c, v_st, v_stc = validity
     n_failed = np.stack([dropped, np.zeros(n_gamma, np.int64)]).astype(np.int64)
-    n_fail_p = (~ev_p.valid).sum(axis=0)
-    n_failed[1] = n_fail_p
-    data: dict[str, Any] = {
-        "S1": grid(est[0], est_s[0]), "S1_conf": grid(half[0], half_s[0]),
-        "ST": grid(est[1], est_s[1]), "ST_conf": grid(half[1], half_s[1]),
-        "shapley": grid(est[2], est_s[2]), "shapley_conf": grid(half[2], half_s[2]),
-        "S1_unreliable": grid(bad_d[0], bad_s[0]), "ST_unreliable": grid(bad_d[1], bad_s[1]),
-        "shapley_unreliable": grid(bad_d[2], bad_s[2]),
-        "S1_plain": direct.plain[0], "S1_plain_conf": direct.plain_half[0],
-        "ST_plain": direct.plain[1], "ST_plain_conf": direct.plain_half[1],
-        "shapley_plain": direct.plain[2], "shapley_plain_conf": direct.plain_half[2],
-        "control_variate": use_cv,
-        "S1_cv_coefficient": direct.alpha[0], "ST_cv_coefficient": direct.alpha[1],
-        "shapley_cv_coefficient": direct.alpha[2],
-        "zeta_mean": grid(mean_d, mean_s), "zeta_std": grid(std_d, std_s),
-        "zeta_quantile": grid(quant_d, quant_s),
-        "pce_degree": np.tile(fit_degree, (n_w, 1)), "pce_loo_error": loo,
-        "pce_log_transform": np.isin(np.arange(n_gamma), surrogate.log_columns),
+    n_failed[1] = (~sur.ev.valid).sum(axis=0)
+    return {
+        "S1": _grid(est[0], sur.est[0]), "S1_conf": _grid(half[0], sur.half[0]),
+        "ST": _grid(est[1], sur.est[1]), "ST_conf": _grid(half[1], sur.half[1]),
+        "shapley": _grid(est[2], sur.est[2]), "shapley_conf": _grid(half[2], sur.half[2]),
+        "S1_unreliable": _grid(bad_d[0], bad_s[0]), "ST_unreliable": _grid(bad_d[1], bad_s[1]),
+        "shapley_unreliable": _grid(bad_d[2], bad_s[2]),
+        "S1_plain": dp.direct.plain[0], "S1_plain_conf": dp.direct.plain_half[0],
+        "ST_plain": dp.direct.plain[1], "ST_plain_conf": dp.direct.plain_half[1],
+        "shapley_plain": dp.direct.plain[2], "shapley_plain_conf": dp.direct.plain_half[2],
+        "control_variate": sur.degree >= 0,
+        "S1_cv_coefficient": dp.direct.alpha[0], "ST_cv_coefficient": dp.direct.alpha[1],
+        "shapley_cv_coefficient": dp.direct.alpha[2],
+        "zeta_mean": _grid(mean_d, sur.moments[0]), "zeta_std": _grid(std_d, sur.moments[1]),
+        "zeta_quantile": _grid(quant_d, sur.moments[2]),
+        "pce_degree": np.tile(sur.degree, (lay.n_w, 1)), "pce_loo_error": sur.loo,
+        "pce_log_transform": np.isin(np.arange(n_gamma), sur.surrogate.log_columns),
         "methods_disagree": disagree,
-        "n_evaluations": np.array([sum(x.shape[0] for x in reps.designs), xp.shape[0]],
+        "n_evaluations": np.array([sum(x.shape[0] for x in dp.reps.designs), sur.xp.shape[0]],
                                   dtype=np.int64),
-        "n_solves": np.array([reps.n_solves, ev_p.n_solves * n_gamma], dtype=np.int64),
+        "n_solves": np.array([dp.reps.n_solves, sur.ev.n_solves * n_gamma], dtype=np.int64),
         "n_failed": n_failed,
-        "sobol_replicates": n_rep,
-        "pce_replicates": n_rep_s,
-        "sobol_n_base": n_rep * indices.n_base,
-        "excluded_fraction": np.full(n_gamma, excluded),
-        "excluded_fraction_conf": np.full(n_gamma, excluded_hw),
+        "sobol_replicates": dp.n_rep,
+        "pce_replicates": sur.n_rep,
+        "sobol_n_base": dp.n_rep * problem.indices.n_base,
+        "excluded_fraction": np.full(n_gamma, target.excluded),
+        "excluded_fraction_conf": np.full(n_gamma, target.excluded_hw),
         "validity_S1": np.tile(v_s1, (n_gamma, 1)), "validity_S1_conf": np.tile(v_s1c,
                                                                                (n_gamma, 1)),
         "validity_ST": np.tile(v_st, (n_gamma, 1)), "validity_ST_conf": np.tile(v_stc,
                                                                                (n_gamma, 1)),
-        "box_sample": map_x, "box_inside": map_in.astype(np.int8),
-        "sobol_design": np.concatenate(reps.designs),
-        "sobol_zeta": np.concatenate(reps.zeta),
-        "sobol_status": np.concatenate(reps.status),
-        "pce_design": xp, "pce_zeta": ev_p.zeta, "pce_status": ev_p.status,
+        "box_sample": target.map_x, "box_inside": target.map_in.astype(np.int8),
+        "sobol_design": np.concatenate(dp.reps.designs),
+        "sobol_zeta": np.concatenate(dp.reps.zeta),
+        "sobol_status": np.concatenate(dp.reps.status),
+        "pce_design": sur.xp, "pce_zeta": sur.ev.zeta, "pce_status": sur.ev.status,
     }  # fmt: skip
-    coords = {
+
+
+def _coords(lay: _Layout, gamma_arr: NDArray[np.float64]) -> dict[str, Any]:
+    """Coordinates of the dataset."""
+    return {
         "uq_method": ["sobol", "pce"],
-        "with_noise": np.array([False, True][:n_w], dtype=bool),
+        "with_noise": np.array([False, True][:lay.n_w], dtype=bool),
         "gamma": gamma_arr,
-        "parameter": [i.name for i in all_inputs],
+        "parameter": [i.name for i in lay.inputs],
         "quantile": np.asarray(QUANTILES),
-        "parameter_units": [i.units for i in all_inputs],
-        "parameter_long_name": [i.long_name for i in all_inputs],
-        "parameter_nominal": np.array([float(i.nominal) for i in all_inputs]),
-        "parameter_distribution": [repr(i.distribution) for i in all_inputs],
+        "parameter_units": [i.units for i in lay.inputs],
+        "parameter_long_name": [i.long_name for i in lay.inputs],
+        "parameter_nominal": np.array([float(i.nominal) for i in lay.inputs]),
+        "parameter_distribution": [repr(i.distribution) for i in lay.inputs],
     }
-    conf_pct = f"{100 * indices.conf_level:g} %"
-    target = ("the prior truncated to the model's domain (inputs dependent)" if truncated
-              else "the prior box (nothing excluded: inputs independent)")
+
+
+def target_text(truncated: bool) -> str:
+    """What the indices are estimated under, in words."""
+    return ("the prior truncated to the model's domain (inputs dependent)" if truncated
+            else "the prior box (nothing excluded: inputs independent)")
+
+
+def interval_text(truncated: bool, conf_level: float) -> str:
+    """How the half-widths are computed, in words."""
+    return (f"{100 * conf_level:g} % Student-t half-width over sobol_replicates independent "
+            + ("batches of the rejection sampler" if truncated else
+               "scramblings of the Sobol' design"))
+
+
+def _variable_attrs(truncated: bool, conf_level: float) -> dict[str, dict[str, Any]]:
+    """The comments of the variables."""
+    target = target_text(truncated)
     status_attrs = {k_: v for k_, v in flag_attrs().items() if k_ not in ("long_name", "units")}
-    t_note = (f"{conf_pct} Student-t half-width over sobol_replicates independent "
-              + ("batches of the rejection sampler" if truncated else
-                 "scramblings of the Sobol' design"))
-    variable_attrs: dict[str, dict[str, Any]] = {
+    t_note = interval_text(truncated, conf_level)
+    return {
         "S1": {"comment": "full first-order index Var(E[zeta | X_i]) / Var(zeta) on " + target
                + ("" if truncated else "; SALib (Saltelli 2010) on the Saltelli rows")},
         "ST": {"comment": "independent total index E[Var(zeta | X_~i)] / Var(zeta) on " + target
@@ -920,6 +1037,11 @@ def _run_uq(
         "sobol_design": {"comment": "replicates stacked; block b of 2^d rows, row m keeps the "
                          "inputs of bitmask m from the block's base point"},
     }  # fmt: skip
+
+
+def _global_attrs(problem: _Problem, truncated: bool, noise: NoiseModel | None,
+                  growth: list[dict[str, Any]], provenance: Provenance) -> dict[str, Any]:
+    """Provenance, target, estimator and settings of the run."""
     attrs: dict[str, Any] = {
         "Conventions": "CF-1.10",
         "title": provenance.title,
@@ -930,22 +1052,33 @@ def _run_uq(
         else f"{datetime.now(UTC).isoformat(timespec='seconds')} created by auger_uq.uq.run_uq",
         "study_text": provenance.study_text,
         "study_sha256": hashlib.sha256(provenance.study_text.encode("utf-8")).hexdigest(),
-        "seed": int(seed),
-        "target": target,
+        "seed": problem.seed,
+        "target": target_text(truncated),
         "estimator": ("pick-freeze on all subsets with conditional draws by rejection "
                       "(Kucherenko et al. 2012; Song et al. 2016)" if truncated else
                       "pick-freeze on all subsets of a scrambled Sobol' design; S1/ST by SALib"),
-        "interval": t_note,
+        "interval": interval_text(truncated, problem.indices.conf_level),
         "validity_rule": VALIDITY_RULE,
         "unreliable_rule": UNRELIABLE_RULE,
-        "index_settings": _settings_json(indices),
+        "index_settings": _settings_json(problem.indices),
         "sobol_growth": json.dumps(growth),
-        "pce_settings": _settings_json(pce),
+        "pce_settings": _settings_json(problem.pce),
         "noise_model": "none" if noise is None else _settings_json(noise),
-        "max_loo_error": pce.max_loo_error,
+        "max_loo_error": problem.pce.max_loo_error,
         "auger_uq_version": __version__,
     }
     for package in ("numpy", "scipy", "SALib", "chaospy", "xarray", "netCDF4"):
         attrs[f"{package.lower()}_version"] = version(package)
-    return build_dataset(data, coords, attrs, variable_attrs)
+    for package in ("numpy", "scipy", "SALib", "chaospy", "xarray", "netCDF4"):
+        attrs[f"{package.lower()}_version"] = version(package)
+    return attrs
 
+
+def _assemble(problem: _Problem, lay: _Layout, target: _Target, sur: _SurrogatePart,
+              dp: _DirectPart, validity: tuple[NDArray, ...], gamma_arr: NDArray[np.float64],
+              provenance: Provenance) -> xr.Dataset:
+    """The dataset of one run."""
+    return build_dataset(
+        _data_vars(problem, lay, target, sur, dp, validity), _coords(lay, gamma_arr),
+        _global_attrs(problem, target.truncated, lay.noise, dp.growth, provenance),
+        _variable_attrs(target.truncated, problem.indices.conf_level))
