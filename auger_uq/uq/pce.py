@@ -652,65 +652,14 @@ def fit_pce(
     with at least as many terms as valid points, or a singular Gram matrix,
     is skipped (LOO error ``inf``).
     """
-    x = np.asarray(x, dtype=float)
-    y = np.asarray(y, dtype=float)
-    y = y[:, None] if y.ndim == 1 else y
-    if x.ndim != 2 or x.shape[1] != len(inputs) or y.ndim != 2 or y.shape[0] != x.shape[0]:
-        raise ValueError(
-            f"x, y: expected shapes (n, {len(inputs)}) and (n, output), got {x.shape} and {y.shape}"
-        )
-    n, k = x.shape
-    n_out = y.shape[1]
-    valid_arr = np.ones(y.shape, bool) if valid is None else np.asarray(valid, dtype=bool)
-    valid_arr = np.broadcast_to(valid_arr[:, None] if valid_arr.ndim == 1 else valid_arr, y.shape)
-    if not np.all(np.isfinite(y[valid_arr])):
-        raise ValueError("y: entries marked valid must be finite; mark failed points in `valid`")
-    projection = settings.method == "projection"
-    if projection and weights is None:
-        raise ValueError("weights: quadrature weights are required for method='projection'")
-    w_all = np.full(n, 1.0 / n) if weights is None else np.asarray(weights, dtype=float)
-    if w_all.shape != (n,) or not np.all(w_all > 0.0):
-        raise ValueError(f"weights: expected {n} positive values, got shape {w_all.shape}")
+    x, y, valid_arr, w_all = _checked_design(x, y, inputs, settings, weights, valid)
     rng_boot, rng_quant = np.random.default_rng(seed).spawn(2)
     degrees = settings.degrees
     basis = orthonormal_basis(inputs, max(degrees))
     alpha = basis.alpha
     total = alpha.sum(axis=1)
-    psi_all = basis(x)
-
-    coefs = np.full((n_out, alpha.shape[0]), np.nan)
-    loo = np.full((n_out, len(degrees)), np.inf)
-    chosen = np.full(n_out, -1, dtype=np.int64)
-    conf = {name: np.full((n_out, k), np.nan) for name in ("S1", "ST")}
-    conf["S2"] = np.full((n_out, k, k), np.nan)
-    groups: dict[bytes, list[int]] = {}
-    for j in range(n_out):  # outputs sharing a validity mask share their linear algebra
-        groups.setdefault(np.packbits(valid_arr[:, j]).tobytes(), []).append(j)
-    z = float(stats.norm.ppf(0.5 + settings.conf_level / 2.0))
-    for cols in groups.values():
-        rows = valid_arr[:, cols[0]]
-        if projection and not rows.all():
-            continue
-        psi_g, yg = psi_all[rows], y[np.ix_(rows, cols)]
-        w = w_all[rows] / w_all[rows].sum()
-        fits, loo[cols] = _candidate_fits(psi_g, yg, w, total, degrees, projection)
-        for pos, j in enumerate(cols):
-            chosen[j] = _select_degree(loo[j], degrees)
-            if chosen[j] >= 0:
-                coefs[j] = 0.0
-                coefs[j, total <= chosen[j]] = fits[int(chosen[j])][:, pos]
-        if projection or settings.n_bootstrap == 0:
-            continue
-        for degree in sorted({int(chosen[j]) for j in cols if chosen[j] >= 0}):
-            sub = [pos for pos, j in enumerate(cols) if chosen[j] == degree]
-            terms = total <= degree
-            half = _bootstrap_conf(
-                psi_g[:, terms], yg[:, sub], alpha[terms], settings.n_bootstrap, z, rng_boot
-            )
-            if half is not None:
-                out = [cols[pos] for pos in sub]
-                conf["S1"][out], conf["ST"][out], conf["S2"][out] = half
-
+    coefs, loo, chosen, conf = _fit_groups(basis(x), y, valid_arr, w_all, total, alpha,
+                                           settings, rng_boot)
     fitted = chosen >= 0
     safe = np.where(fitted[:, None], coefs, 0.0)
     s1, st, s2 = sobol_from_coefficients(safe.T, alpha)
@@ -745,6 +694,78 @@ def fit_pce(
         alpha=alpha,
         basis=basis,
     )
+
+
+def _checked_design(
+    x: ArrayLike, y: ArrayLike, inputs: Sequence[UncertainInput], settings: PCESettings,
+    weights: ArrayLike | None, valid: ArrayLike | None,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_], NDArray[np.float64]]:
+    """x (n, k), y (n, output), the validity mask (n, output) and the weights (n,), checked."""
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(y, dtype=float)
+    y = y[:, None] if y.ndim == 1 else y
+    if x.ndim != 2 or x.shape[1] != len(inputs) or y.ndim != 2 or y.shape[0] != x.shape[0]:
+        raise ValueError(
+            f"x, y: expected shapes (n, {len(inputs)}) and (n, output), got {x.shape} and {y.shape}"
+        )
+    n = x.shape[0]
+    valid_arr = np.ones(y.shape, bool) if valid is None else np.asarray(valid, dtype=bool)
+    valid_arr = np.broadcast_to(valid_arr[:, None] if valid_arr.ndim == 1 else valid_arr, y.shape)
+    if not np.all(np.isfinite(y[valid_arr])):
+        raise ValueError("y: entries marked valid must be finite; mark failed points in `valid`")
+    if settings.method == "projection" and weights is None:
+        raise ValueError("weights: quadrature weights are required for method='projection'")
+    w_all = np.full(n, 1.0 / n) if weights is None else np.asarray(weights, dtype=float)
+    if w_all.shape != (n,) or not np.all(w_all > 0.0):
+        raise ValueError(f"weights: expected {n} positive values, got shape {w_all.shape}")
+    return x, y, valid_arr, w_all
+
+
+def _fit_groups(
+    psi_all: NDArray[np.float64], y: NDArray[np.float64], valid_arr: NDArray[np.bool_],
+    w_all: NDArray[np.float64], total: NDArray[np.int64], alpha: NDArray[np.int64],
+    settings: PCESettings, rng_boot: np.random.Generator,
+) -> tuple[NDArray, NDArray, NDArray, dict[str, NDArray]]:
+    """Coefficients, LOO errors per degree, chosen degrees and bootstrap half-widths.
+
+    Outputs sharing a validity mask share their linear algebra.
+    """
+    n_out, k = y.shape[1], alpha.shape[1]
+    degrees, projection = settings.degrees, settings.method == "projection"
+    coefs = np.full((n_out, alpha.shape[0]), np.nan)
+    loo = np.full((n_out, len(degrees)), np.inf)
+    chosen = np.full(n_out, -1, dtype=np.int64)
+    conf = {name: np.full((n_out, k), np.nan) for name in ("S1", "ST")}
+    conf["S2"] = np.full((n_out, k, k), np.nan)
+    groups: dict[bytes, list[int]] = {}
+    for j in range(n_out):
+        groups.setdefault(np.packbits(valid_arr[:, j]).tobytes(), []).append(j)
+    z = float(stats.norm.ppf(0.5 + settings.conf_level / 2.0))
+    for cols in groups.values():
+        rows = valid_arr[:, cols[0]]
+        if projection and not rows.all():
+            continue
+        psi_g, yg = psi_all[rows], y[np.ix_(rows, cols)]
+        w = w_all[rows] / w_all[rows].sum()
+        fits, loo[cols] = _candidate_fits(psi_g, yg, w, total, degrees, projection)
+        for pos, j in enumerate(cols):
+            chosen[j] = _select_degree(loo[j], degrees)
+            if chosen[j] >= 0:
+                coefs[j] = 0.0
+                coefs[j, total <= chosen[j]] = fits[int(chosen[j])][:, pos]
+        if projection or settings.n_bootstrap == 0:
+            continue
+        for degree in sorted({int(chosen[j]) for j in cols if chosen[j] >= 0}):
+            sub = [pos for pos, j in enumerate(cols) if chosen[j] == degree]
+            terms = total <= degree
+            half = _bootstrap_conf(
+                psi_g[:, terms], yg[:, sub], alpha[terms], settings.n_bootstrap, z, rng_boot
+            )
+            if half is not None:
+                out = [cols[pos] for pos in sub]
+                conf["S1"][out], conf["S2"][out] = half[0], half[2]
+                conf["ST"][out] = half[1]
+    return coefs, loo, chosen, conf
 
 
 def _surrogate_quantiles(
