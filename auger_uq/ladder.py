@@ -84,12 +84,14 @@ section 2.5 (a fresh exchangeable draw exceeds the maximum of n with probability
 
 from __future__ import annotations
 
+import builtins
 import itertools
 import math
 import time
-from collections.abc import Sequence
-from dataclasses import dataclass, field
+from collections.abc import Callable, Iterable
+from dataclasses import MISSING, dataclass, field, fields
 from enum import IntEnum
+from typing import Any
 
 import numpy as np
 import xarray as xr
@@ -99,8 +101,8 @@ from scipy.stats import qmc
 from . import physics as ph
 from .batch import BatchOptions, solve_batch
 from .params import G_EARTH, Geometry, InputError, eta_fits_groove, soil_preset
-from .priors import default_priors
-from .status import Status, flag_attrs
+from .priors import UNITS, default_priors
+from .status import N_STATUS, Status, count_by_status, flag_attrs, valid_result
 from .uq.distributions import UncertainInput
 
 PARAMETERS: tuple[str, ...] = ("mu_s", "mu_0", "eta", "I_0")
@@ -296,7 +298,43 @@ class _Settings:
 
 
 # ---------------------------------------------------------------------------
-# The error model
+# The error model and its dataset
+
+
+@dataclass(frozen=True)
+class _Stored:
+    """Where one :class:`ErrorModel` field goes in :meth:`ErrorModel.to_dataset`.
+
+    ``kind`` is ``"variable"`` (a data variable on ``dims``), ``"attribute"`` (a
+    global attribute ``name``, read back with ``convert``), ``"edges"`` (bin edges as
+    the coordinates ``NAME_lower`` and ``NAME_upper`` on ``dims[0]``; ``units`` None:
+    the units of the split input), ``"options"`` (one attribute ``NAME_FIELD`` per
+    :class:`~auger_uq.batch.BatchOptions` field that is not None) or ``"box"``
+    (``box_lower``, ``box_upper`` and the ``priors`` text; rebuilt from
+    :func:`default_prior_box` and checked against that text).
+    """
+
+    kind: str
+    name: str
+    dims: tuple[str, ...] = ()
+    long_name: str = ""
+    units: str | None = "1"
+    convert: Callable[[Any], Any] | None = None
+
+
+def _stored(kind: str, name: str, dims: tuple[str, ...] = (), long_name: str = "",
+            units: str | None = "1", convert: Callable[[Any], Any] | None = None,
+            **default: Any) -> Any:
+    """A dataclass field of :class:`ErrorModel` with its :class:`_Stored` metadata."""
+    return field(metadata={"stored": _Stored(kind, name, dims, long_name, units, convert)},
+                 **default)
+
+
+def _int64(values: Any) -> NDArray[np.int64]:
+    return np.asarray(values).astype(np.int64)
+
+
+_CELL = ("rung", "gamma_bin", "split_bin")
 
 
 @dataclass(frozen=True)
@@ -305,7 +343,8 @@ class ErrorModel:
 
     A cell is a gamma bin times a slice of the split input (default eta, the
     input that drives the rung errors), the slices being equal-probability
-    intervals of that input's prior.
+    intervals of that input's prior. Every field is stored by :meth:`to_dataset`
+    and read back by :func:`load_error_model`, both driven by the fields' metadata.
 
     Attributes
     ----------
@@ -344,36 +383,54 @@ class ErrorModel:
     rpm, gravity, depth : float
         Settings of the calibration [rev/min, m/s^2, m].
     options : BatchOptions
-    seed, n_points : int
-        Seed and Sobol' points per cell.
+    seed, n_points, n_trend : int
+        Seed, Sobol' points per cell and points of the trend design.
     calibration_seconds : float
         Wall time of the calibration [s].
     """
 
-    soil: str
-    box: PriorBox
-    gamma_edges: NDArray[np.float64]
-    split_parameter: str
-    split_edges: NDArray[np.float64]
-    bound: NDArray[np.float64]
-    max_error: NDArray[np.float64]
-    median_error: NDArray[np.float64]
-    cost: NDArray[np.float64]
-    n_valid: NDArray[np.int64]
-    n_excluded: NDArray[np.int64]
-    n_rung_failed: NDArray[np.int64]
-    trend_coef: NDArray[np.float64]
-    margin: NDArray[np.float64]
-    safety: float
-    top_error: float
-    rpm: float
-    gravity: float
-    depth: float
-    options: BatchOptions = field(default_factory=BatchOptions)
-    seed: int = 0
-    n_points: int = 0
-    n_trend: int = 0
-    calibration_seconds: float = math.nan
+    soil: str = _stored("attribute", "soil", convert=str)
+    box: PriorBox = _stored("box", "box")
+    gamma_edges: NDArray[np.float64] = _stored("edges", "gamma", ("gamma_bin",), "gamma bin")
+    split_parameter: str = _stored("attribute", "split_parameter", convert=str)
+    split_edges: NDArray[np.float64] = _stored("edges", "split", ("split_bin",), "slice",
+                                               units=None)
+    bound: NDArray[np.float64] = _stored(
+        "variable", "error_bound", _CELL,
+        "bound on |zeta_rung - zeta_top| (safety * max_error + top_error; NaN: no claim)")
+    max_error: NDArray[np.float64] = _stored(
+        "variable", "max_error", _CELL, "largest calibration error |zeta_rung - zeta_top| in "
+        "the cell")
+    median_error: NDArray[np.float64] = _stored(
+        "variable", "median_error", _CELL, "median calibration error in the cell")
+    cost: NDArray[np.float64] = _stored(
+        "variable", "cost", ("rung", "gamma_bin"), "measured wall time per point", "s")
+    n_valid: NDArray[np.int64] = _stored(
+        "variable", "n_valid", ("gamma_bin", "split_bin"),
+        "calibration points with top-rung status ok", convert=_int64)
+    n_excluded: NDArray[np.int64] = _stored(
+        "variable", "n_excluded", ("status", "gamma_bin"),
+        "calibration points excluded, by the top rung's status", convert=_int64)
+    n_rung_failed: NDArray[np.int64] = _stored(
+        "variable", "n_rung_failed", _CELL, "points where the rung failed and the top rung "
+        "did not", convert=_int64)
+    trend_coef: NDArray[np.float64] = _stored(
+        "variable", "trend_coef", ("rung", "term"),
+        "coefficients of the polynomial trend of log(error + error_floor)")
+    margin: NDArray[np.float64] = _stored(
+        "variable", "margin", _CELL,
+        "largest residual of log(error + error_floor) about the trend in the cell")
+    safety: float = _stored("attribute", "safety", convert=float)
+    top_error: float = _stored("attribute", "top_error", convert=float)
+    rpm: float = _stored("attribute", "rpm", convert=float)
+    gravity: float = _stored("attribute", "gravity", convert=float)
+    depth: float = _stored("attribute", "depth", convert=float)
+    options: BatchOptions = _stored("options", "batch", default_factory=BatchOptions)
+    seed: int = _stored("attribute", "seed", convert=int, default=0)
+    n_points: int = _stored("attribute", "n_points_per_cell", convert=int, default=0)
+    n_trend: int = _stored("attribute", "n_trend", convert=int, default=0)
+    calibration_seconds: float = _stored("attribute", "calibration_seconds", convert=float,
+                                         default=math.nan)
 
     @property
     def settings(self) -> _Settings:
@@ -429,78 +486,86 @@ class ErrorModel:
         return self.cost[:, b]
 
     def to_dataset(self) -> xr.Dataset:
-        """The error model as an xarray Dataset (dims rung, gamma_bin, split_bin, status)."""
+        """The error model as an xarray Dataset (dims rung, gamma_bin, split_bin, status).
+
+        Every field goes where its :class:`_Stored` metadata says; the coordinates of
+        the dimensions and the rules (``bound_rule``, ``priors``) are added.
+        """
         nb, ns = self.gamma_edges.size - 1, self.split_edges.size - 1
         one = {"units": "1"}
-        split_units = self.box.inputs[self.split_column].units
-        coords = {
+        coords: dict[str, Any] = {
             "rung": ("rung", np.arange(len(RUNGS)), {**one, "long_name": "rung index"}),
             "rung_name": ("rung", np.array([r.name for r in RUNGS], dtype=object),
                           {**one, "long_name": "rung name"}),
             "gamma_bin": ("gamma_bin", np.arange(nb), {**one, "long_name": "gamma bin"}),
-            "gamma_lower": ("gamma_bin", self.gamma_edges[:-1],
-                            {**one, "long_name": "lower edge of the gamma bin"}),
-            "gamma_upper": ("gamma_bin", self.gamma_edges[1:],
-                            {**one, "long_name": "upper edge of the gamma bin"}),
             "gamma_centre": ("gamma_bin", np.sqrt(self.gamma_edges[:-1] * self.gamma_edges[1:]),
                              {**one, "long_name": "geometric centre of the gamma bin"}),
             "split_bin": ("split_bin", np.arange(ns),
                           {**one, "long_name": "equal-probability slice of "
                            f"{self.split_parameter}"}),
-            "split_lower": ("split_bin", self.split_edges[:-1],
-                            {"units": split_units, "long_name": "lower edge of the slice"}),
-            "split_upper": ("split_bin", self.split_edges[1:],
-                            {"units": split_units, "long_name": "upper edge of the slice"}),
             "status": ("status", np.arange(self.n_excluded.shape[0]), flag_attrs()),
             "parameter": ("parameter", np.array(self.box.parameters, dtype=object),
                           {**one, "long_name": "uncertain input"}),
-            "parameter_units": ("parameter", np.array([i.units for i in self.box.inputs],
+            "parameter_units": ("parameter", np.array([UNITS[p] for p in self.box.parameters],
                                                       dtype=object),
                                 {**one, "long_name": "units of the input"}),
         }
-        cell = ("rung", "gamma_bin", "split_bin")
-        data = {
-            "error_bound": (cell, self.bound, {**one, "long_name": "bound on |zeta_rung - "
-                            "zeta_top| (safety * max_error + top_error; NaN: no claim)"}),
-            "max_error": (cell, self.max_error, {**one, "long_name": "largest calibration "
-                          "error |zeta_rung - zeta_top| in the cell"}),
-            "median_error": (cell, self.median_error,
-                             {**one, "long_name": "median calibration error in the cell"}),
-            "cost": (("rung", "gamma_bin"), self.cost,
-                     {"units": "s", "long_name": "measured wall time per point"}),
-            "n_valid": (("gamma_bin", "split_bin"), self.n_valid,
-                        {**one, "long_name": "calibration points with top-rung status ok"}),
-            "n_excluded": (("status", "gamma_bin"), self.n_excluded,
-                           {**one, "long_name": "calibration points excluded, by the top "
-                            "rung's status"}),
-            "n_rung_failed": (cell, self.n_rung_failed, {**one, "long_name": "points where "
-                              "the rung failed and the top rung did not"}),
-            "margin": (cell, self.margin, {**one, "long_name": "largest residual of "
-                       "log(error + error_floor) about the trend in the cell"}),
-            "trend_coef": (("rung", "term"), self.trend_coef, {**one, "long_name": "coefficients "
-                           "of the polynomial trend of log(error + error_floor)"}),
-            "box_lower": (("parameter",), self.box.lower,
-                          {"units": "see parameter_units", "long_name": "lower box corner"}),
-            "box_upper": (("parameter",), self.box.upper,
-                          {"units": "see parameter_units", "long_name": "upper box corner"}),
-        }
-        o = self.options
-        attrs = {
-            "soil": self.soil, "split_parameter": self.split_parameter,
-            "safety": float(self.safety), "top_error": float(self.top_error),
-            "rpm": float(self.rpm), "gravity": float(self.gravity), "depth": float(self.depth),
-            "batch_rtol": float(o.rtol), "batch_atol_u": float(o.atol_u),
-            "batch_atol_x": float(o.atol_x), "batch_n_quadrature": int(o.n_quadrature),
-            "seed": int(self.seed), "n_points_per_cell": int(self.n_points),
-            "n_trend": int(self.n_trend), "trend_degree": TREND_DEGREE,
-            "error_floor": ERROR_FLOOR,
-            "calibration_seconds": float(self.calibration_seconds),
-            "priors": "; ".join(f"{i.name}: {i.distribution!r}" for i in self.box.inputs),
+        data: dict[str, Any] = {}
+        attrs: dict[str, Any] = {
+            "trend_degree": TREND_DEGREE, "error_floor": ERROR_FLOOR,
             "bound_rule": "min(safety * max calibration error in the cell, safety * "
                           "exp(trend + margin of the cell)) + top_error; NaN (no claim) with "
-                          f"< {MIN_POINTS} valid points or any rung failure in the cell",
-        }
+                          f"< {MIN_POINTS} valid points or any rung failure in the cell"}
+        for f in fields(self):
+            _store_field(f.metadata["stored"], getattr(self, f.name), self, (data, coords, attrs))
         return xr.Dataset(data, coords=coords, attrs=attrs)
+
+
+def _prior_text(box: PriorBox) -> str:
+    return "; ".join(f"{i.name}: {i.distribution!r}" for i in box.inputs)
+
+
+def _store_field(st: _Stored, value: Any, model: ErrorModel,
+                 out: tuple[dict[str, Any], dict[str, Any], dict[str, Any]]) -> None:
+    """Put one field of ``model`` into the (data, coords, attrs) of its dataset."""
+    data, coords, attrs = out
+    if st.kind == "variable":
+        data[st.name] = (st.dims, value, {"units": st.units, "long_name": st.long_name})
+    elif st.kind == "attribute":
+        attrs[st.name] = st.convert(value)
+    elif st.kind == "edges":
+        units = st.units or UNITS[model.split_parameter]
+        for end, values in (("lower", value[:-1]), ("upper", value[1:])):
+            coords[f"{st.name}_{end}"] = (st.dims[0], values, {
+                "units": units, "long_name": f"{end} edge of the {st.long_name}"})
+    elif st.kind == "options":
+        attrs.update({f"{st.name}_{o.name}": getattr(value, o.name) for o in fields(value)
+                      if getattr(value, o.name) is not None})
+    elif st.kind == "box":
+        for end, values in (("lower", value.lower), ("upper", value.upper)):
+            data[f"box_{end}"] = (("parameter",), values, {
+                "units": "see parameter_units", "long_name": f"{end} box corner"})
+        attrs["priors"] = _prior_text(value)
+
+
+def _load_field(st: _Stored, ds: xr.Dataset, box: PriorBox, default: Any) -> Any:
+    """The value of one :class:`ErrorModel` field from its dataset (see :class:`_Stored`)."""
+    if st.kind == "variable":
+        values = ds[st.name].values
+        return st.convert(values) if st.convert else values
+    if st.kind == "attribute":
+        return st.convert(ds.attrs[st.name]) if st.name in ds.attrs else default
+    if st.kind == "edges":
+        return np.append(ds[f"{st.name}_lower"].values, ds[f"{st.name}_upper"].values[-1])
+    if st.kind == "options":
+        kw = {}
+        for o in fields(BatchOptions):
+            key = f"{st.name}_{o.name}"
+            if key in ds.attrs:
+                integer = isinstance(o.default, int) and not isinstance(o.default, bool)
+                kw[o.name] = int(ds.attrs[key]) if integer else float(ds.attrs[key])
+        return BatchOptions(**kw)
+    return box
 
 
 def load_error_model(ds: xr.Dataset) -> ErrorModel:
@@ -512,32 +577,17 @@ def load_error_model(ds: xr.Dataset) -> ErrorModel:
     """
     soil = str(ds.attrs["soil"])
     box = default_prior_box(soil)
-    priors = "; ".join(f"{i.name}: {i.distribution!r}" for i in box.inputs)
-    if str(ds.attrs["priors"]) != priors:
+    if str(ds.attrs["priors"]) != _prior_text(box):
         raise InputError(f"error model calibrated on other priors ({ds.attrs['priors']}); "
-                         f"the default priors are {priors}")
+                         f"the default priors are {_prior_text(box)}")
     if [str(r) for r in ds.rung_name.values] != [r.name for r in RUNGS]:
         raise InputError(f"error model rungs {list(ds.rung_name.values)} differ from "
                          f"{[r.name for r in RUNGS]}")
-    a = ds.attrs
-    edges = np.append(ds.gamma_lower.values, ds.gamma_upper.values[-1])
-    split = np.append(ds.split_lower.values, ds.split_upper.values[-1])
-    opts = BatchOptions(rtol=float(a["batch_rtol"]), atol_u=float(a["batch_atol_u"]),
-                        atol_x=float(a["batch_atol_x"]),
-                        n_quadrature=int(a["batch_n_quadrature"]))
-    return ErrorModel(
-        soil=soil, box=box, gamma_edges=edges, split_parameter=str(a["split_parameter"]),
-        split_edges=split, bound=ds.error_bound.values, max_error=ds.max_error.values,
-        median_error=ds.median_error.values, cost=ds.cost.values,
-        n_valid=ds.n_valid.values.astype(np.int64),
-        n_excluded=ds.n_excluded.values.astype(np.int64),
-        n_rung_failed=ds.n_rung_failed.values.astype(np.int64),
-        trend_coef=ds.trend_coef.values, margin=ds.margin.values,
-        safety=float(a["safety"]), top_error=float(a["top_error"]), rpm=float(a["rpm"]),
-        gravity=float(a["gravity"]), depth=float(a["depth"]), options=opts,
-        seed=int(a["seed"]), n_points=int(a["n_points_per_cell"]), n_trend=int(a["n_trend"]),
-        calibration_seconds=float(a["calibration_seconds"]),
-    )
+    values = {}
+    for f in fields(ErrorModel):
+        default = f.default if f.default is not MISSING else None
+        values[f.name] = _load_field(f.metadata["stored"], ds, box, default)
+    return ErrorModel(**values)
 
 
 def _bin(edges: NDArray[np.float64], values: ArrayLike) -> NDArray[np.int64]:
@@ -582,33 +632,22 @@ def trend_features(x: ArrayLike, gamma: ArrayLike, box: PriorBox,
     return np.column_stack(cols)
 
 
-def calibrate_error_model(
-    soil: str,
-    *,
-    n_points: int = 32,
-    gamma_edges: ArrayLike | None = None,
-    split_parameter: str = "eta",
-    n_split: int = 8,
-    n_trend: int = 2048,
-    safety: float = SAFETY,
-    top_error: float = TOP_RUNG_ERROR,
-    seed: int = 0,
-    rpm: float = 120.0,
-    gravity: float = G_EARTH,
-    depth: float = 1.0,
-    options: BatchOptions | None = None,
-    box: PriorBox | None = None,
-) -> ErrorModel:
-    """Measure the error of every lower rung against the top rung over the prior box.
+# ---------------------------------------------------------------------------
+# Calibration: settings, designs, solves (through a map), reduction
+
+
+@dataclass(frozen=True)
+class CalibrationSettings:
+    """Settings of :func:`calibrate_error_model`, checked on construction.
 
     Parameters
     ----------
     soil : {"I", "II"}
-        Soil preset.
+        Soil preset; the box is :func:`default_prior_box` of it.
     n_points : int
-        Sobol' points per cell (a power of two), plus the 2^4 corners of the cell
-        at both gamma edges.
-    gamma_edges : array_like, optional
+        Sobol' points per cell (a power of two >= 2), plus the 2^4 corners of the
+        cell at both gamma edges.
+    gamma_edges : tuple of float
         Increasing bin edges [-], first > 1 (default :data:`GAMMA_EDGES`).
     split_parameter : str
         Input whose prior is cut into ``n_split`` equal-probability slices.
@@ -616,128 +655,259 @@ def calibrate_error_model(
         Number of slices (1: no split).
     n_trend : int
         Points of the separate Sobol' design the log-error trend is fitted on (a
-        power of two).
+        power of two >= 64).
     safety : float
-        Factor on the largest error of a cell (>= 1).
+        Factor on the largest error of a cell (>= 1) [-].
     top_error : float
         The top rung's own error [-] (:data:`TOP_RUNG_ERROR`).
     seed : int
         Seed of the scrambled Sobol' designs (``seed=0`` is a seed).
-    rpm, gravity, depth : float
-        Rotation rate [rev/min], g [m/s^2], target depth [m].
-    options : BatchOptions, optional
+    rpm : float
+        Rotation rate [rev/min].
+    gravity : float
+        Gravitational acceleration [m/s^2].
+    depth : float
+        Target depth [m].
+    options : BatchOptions
         Batch-solver settings of both transient rungs.
-    box : PriorBox, optional
-        Input box (default :func:`default_prior_box`).
+
+    Raises
+    ------
+    InputError
+        A value out of range, naming the setting.
+    """
+
+    soil: str
+    n_points: int = 32
+    gamma_edges: tuple[float, ...] = tuple(float(e) for e in GAMMA_EDGES)
+    split_parameter: str = "eta"
+    n_split: int = 8
+    n_trend: int = 2048
+    safety: float = SAFETY
+    top_error: float = TOP_RUNG_ERROR
+    seed: int = 0
+    rpm: float = 120.0
+    gravity: float = G_EARTH
+    depth: float = 1.0
+    options: BatchOptions = field(default_factory=BatchOptions)
+
+    def __post_init__(self) -> None:
+        soil_preset(self.soil)  # validates the name
+        n, t, s = self.n_points, self.n_trend, self.n_split
+        if not (isinstance(n, int) and n >= 2 and not n & (n - 1)):
+            raise InputError(f"n_points must be a power of two >= 2, got {n!r}")
+        if not (isinstance(t, int) and t >= 64 and not t & (t - 1)):
+            raise InputError(f"n_trend must be a power of two >= 64, got {t!r}")
+        if not (isinstance(s, int) and s >= 1):
+            raise InputError(f"n_split must be an int >= 1, got {s!r}")
+        if self.split_parameter not in PARAMETERS:
+            raise InputError(f"split_parameter must be one of {list(PARAMETERS)}, "
+                             f"got {self.split_parameter!r}")
+        if not self.safety >= 1.0:
+            raise InputError(f"safety must be >= 1, got {self.safety!r}")
+        if not self.top_error >= 0.0:
+            raise InputError(f"top_error must be >= 0, got {self.top_error!r}")
+        edges = np.asarray(self.gamma_edges, dtype=float)
+        if edges.ndim != 1 or edges.size < 2 or not np.all(np.diff(edges) > 0) or edges[0] <= 1.0:
+            raise InputError(f"gamma_edges must be increasing with edges[0] > 1, got {edges!r}")
+        object.__setattr__(self, "gamma_edges", tuple(float(e) for e in edges))
+
+    @property
+    def edges(self) -> NDArray[np.float64]:
+        """``gamma_edges`` as an array [-]."""
+        return np.asarray(self.gamma_edges)
+
+    @property
+    def run_settings(self) -> _Settings:
+        return _Settings(float(self.rpm), float(self.gravity), float(self.depth), self.options)
+
+
+def _split_quantiles(s: CalibrationSettings, box: PriorBox
+                     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Probability levels and values [units of the input] of the slice edges."""
+    q = np.linspace(0.0, 1.0, s.n_split + 1)
+    return q, box.inputs[box.parameters.index(s.split_parameter)].distribution.ppf(q)
+
+
+def _trend_design(s: CalibrationSettings, box: PriorBox
+                  ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Rows and gamma of the trend design: scrambled Sobol' over the box and log gamma."""
+    seed_trend, _ = np.random.SeedSequence(s.seed).spawn(2)
+    u = qmc.Sobol(d=len(box.inputs) + 1, scramble=True,
+                  rng=np.random.default_rng(seed_trend)).random_base2(int(math.log2(s.n_trend)))
+    edges = s.edges
+    return box.from_unit(u[:, :-1]), np.exp(np.log(edges[0])
+                                            + u[:, -1] * np.log(edges[-1] / edges[0]))
+
+
+def _cell_design(s: CalibrationSettings, box: PriorBox, b: int
+                 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.int64]]:
+    """Rows, gamma and slice index of the cells of gamma bin ``b``.
+
+    Per slice: ``n_points`` scrambled Sobol' points (the split input within its
+    slice, log gamma uniform within the bin) and the 2^k corners of the cell at
+    both gamma edges.
+    """
+    _, seed_cells = np.random.SeedSequence(s.seed).spawn(2)
+    seeds = seed_cells.spawn((len(s.gamma_edges) - 1) * s.n_split)
+    col = box.parameters.index(s.split_parameter)
+    q, split_edges = _split_quantiles(s, box)
+    corners = box.corners()
+    lo, hi = s.gamma_edges[b], s.gamma_edges[b + 1]
+    xs, gs, cells = [], [], []
+    for c in range(s.n_split):
+        u = qmc.Sobol(d=len(box.inputs) + 1, scramble=True,
+                      rng=np.random.default_rng(seeds[b * s.n_split + c])).random_base2(
+            int(math.log2(s.n_points)))
+        u[:, col] = q[c] + u[:, col] * (q[c + 1] - q[c])
+        cc = corners.copy()
+        cc[:, col] = np.where(corners[:, col] == box.lower[col], split_edges[c],
+                              split_edges[c + 1])
+        xs.append(np.vstack([box.from_unit(u[:, :-1]), cc, cc]))
+        g = np.concatenate([np.exp(np.log(lo) + u[:, -1] * np.log(hi / lo)),
+                            np.full(len(corners), lo), np.full(len(corners), hi)])
+        gs.append(g)
+        cells.append(np.full(g.size, c))
+    return np.vstack(xs), np.concatenate(gs), np.concatenate(cells)
+
+
+@dataclass(frozen=True)
+class CalibrationSolves:
+    """Every rung on one calibration design: row -1 the trend design, row b gamma bin b.
+
+    The unit of work :func:`calibrate_error_model` hands to its ``map``: a frozen
+    dataclass (picklable, and its repr names every setting, so a checkpoint key
+    identifies it, :mod:`auger_uq.checkpoint`). The designs are rebuilt from the
+    seed where the call runs.
+    """
+
+    settings: CalibrationSettings
+
+    def __call__(self, rows: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.int64],
+                                                  NDArray[np.float64]]:
+        """zeta (row, rung, point) [-], status (row, rung, point), seconds (row, rung) [s].
+
+        Rows of one call must name designs of one size (the trend design, or bins).
+        """
+        parts = [self._solve(int(r)) for r in np.asarray(rows).reshape(-1)]
+        zeta, status, seconds = (np.stack(p) for p in zip(*parts, strict=True))
+        return zeta, status, seconds
+
+    def _solve(self, design: int) -> tuple[NDArray[np.float64], NDArray[np.int64],
+                                           NDArray[np.float64]]:
+        s, box = self.settings, default_prior_box(self.settings.soil)
+        x, g = _trend_design(s, box) if design < 0 else _cell_design(s, box, design)[:2]
+        for r in range(len(RUNGS)):  # load the compiled kernels before anything is timed
+            _run_rung(r, box.corners()[:1], np.array([2.0]), s.soil, s.run_settings)
+        runs = [_run_rung(r, x, g, s.soil, s.run_settings) for r in range(len(RUNGS))]
+        return (np.stack([z for z, _, _ in runs]), np.stack([st for _, st, _ in runs]),
+                np.array([sec for _, _, sec in runs]))
+
+
+def _fit_trend(s: CalibrationSettings, box: PriorBox,
+               solved: tuple[NDArray[np.float64], ...]) -> NDArray[np.float64]:
+    """Least-squares trend coefficients of log(error + ERROR_FLOOR), shape (rung, term)."""
+    x_t, g_t = _trend_design(s, box)
+    zeta, status = solved[0][0], solved[1][0]
+    feats = trend_features(x_t, g_t, box, s.edges)
+    coef = np.full((len(RUNGS), feats.shape[1]), np.nan)
+    ok_top = valid_result(zeta[TOP], status[TOP])
+    for r in range(TOP):
+        good = ok_top & valid_result(zeta[r], status[r])
+        if good.sum() > 2 * feats.shape[1]:
+            y = np.log(np.abs(zeta[r][good] - zeta[TOP][good]) + ERROR_FLOOR)
+            coef[r] = np.linalg.lstsq(feats[good], y, rcond=None)[0]
+    return coef
+
+
+@dataclass
+class _CellTables:
+    """The per-cell arrays of an :class:`ErrorModel`, filled one gamma bin at a time."""
+
+    bound: NDArray[np.float64]
+    max_error: NDArray[np.float64]
+    median_error: NDArray[np.float64]
+    n_rung_failed: NDArray[np.int64]
+    margin: NDArray[np.float64]
+    cost: NDArray[np.float64]
+    n_valid: NDArray[np.int64]
+    n_excluded: NDArray[np.int64]
+
+    @classmethod
+    def empty(cls, n_bins: int, n_split: int) -> _CellTables:
+        shape = (len(RUNGS), n_bins, n_split)
+        return cls(bound=np.full(shape, np.nan), max_error=np.full(shape, np.nan),
+                   median_error=np.full(shape, np.nan),
+                   n_rung_failed=np.zeros(shape, dtype=np.int64), margin=np.full(shape, np.nan),
+                   cost=np.full((len(RUNGS), n_bins), np.nan),
+                   n_valid=np.zeros((n_bins, n_split), dtype=np.int64),
+                   n_excluded=np.zeros((N_STATUS, n_bins), dtype=np.int64))
+
+
+def _reduce_bin(t: _CellTables, s: CalibrationSettings, box: PriorBox, b: int,
+                solved: tuple[NDArray[np.float64], ...], trend_coef: NDArray[np.float64]) -> None:
+    """Errors, bounds, margins and costs of the cells of gamma bin ``b`` into ``t``."""
+    x, g, cell = _cell_design(s, box, b)
+    zeta, status, seconds = solved[0][0], solved[1][0], solved[2][0]
+    feats = trend_features(x, g, box, s.edges)
+    z_top = zeta[TOP]
+    ok = valid_result(z_top, status[TOP])
+    t.n_excluded[:, b] = count_by_status(status[TOP][~ok])
+    t.cost[:, b] = seconds / g.size
+    for c in range(s.n_split):
+        okc = ok & (cell == c)
+        t.n_valid[b, c] = okc.sum()
+        for r in range(len(RUNGS)):
+            good = okc & valid_result(zeta[r], status[r])
+            t.n_rung_failed[r, b, c] = int((okc & ~good).sum())
+            if good.any():
+                err = np.abs(zeta[r][good] - z_top[good])
+                t.max_error[r, b, c] = err.max()
+                t.median_error[r, b, c] = np.median(err)
+            if r == TOP:
+                t.bound[r, b, c] = s.top_error
+            elif t.n_valid[b, c] >= MIN_POINTS and t.n_rung_failed[r, b, c] == 0:
+                t.bound[r, b, c] = s.safety * t.max_error[r, b, c] + s.top_error
+                if np.all(np.isfinite(trend_coef[r])):
+                    resid = np.log(err + ERROR_FLOOR) - feats[good] @ trend_coef[r]
+                    t.margin[r, b, c] = resid.max()
+
+
+def calibrate_error_model(settings: CalibrationSettings, *,
+                          map: Callable[..., Iterable] = builtins.map) -> ErrorModel:
+    """Measure the error of every lower rung against the top rung over the prior box.
+
+    Parameters
+    ----------
+    settings : CalibrationSettings
+        Soil, designs, seed and solver settings.
+    map : callable
+        ``map(func, chunks)`` with results in order (builtins.map, an executor's map,
+        a study run's checkpointed map); each chunk is one design, a
+        :class:`CalibrationSolves` call: the trend design, then one per gamma bin.
 
     Returns
     -------
     ErrorModel
+        ``calibration_seconds`` is the wall time of this call [s].
     """
-    if not (isinstance(n_points, int) and n_points >= 2 and not n_points & (n_points - 1)):
-        raise InputError(f"n_points must be a power of two >= 2, got {n_points!r}")
-    if not (isinstance(n_trend, int) and n_trend >= 64 and not n_trend & (n_trend - 1)):
-        raise InputError(f"n_trend must be a power of two >= 64, got {n_trend!r}")
-    if not (isinstance(n_split, int) and n_split >= 1):
-        raise InputError(f"n_split must be an int >= 1, got {n_split!r}")
-    if split_parameter not in PARAMETERS:
-        raise InputError(f"split_parameter must be one of {list(PARAMETERS)}, "
-                         f"got {split_parameter!r}")
-    if not safety >= 1.0:
-        raise InputError(f"safety must be >= 1, got {safety!r}")
-    if not top_error >= 0.0:
-        raise InputError(f"top_error must be >= 0, got {top_error!r}")
-    edges = GAMMA_EDGES if gamma_edges is None else np.asarray(gamma_edges, dtype=float)
-    if edges.ndim != 1 or edges.size < 2 or not np.all(np.diff(edges) > 0) or edges[0] <= 1.0:
-        raise InputError(f"gamma_edges must be increasing with edges[0] > 1, got {edges!r}")
-    box = box or default_prior_box(soil)
-    settings = _Settings(float(rpm), float(gravity), float(depth), options or BatchOptions())
-    col = box.parameters.index(split_parameter)
-    dist = box.inputs[col].distribution
-    q = np.linspace(0.0, 1.0, n_split + 1)
-    split_edges = dist.ppf(q)
     t_start = time.perf_counter()
-    for r in range(len(RUNGS)):  # load the compiled kernels before anything is timed
-        _run_rung(r, box.corners()[:1], np.array([2.0]), box.soil, settings)
-    nb, ns, nr = edges.size - 1, n_split, len(RUNGS)
-    n_status = max(int(s) for s in Status) + 1
-    shape = (nr, nb, ns)
-    bound, max_err, med_err = np.full(shape, np.nan), np.full(shape, np.nan), np.full(shape, np.nan)
-    n_fail = np.zeros(shape, dtype=np.int64)
-    cost = np.full((nr, nb), np.nan)
-    n_valid = np.zeros((nb, ns), dtype=np.int64)
-    n_excl = np.zeros((n_status, nb), dtype=np.int64)
-    corners = box.corners()
-    seed_trend, seed_cells = np.random.SeedSequence(seed).spawn(2)
-    seeds = seed_cells.spawn(nb * ns)
-    m_bits = int(math.log2(n_points))
-    # Trend of log error on its own design (the cells' points then measure the margin).
-    u = qmc.Sobol(d=len(box.inputs) + 1, scramble=True,
-                  rng=np.random.default_rng(seed_trend)).random_base2(int(math.log2(n_trend)))
-    x_t = box.from_unit(u[:, :-1])
-    g_t = np.exp(np.log(edges[0]) + u[:, -1] * np.log(edges[-1] / edges[0]))
-    runs_t = [_run_rung(r, x_t, g_t, box.soil, settings) for r in range(nr)]
-    feats_t = trend_features(x_t, g_t, box, edges)
-    trend_coef = np.full((nr, feats_t.shape[1]), np.nan)
-    ok_t = (runs_t[TOP][1] == Status.OK) & np.isfinite(runs_t[TOP][0])
-    for r in range(TOP):
-        good = ok_t & (runs_t[r][1] == Status.OK) & np.isfinite(runs_t[r][0])
-        if good.sum() > 2 * feats_t.shape[1]:
-            y = np.log(np.abs(runs_t[r][0][good] - runs_t[TOP][0][good]) + ERROR_FLOOR)
-            trend_coef[r] = np.linalg.lstsq(feats_t[good], y, rcond=None)[0]
-    margin = np.full(shape, np.nan)
-    for b in range(nb):
-        lo, hi = edges[b], edges[b + 1]
-        xs, gs, cells = [], [], []
-        for c in range(ns):
-            u = qmc.Sobol(d=len(box.inputs) + 1, scramble=True,
-                          rng=np.random.default_rng(seeds[b * ns + c])).random_base2(m_bits)
-            u[:, col] = q[c] + u[:, col] * (q[c + 1] - q[c])
-            cc = corners.copy()
-            cc[:, col] = np.where(corners[:, col] == box.lower[col], split_edges[c],
-                                  split_edges[c + 1])
-            cell_corners = np.vstack([cc, cc])
-            x = np.vstack([box.from_unit(u[:, :-1]), cell_corners])
-            g = np.concatenate([np.exp(np.log(lo) + u[:, -1] * np.log(hi / lo)),
-                                np.full(len(corners), lo), np.full(len(corners), hi)])
-            xs.append(x)
-            gs.append(g)
-            cells.append(np.full(g.size, c))
-        x, g, cell = np.vstack(xs), np.concatenate(gs), np.concatenate(cells)
-        runs = [_run_rung(r, x, g, box.soil, settings) for r in range(nr)]
-        feats = trend_features(x, g, box, edges)
-        z_top, s_top, _ = runs[TOP]
-        ok = (s_top == Status.OK) & np.isfinite(z_top)
-        n_excl[:, b] = np.bincount(s_top[~ok], minlength=n_status)[:n_status]
-        for r, (_, _, sec) in enumerate(runs):
-            cost[r, b] = sec / g.size
-        for c in range(ns):
-            inc = cell == c
-            okc = ok & inc
-            n_valid[b, c] = okc.sum()
-            for r, (z, s, _) in enumerate(runs):
-                good = okc & (s == Status.OK) & np.isfinite(z)
-                n_fail[r, b, c] = int((okc & ~good).sum())
-                if good.any():
-                    err = np.abs(z[good] - z_top[good])
-                    max_err[r, b, c] = err.max()
-                    med_err[r, b, c] = np.median(err)
-                if r == TOP:
-                    bound[r, b, c] = top_error
-                elif n_valid[b, c] >= MIN_POINTS and n_fail[r, b, c] == 0:
-                    bound[r, b, c] = safety * max_err[r, b, c] + top_error
-                    if np.all(np.isfinite(trend_coef[r])):
-                        resid = np.log(err + ERROR_FLOOR) - feats[good] @ trend_coef[r]
-                        margin[r, b, c] = resid.max()
+    box = default_prior_box(settings.soil)
+    n_bins = len(settings.gamma_edges) - 1
+    chunks = [np.array([[d]], dtype=np.int64) for d in range(-1, n_bins)]
+    solved = list(map(CalibrationSolves(settings), chunks))
+    trend_coef = _fit_trend(settings, box, solved[0])
+    t = _CellTables.empty(n_bins, settings.n_split)
+    for b in range(n_bins):
+        _reduce_bin(t, settings, box, b, solved[b + 1], trend_coef)
+    s = settings
     return ErrorModel(
-        soil=box.soil, box=box, gamma_edges=edges, split_parameter=split_parameter,
-        split_edges=split_edges, bound=bound, max_error=max_err, median_error=med_err,
-        cost=cost, n_valid=n_valid, n_excluded=n_excl, n_rung_failed=n_fail,
-        trend_coef=trend_coef, margin=margin, safety=float(safety), top_error=float(top_error),
-        rpm=settings.rpm, gravity=settings.gravity, depth=settings.depth,
-        options=settings.options, seed=int(seed), n_points=n_points, n_trend=n_trend,
-        calibration_seconds=time.perf_counter() - t_start,
-    )
+        soil=box.soil, box=box, gamma_edges=s.edges, split_parameter=s.split_parameter,
+        split_edges=_split_quantiles(s, box)[1], trend_coef=trend_coef,
+        safety=float(s.safety), top_error=float(s.top_error), rpm=float(s.rpm),
+        gravity=float(s.gravity), depth=float(s.depth), options=s.options, seed=int(s.seed),
+        n_points=s.n_points, n_trend=s.n_trend,
+        calibration_seconds=time.perf_counter() - t_start, **vars(t))
 
 
 # ---------------------------------------------------------------------------
@@ -970,7 +1140,8 @@ class LadderResult:
         coords = {
             "parameter": ("parameter", np.array(PARAMETERS, dtype=object),
                           {**one, "long_name": "uncertain input"}),
-            "parameter_units": ("parameter", np.array(["1", "1", "m", "1"], dtype=object),
+            "parameter_units": ("parameter", np.array([UNITS[p] for p in PARAMETERS],
+                                                      dtype=object),
                                 {**one, "long_name": "units of the input"}),
         }
         if self.pointwise:
@@ -1045,8 +1216,3 @@ def evaluate_ladder(x: ArrayLike, gamma: ArrayLike, error_model: ErrorModel,
                         seconds_selection=t_sel, seconds_top_estimate=seconds_top,
                         accuracy=float(accuracy), gamma=g, x=x, soil=error_model.soil,
                         pointwise=pointwise)
-
-
-def rung_names() -> Sequence[str]:
-    """Names of :data:`RUNGS`, cheapest first."""
-    return [r.name for r in RUNGS]

@@ -9,6 +9,11 @@ attributes.
 from __future__ import annotations
 
 from enum import IntEnum
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    import numpy as np
+    from numpy.typing import ArrayLike
 
 
 class Status(IntEnum):
@@ -37,6 +42,43 @@ class Status(IntEnum):
 
 STATUS_MEANINGS: dict[int, str] = {int(s): s.name.lower() for s in Status}
 """Code -> short name, stored as a dataset attribute (``flag_values``/``flag_meanings``)."""
+
+N_STATUS = max(int(s) for s in Status) + 1
+"""Number of status codes (codes are 0 ... N_STATUS - 1)."""
+
+
+def valid_result(zeta: ArrayLike, status: ArrayLike) -> np.ndarray:
+    """The validity rule of a model result: status ok and zeta finite.
+
+    Parameters
+    ----------
+    zeta : array_like
+        Model output [-].
+    status : array_like of int
+        Status codes of the same shape.
+
+    Returns
+    -------
+    ndarray of bool
+        True where the result may enter an index, a band or an error.
+    """
+    import numpy as np
+
+    return (np.asarray(status) == Status.OK) & np.isfinite(np.asarray(zeta, dtype=float))
+
+
+def count_by_status(status: ArrayLike) -> np.ndarray:
+    """Number of entries with each status code, shape (N_STATUS,), int64.
+
+    Parameters
+    ----------
+    status : array_like of int
+        Status codes (any shape), each in [0, N_STATUS).
+    """
+    import numpy as np
+
+    codes = np.asarray(status, dtype=np.int64).ravel()
+    return np.bincount(codes, minlength=N_STATUS)[:N_STATUS].astype(np.int64)
 
 
 def flag_attrs() -> dict[str, object]:

@@ -25,8 +25,9 @@ EDGES = np.geomspace(1.01, 200.0, 13)
 
 @pytest.fixture(scope="module")
 def models() -> dict[str, ld.ErrorModel]:
-    return {s: ld.calibrate_error_model(s, n_points=8, n_split=4, n_trend=256,
-                                        gamma_edges=EDGES, seed=3) for s in ("I", "II")}
+    return {s: ld.calibrate_error_model(ld.CalibrationSettings(
+        s, n_points=8, n_split=4, n_trend=256, gamma_edges=tuple(EDGES), seed=3))
+        for s in ("I", "II")}
 
 
 def _fresh(box: ld.PriorBox, n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
@@ -172,6 +173,31 @@ def test_datasets_round_trip(models, tmp_path):
         ld.load_error_model(back)
 
 
+def test_every_error_model_field_round_trips(models, tmp_path):
+    """to_dataset / load_error_model are driven by the fields: none is dropped or reset."""
+    import dataclasses
+
+    from auger_uq.batch import BatchOptions
+
+    em = dataclasses.replace(models["I"], seed=7, safety=2.5, calibration_seconds=1.25,
+                             options=BatchOptions(rtol=3e-5, start_depth=2e-7, max_steps=5000,
+                                                  n_quadrature=8))
+    back = ld.load_error_model(xr.load_dataset(save_dataset(em.to_dataset(),
+                                                            tmp_path / "em.nc")))
+    for f in dataclasses.fields(ld.ErrorModel):
+        a, b = getattr(em, f.name), getattr(back, f.name)
+        if isinstance(a, np.ndarray):
+            assert a.dtype == b.dtype, f.name
+            np.testing.assert_array_equal(a, b, err_msg=f.name)
+        else:
+            assert a == b, f.name
+    assert back.options.max_steps == 5000 and back.options.start_depth == 2e-7
+    units = dict(zip(em.to_dataset().parameter.values, em.to_dataset().parameter_units.values,
+                     strict=True))
+    assert units == {"mu_s": "1", "mu_0": "1", "eta": "m", "I_0": "1"}
+    assert em.to_dataset().split_lower.attrs["units"] == "m"
+
+
 def test_bad_arguments_raise(models):
     em = models["I"]
     with pytest.raises(InputError, match="accuracy"):
@@ -181,7 +207,7 @@ def test_bad_arguments_raise(models):
     with pytest.raises(InputError, match="pointwise"):
         ld.select_rungs(np.zeros((2, 4)), [2.0, 3.0, 4.0], em, pointwise=True)
     with pytest.raises(InputError, match="n_points"):
-        ld.calibrate_error_model("I", n_points=12)
+        ld.CalibrationSettings("I", n_points=12)
     with pytest.raises(InputError, match="soil"):
         ld.default_prior_box("III")
 
