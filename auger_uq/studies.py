@@ -27,6 +27,7 @@ from .params import G_EARTH, Drive, Geometry, soil_preset
 from .runner import (
     inputs_of,
     provenance_attrs,
+    save_groups,
     save_netcdf,
     soil_label,
     soil_of,
@@ -132,24 +133,23 @@ def run_uq_kind(config: StudyConfig, out_dir: Path, mapper: Callable) -> dict[st
         ds = _uq_one_soil(config, soils[0], mapper, config.seed)
         save_netcdf(ds, out_dir / f"{config.name}.nc")
         figs = plots.plot_uq(ds, out_dir / config.name)
-        summary = report.summarize_uq(ds)
-        text = report.uq_report(config, ds, summary)
-    else:
-        seeds = np.random.SeedSequence(config.seed).generate_state(len(soils))
-        parts = [_uq_one_soil(config, s, mapper, int(sd)) for s, sd in
-                 zip(soils, seeds, strict=True)]
-        figs, summary, texts = [], {"by_soil": {}}, []
-        for soil, part in zip(soils, parts, strict=True):
-            figs += plots.plot_uq(part, out_dir / config.name, suffix=f"_soil_{soil}")
-            summary["by_soil"][soil] = report.summarize_uq(part)
-            texts.append(report.uq_report(config, part, summary["by_soil"][soil],
-                                          soil=soil))
-        ds = xr.concat(parts, dim=xr.DataArray(list(soils), dims="soil", name="soil",
-                                               attrs={"long_name": "soil preset"}),
-                       combine_attrs="drop_conflicts", data_vars="all")
-        save_netcdf(ds, out_dir / f"{config.name}.nc")
-        text = "\n\n".join(texts)
-    return _finish(config, out_dir, summary, figs, lambda s: text)
+        return _finish(config, out_dir, report.summarize_uq(ds), figs,
+                       lambda s: report.uq_report(config, ds, s))
+    seeds = np.random.SeedSequence(config.seed).generate_state(len(soils))
+    parts = [_uq_one_soil(config, s, mapper, int(sd)) for s, sd in zip(soils, seeds, strict=True)]
+    figs, summary, soil_figs = [], {"by_soil": {}}, {}
+    for soil, part in zip(soils, parts, strict=True):
+        soil_figs[soil] = plots.plot_uq(part, out_dir / config.name, suffix=f"_soil_{soil}")
+        figs += soil_figs[soil]
+        summary["by_soil"][soil] = report.summarize_uq(part)
+    ds = xr.concat(parts, dim=xr.DataArray(list(soils), dims="soil", name="soil",
+                                           attrs={"long_name": "soil preset"}),
+                   combine_attrs="drop_conflicts", data_vars="all")
+    save_netcdf(ds, out_dir / f"{config.name}.nc")
+    return _finish(config, out_dir, summary, figs, lambda s: "\n\n".join(
+        report.uq_report(config, part, s["by_soil"][soil], soil=soil,
+                         figures=[str(p) for p in soil_figs[soil]])
+        for soil, part in zip(soils, parts, strict=True)))
 
 
 def run_sweep_kind(config: StudyConfig, out_dir: Path, mapper: Callable) -> dict[str, Any]:
@@ -391,15 +391,30 @@ INDEX_LONG_NAMES = {
 
 
 def run_tradeoffs_kind(config: StudyConfig, out_dir: Path, mapper: Callable) -> dict[str, Any]:
-    """Speed against accuracy charts and the ladder of models (see :mod:`auger_uq.tradeoffs`)."""
-    from .tradeoffs import run_tradeoffs
+    """Speed against accuracy charts and the ladder of models (see :mod:`auger_uq.tradeoffs`).
 
-    res = run_tradeoffs(out_dir / config.name, seed=config.seed, accuracy=config.accuracy,
-                        quick=config.quick)
-    captions = res.get("captions", {})
-    return _finish(config, out_dir, dict(res.get("summary", {})),
-                   [Path(p) for p in res.get("figures", [])],
-                   lambda s: report.tradeoffs_report(config, captions, s))
+    ``NAME.nc`` holds one netCDF group per dataset (:data:`auger_uq.tradeoffs.PARTS` and
+    the calibrated error models ``ladder_error_model_SOIL``), each with the study's
+    provenance and the solver it used; read them with :func:`auger_uq.runner.load_groups`.
+    """
+    from .tradeoffs import TradeoffSettings, compute_tradeoffs
+
+    settings = TradeoffSettings(seed=config.seed, accuracy=config.accuracy, quick=config.quick,
+                                chunk_size=config.chunk_size)
+    parts = compute_tradeoffs(settings, mapper)
+    run = {"accuracy": config.accuracy, "quick": config.quick}
+    for name, ds in parts.items():
+        solver = ds.attrs.get("solver", parts["ladder"].attrs["solver"])
+        ds.attrs = {**provenance_attrs(config, {**run, "dataset": name, "solver": solver}),
+                    **ds.attrs, "solver": solver}
+    solvers = {name: ds.attrs["solver"] for name, ds in parts.items()}
+    root = xr.Dataset(attrs={**provenance_attrs(config, {**run, "solver": solvers}),
+                             "groups": " ".join(parts),
+                             "solver": "; ".join(f"{k}: {v}" for k, v in solvers.items())})
+    save_groups(root, parts, out_dir / f"{config.name}.nc")
+    figs = plots.plot_tradeoffs(parts, out_dir / config.name)
+    return _finish(config, out_dir, report.summarize_tradeoffs(parts), figs,
+                   lambda s: report.tradeoffs_report(config, parts, s))
 
 
 def run_calibration_kind(config: StudyConfig, out_dir: Path, mapper: Callable

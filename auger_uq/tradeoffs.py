@@ -391,7 +391,10 @@ def _wp_dataset(timer: WorkPrecisionTimer, m: dict[str, NDArray[Any]], seed: int
         "n_quadrature": ("run", np.array([r.n_quadrature for r in runs]), _one(
             "Gauss-Legendre nodes of the mu(I) friction integral")),
     }
-    attrs = _part_attrs("work_precision", seed, quick, WP_SOLVER,
+    d = BatchOptions()
+    default = next(j for j, r in enumerate(runs) if r.method == "batch" and (
+        r.rtol, r.atol_u, r.atol) == (d.rtol, d.atol_u, d.atol_x))
+    attrs = _part_attrs("work_precision", seed, quick, WP_SOLVER, batch_default_run=default,
                         reference="solver.solve LSODA rtol 1e-10 atol 1e-13",
                         batch_timing=f"solve_batch on {timer.n_copies} copies, one numba "
                                      "thread, seconds / copies", repeats=timer.repeats)

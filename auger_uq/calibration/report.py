@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import Any
 
 from ..config import StudyConfig
+from ..report import figures_section
 from .sampler import SamplerSettings
 from .study import IDENTIFIED_RATIO, UNIDENTIFIED_RATIO
 
@@ -86,6 +87,5 @@ def calibration_report(config: StudyConfig, s: dict[str, Any], settings: Sampler
               "## Files", "",
               f"- `{config.name}.nc`: arviz InferenceData (groups posterior, "
               "posterior_predictive, observed_data, sample_stats, prior; "
-              "`arviz.from_netcdf`).", ""]
-    lines += [f"- `{f}`" for f in s.get("figures", [])]
-    return "\n".join(lines) + "\n"
+              "`arviz.from_netcdf`).", "", *figures_section(s.get("figures", []))]
+    return "\n".join(lines)
