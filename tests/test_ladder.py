@@ -213,12 +213,14 @@ def test_bad_arguments_raise(models):
 
 
 def test_ladder_study_dataset_round_trips_exactly(tmp_path):
+    from auger_uq.report import summarize_ladder
     from auger_uq.tradeoffs import ladder_study
 
-    ds, summary = ladder_study(quick=True, soils=("II",))
+    ds, models = ladder_study(quick=True, soils=("II",))
     back = xr.load_dataset(save_dataset(ds, tmp_path / "ladder.nc"))
     xr.testing.assert_identical(back, ds)
     assert {"rung", "rung_error_estimate"} <= set(ds.data_vars)
-    s = summary["by_soil"]["II"]
+    assert [m.soil for m in models] == ["II"]
+    s = summarize_ladder(back)["by_soil"]["II"]
     assert s["validation_points_over_accuracy"] == 0
     assert math.isclose(sum(s["fraction_per_rung"].values()), 1.0)

@@ -8,7 +8,8 @@
   the prior box each get a defined status or documented handling;
 - NaN or inf never reach an index or a band, and the excluded points are counted.
 
-The end-to-end checks read one quick run of :func:`auger_uq.tradeoffs.run_tradeoffs`.
+The end-to-end checks read one quick run of a ``tradeoffs`` study (:mod:`auger_uq.tradeoffs`
+through :func:`auger_uq.runner.run_study`).
 """
 
 from __future__ import annotations
@@ -16,32 +17,46 @@ from __future__ import annotations
 import json
 import math
 import time
+import tomllib
 
 import numpy as np
 import pytest
-import xarray as xr
 
 from auger_uq import ladder as ld
 from auger_uq.batch import solve_batch
+from auger_uq.config import parse_study
 from auger_uq.ensemble import ZetaModel
 from auger_uq.params import SOIL_II, Drive, InputError
 from auger_uq.priors import default_priors
+from auger_uq.runner import load_groups, run_study
 from auger_uq.solver import SolverOptions, solve
 from auger_uq.status import Status
-from auger_uq.tradeoffs import run_tradeoffs
 from auger_uq.uq import PCESettings, fit_pce, pce_design, saltelli_design, sobol_indices
 
 PARAMS = ("mu_s", "mu_0", "eta", "I_0")
+
+
+QUICK = """\
+[study]
+name = "tradeoffs"
+kind = "tradeoffs"
+seed = 0
+[tradeoffs]
+accuracy = 1e-3
+quick = true
+"""
 
 
 @pytest.fixture(scope="module")
 def quick_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("tradeoffs")
     t0 = time.perf_counter()
-    res = run_tradeoffs(out, seed=0, accuracy=1e-3, quick=True)
-    res["seconds"] = time.perf_counter() - t0
-    res["out"] = out
-    return res
+    summary = run_study(parse_study(tomllib.loads(QUICK), text=QUICK), out,
+                        progress=False)
+    _, parts = load_groups(out / "tradeoffs.nc")
+    return {"summary": summary, "parts": parts, "out": out,
+            "report": (out / "tradeoffs" / "report.md").read_text(),
+            "seconds": time.perf_counter() - t0}
 
 
 def _inputs(soil: str) -> list:
@@ -74,7 +89,7 @@ def test_rk45_stops_on_its_step_budget_and_a_stiff_method_does_not():
 
 
 def test_work_precision_records_the_budget_and_its_reason(quick_run):
-    ds = xr.load_dataset(quick_run["out"] / "work_precision.nc")
+    ds = quick_run["parts"]["work_precision"]
     rk = ds.method.values == "RK45"
     assert np.all(ds.status.values[:, rk] == Status.STEP_BUDGET)
     assert all(r.startswith("step_budget:") for r in ds.reason.values[:, rk].ravel())
@@ -116,7 +131,7 @@ def test_summary_says_to_trust_monte_carlo_in_the_breakdown_case(quick_run):
     assert "trust the Monte Carlo (Saltelli) indices" in uq["breakdown"]["message"]
     assert not uq["smooth"]["pce_all_flagged"]
     assert uq["smooth"]["pce_best"]["loo_error"] < 0.01
-    assert "trust the Monte Carlo" in quick_run["captions"]["uq_accuracy_cost.png"]
+    assert "trust the Monte Carlo" in quick_run["report"]
 
 
 def test_saltelli_at_small_n_flags_negative_and_indistinguishable_indices():
@@ -144,7 +159,7 @@ def test_saltelli_at_small_n_flags_negative_and_indistinguishable_indices():
 
 
 def test_quick_run_has_no_unflagged_negative_s1(quick_run):
-    ds = xr.load_dataset(quick_run["out"] / "uq_accuracy_cost.nc")
+    ds = quick_run["parts"]["uq_accuracy_cost"]
     assert int(ds.saltelli_negative_s1_unflagged.max()) == 0
     for case in quick_run["summary"]["uq_accuracy_cost"].values():
         assert case["saltelli_negative_s1_unflagged"] == 0
@@ -213,7 +228,7 @@ def test_prior_box_corners_get_a_defined_status(soil):
 
 
 def test_nan_never_reaches_an_index_and_exclusions_are_counted(quick_run):
-    ds = xr.load_dataset(quick_run["out"] / "uq_accuracy_cost.nc")
+    ds = quick_run["parts"]["uq_accuracy_cost"]
     assert np.all(np.isfinite(ds.ST_reference.values))
     st_err = ds.saltelli_st_error.values
     has_rep = ds.saltelli_blocks_used.values >= 0
@@ -240,7 +255,7 @@ def test_nan_never_reaches_an_index_and_exclusions_are_counted(quick_run):
 
 
 def test_ladder_bands_are_finite_and_statuses_counted(quick_run):
-    ds = xr.load_dataset(quick_run["out"] / "ladder.nc")
+    ds = quick_run["parts"]["ladder"]
     assert np.all(np.isfinite(ds.cost.values))
     frac = ds.fraction_served.sum("rung_index").values
     np.testing.assert_allclose(frac, 1.0)
@@ -259,13 +274,12 @@ def test_ladder_bands_are_finite_and_statuses_counted(quick_run):
 def test_quick_run_outputs_and_budget(quick_run):
     out = quick_run["out"]
     for name in ("work_precision", "uq_accuracy_cost", "ladder"):
-        assert (out / f"{name}.png").stat().st_size > 10_000
-        ds = xr.load_dataset(out / f"{name}.nc")
+        assert (out / "tradeoffs" / f"{name}.png").stat().st_size > 10_000
+        ds = quick_run["parts"][name]
         assert all("units" in ds[v].attrs and "long_name" in ds[v].attrs
                    for v in ds.data_vars)
-    text = (out / "captions.md").read_text()
-    assert all(f"## {n}.png" in text for n in ("work_precision", "uq_accuracy_cost", "ladder"))
-    assert set(quick_run["captions"]) == {"work_precision.png", "uq_accuracy_cost.png",
-                                          "ladder.png"}
+        assert f"- `{name}.png`: " in quick_run["report"]  # every figure with its caption
+    assert set(quick_run["summary"]["figures"]) == {
+        f"tradeoffs/{n}.png" for n in ("work_precision", "uq_accuracy_cost", "ladder")}
     json.dumps(quick_run["summary"], allow_nan=False)  # plain JSON, no NaN
     assert quick_run["seconds"] < 60.0
