@@ -76,6 +76,11 @@ def test_tiny_uq_study_writes_a_reproducible_dataset(tmp_path) -> None:
               "zeta_bands.png", "domain_map.png"):
         assert (tmp_path / "a" / "tiny" / f).stat().st_size > 0
     assert (tmp_path / "a" / "README.md").read_text().count("## tiny") == 1
+    report = (tmp_path / "a" / "tiny" / "report.md").read_text()
+    figures = report.split("## Figures", 1)[1].strip().splitlines()
+    assert [line.split("`")[1] for line in figures] == [Path(f).name for f in s1["figures"]]
+    assert any(f.startswith("- `indices.png`: Full first-order S1, independent total ST")
+               for f in figures)
     # Soil-I's default box lies inside the domain (MODEL_NOTES): nothing excluded, the
     # inputs stay independent (scrambled Sobol' replicates, SALib's S1/ST).
     assert int(a.n_failed.sum()) == 0 and s1["excluded_fraction"] == 0.0
@@ -200,6 +205,29 @@ def test_tiny_breakdown_study(tmp_path) -> None:
     q = ds.gamma_break_quantile.sel(soil="I", gravity=9.81, tol=0.01).values
     assert q[0] <= q[1] <= q[2]
     assert int(ds.n_failed.sum()) == 0
+    report = (tmp_path / "bd" / "report.md").read_text()
+    assert "- `breakdown.png`: |zeta - zeta_s| against gamma" in report
+
+
+def test_every_figure_of_the_committed_results_has_a_caption() -> None:
+    """The Figures section of every kind's report captions each figure it lists."""
+    import json
+
+    from auger_uq.report import FIGURE_CAPTIONS, figures_section
+
+    names = []
+    for summary in sorted((ROOT / "results").glob("*/summary.json")):
+        s = json.loads(summary.read_text())
+        names += s.get("figures", [])
+    stems = {Path(n).stem.partition("_soil_")[0] for n in names}
+    assert {"zeta_gamma", "unify", "profiles", "breakdown", "indices", "corner",
+            "ladder"} <= stems
+    assert stems <= set(FIGURE_CAPTIONS), stems - set(FIGURE_CAPTIONS)
+    lines = figures_section(names)
+    assert lines[0] == "## Figures" and len(lines) == len(names) + 3
+    assert "- `zeta_bands_soil_II.png`: zeta(gamma): 5-95 % band" in "\n".join(lines)
+    assert not any("(no caption registered)" in line for line in lines)
+    assert "(no caption registered)" in figures_section(["x/new_figure.png"])[2]
 
 
 def test_grown_replicates_are_reported_per_gamma(tmp_path) -> None:
