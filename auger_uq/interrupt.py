@@ -23,7 +23,8 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["MAX_SOLVES_PER_CALL", "BoundedCalls", "Interrupts", "deferred_interrupt"]
+__all__ = ["MAX_SOLVES_PER_CALL", "BoundedCalls", "Interrupts", "deferred_interrupt",
+           "immediate_interrupt"]
 
 MAX_SOLVES_PER_CALL = 4096
 """Model solves per compiled call (about 0.05-0.2 s with mu(I) friction on two cores)."""
@@ -73,6 +74,27 @@ def deferred_interrupt(*, raise_at_exit: bool = True) -> Iterator[Interrupts]:
         signal.signal(signal.SIGINT, signal.default_int_handler)
     if raise_at_exit:
         record.check()
+
+
+@contextlib.contextmanager
+def immediate_interrupt() -> Iterator[None]:
+    """Let Ctrl-C raise at once inside the block, even within :func:`deferred_interrupt`.
+
+    For long pure-Python work (a scipy solve of a minute) called where interrupts are
+    deferred: no compiled code runs in the block, so :class:`KeyboardInterrupt` is safe
+    there. Outside the main thread, or when SIGINT is ignored, nothing changes; the
+    previous handler is restored on leaving.
+    """
+    previous = (signal.getsignal(signal.SIGINT)
+                if threading.current_thread() is threading.main_thread() else None)
+    if previous is None or previous is signal.SIG_IGN:
+        yield
+        return
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 @dataclass(frozen=True)

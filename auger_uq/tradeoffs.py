@@ -80,6 +80,7 @@ from numpy.typing import NDArray
 from . import ladder as ld
 from .batch import BatchOptions, solve_batch
 from .ensemble import ZetaModel
+from .interrupt import immediate_interrupt
 from .params import SOILS, Drive
 from .priors import UNITS, default_priors
 from .solver import SolverOptions, solve
@@ -329,7 +330,8 @@ class WorkPrecisionTimer:
                                  max_steps=RK45_MAX_RHS if explicit else 2_000_000)
             repeats = 1 if explicit else self.repeats
         soil, gamma, friction = SOILS[case[0]], case[1], case[2]
-        with np.errstate(over="ignore"):  # scipy's finite-difference Jacobian (BDF/Radau)
+        # scipy, no compiled code: Ctrl-C stops a minute-long RK45 solve at once
+        with np.errstate(over="ignore"), immediate_interrupt():  # over: BDF/Radau Jacobian
             sol, sec = _median_time(lambda: solve(soil, Drive.from_gamma(gamma),
                                                   friction=friction, options=opts), repeats)
         return (float(sol.zeta), int(sol.status), sec, int(sol.n_rhs), float(opts.max_seconds),

@@ -157,3 +157,21 @@ def test_killed_then_resumed_on_two_workers_gives_the_same_numbers(study, uninte
     for name in GROUPS:
         xr.testing.assert_identical(numbers(name, parts[name]),
                                     numbers(name, uninterrupted["parts"][name]))
+
+
+def test_ctrl_c_stops_a_scipy_measurement_at_once_where_interrupts_are_deferred():
+    """A work-precision chunk runs inside BoundedCalls (Ctrl-C deferred to its end); the
+    scipy solves, minutes of RK45 in the full study, take Ctrl-C at once."""
+    from auger_uq.interrupt import deferred_interrupt, immediate_interrupt
+
+    with deferred_interrupt(raise_at_exit=False) as record:
+        deferred = signal.getsignal(signal.SIGINT)
+        t0 = time.perf_counter()
+        with pytest.raises(KeyboardInterrupt), immediate_interrupt():
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(5.0)  # stands for a long solve
+        assert time.perf_counter() - t0 < 2.0
+        assert signal.getsignal(signal.SIGINT) is deferred  # deferred again after the block
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(0.05)
+        assert record.pending  # recorded, not raised
