@@ -20,7 +20,7 @@ import re
 import sys
 from collections.abc import Callable, Sequence
 
-from .params import (
+from auger_uq.model.params import (
     FRICTION_LAWS,
     G_EARTH,
     SOIL_NAMES,
@@ -29,8 +29,8 @@ from .params import (
     InputError,
     Soil,
 )
-from .scene import DRILL_RANGES, SOIL_RANGES, resolve_drill, resolve_soil
-from .solver import Solution, SolverOptions, solve
+from auger_uq.model.solver import Solution, SolverOptions, solve
+from auger_uq.scenario.scene import DRILL_RANGES, SOIL_RANGES, resolve_drill, resolve_soil
 
 PROG = "auger-uq"
 
@@ -158,10 +158,16 @@ def cmd_run(args: argparse.Namespace) -> int:
     import dataclasses
     import time
 
-    from .atomic import OutputError
-    from .budget import check_memory
-    from .config import check_scheduler_address, load_study
-    from .runner import StudyInterrupted, check_outputs, check_study, checkpoint_dir, run_study
+    from auger_uq._base.atomic import OutputError
+    from auger_uq.run.budget import check_memory
+    from auger_uq.run.pipeline import (
+        StudyInterrupted,
+        check_outputs,
+        check_study,
+        checkpoint_dir,
+        run_study,
+    )
+    from auger_uq.spec.study_file import check_scheduler_address, load_study
 
     if args.workers is not None and not 0 <= args.workers <= 256:
         raise InputError(f"--workers: must be an integer in [0, 256], got {args.workers}")
@@ -332,13 +338,13 @@ def solution_record(sol: Solution) -> dict[str, float | str | None]:
 
 def scene_of(args: argparse.Namespace) -> tuple[Geometry, Soil]:
     """The drill and the soil of ``auger-uq solve``'s options, by the rule of a study's
-    [drill] and [soil] tables (:func:`auger_uq.scene.resolve_drill`,
-    :func:`~auger_uq.scene.resolve_soil`).
+    [drill] and [soil] tables (:func:`auger_uq.scenario.scene.resolve_drill`,
+    :func:`~auger_uq.scenario.scene.resolve_soil`).
 
     Raises
     ------
     InputError
-        :class:`~auger_uq.scene.SceneError` naming the first bad or missing value.
+        :class:`~auger_uq.scenario.scene.SceneError` naming the first bad or missing value.
     """
     geometry = resolve_drill({k: getattr(args, k) for k in DRILL_RANGES})
     values = {k: getattr(args, k) for k in SOIL_RANGES if getattr(args, k) is not None}
@@ -374,7 +380,7 @@ def cmd_solve(args: argparse.Namespace) -> int:
 
 def _solve_batch(args: argparse.Namespace) -> int:
     _require(args, "batch", "out")
-    from .tables import solve_csv
+    from auger_uq.run.tables import solve_csv
 
     try:
         counts = solve_csv(args.batch, args.out, friction=args.friction)

@@ -21,7 +21,7 @@ import xarray as xr
 from numpy.typing import NDArray
 from SALib.test_functions import Ishigami
 
-from .uq.distributions import UncertainInput, Uniform
+from auger_uq.uq.distributions import UncertainInput, Uniform
 
 ISHIGAMI_A, ISHIGAMI_B = 7.0, 0.1
 """The usual constants of the Ishigami function (Ishigami & Homma 1990)."""
@@ -140,8 +140,8 @@ def assert_regenerates(study: str | Path, committed: str | Path, out_dir: str | 
     pathlib.Path
         The regenerated dataset.
     """
-    from .config import load_study
-    from .runner import run_study
+    from auger_uq.run.pipeline import run_study
+    from auger_uq.spec.study_file import load_study
 
     config = load_study(study)
     run_study(config, out_dir, progress=False)

@@ -31,7 +31,7 @@ from auger_uq.calibration.forward import BatchForward, InsideDomain
 from auger_uq.calibration.posterior import LogPosterior, NoiseSpec
 from auger_uq.calibration.sampler import SamplerSettings, sample_posterior
 from auger_uq.calibration.sbc import finite_start, simulation_based_calibration
-from auger_uq.priors import study_inputs
+from auger_uq.scenario.priors import study_inputs
 
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "benchmarks" / "results"
@@ -93,8 +93,8 @@ def bench_recovery(sizes=(3, 8, 20), seed: int = 7) -> dict:
 
 def bench_speed(seeds=(0, 1), walkers: int = 16) -> dict:
     """Seconds to a converged posterior for the demo's 8 synthetic points."""
-    from auger_uq.calibration.study import load_data, make_posterior
-    from auger_uq.config import load_study
+    from auger_uq.spec.study_file import load_study
+    from auger_uq.studies.calibration import load_data, make_posterior
 
     cfg = load_study(ROOT / "studies" / "calibrate_demo.toml")
     post = make_posterior(cfg, load_data(cfg))

@@ -18,7 +18,7 @@ import time
 import numba
 import numpy as np
 
-from auger_uq.priors import default_priors
+from auger_uq.scenario.priors import default_priors
 from auger_uq.uq.pce import PCESettings, fit_pce
 
 

@@ -29,9 +29,9 @@ from pathlib import Path
 
 import numpy as np
 
-from auger_uq.batch import solve_batch
-from auger_uq.params import SOILS, Drive
-from auger_uq.solver import SolverOptions, solve
+from auger_uq.model.batch import solve_batch
+from auger_uq.model.params import SOILS, Drive
+from auger_uq.model.solver import SolverOptions, solve
 
 HERE = Path(__file__).resolve().parent
 REFERENCE = HERE / "reference_zeta.npz"
@@ -78,8 +78,8 @@ def naive_solve(row: dict, rtol: float = 1e-6, atol: float = 1e-9) -> tuple[floa
     from scipy.integrate import quad, solve_ivp
     from scipy.optimize import brentq
 
-    from auger_uq import physics as ph
-    from auger_uq.params import Geometry
+    from auger_uq.model import physics as ph
+    from auger_uq.model.params import Geometry
 
     geo = Geometry()
     soil = SOILS[row["soil"]].with_(mu_s=row["mu_s"], mu_0=row["mu_0"], mu_2=row["mu_2"],
@@ -184,7 +184,7 @@ def compile_time() -> tuple[float, float]:
 
     The first process compiles (and writes the cache), the second loads it.
     """
-    code = ("import time; t=time.perf_counter(); from auger_uq.batch import solve_batch; "
+    code = ("import time; t=time.perf_counter(); from auger_uq.model.batch import solve_batch; "
             "solve_batch([4.0], friction='mu_i'); solve_batch([4.0], friction='constant'); "
             "print(time.perf_counter()-t)")
     times = []
@@ -200,7 +200,7 @@ def compile_time() -> tuple[float, float]:
 def peak_memory(n: int) -> float:
     """Peak resident memory [MiB] of a fresh process solving n constant-friction samples."""
     code = (
-        "import numpy as np, resource; from auger_uq.batch import solve_batch; "
+        "import numpy as np, resource; from auger_uq.model.batch import solve_batch; "
         f"g=np.exp(np.random.default_rng(1).uniform(np.log(1.5),np.log(100),{n})); "
         "r=solve_batch(g, soil='II', friction='constant'); "
         "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss/1024, (r.status==0).mean())"

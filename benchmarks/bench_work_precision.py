@@ -1,14 +1,14 @@
 """Integrator work-precision: error in zeta against wall time per sample.
 
 Explicit RK45 (under a time budget), LSODA, Radau and BDF through
-``auger_uq.solver.solve`` at several tolerances, and the batch solver at several
+``auger_uq.model.solver.solve`` at several tolerances, and the batch solver at several
 ``BatchOptions``, on an easy case (Soil-II, gamma 2) and a hard one (Soil-I,
 gamma 40: the stiffer soil), both with mu(I); the error is against the
 reference solver (LSODA, rtol 1e-10, atol 1e-13). RK45 has a budget of 10^6
 right-hand-side evaluations: it finishes the easy case (~8e5) and is stopped on
 the hard one (status step_budget). Batch times are per sample on one numba thread, so they
 compare with the single-threaded scipy solves. The measurement itself is
-:func:`auger_uq.tradeoffs.work_precision`; this script prints it as a table.
+:func:`auger_uq.studies.tradeoffs.work_precision`; this script prints it as a table.
 
 Run::
 
@@ -23,7 +23,7 @@ import argparse
 import time
 from pathlib import Path
 
-from auger_uq.tradeoffs import work_precision, work_precision_table
+from auger_uq.studies.tradeoffs import work_precision, work_precision_table
 from auger_uq.uq import save_dataset
 
 

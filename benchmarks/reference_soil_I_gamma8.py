@@ -17,8 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-from auger_uq.ensemble import ZetaModel
-from auger_uq.priors import study_inputs
+from auger_uq.scenario.priors import study_inputs
+from auger_uq.scenario.zeta_model import ZetaModel
 from auger_uq.uq import TruncatedPrior, salib_indices, subset_design, subset_indices
 from auger_uq.uq.dependent import pooled_ratio, z_half_width
 

@@ -15,8 +15,8 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 from functools import cache  # noqa: E402
 
-from auger_uq.params import SOIL_I, SOIL_II, Drive, Soil  # noqa: E402
-from auger_uq.solver import Solution, SolverOptions, solve  # noqa: E402
+from auger_uq.model.params import SOIL_I, SOIL_II, Drive, Soil  # noqa: E402
+from auger_uq.model.solver import Solution, SolverOptions, solve  # noqa: E402
 
 SOILS = {"I": SOIL_I, "II": SOIL_II}
 
@@ -31,7 +31,7 @@ def _solve(soil: Soil, gamma: float, rpm: float, friction: str, gravity: float,
 def cached_solve(soil: Soil | str, gamma: float, *, rpm: float = 120.0,
                  friction: str = "mu_i", gravity: float = 9.81,
                  options: SolverOptions | None = None, profiles: bool = False) -> Solution:
-    """Memoised :func:`auger_uq.solver.solve` at speed ratio ``gamma`` (do not mutate)."""
+    """Memoised :func:`auger_uq.model.solver.solve` at speed ratio ``gamma`` (do not mutate)."""
     soil = SOILS[soil] if isinstance(soil, str) else soil
     return _solve(soil, float(gamma), float(rpm), friction, float(gravity), options, profiles)
 

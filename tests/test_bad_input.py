@@ -26,9 +26,9 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from auger_uq.cli import main
-from auger_uq.config import _TABLES, STUDY_KINDS, load_study
-from auger_uq.params import SOIL_NAMES, Geometry
-from auger_uq.runner import check_study, run_study
+from auger_uq.model.params import SOIL_NAMES, Geometry
+from auger_uq.run.pipeline import check_study, run_study
+from auger_uq.spec.study_file import _TABLES, STUDY_KINDS, load_study
 from auger_uq.uq import load_dataset
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -469,7 +469,7 @@ def test_prior_box_partly_outside_the_domain_completes_and_reports_counts(tmp_pa
     status = ds.sobol_status.values
     assert np.all(status == 0) and int(ds.n_failed.sum()) == 0
     # every row lies inside the domain, and the excluded mass is MODEL_NOTES' 17.6 %
-    from auger_uq.ensemble import DomainPredicate
+    from auger_uq.scenario.zeta_model import DomainPredicate
 
     inputs = [str(p) for p in ds.parameter_model.values]
     assert np.all(DomainPredicate(tuple(inputs), "II")(ds.sobol_design.values))

@@ -11,10 +11,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from auger_uq.batch import solve_batch
-from auger_uq.params import SOILS, Drive
-from auger_uq.solver import SolverOptions, solve
-from auger_uq.status import Status
+from auger_uq._base.status import Status
+from auger_uq.model.batch import solve_batch
+from auger_uq.model.params import SOILS, Drive
+from auger_uq.model.solver import SolverOptions, solve
 
 # The accuracy bound for the batch solver against the reference at rtol 1e-10.
 ACCURACY = 1e-5
@@ -91,7 +91,7 @@ def test_cli_batch_missing_file(tmp_path) -> None:
 
 
 def test_small_lu_factor_and_solve_match_numpy():
-    from auger_uq.batch import _lu_factor, _lu_solve
+    from auger_uq.model.batch import _lu_factor, _lu_solve
 
     rng = np.random.default_rng(3)
     for _ in range(200):

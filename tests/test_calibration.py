@@ -21,7 +21,6 @@ import pytest
 import xarray as xr
 from scipy import integrate
 
-from auger_uq import physics as ph
 from auger_uq.calibration.data import DataError, measurements, read_measurements
 from auger_uq.calibration.forward import BatchForward, InsideDomain, SteadyForward, steady_line
 from auger_uq.calibration.posterior import (
@@ -37,10 +36,11 @@ from auger_uq.calibration.sbc import (
     simulation_based_calibration,
 )
 from auger_uq.cli import main
-from auger_uq.config import load_study
-from auger_uq.ensemble import DomainPredicate
-from auger_uq.params import SOIL_II, Geometry
-from auger_uq.priors import study_inputs
+from auger_uq.model import physics as ph
+from auger_uq.model.params import SOIL_II, Geometry
+from auger_uq.scenario.priors import study_inputs
+from auger_uq.scenario.zeta_model import DomainPredicate
+from auger_uq.spec.study_file import load_study
 from auger_uq.uq.distributions import (
     LogNormal,
     LogUniform,

@@ -10,10 +10,10 @@ from pathlib import Path
 
 import pytest
 
+from auger_uq._base.status import Status
 from auger_uq.cli import SOLVE_KEYS, build_parser, main
-from auger_uq.params import SOIL_I, SOIL_II, Drive
-from auger_uq.solver import solve
-from auger_uq.status import Status
+from auger_uq.model.params import SOIL_I, SOIL_II, Drive
+from auger_uq.model.solver import solve
 
 EXPECTED_KEYS = ["zeta", "zeta_steady", "theta_steady_deg", "theta_end_deg", "u_i_over_v_end",
                  "status"]
@@ -218,7 +218,7 @@ def _timed_json(capsys, *args: str) -> tuple[dict, str, float]:
 def test_gamma_above_927_has_a_status_not_a_math_domain_error(capsys) -> None:
     """inner_start_ratio has no real root above gamma 927 (Soil-II); the tube starts
     empty there, so the start ratio is not used. Constant mu solves it (0.0208 on Earth)."""
-    from auger_uq.batch import solve_batch
+    from auger_uq.model.batch import solve_batch
 
     record, _, _ = _timed_json(capsys, "--soil", "II", "--gamma", "1000", "--friction",
                                "constant", "--max-seconds", "120")
@@ -230,7 +230,7 @@ def test_gamma_above_927_has_a_status_not_a_math_domain_error(capsys) -> None:
 
 
 def test_gamma_1e300_is_a_runaway_as_in_the_batch_solver(capsys) -> None:
-    from auger_uq.batch import solve_batch
+    from auger_uq.model.batch import solve_batch
 
     record, _, _ = _timed_json(capsys, "--soil", "II", "--gamma", "1e300")
     batch = solve_batch([1e300], soil="II")
@@ -260,8 +260,8 @@ def test_a_vanishing_layer_is_a_status_in_both_solvers() -> None:
     single solve ends with status integration_failed like the batch solver, exit 0."""
     import json
 
-    from auger_uq.batch import solve_batch
-    from auger_uq.status import Status
+    from auger_uq._base.status import Status
+    from auger_uq.model.batch import solve_batch
 
     res = _run("solve", "--soil", "II", "--gamma", "16", "--eta", "1e-300", "--json")
     assert res.returncode == 0 and "Traceback" not in res.stderr, res.stderr

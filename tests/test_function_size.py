@@ -16,7 +16,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 MAX_LINES = 80
 MAX_PARAMETERS = 8
-CHECKED = ("auger_uq/tradeoffs.py", "auger_uq/ladder.py")
+CHECKED = ("auger_uq/studies/tradeoffs.py", "auger_uq/scenario/ladder.py")
 
 
 def code_lines(node: ast.FunctionDef | ast.AsyncFunctionDef, source: list[str]) -> int:

@@ -29,12 +29,12 @@ import pytest
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
-from auger_uq import atomic
-from auger_uq.budget import MEMORY_LIMIT_ENV, estimate_memory
+from auger_uq._base import atomic
 from auger_uq.cli import main
-from auger_uq.config import load_study
-from auger_uq.report import write_results_readme
-from auger_uq.runner import RESULTS_README_MARK
+from auger_uq.outputs.report import write_results_readme
+from auger_uq.run.budget import MEMORY_LIMIT_ENV, estimate_memory
+from auger_uq.run.pipeline import RESULTS_README_MARK
+from auger_uq.spec.study_file import load_study
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -262,7 +262,7 @@ def test_the_2_16_by_1000_gamma_study_is_estimated_above_its_output_arrays(tmp_p
 
 
 def test_each_local_worker_process_adds_a_baseline(tmp_path):
-    from auger_uq.budget import BASELINE_BYTES
+    from auger_uq.run.budget import BASELINE_BYTES
 
     config = load_study(tiny(tmp_path))
     one = estimate_memory(config).total_bytes
@@ -283,8 +283,8 @@ def test_memory_override_and_its_bad_values(tmp_path, monkeypatch):
 
 PEAK_SCRIPT = """
 import os, resource, sys, tempfile
-from auger_uq.config import load_study
-from auger_uq.runner import run_study
+from auger_uq.spec.study_file import load_study
+from auger_uq.run.pipeline import run_study
 with tempfile.TemporaryDirectory() as d:
     s = run_study(load_study(sys.argv[1]), d, progress=False)
 print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024, s["memory_estimate_gb"])
@@ -329,8 +329,8 @@ def _sigint_after(cmd: list[str], delay: float, cwd: Path) -> subprocess.Complet
 
 
 def test_bounded_calls_give_the_same_arrays_as_one_call():
-    from auger_uq.ensemble import ZetaModel
-    from auger_uq.interrupt import BoundedCalls
+    from auger_uq._base.interrupt import BoundedCalls
+    from auger_uq.scenario.zeta_model import ZetaModel
 
     model = ZetaModel(parameters=("mu_0", "eta"), gamma=(2.0, 8.0, 16.0), soil="I",
                       friction="constant")

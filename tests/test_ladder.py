@@ -14,10 +14,10 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from auger_uq import ladder as ld
-from auger_uq.batch import solve_batch
-from auger_uq.params import InputError
-from auger_uq.status import Status
+from auger_uq._base.status import Status
+from auger_uq.model.batch import solve_batch
+from auger_uq.model.params import InputError
+from auger_uq.scenario import ladder as ld
 from auger_uq.uq import save_dataset
 
 EDGES = np.geomspace(1.01, 200.0, 13)
@@ -177,7 +177,7 @@ def test_every_error_model_field_round_trips(models, tmp_path):
     """to_dataset / load_error_model are driven by the fields: none is dropped or reset."""
     import dataclasses
 
-    from auger_uq.batch import BatchOptions
+    from auger_uq.model.batch import BatchOptions
 
     em = dataclasses.replace(models["I"], seed=7, safety=2.5, calibration_seconds=1.25,
                              options=BatchOptions(rtol=3e-5, start_depth=2e-7, max_steps=5000,
@@ -213,8 +213,8 @@ def test_bad_arguments_raise(models):
 
 
 def test_ladder_study_dataset_round_trips_exactly(tmp_path):
-    from auger_uq.report import summarize_ladder
-    from auger_uq.tradeoffs import ladder_study
+    from auger_uq.outputs.report import summarize_ladder
+    from auger_uq.studies.tradeoffs import ladder_study
 
     ds, models = ladder_study(quick=True, soils=("II",))
     back = xr.load_dataset(save_dataset(ds, tmp_path / "ladder.nc"))

@@ -19,9 +19,9 @@ import numpy as np
 import pytest
 from conftest import SOILS, cached_solve
 
-from auger_uq import physics as ph
-from auger_uq.params import G_EARTH, G_MOON, SOIL_II, Drive, Geometry
-from auger_uq.solver import Solution, SolverOptions
+from auger_uq.model import physics as ph
+from auger_uq.model.params import G_EARTH, G_MOON, SOIL_II, Drive, Geometry
+from auger_uq.model.solver import Solution, SolverOptions
 
 LOOSE = SolverOptions(rtol=1e-8, atol=1e-11)
 """Tolerances of the gamma sweeps (zeta moves by < 3e-10 from rtol 1e-10)."""

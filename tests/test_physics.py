@@ -1,4 +1,4 @@
-"""Closed-form checks of auger_uq.physics against the paper (Feng et al. 2022).
+"""Closed-form checks of auger_uq.model.physics against the paper (Feng et al. 2022).
 
 Every number asserted here is either printed in the paper (Table 1), derived
 in /work/shared/MODEL_NOTES.md, or an independent evaluation of the same
@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 
-from auger_uq import physics as ph
-from auger_uq.params import SOIL_I, SOIL_II, Geometry, Soil
+from auger_uq.model import physics as ph
+from auger_uq.model.params import SOIL_I, SOIL_II, Geometry, Soil
 
 GEOM = Geometry()
 R_I, PITCH = GEOM.r_i, GEOM.pitch

@@ -17,9 +17,9 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from auger_uq.checkpoint import ChunkCheckpoint, chunk_key
-from auger_uq.config import load_study
-from auger_uq.runner import checkpoint_dir, dask_map, run_study
+from auger_uq.run.checkpoint import ChunkCheckpoint, chunk_key
+from auger_uq.run.pipeline import checkpoint_dir, dask_map, run_study
+from auger_uq.spec.study_file import load_study
 from auger_uq.uq import load_dataset
 
 ROOT = Path(__file__).resolve().parents[1]

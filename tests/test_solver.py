@@ -13,10 +13,10 @@ import numpy as np
 import pytest
 from conftest import SOILS, cached_solve
 
-from auger_uq import physics as ph
-from auger_uq.params import G_EARTH, G_MARS, G_MOON, SOIL_II, Drive
-from auger_uq.solver import SolverOptions, solve, steady_state
-from auger_uq.status import Status
+from auger_uq._base.status import Status
+from auger_uq.model import physics as ph
+from auger_uq.model.params import G_EARTH, G_MARS, G_MOON, SOIL_II, Drive
+from auger_uq.model.solver import SolverOptions, solve, steady_state
 
 LOOSE = SolverOptions(rtol=1e-8, atol=1e-11)
 """Tolerances of the sweeps (zeta moves by < 3e-10 from rtol 1e-10 at these points)."""
@@ -185,7 +185,7 @@ def test_empty_column_force_is_the_flight_balance_at_zero_pressure(name, use_mu_
 def test_zeta_independent_of_the_restart_offset(monkeypatch) -> None:
     """The free model resumes at h_r (1 + 1e-4) on the local expansion; 1e-3 or 1e-5
     instead moves zeta by far less than the solver's tolerance."""
-    import auger_uq.solver as solver_module
+    import auger_uq.model.solver as solver_module
 
     drive = Drive.from_gamma(20.0)
     base = solve(SOIL_II, drive, friction="mu_i", gravity=G_MOON)

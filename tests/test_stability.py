@@ -8,8 +8,8 @@
   the prior box each get a defined status or documented handling;
 - NaN or inf never reach an index or a band, and the excluded points are counted.
 
-The end-to-end checks read one quick run of a ``tradeoffs`` study (:mod:`auger_uq.tradeoffs`
-through :func:`auger_uq.runner.run_study`).
+The end-to-end checks read one quick run of a ``tradeoffs`` study (:mod:`auger_uq.studies.tradeoffs`
+through :func:`auger_uq.run.pipeline.run_study`).
 """
 
 from __future__ import annotations
@@ -22,15 +22,16 @@ import tomllib
 import numpy as np
 import pytest
 
-from auger_uq import ladder as ld
-from auger_uq.batch import solve_batch
-from auger_uq.config import parse_study
-from auger_uq.ensemble import ZetaModel
-from auger_uq.params import SOIL_II, Drive, InputError
-from auger_uq.priors import default_priors
-from auger_uq.runner import load_groups, run_study
-from auger_uq.solver import SolverOptions, solve
-from auger_uq.status import Status
+from auger_uq._base.status import Status
+from auger_uq.model.batch import solve_batch
+from auger_uq.model.params import SOIL_II, Drive, InputError
+from auger_uq.model.solver import SolverOptions, solve
+from auger_uq.outputs.files import load_groups
+from auger_uq.run.pipeline import run_study
+from auger_uq.scenario import ladder as ld
+from auger_uq.scenario.priors import default_priors
+from auger_uq.scenario.zeta_model import ZetaModel
+from auger_uq.spec.study_file import parse_study
 from auger_uq.uq import PCESettings, fit_pce, pce_design, saltelli_design, sobol_indices
 
 PARAMS = ("mu_s", "mu_0", "eta", "I_0")

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from auger_uq.config import StudyError, load_study, parse_study
-from auger_uq.runner import run_study
+from auger_uq.run.pipeline import run_study
+from auger_uq.spec.study_file import StudyError, load_study, parse_study
 from auger_uq.uq import load_dataset
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -91,7 +91,7 @@ def test_tiny_uq_study_writes_a_reproducible_dataset(tmp_path) -> None:
     assert int(a.n_solves.sel(uq_method="sobol")) == 10 * 16 * 2**4 * 2
     assert s1["model_only"]["ranking"] == s2["model_only"]["ranking"]
     # zeta at the nominal inputs is the deterministic solver's.
-    from auger_uq.batch import solve_batch
+    from auger_uq.model.batch import solve_batch
 
     ref = solve_batch([2.0, 8.0], soil="I", friction="constant").zeta
     np.testing.assert_array_equal(a.zeta_nominal.values, ref)
@@ -178,7 +178,7 @@ def test_cli_run_unwritable_output(tmp_path) -> None:
 
 
 def test_gamma_break_interpolates_the_first_crossing() -> None:
-    from auger_uq.studies import gamma_break
+    from auger_uq.studies.kinds import gamma_break
 
     gamma = np.geomspace(2.0, 200.0, 41)
     gap = np.vstack([1e-3 * (gamma / 2.0), np.full(gamma.size, 1e-4)])
@@ -213,7 +213,7 @@ def test_every_figure_of_the_committed_results_has_a_caption() -> None:
     """The Figures section of every kind's report captions each figure it lists."""
     import json
 
-    from auger_uq.report import FIGURE_CAPTIONS, figures_section
+    from auger_uq.outputs.report import FIGURE_CAPTIONS, figures_section
 
     names = []
     for summary in sorted((ROOT / "results").glob("*/summary.json")):
@@ -252,7 +252,7 @@ def test_results_readme_states_the_committed_findings_in_sentences(tmp_path) -> 
     import json
     import shutil
 
-    from auger_uq.report import write_results_readme
+    from auger_uq.outputs.report import write_results_readme
 
     for summary in (ROOT / "results").glob("*/summary.json"):
         (tmp_path / summary.parent.name).mkdir()

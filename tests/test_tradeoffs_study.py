@@ -4,7 +4,7 @@ A quick tradeoffs study (about 10 s of solves) is run three ways: in-process wit
 interruption; killed (SIGKILL) mid-run; resumed with ``--resume --workers 2``. The
 resumed run reuses the checkpointed chunks, evaluates the rest on two worker
 processes, and gives the uninterrupted run's numbers (every variable but the wall
-times, :data:`auger_uq.tradeoffs.TIMING_VARIABLES`).
+times, :data:`auger_uq.studies.tradeoffs.TIMING_VARIABLES`).
 """
 
 from __future__ import annotations
@@ -23,13 +23,14 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from auger_uq import ladder as ld
 from auger_uq.cli import main
-from auger_uq.config import load_study
-from auger_uq.params import SOIL_II, Drive
-from auger_uq.runner import checkpoint_dir, load_groups, run_study
-from auger_uq.solver import solve
-from auger_uq.tradeoffs import PARTS, REFERENCE_OPTIONS, TIMING_VARIABLES
+from auger_uq.model.params import SOIL_II, Drive
+from auger_uq.model.solver import solve
+from auger_uq.outputs.files import load_groups
+from auger_uq.run.pipeline import checkpoint_dir, run_study
+from auger_uq.scenario import ladder as ld
+from auger_uq.spec.study_file import load_study
+from auger_uq.studies.tradeoffs import PARTS, REFERENCE_OPTIONS, TIMING_VARIABLES
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -87,7 +88,7 @@ def test_name_nc_holds_every_dataset_with_the_provenance(uninterrupted):
     # the solver named is the one used: scipy and batch for the chart, batch for the UQ
     assert "scipy solve_ivp" in parts["work_precision"].attrs["solver"]
     assert "scipy" not in parts["uq_accuracy_cost"].attrs["solver"]
-    assert "auger_uq.batch" in parts["uq_accuracy_cost"].attrs["solver"]
+    assert "auger_uq.model.batch" in parts["uq_accuracy_cost"].attrs["solver"]
     assert "steady line" in parts["ladder"].attrs["solver"]
     assert json.loads(root.attrs["source"].split("settings: ", 1)[1])["quick"] is True
     # the study seed, and the calibration seed of the error models (reloadable)
@@ -162,7 +163,7 @@ def test_killed_then_resumed_on_two_workers_gives_the_same_numbers(study, uninte
 def test_ctrl_c_stops_a_scipy_measurement_at_once_where_interrupts_are_deferred():
     """A work-precision chunk runs inside BoundedCalls (Ctrl-C deferred to its end); the
     scipy solves, minutes of RK45 in the full study, take Ctrl-C at once."""
-    from auger_uq.interrupt import deferred_interrupt, immediate_interrupt
+    from auger_uq._base.interrupt import deferred_interrupt, immediate_interrupt
 
     with deferred_interrupt(raise_at_exit=False) as record:
         deferred = signal.getsignal(signal.SIGINT)

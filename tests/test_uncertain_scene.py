@@ -17,13 +17,21 @@ import numpy as np
 import pytest
 from test_bad_input import toml_dumps
 
-from auger_uq import physics as ph
-from auger_uq.batch import solve_batch
-from auger_uq.config import parse_study
-from auger_uq.ensemble import DomainPredicate, ZetaModel
-from auger_uq.params import SOIL_I, SOIL_II, Drive, Geometry, eta_fits_groove, geometry_is_valid
-from auger_uq.runner import check_study, inputs_of, run_study
-from auger_uq.solver import solve
+from auger_uq.model import physics as ph
+from auger_uq.model.batch import solve_batch
+from auger_uq.model.params import (
+    SOIL_I,
+    SOIL_II,
+    Drive,
+    Geometry,
+    eta_fits_groove,
+    geometry_is_valid,
+)
+from auger_uq.model.solver import solve
+from auger_uq.run.pipeline import check_study, run_study
+from auger_uq.scenario.zeta_model import DomainPredicate, ZetaModel
+from auger_uq.spec.derived import inputs_of
+from auger_uq.spec.study_file import parse_study
 from auger_uq.uq import load_dataset
 
 BATCH_ACCURACY = 1e-6

@@ -20,8 +20,8 @@ import numpy as np
 import pytest
 from scipy import integrate, stats
 
-from auger_uq.ensemble import DomainPredicate
-from auger_uq.priors import study_inputs
+from auger_uq.scenario.priors import study_inputs
+from auger_uq.scenario.zeta_model import DomainPredicate
 from auger_uq.uq import (
     GaussianPrior,
     TruncatedPrior,
@@ -367,7 +367,7 @@ def test_model_interval_coverage_against_a_2_18_reference():
     in 90-99 % of 100 repetitions (benchmarks/reference_soil_I_gamma8.py)."""
     import json
 
-    from auger_uq.ensemble import ZetaModel
+    from auger_uq.scenario.zeta_model import ZetaModel
 
     ref = json.loads(SOIL_I_REFERENCE.read_text())
     names = tuple(ref["parameters"])

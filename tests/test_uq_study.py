@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from auger_uq.status import Status
+from auger_uq._base.status import Status
 from auger_uq.uq import (
     VARIABLES,
     IndexSettings,

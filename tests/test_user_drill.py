@@ -14,9 +14,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from auger_uq.batch import solve_batch
+from auger_uq._base.status import Status
 from auger_uq.cli import main
-from auger_uq.params import (
+from auger_uq.model.batch import solve_batch
+from auger_uq.model.params import (
     SOIL_II,
     Drive,
     Geometry,
@@ -24,9 +25,8 @@ from auger_uq.params import (
     eta_fits_groove,
     geometry_is_valid,
 )
-from auger_uq.solver import solve
-from auger_uq.status import Status
-from auger_uq.tables import solve_csv
+from auger_uq.model.solver import solve
+from auger_uq.run.tables import solve_csv
 
 USER_DRILL = Geometry(r_i=0.020, r_o=0.023, pitch=0.015)
 """A drill that is not the paper's: groove depth 3 mm, pitch 1.5 cm [m]."""
@@ -167,8 +167,8 @@ def test_cli_bad_drill_is_one_line_exit_2(capsys, args: list[str], needles: list
 
 def test_domain_predicate_follows_the_drill() -> None:
     """Row by row the predicate is physics.domain_code on the given drill."""
-    from auger_uq import physics as ph
-    from auger_uq.ensemble import DomainPredicate
+    from auger_uq.model import physics as ph
+    from auger_uq.scenario.zeta_model import DomainPredicate
 
     rng = np.random.default_rng(0)
     x = np.column_stack([rng.uniform(0.5, 0.7, 400), rng.uniform(0.38, 0.54, 400),
@@ -192,7 +192,7 @@ def test_domain_predicate_follows_the_drill() -> None:
 
 
 def test_zeta_model_solves_on_its_drill() -> None:
-    from auger_uq.ensemble import ZetaModel
+    from auger_uq.scenario.zeta_model import ZetaModel
 
     model = ZetaModel(("eta",), (4.0,), soil="II", friction="constant", geometry=USER_DRILL)
     zeta, status = model(np.array([[USER_ETA]]))

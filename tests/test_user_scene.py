@@ -2,7 +2,7 @@
 their default priors, the study run on them, and bad input.
 
 References: the reference solver on the same soil and drill; the presets' prior
-rules of auger_uq.priors; the paper's I_0 formula.
+rules of auger_uq.scenario.priors; the paper's I_0 formula.
 """
 
 from __future__ import annotations
@@ -15,12 +15,13 @@ import numpy as np
 import pytest
 from test_bad_input import assert_bad, toml_dumps
 
-from auger_uq import physics as ph
-from auger_uq.config import load_study, parse_study
-from auger_uq.params import SOIL_II, Drive, Geometry, Soil
-from auger_uq.priors import default_priors
-from auger_uq.runner import check_study, inputs_of, zeta_model
-from auger_uq.solver import solve
+from auger_uq.model import physics as ph
+from auger_uq.model.params import SOIL_II, Drive, Geometry, Soil
+from auger_uq.model.solver import solve
+from auger_uq.run.pipeline import check_study
+from auger_uq.scenario.priors import default_priors
+from auger_uq.spec.derived import inputs_of, zeta_model
+from auger_uq.spec.study_file import load_study, parse_study
 
 STUDY = Path(__file__).resolve().parents[1] / "studies" / "user_scene.toml"
 USER_DRILL = Geometry(r_i=0.020, r_o=0.023, pitch=0.015)

@@ -17,14 +17,14 @@ from test_bad_input import assert_bad, toml_dumps
 from test_user_scene import USER_DRILL, USER_SOIL, study_data
 from test_user_scene import _with as study_with
 
-from auger_uq.batch import solve_batch
 from auger_uq.cli import main
-from auger_uq.config import parse_study
-from auger_uq.params import SOIL_II, Drive
-from auger_uq.runner import run_study
-from auger_uq.solver import solve
-from auger_uq.studies import depth_to_line, gamma_break
-from auger_uq.sweeps import soil_columns, sweep_zeta_gamma
+from auger_uq.model.batch import solve_batch
+from auger_uq.model.params import SOIL_II, Drive
+from auger_uq.model.solver import solve
+from auger_uq.run.pipeline import run_study
+from auger_uq.spec.study_file import parse_study
+from auger_uq.studies.kinds import depth_to_line, gamma_break
+from auger_uq.studies.sweeps import soil_columns, sweep_zeta_gamma
 from auger_uq.uq import load_dataset
 
 BATCH_ACCURACY = 1e-6
@@ -117,7 +117,7 @@ def test_breakdown_kind_solves_the_user_scene(tmp_path: Path) -> None:
 
 def test_calibration_posterior_runs_on_the_user_scene(tmp_path: Path) -> None:
     """The likelihood's forward model and the prior's domain use the [soil] and [drill]."""
-    from auger_uq.calibration.study import load_data, make_posterior
+    from auger_uq.studies.calibration import load_data, make_posterior
 
     root = Path(__file__).resolve().parents[1] / "studies"
     data = {"study": {"name": "cal", "kind": "calibration"}, "model": {"friction": "constant"},

@@ -3,7 +3,7 @@
 The modules, in the order their dependencies point:
 
 - :mod:`.schema`: the study-file tables of the kind (a leaf module, imported by
-  :mod:`auger_uq.config`).
+  :mod:`auger_uq.spec.study_file`).
 - :mod:`.data`: the measurements file (CSV) and its validation.
 - :mod:`.forward`: forward models, design rows in, zeta at the data points out
   (the batch solver, and the closed-form steady line for cheap checks).
@@ -12,6 +12,6 @@ The modules, in the order their dependencies point:
 - :mod:`.sbc`: simulation-based calibration (Talts et al. 2018).
 - :mod:`.study`, :mod:`.figures`, :mod:`.report`: the study kind's outputs.
 
-Nothing heavy is imported here, so that :mod:`auger_uq.config` can import the
+Nothing heavy is imported here, so that :mod:`auger_uq.spec.study_file` can import the
 schema without loading emcee or arviz.
 """

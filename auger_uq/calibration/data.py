@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from ..config import StudyError
+from auger_uq._base.errors import StudyError
 
 REQUIRED_COLUMNS: tuple[str, ...] = ("gamma", "zeta")
 OPTIONAL_COLUMNS: tuple[str, ...] = ("rpm", "gravity", "depth", "sigma")
@@ -209,7 +209,7 @@ def write_measurements(path: str | Path, data: Measurements, comments: list[str]
     Columns gamma and zeta, plus rpm, gravity, depth and sigma where they are not
     all equal to the given defaults (rpm, gravity and depth are always written).
     """
-    from ..atomic import atomic_write
+    from auger_uq._base.atomic import atomic_write
 
     lines = [f"# {c}" for c in comments]
     cols = ["gamma", "zeta", "rpm", "gravity", "depth"]

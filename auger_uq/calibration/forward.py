@@ -16,21 +16,21 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from ..batch import BatchOptions, solve_batch
-from ..ensemble import DomainPredicate, check_model_options
-from ..params import Geometry, soil_preset
-from ..status import Status
-from .data import Measurements
+from auger_uq._base.status import Status
+from auger_uq.calibration.data import Measurements
+from auger_uq.model.batch import BatchOptions, solve_batch
+from auger_uq.model.params import Geometry, soil_preset
+from auger_uq.scenario.zeta_model import DomainPredicate, check_model_options
 
 
 @dataclass(frozen=True)
 class BatchForward:
-    """zeta of the transient model at the data points (:func:`auger_uq.batch.solve_batch`).
+    """zeta of the transient model at the data points (:func:`auger_uq.model.batch.solve_batch`).
 
     Parameters
     ----------
     parameters : tuple of str
-        Design columns, each one of :data:`auger_uq.ensemble.MODEL_PARAMETERS`.
+        Design columns, each one of :data:`auger_uq.scenario.zeta_model.MODEL_PARAMETERS`.
     gamma, rpm, gravity, depth : tuple of float
         Per data point: speed ratio [-], rotation rate [rev/min], g [m/s^2], depth H [m].
     soil : {"I", "II"}
@@ -81,7 +81,7 @@ class BatchForward:
         zeta : ndarray, shape (sample, point)
             Transient zeta at the depth of each point [-].
         status : ndarray, shape (sample, point)
-            :class:`auger_uq.status.Status` codes.
+            :class:`auger_uq._base.status.Status` codes.
         """
         x = np.atleast_2d(np.asarray(x, dtype=float))
         n, m = x.shape[0], len(self.gamma)
@@ -103,8 +103,8 @@ def steady_line(gamma: NDArray[np.float64], mu_bar: NDArray[np.float64],
                                                            NDArray[np.int64]]:
     """zeta_s of eq. prediction14 and the domain status, vectorised (broadcasting arrays).
 
-    The numpy form of :func:`auger_uq.physics.steady_efficiency` and
-    :func:`auger_uq.physics.domain_code`.
+    The numpy form of :func:`auger_uq.model.physics.steady_efficiency` and
+    :func:`auger_uq.model.physics.domain_code`.
 
     Parameters
     ----------
@@ -179,4 +179,4 @@ class SteadyForward:
 
 InsideDomain = DomainPredicate
 """The model's domain on design rows: the package's one vectorised rule
-(:class:`auger_uq.ensemble.DomainPredicate`; extra columns such as sigma are ignored)."""
+(:class:`auger_uq.scenario.zeta_model.DomainPredicate`; extra columns such as sigma are ignored)."""

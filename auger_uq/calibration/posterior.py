@@ -1,7 +1,7 @@
 """The posterior of a calibration: truncated prior, noise model, log-likelihood.
 
 The prior is the study's independent priors truncated to the model's domain
-(:class:`auger_uq.ensemble.DomainPredicate`: L < cos(beta) - mu_0 sin(beta)):
+(:class:`auger_uq.scenario.zeta_model.DomainPredicate`: L < cos(beta) - mu_0 sin(beta)):
 its log-density is -inf outside, so no draw of the sampler can leave the
 domain. The likelihood is Gaussian per data point with standard deviation
 
@@ -30,7 +30,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import special
 
-from ..uq.distributions import (
+from auger_uq.calibration.data import Measurements
+from auger_uq.uq.distributions import (
     Distribution,
     LogNormal,
     LogUniform,
@@ -40,7 +41,6 @@ from ..uq.distributions import (
     UncertainInput,
     Uniform,
 )
-from .data import Measurements
 
 SIGMA_NAME = "sigma"
 """Name of the inferred noise level when ``[noise] estimate = true``."""
@@ -288,3 +288,9 @@ def sample_truncated_prior(inputs: Sequence[UncertainInput], n: int,
             return np.concatenate(out)[:n]
     raise RuntimeError(f"the domain holds too little of the prior: {got} of {n} draws after "
                        f"{max_rounds} rounds")
+
+
+IDENTIFIED_RATIO = 0.5
+"""Posterior/prior 90 % width ratio below which a parameter counts as identified."""
+UNIDENTIFIED_RATIO = 0.9
+"""Ratio at or above which the data say little (the posterior is about the prior)."""

@@ -25,9 +25,9 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import stats
 
-from .data import Measurements
-from .posterior import LogPosterior, sample_truncated_prior
-from .sampler import SamplerSettings, sample_posterior
+from auger_uq.calibration.data import Measurements
+from auger_uq.calibration.posterior import LogPosterior, sample_truncated_prior
+from auger_uq.calibration.sampler import SamplerSettings, sample_posterior
 
 
 @dataclass

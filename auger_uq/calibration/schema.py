@@ -1,8 +1,8 @@
 """Study-file tables of the ``calibration`` kind.
 
-A leaf module (no imports from the package) so that :mod:`auger_uq.config`
+A leaf module (no imports from the package) so that :mod:`auger_uq.spec.study_file`
 can extend its schema with it. Each entry is ``key -> (type, check, valid-range
-text)``, the layout of ``auger_uq.config._TABLES``.
+text)``, the layout of ``auger_uq.spec.study_file._TABLES``.
 """
 
 from __future__ import annotations

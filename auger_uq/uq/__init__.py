@@ -42,8 +42,8 @@ Layout convention: every design and output array is (sample, parameter) or
 at chaospy calls. Every random draw takes an explicit seed.
 """
 
-from .dataset import VARIABLES, load_dataset, save_dataset
-from .dependent import (
+from auger_uq.uq.dataset import VARIABLES, load_dataset, save_dataset
+from auger_uq.uq.dependent import (
     GaussianPrior,
     IndexEstimates,
     TruncatedPrior,
@@ -52,8 +52,8 @@ from .dependent import (
     subset_indices,
     t_interval,
 )
-from .diagnostics import flag_unreliable, methods_disagree
-from .distributions import (
+from auger_uq.uq.diagnostics import flag_unreliable, methods_disagree
+from auger_uq.uq.distributions import (
     Distribution,
     LogNormal,
     LogUniform,
@@ -66,11 +66,11 @@ from .distributions import (
     to_chaospy_joint,
     to_salib_problem,
 )
-from .evaluation import Evaluation, evaluate
-from .noise import NoiseModel, noise_input
-from .pce import PCEResult, PCESettings, fit_pce, pce_design
-from .sobol import SobolResult, SobolSettings, saltelli_design, sobol_indices
-from .study import IndexSettings, Provenance, run_uq
+from auger_uq.uq.evaluation import Evaluation, evaluate
+from auger_uq.uq.noise import NoiseModel, noise_input
+from auger_uq.uq.pce import PCEResult, PCESettings, fit_pce, pce_design
+from auger_uq.uq.sobol import SobolResult, SobolSettings, saltelli_design, sobol_indices
+from auger_uq.uq.study import IndexSettings, Provenance, run_uq
 
 __all__ = [
     "VARIABLES",

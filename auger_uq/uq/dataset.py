@@ -32,7 +32,7 @@ import numpy as np
 import xarray as xr
 from numpy.typing import ArrayLike
 
-from ..atomic import atomic_write
+from auger_uq._base.atomic import atomic_write
 
 __all__ = [
     "COORDINATES",

@@ -81,7 +81,7 @@ from numpy.typing import NDArray
 from scipy import stats
 from scipy.stats import qmc
 
-from .distributions import UncertainInput, from_unit_hypercube, to_salib_problem
+from auger_uq.uq.distributions import UncertainInput, from_unit_hypercube, to_salib_problem
 
 __all__ = [
     "GaussianPrior",

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .noise import NoiseModel
+from auger_uq.uq.noise import NoiseModel
 
 __all__ = ["Evaluation", "MapLike", "Model", "evaluate"]
 
@@ -40,7 +40,7 @@ class Evaluation:
     zeta_obs : ndarray, shape (sample, gamma), or None
         With measurement noise applied (None without a noise model) [-].
     status : ndarray of int, shape (sample, gamma)
-        Status codes returned by the model (:class:`auger_uq.status.Status`).
+        Status codes returned by the model (:class:`auger_uq._base.status.Status`).
     valid : ndarray of bool, shape (sample, gamma)
         ``status == 0`` and ``zeta`` finite.
     n_rows : int

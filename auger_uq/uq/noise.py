@@ -20,7 +20,7 @@ from typing import Literal, get_args
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .distributions import Normal, UncertainInput
+from auger_uq.uq.distributions import Normal, UncertainInput
 
 __all__ = ["NOISE_FORMS", "NOISE_NAME", "NoiseForm", "NoiseModel", "noise_input"]
 

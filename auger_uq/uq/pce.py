@@ -60,8 +60,8 @@ from numpy.typing import ArrayLike, NDArray
 from scipy import linalg, stats
 from scipy.stats import qmc
 
-from .diagnostics import flag_unreliable
-from .distributions import UncertainInput, from_unit_hypercube, to_chaospy_joint
+from auger_uq.uq.diagnostics import flag_unreliable
+from auger_uq.uq.distributions import UncertainInput, from_unit_hypercube, to_chaospy_joint
 
 __all__ = [
     "PCEMethod",

@@ -40,8 +40,8 @@ from numpy.typing import ArrayLike, NDArray
 from SALib.analyze import sobol as salib_analyze
 from SALib.sample import sobol as salib_sample
 
-from .diagnostics import flag_unreliable
-from .distributions import UncertainInput, from_unit_hypercube, to_salib_problem
+from auger_uq.uq.diagnostics import flag_unreliable
+from auger_uq.uq.distributions import UncertainInput, from_unit_hypercube, to_salib_problem
 
 __all__ = [
     "SobolResult",

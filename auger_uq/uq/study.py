@@ -31,10 +31,10 @@ import xarray as xr
 from numpy.typing import ArrayLike, NDArray
 from threadpoolctl import threadpool_limits
 
-from .. import __version__
-from ..status import Status, flag_attrs
-from .dataset import build_dataset
-from .dependent import (
+from auger_uq import __version__
+from auger_uq._base.status import Status, flag_attrs
+from auger_uq.uq.dataset import build_dataset
+from auger_uq.uq.dependent import (
     TruncatedPrior,
     control_variate,
     pooled_ratio,
@@ -44,11 +44,11 @@ from .dependent import (
     t_interval,
     z_half_width,
 )
-from .diagnostics import UNRELIABLE_RULE, flag_unreliable, methods_disagree
-from .distributions import UncertainInput, check_inputs
-from .evaluation import MapLike, Model, evaluate
-from .noise import NOISE_NAME, NoiseModel, noise_input
-from .pce import QUANTILES, PCESettings, fit_pce, n_regression_samples, pce_design
+from auger_uq.uq.diagnostics import UNRELIABLE_RULE, flag_unreliable, methods_disagree
+from auger_uq.uq.distributions import UncertainInput, check_inputs
+from auger_uq.uq.evaluation import MapLike, Model, evaluate
+from auger_uq.uq.noise import NOISE_NAME, NoiseModel, noise_input
+from auger_uq.uq.pce import QUANTILES, PCESettings, fit_pce, n_regression_samples, pce_design
 
 __all__ = ["MEMORY_LIMIT_BYTES", "IndexSettings", "Provenance", "estimate_peak_bytes", "run_uq"]
 
@@ -677,7 +677,7 @@ def run_uq(
     model : callable
         ``model(X) -> (zeta, status)``: ``X`` of shape (n, k) in the order of
         ``inputs`` [units of each input]; ``zeta`` [-] and integer ``status``
-        (:class:`auger_uq.status.Status`) of shape (n, len(gamma)). Picklable
+        (:class:`auger_uq._base.status.Status`) of shape (n, len(gamma)). Picklable
         for process executors.
     inputs : sequence of UncertainInput
         The model's uncertain inputs (not the noise): the prior box.

@@ -1,0 +1,280 @@
+"""Memory budget of a study: its peak resident memory estimated from the study file alone.
+
+``auger-uq run`` calls :func:`check_memory` before any work: a study whose estimate
+exceeds the memory available (``MemAvailable`` of ``/proc/meminfo``, or the
+``AUGER_UQ_MEMORY_LIMIT`` environment variable, e.g. ``8G``) is refused with one line
+naming the study-file key that drives the estimate, instead of failing with
+``MemoryError`` (or the kernel's OOM killer) after minutes of work.
+
+The estimate is a sum of named terms, each an array count times the array size of
+the design it belongs to, plus :data:`BASELINE_BYTES` (the interpreter with numpy,
+scipy, numba, xarray, SALib, chaospy and matplotlib loaded). The counts come from
+reading the code paths (``auger_uq.uq.study``, ``.sobol``, ``.pce``, SALib's
+``sobol.analyze``) and are checked against measured peaks (``ru_maxrss``) in
+``tests/test_hardening.py``. The index designs of the ``uq`` and ``breakdown`` kinds
+are planned by the engine itself (:func:`auger_uq.uq.study.estimate_peak_bytes`), and
+those kinds are refused above 2 GiB whatever the machine has.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from auger_uq.spec.study_file import StudyConfig, StudyError
+
+__all__ = [
+    "BASELINE_BYTES",
+    "MEMORY_LIMIT_ENV",
+    "MemoryEstimate",
+    "available_memory",
+    "check_memory",
+    "estimate_memory",
+    "uq_pce_bytes",
+    "uq_sobol_bytes",
+]
+
+MEMORY_LIMIT_ENV = "AUGER_UQ_MEMORY_LIMIT"
+"""Environment variable overriding the available memory (bytes, or with K/M/G/T)."""
+
+BASELINE_BYTES = 450 * 2**20
+"""Resident memory of a run before its arrays (imports, numba's compiled code, figures)."""
+
+F8 = 8
+"""Bytes of a float64 or int64."""
+
+
+@dataclass(frozen=True)
+class MemoryEstimate:
+    """Estimated peak memory of a study.
+
+    Attributes
+    ----------
+    total_bytes : int
+        Estimated peak resident memory [bytes], baseline included.
+    terms : dict
+        The named terms [bytes] whose largest phase makes the peak.
+    key : str
+        The study-file key that drives the largest term (e.g. ``[sobol] n_base``).
+    """
+
+    total_bytes: int
+    terms: dict[str, int] = field(default_factory=dict)
+    key: str = "[study] kind"
+
+    def summary(self) -> dict[str, float | str]:
+        """The estimate for a summary: ``memory_estimate_gb`` and ``memory_key``."""
+        return {"memory_estimate_gb": round(self.total_bytes / 1e9, 3), "memory_key": self.key}
+
+
+def _phase(terms: dict[str, tuple[int, str]]) -> MemoryEstimate:
+    total = BASELINE_BYTES + sum(b for b, _ in terms.values())
+    key = max(terms.items(), key=lambda kv: kv[1][0])[1][1] if terms else "[study] kind"
+    return MemoryEstimate(int(total), {k: int(b) for k, (b, _) in terms.items()}, key)
+
+
+def _peak(*phases: MemoryEstimate) -> MemoryEstimate:
+    return max(phases, key=lambda e: e.total_bytes)
+
+
+def uq_sobol_bytes(config: StudyConfig, *, noise: bool, n_gamma: int) -> MemoryEstimate:
+    """Peak of the index estimators of the ``uq`` kind (and of ``breakdown``).
+
+    The engine states its own plan: :func:`auger_uq.uq.study.estimate_peak_bytes` (the
+    direct design at its cap of ``max_replicates * n_base * 2^d`` rows, held with the
+    surrogate's values on the same rows; the surrogate's replicates streamed).
+
+    Parameters
+    ----------
+    config : StudyConfig
+    noise : bool
+        Whether the noise is an input.
+    n_gamma : int
+        Output columns (speed ratios, or tolerances for ``breakdown``).
+    """
+    from auger_uq.uq.study import estimate_peak_bytes
+
+    planned = estimate_peak_bytes(len(config.inputs), n_gamma, config.sobol.settings(), noise)
+    return _phase({"index_design": (planned, "[sobol] max_replicates"
+                                    if config.sobol.max_replicates else "[sobol] n_base")})
+
+
+def _n_terms(n_inputs: int, degree: int) -> int:
+    return math.comb(n_inputs + degree, degree)
+
+
+def uq_pce_bytes(method: str, max_degree: int, n_samples: int, n_inputs: int, n_gamma: int,
+                 *, noise: bool) -> MemoryEstimate:
+    """Peak of the PCE part of the ``uq`` kind (design, its evaluation, the fits).
+
+    Parameters
+    ----------
+    method : {"regression", "projection"}
+    max_degree : int
+        Largest total degree p; the basis has ``comb(d + p, p)`` terms.
+    n_samples : int
+        Regression points (0: twice the terms, rounded up to a power of two);
+        projection uses the full tensor Gauss grid of ``(p + 1)^d`` nodes.
+    n_inputs : int
+        Inputs d, the noise included when there is noise.
+    n_gamma : int
+        Speed ratios.
+    noise : bool
+        Outputs with and without noise.
+
+    Notes
+    -----
+    The basis evaluated on every point (Psi, points x terms), its weighted copy and the
+    rows of one validity group: 3 arrays of (points, terms) (measured: projection at
+    degree 11 on 4 inputs, 0.91 GB peak against 1.17 GB estimated); the evaluation holds
+    about 12 arrays of (points, gamma). The surrogate's Monte Carlo evaluates no basis
+    matrix (univariate values only) and is part of the index design's plan.
+    """
+    terms = _n_terms(n_inputs, max_degree)
+    if method == "projection":
+        points, key = (max_degree + 1) ** n_inputs, "[pce] max_degree"
+    else:
+        points = n_samples or 1 << max(1, (2 * terms - 1).bit_length())
+        key = "[pce] n_samples" if n_samples else "[pce] max_degree"
+    n_w = 2 if noise else 1
+    cells = points * n_gamma * F8
+    return _phase({
+        "pce_design": (points * n_inputs * F8 * 4, key),
+        "pce_outputs": (12 * cells + 2 * n_w * cells, key),
+        "pce_basis": (3 * points * terms * F8, key),
+    })
+
+
+def _uq(config: StudyConfig) -> MemoryEstimate:
+    noise = config.noise.sigma > 0
+    n_gamma = len(config.gamma)
+    sobol = uq_sobol_bytes(config, noise=noise, n_gamma=n_gamma)
+    pce = uq_pce_bytes(config.pce.method, config.pce.max_degree, config.pce.n_samples,
+                       len(config.inputs), n_gamma, noise=False)
+    # The direct design is alive while the PCE runs; other soils' datasets are kept.
+    n_soils = len(config.model.soils) or 1
+    kept = sobol.total_bytes - BASELINE_BYTES
+    return _phase({
+        **{k: (v, pce.key) for k, v in pce.terms.items()},
+        "index_design": (kept, sobol.key),
+        "other_soils_datasets": ((n_soils - 1) * kept // 2, "[model] soils"),
+    })
+
+
+def _breakdown(config: StudyConfig) -> MemoryEstimate:
+    return uq_sobol_bytes(config, noise=False, n_gamma=len(config.tolerances))
+
+
+def _small(config: StudyConfig) -> MemoryEstimate:
+    """sweep, transients, tradeoffs, calibration: fixed-size work (profiles, sweeps of the
+    gamma grid, one walker ensemble over the data points)."""
+    cells = len(config.gamma) * max(1, len(config.soils) * len(config.rpms)) * F8
+    return _phase({"sweep_grid": (64 * cells + 100 * 2**20, "[gamma] values")})
+
+
+_KINDS: dict[str, Callable[[StudyConfig], MemoryEstimate]] = {
+    "uq": _uq, "breakdown": _breakdown, "sweep": _small, "transients": _small,
+    "tradeoffs": _small, "calibration": _small,
+}
+
+
+def estimate_memory(config: StudyConfig, workers: int | None = None) -> MemoryEstimate:
+    """Estimated peak resident memory of running ``config`` on this machine.
+
+    Parameters
+    ----------
+    config : StudyConfig
+        A validated study.
+    workers : int, optional
+        Local worker processes (default: the study's ``[run] workers``); each one
+        beyond the first adds :data:`BASELINE_BYTES` (the chunks it holds are small).
+
+    Returns
+    -------
+    MemoryEstimate
+        ``total_bytes`` and the key that drives it.
+    """
+    estimate = _KINDS[config.kind](config)
+    n = config.workers if workers is None else workers
+    if config.scheduler or n <= 1:
+        return estimate
+    extra = n * BASELINE_BYTES
+    return MemoryEstimate(estimate.total_bytes + extra,
+                          {**estimate.terms, "worker_processes": extra}, estimate.key)
+
+
+_UNITS = {"": 1, "B": 1, "K": 2**10, "M": 2**20, "G": 2**30, "T": 2**40}
+
+
+def _parse_bytes(text: str) -> int | None:
+    m = re.fullmatch(r"\s*([0-9]+(?:\.[0-9]*)?)\s*([KMGT]?)i?B?\s*", text, flags=re.I)
+    if not m:
+        return None
+    return int(float(m.group(1)) * _UNITS[m.group(2).upper()])
+
+
+def available_memory() -> int | None:
+    """Memory a run may use [bytes]: ``AUGER_UQ_MEMORY_LIMIT``, else MemAvailable; None if unknown.
+
+    Raises
+    ------
+    StudyError
+        ``AUGER_UQ_MEMORY_LIMIT`` is set but not a size such as ``8G`` or ``500M``.
+    """
+    text = os.environ.get(MEMORY_LIMIT_ENV)
+    if text is not None:
+        value = _parse_bytes(text)
+        if value is None:
+            raise StudyError(f"{MEMORY_LIMIT_ENV}: must be a size in bytes such as 8G, 500M "
+                             f"or 1000000, got {text!r}")
+        return value
+    try:
+        for line in Path("/proc/meminfo").read_text().splitlines():
+            if line.startswith("MemAvailable:"):
+                return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        import psutil  # optional
+
+        return int(psutil.virtual_memory().available)
+    except Exception:  # noqa: BLE001 - not installed or not supported: no check
+        return None
+
+
+def check_memory(config: StudyConfig, workers: int | None = None) -> MemoryEstimate:
+    """Refuse a study whose estimated peak memory exceeds the available memory.
+
+    ``workers`` overrides the study's ``[run] workers`` (:func:`estimate_memory`).
+
+    Returns
+    -------
+    MemoryEstimate
+        The estimate (for the summary: :meth:`MemoryEstimate.summary`).
+
+    Raises
+    ------
+    StudyError
+        ``FILE: [sobol] n_base: the study needs about 75.3 GB of memory at its peak,
+        23.1 GB are available (...)``.
+    """
+    from auger_uq.uq.study import MEMORY_LIMIT_BYTES
+
+    estimate = estimate_memory(config, workers)
+    available = available_memory()
+    if config.kind in ("uq", "breakdown"):  # the engine plans for at most 2 GiB
+        available = MEMORY_LIMIT_BYTES if available is None else min(available,
+                                                                      MEMORY_LIMIT_BYTES)
+    if available is not None and estimate.total_bytes > available:
+        biggest = max(estimate.terms.items(), key=lambda kv: kv[1])[0]
+        raise StudyError(
+            f"{config.path}: {estimate.key}: the study needs about "
+            f"{estimate.total_bytes / 1e9:.3g} GB of memory at its peak ({biggest}), "
+            f"{available / 1e9:.3g} GB are available (valid: a smaller value; a uq or "
+            f"breakdown study plans for at most 2 GiB; {MEMORY_LIMIT_ENV} overrides the "
+            "available memory)")
+    return estimate

@@ -1,0 +1,109 @@
+"""What a study spec determines: its soil, inputs, zeta model, scene and provenance."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+from auger_uq import __version__
+from auger_uq.model.batch import BatchOptions
+from auger_uq.model.params import Geometry, Soil, soil_preset
+from auger_uq.scenario.priors import study_inputs
+from auger_uq.scenario.scene import USER_SOIL
+from auger_uq.scenario.zeta_model import ZetaModel
+from auger_uq.spec.study_file import StudyConfig
+
+
+def provenance_attrs(config: StudyConfig, settings: dict[str, Any]) -> dict[str, Any]:
+    """CF global attributes with the study file, its hash, seed and versions."""
+    from importlib.metadata import version
+
+    attrs: dict[str, Any] = {
+        "Conventions": "CF-1.10",
+        "title": config.title,
+        "source": f"auger_uq {__version__}; settings: {json.dumps(settings, sort_keys=True)}",
+        "history": f"created by auger_uq {__version__} from {Path(config.path).name}",
+        "study_text": config.text,
+        "study_sha256": config.sha256,
+        "seed": int(config.seed),
+        "auger_uq_version": __version__,
+    }
+    for package in ("numpy", "scipy", "SALib", "chaospy", "xarray", "netCDF4"):
+        attrs[f"{package.lower()}_version"] = version(package)
+    return attrs
+
+
+def soil_label(config: StudyConfig, soil: str | None = None) -> str:
+    """``"user"`` for a [soil] table, else the preset name."""
+    return USER_SOIL if config.user_soil is not None else (soil or config.model.soil)
+
+
+def soil_of(config: StudyConfig, soil: str | None = None) -> Soil:
+    """The nominal soil of a study: its [soil] table, else the preset ``soil``."""
+    return config.user_soil or soil_preset(soil or config.model.soil)
+
+
+def soil_values(config: StudyConfig) -> tuple[tuple[str, float], ...]:
+    """(field, value) of the user soil for :class:`ZetaModel` (``()`` for a preset)."""
+    if config.user_soil is None:
+        return ()
+    return tuple((f, float(getattr(config.user_soil, f)))
+                 for f in ("rho", "mu_s", "mu_0", "mu_2", "eta", "I_0", "n_band"))
+
+
+def zeta_model(config: StudyConfig, *, soil: str | None = None, gravity: float | None = None,
+               output: str = "zeta", gamma: tuple[float, ...] | None = None) -> ZetaModel:
+    """The :class:`ZetaModel` of a study's [model], [soil] and [drill] tables and inputs."""
+    m = config.model
+    base = (config.soil_base or "II") if config.user_soil is not None else (soil or m.soil)
+    return ZetaModel(parameters=tuple(config.inputs), gamma=tuple(gamma or config.gamma),
+                     soil=base, rpm=m.rpm, friction=m.friction,
+                     gravity=m.gravity if gravity is None else gravity, depth=m.depth,
+                     options=BatchOptions(), output=output, geometry=config.geometry,
+                     soil_values=soil_values(config))
+
+
+def inputs_of(config: StudyConfig, soil: str | None = None):
+    """The study's uncertain inputs (defaults of the soil, overridden by [priors]).
+
+    A [soil] table's defaults (or a preset's on a [drill] that is not the paper's)
+    follow the presets' rules from its own values (:func:`auger_uq.scenario.priors.soil_priors`),
+    I_0 between the paper's formula on the study's drill and the given I_0.
+    """
+    from auger_uq.model.params import Geometry
+
+    if config.user_soil is None and config.geometry == Geometry():
+        return study_inputs(soil or config.model.soil, config.inputs, config.priors)
+    from auger_uq.model import physics as ph
+    from auger_uq.model.params import REPOSE_ANGLE_DEG
+    from auger_uq.scenario.priors import i_0_formula, scene_nominals, soil_priors
+
+    name = soil or config.model.soil
+    user, geo = soil_of(config, name), config.geometry
+    repose = config.repose_deg if config.user_soil is not None else REPOSE_ANGLE_DEG[name]
+    _, beta, *_ = ph.helix_geometry(geo.r_i, user.eta, geo.pitch)
+    defaults = soil_priors(user, repose, i_0_formula(user.psi, beta))
+    return study_inputs(defaults, config.inputs, config.priors, scene_nominals(user, geo))
+
+
+def scene_attrs(config: StudyConfig, soil: str) -> dict[str, str]:
+    """Dataset attributes naming the soil and the drill a study ran on."""
+    s, geo = soil_of(config, soil), config.geometry
+    values = ", ".join(f"{f} = {getattr(s, f):g}" for f in
+                       ("rho", "mu_s", "mu_0", "mu_2", "eta", "I_0", "n_band", "psi"))
+    if config.user_soil is not None:
+        base = f", base Soil-{config.soil_base}" if config.soil_base else ""
+        name = f"user soil ([soil] table{base}, repose angle {config.repose_deg:g} deg)"
+    else:
+        name = f"Soil-{soil} (Table 1)"
+    drill = "the paper's drill" if geo == Geometry() else "user drill ([drill] table)"
+    uncertain = {part: [p for p in config.inputs if (p in ("r_i", "r_o", "pitch")) == is_drill]
+                 for part, is_drill in (("soil", False), ("drill", True))}
+    note = {part: (f"; uncertain: {', '.join(names)} (the values given are nominal)"
+                   if names and config.kind in ("uq", "breakdown", "calibration") else "")
+            for part, names in uncertain.items()}
+    return {"soil": f"{name}: {values} (SI){note['soil']}",
+            "drill": f"{drill}"
+                     f": r_i = {geo.r_i:g} m, r_o = {geo.r_o:g} m, pitch = {geo.pitch:g} m"
+                     f"{note['drill']}"}

@@ -1,0 +1,538 @@
+"""Study files: TOML in, frozen dataclasses out, every bad key named.
+
+A study file has a ``[study]`` table (name, kind, title, seed) and the tables
+its kind needs; see the README for the full schema. Unknown keys, wrong types
+and out-of-range values raise :class:`StudyError` with a one-line message
+``FILE: [table] key: problem (valid: ...)``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import re
+import tomllib
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+from auger_uq._base.errors import StudyError
+from auger_uq.calibration.schema import (
+    CALIBRATION_TABLES,
+    NOISE_KEYS,
+    check_calibration_tables,
+    split_noise,
+)
+from auger_uq.model.params import FRICTION_LAWS, SOIL_NAMES, Geometry, InputError, Soil, soil_preset
+from auger_uq.scenario.priors import DEFAULT_PRIOR_INPUTS, PRIOR_KINDS_TEXT
+from auger_uq.scenario.scene import (
+    DRILL_RANGES,
+    SOIL_RANGES,
+    SceneError,
+    resolve_drill,
+    resolve_soil,
+)
+from auger_uq.uq.study import IndexSettings
+
+StudyKind = Literal["uq", "sweep", "transients", "breakdown", "tradeoffs", "calibration"]
+STUDY_KINDS: tuple[str, ...] = ("uq", "sweep", "transients", "breakdown", "tradeoffs",
+                                "calibration")
+UQ_INPUTS: tuple[str, ...] = DEFAULT_PRIOR_INPUTS
+"""The default [inputs] names: the inputs with a default prior."""
+INPUT_NAMES: tuple[str, ...] = (*UQ_INPUTS, "rho", "mu_2", "n_band", "r_i", "r_o", "pitch")
+"""Every model parameter [inputs] names may hold (the others need a [priors.NAME] table)."""
+SCENE_REFUSED: dict[str, str] = {
+    "tradeoffs": "it measures the solvers' speed and accuracy on the paper's two soils and "
+                 "drill (a benchmark of the solvers, not a study of a scene)",
+}
+"""Study kinds that take no [soil] or [drill] table, and why."""
+DOMAIN_TREATMENTS: tuple[str, ...] = ("truncate",)
+"""The only target: the prior conditioned on the model's domain (docs/model.md)."""
+
+
+SEED_MAX = 2**63 - 1
+"""Largest seed (stored as a 64-bit netCDF attribute)."""
+GRAVITY_RANGE = (0.1, 100.0)
+"""Gravity [m/s^2] the batch solver is checked over (Ceres 0.28, Moon 1.62, Jupiter 24.8)."""
+RPM_RANGE = (1.0, 1000.0)
+"""Rotation rate [rev/min] the batch solver is checked over."""
+DEPTH_RANGE = (0.1, 10.0)
+"""Target depth [m]: below 0.1 m the start transient dominates (zeta < 0 or > 1 seen at 1 um)."""
+NAME_MAX = 100
+"""Longest study name (file names NAME.nc, .NAME.*.staging stay within 255 bytes)."""
+SCHEDULER_SCHEMES = ("tcp", "tls")
+
+_SCHEDULER = re.compile(r"^(?:(?P<scheme>[a-z]+)://)?(?P<host>\[[0-9a-fA-F:.]+\]|[A-Za-z0-9_.-]+)"
+                        r":(?P<port>[0-9]{1,5})/?$")
+
+
+def check_scheduler_address(address: object, where: str) -> tuple[str, str, int]:
+    """Split a scheduler address ``[tcp://]HOST:PORT`` (or ``tls://``) into its parts.
+
+    Raises
+    ------
+    StudyError
+        ``where: missing port number (valid: [tcp://]HOST:PORT or tls://HOST:PORT,
+        e.g. tcp://10.0.0.5:8786), got 'garbage'`` (or: unknown address scheme, ...).
+    """
+    valid = "valid: [tcp://]HOST:PORT or tls://HOST:PORT, e.g. tcp://10.0.0.5:8786"
+    text = address if isinstance(address, str) else ""
+    m = _SCHEDULER.match(text)
+    scheme = text.split("://", 1)[0] if "://" in text else "tcp"
+    if not text.strip():
+        problem = "must be a dask.distributed scheduler address"
+    elif scheme not in SCHEDULER_SCHEMES:
+        problem = f"unknown address scheme {scheme!r}"
+    elif not re.search(r":[0-9]+/?$", text.split("://", 1)[-1]):
+        problem = "missing port number"
+    elif not m or not 1 <= int(m.group("port")) <= 65535:
+        problem = "not a scheduler address"
+    else:
+        return scheme, m.group("host").strip("[]"), int(m.group("port"))
+    raise StudyError(f"{where}: {problem} ({valid}), got {_short(address)}")
+
+
+def _short(value: object, width: int = 60) -> str:
+    """``repr(value)``, cut to ``width`` characters (a 400-digit number stays one short line)."""
+    text = repr(value)
+    return text if len(text) <= width else f"{text[:width - 20]}...{text[-12:]}"
+
+
+def _in(lo: float, hi: float) -> Callable[[float], bool]:
+    return lambda v: lo <= v <= hi
+
+
+@dataclass(frozen=True)
+class ModelConfig:
+    """[model]: the deterministic model every sample runs."""
+
+    soil: str = "II"
+    soils: tuple[str, ...] = ()
+    """uq kind: run the study for each of these soils into one dataset (a ``soil`` dim)."""
+    friction: str = "mu_i"
+    gravity: float = 9.81
+    rpm: float = 120.0
+    depth: float = 1.0
+
+
+@dataclass(frozen=True)
+class SobolConfig:
+    """[sobol]: design size, replicates and intervals of the index estimators.
+
+    The defaults are those of :class:`auger_uq.uq.IndexSettings` (one place).
+    """
+
+    n_base: int = IndexSettings.n_base
+    replicates: int = IndexSettings.replicates
+    target_half_width: float = 0.0
+    """Add replicates per gamma until every half-width is at most this (0: no growth)."""
+    max_replicates: int = 0
+    """Cap of the growth (0: replicates)."""
+    conf_level: float = IndexSettings.conf_level
+    keep_samples: bool = True
+    surrogate_n_base: int = IndexSettings.surrogate_n_base
+    surrogate_replicates: int = IndexSettings.surrogate_replicates
+    max_surrogate_replicates: int = IndexSettings.max_surrogate_replicates
+
+    def settings(self) -> IndexSettings:
+        """The engine's settings."""
+        return IndexSettings(n_base=self.n_base, replicates=self.replicates,
+                             target_half_width=self.target_half_width or None,
+                             max_replicates=self.max_replicates or None,
+                             conf_level=self.conf_level,
+                             surrogate_n_base=self.surrogate_n_base,
+                             surrogate_replicates=self.surrogate_replicates,
+                             max_surrogate_replicates=self.max_surrogate_replicates)
+
+
+@dataclass(frozen=True)
+class PCEConfig:
+    """[pce]: polynomial chaos settings."""
+
+    method: str = "regression"
+    max_degree: int = 5
+    n_samples: int = 0
+    """Regression points (0: twice the number of terms at max_degree, a power of two)."""
+    max_loo_error: float = 0.01
+    """Indices of a PCE whose relative LOO error exceeds this are flagged unreliable."""
+
+
+@dataclass(frozen=True)
+class NoiseConfig:
+    """[noise]: measurement noise on zeta."""
+
+    sigma: float = 0.10
+    form: str = "multiplicative"
+
+
+@dataclass(frozen=True)
+class StudyConfig:
+    """A validated study file."""
+
+    name: str
+    kind: str
+    title: str
+    seed: int
+    path: str
+    text: str
+    sha256: str
+    model: ModelConfig = field(default_factory=ModelConfig)
+    gamma: tuple[float, ...] = (2.0, 4.0, 8.0, 16.0, 32.0)
+    inputs: tuple[str, ...] = UQ_INPUTS
+    priors: Mapping[str, Any] = field(default_factory=dict)
+    noise: NoiseConfig = field(default_factory=NoiseConfig)
+    sobol: SobolConfig = field(default_factory=SobolConfig)
+    pce: PCEConfig = field(default_factory=PCEConfig)
+    domain_treatment: str = "truncate"
+    soils: tuple[str, ...] = ("I", "II")
+    rpms: tuple[float, ...] = (80.0, 120.0, 160.0)
+    gravities: tuple[float, ...] = (9.81, 3.71, 1.62)
+    speeds_mm_per_min: tuple[float, ...] = (72.0, 144.0, 288.0)
+    tolerances: tuple[float, ...] = (0.01, 0.10)
+    accuracy: float = 1e-3
+    quick: bool = False
+    workers: int = 0
+    scheduler: str = ""
+    chunk_size: int = 64
+    calibration: Mapping[str, Any] = field(default_factory=dict)
+    """calibration kind: [data], [predict], [mcmc] and the [noise] estimate keys
+    (:func:`auger_uq.calibration.schema.check_calibration_tables`)."""
+    user_soil: Soil | None = None
+    """The [soil] table resolved and validated (None: the [model] soil preset)."""
+    repose_deg: float = math.nan
+    """Angle of repose of the user soil [deg] (its mu_s prior), NaN without [soil]."""
+    soil_base: str = ""
+    """The preset the [soil] table starts from ("" for none)."""
+    geometry: Geometry = field(default_factory=Geometry)
+    """The [drill] table (default: the paper's drill)."""
+
+
+_TABLES: dict[str, dict[str, tuple]] = {
+    # table -> key -> (type, check, valid-range text)
+    "study": {
+        "name": (str, lambda v: v.isidentifier() and len(v) <= NAME_MAX,
+                 f"an identifier of at most {NAME_MAX} characters"),
+        "kind": (str, lambda v: v in STUDY_KINDS, f"one of {list(STUDY_KINDS)}"),
+        "title": (str, lambda v: True, "a string"),
+        "seed": (int, lambda v: 0 <= v <= SEED_MAX, "an integer in [0, 2^63 - 1]"),
+    },
+    "model": {
+        "soil": (str, lambda v: v in SOIL_NAMES, f"one of {list(SOIL_NAMES)}"),
+        "soils": (list, lambda v: len(v) > 0 and all(x in SOIL_NAMES for x in v)
+                  and len(set(v)) == len(v), f"a list of distinct names from {list(SOIL_NAMES)}"),
+        "friction": (str, lambda v: v in FRICTION_LAWS, f"one of {list(FRICTION_LAWS)}"),
+        "gravity": (float, _in(*GRAVITY_RANGE), "in [0.1, 100] m/s^2"),
+        "rpm": (float, _in(*RPM_RANGE), "in [1, 1000] rev/min"),
+        "depth": (float, _in(*DEPTH_RANGE), "in [0.1, 10] m"),
+    },
+    "gamma": {
+        "values": (list, lambda v: len(v) > 0 and all(_num(x) and x > 1 for x in v)
+                   and len({float(x) for x in v}) == len(v),
+                   "a non-empty list of distinct numbers > 1"),
+        "min": (float, lambda v: v > 1, "> 1"),
+        "max": (float, lambda v: v > 1, "> 1"),
+        "n": (int, lambda v: 2 <= v <= 1000, "an integer in [2, 1000]"),
+        "spacing": (str, lambda v: v in ("log", "linear"), "one of ['log', 'linear']"),
+    },
+    "inputs": {
+        "names": (list, lambda v: len(v) > 0 and all(x in INPUT_NAMES for x in v)
+                  and len(set(v)) == len(v),
+                  f"a list of distinct names from {list(INPUT_NAMES)} (all but the first four "
+                  "need a [priors.NAME] table)"),
+    },
+    "priors": {},  # one sub-table per input, checked by the UQ engine's from_dict
+    "noise": {
+        "sigma": (float, lambda v: 0 <= v <= 1, "in [0, 1]"),
+        "form": (str, lambda v: v in ("multiplicative", "additive"),
+                 "one of ['multiplicative', 'additive']"),
+    },
+    "sobol": {
+        "n_base": (int, lambda v: v >= 2 and (v & (v - 1)) == 0 and v <= 2**16,
+                   "a power of two in [2, 2^16] (base samples per replicate)"),
+        "replicates": (int, lambda v: 10 <= v <= 1000, "an integer in [10, 1000]"),
+        "target_half_width": (float, lambda v: 0 < v < 1, "in (0, 1)"),
+        "max_replicates": (int, lambda v: 10 <= v <= 10000, "an integer in [10, 10000]"),
+        "conf_level": (float, lambda v: 0 < v < 1, "in (0, 1)"),
+        "keep_samples": (bool, lambda v: True, "true or false"),
+        "surrogate_n_base": (int, lambda v: 64 <= v <= 2**16 and (v & (v - 1)) == 0,
+                             "a power of two in [64, 2^16] (base samples per surrogate "
+                             "replicate)"),
+        "surrogate_replicates": (int, lambda v: 10 <= v <= 1000, "an integer in [10, 1000]"),
+        "max_surrogate_replicates": (int, lambda v: 10 <= v <= 10000,
+                                     "an integer in [10, 10000]"),
+    },
+    "pce": {
+        "method": (str, lambda v: v in ("regression", "projection"),
+                   "one of ['regression', 'projection']"),
+        "max_degree": (int, lambda v: 1 <= v <= 12, "an integer in [1, 12]"),
+        "n_samples": (int, lambda v: v >= 0, "an integer >= 0"),
+        "max_loo_error": (float, lambda v: 0 < v < 1, "in (0, 1)"),
+    },
+    "domain": {
+        "treatment": (str, lambda v: v in DOMAIN_TREATMENTS,
+                      f"one of {list(DOMAIN_TREATMENTS)} (complete_blocks was removed: it "
+                      "estimated no quantity of the model and the prior alone)"),
+    },
+    "sweep": {
+        "soils": (list, lambda v: len(v) > 0 and all(x in SOIL_NAMES for x in v)
+                  and len(set(v)) == len(v), f"a list of distinct names from {list(SOIL_NAMES)}"),
+        "rpms": (list, lambda v: len(v) > 0 and all(_num(x) and _in(*RPM_RANGE)(x) for x in v)
+                 and len({float(x) for x in v}) == len(v),
+                 "a list of distinct numbers in [1, 1000] (rev/min)"),
+        "gravities": (list, lambda v: len(v) > 0 and all(_num(x) and _in(*GRAVITY_RANGE)(x)
+                                                          for x in v)
+                      and len({float(x) for x in v}) == len(v),
+                      "a list of distinct numbers in [0.1, 100] (m/s^2)"),
+        "tolerances": (list, lambda v: len(v) > 0 and all(_num(x) and 0 < x < 1 for x in v)
+                       and len({float(x) for x in v}) == len(v),
+                       "a list of distinct numbers in (0, 1)"),
+    },
+    "transients": {
+        "speeds_mm_per_min": (list, lambda v: len(v) > 0 and all(_num(x) and x > 0 for x in v)
+                              and len({float(x) for x in v}) == len(v),
+                              "a list of distinct numbers > 0 (mm/min)"),
+    },
+    "tradeoffs": {
+        "accuracy": (float, lambda v: 0 < v < 1, "in (0, 1)"),
+        "quick": (bool, lambda v: True, "true or false"),
+    },
+    "soil": {
+        "base": (str, lambda v: v in SOIL_NAMES, f"one of {list(SOIL_NAMES)}"),
+        **{key: (float, ok, valid) for key, (ok, valid) in SOIL_RANGES.items()},
+    },
+    "drill": {key: (float, ok, valid) for key, (ok, valid) in DRILL_RANGES.items()},
+    "run": {
+        "workers": (int, lambda v: 0 <= v <= 256, "an integer in [0, 256]"),
+        "scheduler": (str, lambda v: _scheduler_ok(v),
+                      "a dask.distributed scheduler address [tcp://]HOST:PORT or "
+                      "tls://HOST:PORT, e.g. tcp://10.0.0.5:8786"),
+        "chunk_size": (int, lambda v: 1 <= v <= 100000, "an integer in [1, 100000]"),
+    },
+}
+_TABLES.update(CALIBRATION_TABLES)  # calibration kind: [data], [predict], [mcmc]
+_TABLES["noise"] = {**_TABLES["noise"], **NOISE_KEYS}
+
+
+def _num(x: object) -> bool:
+    if not isinstance(x, int | float) or isinstance(x, bool):
+        return False
+    try:
+        return math.isfinite(x)
+    except OverflowError:  # an integer beyond the float range
+        return False
+
+
+def _scheduler_ok(v: str) -> bool:
+    try:
+        check_scheduler_address(v, "")
+    except StudyError:
+        return False
+    return True
+
+
+def _check(path: str, table: str, data: Mapping[str, Any]) -> dict[str, Any]:
+    schema = _TABLES[table]
+    if not isinstance(data, Mapping):
+        raise StudyError(f"{path}: [{table}] must be a table")
+    out: dict[str, Any] = {}
+    for key, value in data.items():
+        if table == "priors":
+            out[key] = value
+            continue
+        if key not in schema:
+            raise StudyError(f"{path}: [{table}] {key}: unknown key (valid: {', '.join(schema)})")
+        typ, ok, valid = schema[key]
+        if typ is float and _num(value):
+            value = float(value)
+        good_type = (isinstance(value, typ) and not (typ is int and isinstance(value, bool))
+                     and (typ is not float or math.isfinite(value)))
+        if not good_type or not ok(value):
+            raise StudyError(f"{path}: [{table}] {key}: must be {valid}, got {_short(value)}")
+        out[key] = value
+    return out
+
+
+def load_study(path: str | Path) -> StudyConfig:
+    """Read and validate a study file.
+
+    Parameters
+    ----------
+    path : str or Path
+        The TOML file.
+
+    Returns
+    -------
+    StudyConfig
+
+    Raises
+    ------
+    StudyError
+        Missing or unreadable file, malformed TOML, unknown tables or keys, wrong
+        types, out-of-range or inconsistent values.
+    """
+    path = str(path)
+    try:
+        raw = Path(path).read_bytes()
+    except FileNotFoundError:
+        raise StudyError(f"{path}: study file not found") from None
+    except OSError as err:
+        raise StudyError(f"{path}: cannot read study file ({err.strerror})") from None
+    try:
+        text = raw.decode("utf-8")
+        data = tomllib.loads(text)
+    except UnicodeDecodeError:
+        raise StudyError(f"{path}: not UTF-8 text") from None
+    except tomllib.TOMLDecodeError as err:
+        raise StudyError(f"{path}: malformed TOML ({err})") from None
+    return parse_study(data, path=path, text=text)
+
+
+def parse_study(data: Mapping[str, Any], *, path: str = "<study>", text: str = "") -> StudyConfig:
+    """Validate a parsed study mapping (see :func:`load_study`)."""
+    for table in data:
+        if table not in _TABLES:
+            raise StudyError(f"{path}: [{table}]: unknown table (valid: {', '.join(_TABLES)})")
+    t = {name: _check(path, name, data.get(name, {})) for name in _TABLES}
+    study = t["study"]
+    for key in ("name", "kind"):
+        if key not in study:
+            raise StudyError(f"{path}: [study] {key}: missing (required: name, kind)")
+    kw: dict[str, Any] = {
+        "name": study["name"], "kind": study["kind"], "title": study.get("title", study["name"]),
+        "seed": study.get("seed", 0), "path": path, "text": text,
+        "sha256": hashlib.sha256(text.encode()).hexdigest(),
+        "model": ModelConfig(**{k: (tuple(v) if k == "soils" else v)
+                                for k, v in t["model"].items()}),
+        "noise": _make(NoiseConfig, split_noise(t["noise"])[0]),
+        "sobol": _sobol_config(path, t["sobol"]),
+        "pce": _make(PCEConfig, t["pce"]),
+        "priors": dict(t["priors"]),
+    }
+    kw["gamma"] = _gamma_grid(path, t["gamma"])
+    if "names" in t["inputs"]:
+        kw["inputs"] = tuple(t["inputs"]["names"])
+    for key in t["priors"]:
+        if key not in kw.get("inputs", UQ_INPUTS):
+            raise StudyError(f"{path}: [priors] {key}: not an uncertain input of this study "
+                             f"(valid: {', '.join(kw.get('inputs', UQ_INPUTS))})")
+    for key in kw.get("inputs", ()):
+        if key not in UQ_INPUTS and key not in t["priors"]:
+            raise StudyError(f"{path}: [priors.{key}]: missing: {key} is an uncertain input "
+                             f"without a default prior (valid: {PRIOR_KINDS_TEXT})")
+    if "treatment" in t["domain"]:
+        kw["domain_treatment"] = t["domain"]["treatment"]
+    sweep = t["sweep"]
+    for key in ("soils", "rpms", "gravities", "tolerances"):
+        if key in sweep:
+            conv = str if key == "soils" else float
+            kw[key] = tuple(conv(x) for x in sweep[key])
+    if "speeds_mm_per_min" in t["transients"]:
+        kw["speeds_mm_per_min"] = tuple(float(x) for x in t["transients"]["speeds_mm_per_min"])
+    kw.update(t["run"])
+    kw.update(t["tradeoffs"])
+    try:
+        kw["calibration"] = check_calibration_tables(path, study["kind"], {
+            **{k: t[k] for k in ("data", "predict", "mcmc")}, "noise": split_noise(t["noise"])[1]})
+    except ValueError as err:
+        raise StudyError(str(err)) from None
+    kw.update(_scene(path, data, t["soil"], t["drill"], kw))
+    return StudyConfig(**kw)
+
+
+def _kind_soils(kind: str, kw: Mapping[str, Any]) -> tuple[str, ...]:
+    """The preset soils a study of ``kind`` solves (without a [soil] table)."""
+    model = kw["model"]
+    swept = kw.get("soils", StudyConfig.__dataclass_fields__["soils"].default)
+    return {"uq": model.soils or (model.soil,), "calibration": (model.soil,),
+            "sweep": swept, "breakdown": swept,
+            "transients": tuple(dict.fromkeys((model.soil, *swept)))}.get(kind, ())
+
+
+def _scene(path: str, data: Mapping[str, Any], soil_t: Mapping[str, Any],
+           drill_t: Mapping[str, Any], kw: Mapping[str, Any]) -> dict[str, Any]:
+    """The [soil] and [drill] tables resolved and validated once, with the solvers' rule.
+
+    :func:`~auger_uq.scenario.scene.resolve_soil` and
+    :func:`~auger_uq.scenario.scene.resolve_drill` (the rule
+    ``auger-uq solve`` applies too); a kind in :data:`SCENE_REFUSED` refuses both tables.
+    """
+    out: dict[str, Any] = {}
+    if not soil_t and not drill_t:
+        return out
+    kind = kw["kind"]
+    if kind in SCENE_REFUSED:
+        table = "soil" if soil_t else "drill"
+        raise StudyError(f"{path}: [{table}]: kind {kind!r} takes no user soil or drill: "
+                         f"{SCENE_REFUSED[kind]} (valid: remove [{table}])")
+    try:
+        geometry = resolve_drill(drill_t)
+    except SceneError as err:
+        raise StudyError(f"{path}: [drill] {err.key}: {err.problem}") from None
+    if drill_t:
+        out["geometry"] = geometry
+    if soil_t:
+        for table, key in (("model", "soil"), ("model", "soils"), ("sweep", "soils")):
+            if key in data.get(table, {}):
+                raise StudyError(f"{path}: [{table}] {key}: not allowed with a [soil] table "
+                                 "(the study runs on the [soil] soil; valid: [soil] base = "
+                                 "\"I\" or \"II\")")
+        values = {k: v for k, v in soil_t.items() if k != "base"}
+        try:
+            user = resolve_soil(values, base=soil_t.get("base", ""), geometry=geometry)
+        except SceneError as err:
+            raise StudyError(f"{path}: [soil] {err.key}: {err.problem}") from None
+        out.update(user_soil=user.soil, repose_deg=user.repose_deg, soil_base=user.base)
+        return out
+    # the preset soil(s) of the study on the user's drill: their eta must fit its groove
+    for name in _kind_soils(kind, kw):
+        try:
+            soil_preset(name).validate(geometry)
+        except InputError as err:
+            raise StudyError(f"{path}: [drill]: Soil-{name}'s {err} (valid: a groove "
+                             "deeper than the soil's eta, or a [soil] eta)") from None
+    return out
+
+
+def _make(cls, table: Mapping[str, Any]):
+    return cls(**table)
+
+
+def _sobol_config(path: str, table: Mapping[str, Any]) -> SobolConfig:
+    sobol = SobolConfig(**table)
+    if sobol.max_replicates and sobol.max_replicates < sobol.replicates:
+        raise StudyError(f"{path}: [sobol] max_replicates: must be >= replicates = "
+                         f"{sobol.replicates}, got {sobol.max_replicates}")
+    if sobol.max_replicates and not sobol.target_half_width:
+        raise StudyError(f"{path}: [sobol] target_half_width: required with max_replicates")
+    if sobol.max_surrogate_replicates < sobol.surrogate_replicates:
+        raise StudyError(f"{path}: [sobol] max_surrogate_replicates: must be >= "
+                         f"surrogate_replicates = {sobol.surrogate_replicates}, got "
+                         f"{sobol.max_surrogate_replicates}")
+    return sobol
+
+
+def _gamma_grid(path: str, table: Mapping[str, Any]) -> tuple[float, ...]:
+    if not table:
+        return StudyConfig.__dataclass_fields__["gamma"].default
+    if "values" in table:
+        extra = set(table) - {"values"}
+        if extra:
+            raise StudyError(f"{path}: [gamma] {sorted(extra)[0]}: not allowed with 'values'")
+        return tuple(sorted(float(x) for x in table["values"]))
+    for key in ("min", "max", "n"):
+        if key not in table:
+            raise StudyError(f"{path}: [gamma] {key}: missing (give 'values', or min, max, n)")
+    lo, hi, n = table["min"], table["max"], table["n"]
+    if not hi > lo:
+        raise StudyError(f"{path}: [gamma] max: must be > min = {lo:g}, got {hi:g}")
+    if table.get("spacing", "log") == "log":
+        r = [lo * (hi / lo) ** (i / (n - 1)) for i in range(n)]
+    else:
+        r = [lo + (hi - lo) * i / (n - 1) for i in range(n)]
+    grid = tuple(float(f"{x:.6g}") for x in r)
+    if len(set(grid)) != len(grid):
+        raise StudyError(f"{path}: [gamma] n: {n} points between {lo:g} and {hi:g} repeat "
+                         "values at the grid's 6 significant digits (valid: fewer points or "
+                         "a wider range)")
+    return grid
