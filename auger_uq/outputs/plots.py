@@ -112,15 +112,22 @@ def _index_limits(*arrays: np.ndarray) -> tuple[float, float]:
 
 def plot_uq(ds: xr.Dataset, out_dir: Path, suffix: str = "") -> list[Path]:
     """Stacked Shapley effects, the indices (direct and PCE), zeta bands, domain map, LOO."""
-    plt = _plt()
-    paths = []
-    gamma = ds.gamma.values
-    params = [str(p) for p in ds.parameter.values]
-    noises = [bool(n) for n in ds.with_noise.values]
-    colors = {p: f"C{i}" for i, p in enumerate(params)}
-    direct = ds.sel(uq_method="sobol")
-    flagged = ~(ds.pce_loo_error <= float(ds.attrs.get("max_loo_error", 0.01)))
+    return [figure(ds, out_dir, suffix) for figure in
+            (_shapley_stacked, _indices_figure, _zeta_bands, _domain_map, _pce_loo_figure)]
 
+
+def _uq_context(ds: xr.Dataset) -> tuple[np.ndarray, list[str], list[bool], dict[str, str],
+                                         xr.Dataset]:
+    """gamma, parameter names, the with_noise values, a colour per parameter, the direct rows."""
+    params = [str(p) for p in ds.parameter.values]
+    return (ds.gamma.values, params, [bool(n) for n in ds.with_noise.values],
+            {p: f"C{i}" for i, p in enumerate(params)}, ds.sel(uq_method="sobol"))
+
+
+def _shapley_stacked(ds: xr.Dataset, out_dir: Path, suffix: str) -> Path:
+    """Shapley effects stacked against gamma (they sum to 1), model only and with noise."""
+    plt = _plt()
+    gamma, params, noises, colors, direct = _uq_context(ds)
     fig, axes = plt.subplots(1, len(noises), figsize=(5.6 * len(noises), 4.2), squeeze=False)
     for ax, noise in zip(axes[0], noises, strict=True):
         names = params if noise else [p for p in params if p != "noise"]
@@ -136,8 +143,14 @@ def plot_uq(ds: xr.Dataset, out_dir: Path, suffix: str = "") -> list[Path]:
                      r"$\zeta$ (model only)", fontsize=10)
     axes[0, -1].legend(fontsize=8, loc="center left", bbox_to_anchor=(1.0, 0.5))
     fig.tight_layout()
-    paths.append(_save(fig, out_dir / f"shapley_stacked{suffix}.png"))
+    return _save(fig, out_dir / f"shapley_stacked{suffix}.png")
 
+
+def _indices_figure(ds: xr.Dataset, out_dir: Path, suffix: str) -> Path:
+    """Shapley, S1 and ST against gamma: direct with its band, the PCE dotted (unflagged)."""
+    plt = _plt()
+    gamma, params, noises, colors, direct = _uq_context(ds)
+    flagged = ~(ds.pce_loo_error <= float(ds.attrs.get("max_loo_error", 0.01)))
     fig, axes = plt.subplots(3, len(noises), figsize=(5.6 * len(noises), 9.5), sharex=True,
                              squeeze=False)
     for col, noise in enumerate(noises):
@@ -165,8 +178,13 @@ def plot_uq(ds: xr.Dataset, out_dir: Path, suffix: str = "") -> list[Path]:
         axes[-1, col].set_xlabel(r"speed ratio $\gamma$")
     axes[0, -1].legend(fontsize=8, loc="center left", bbox_to_anchor=(1.0, 0.5))
     fig.tight_layout()
-    paths.append(_save(fig, out_dir / f"indices{suffix}.png"))
+    return _save(fig, out_dir / f"indices{suffix}.png")
 
+
+def _zeta_bands(ds: xr.Dataset, out_dir: Path, suffix: str) -> Path:
+    """5-95 % bands of zeta and of a measurement, the mean, nominal and steady lines."""
+    plt = _plt()
+    gamma, params, noises, colors, direct = _uq_context(ds)
     fig, ax = plt.subplots(figsize=(6.5, 4.5))
     q = direct.zeta_quantile
     band_colors = {False: "tab:blue", True: "tab:orange"}
@@ -187,8 +205,13 @@ def plot_uq(ds: xr.Dataset, out_dir: Path, suffix: str = "") -> list[Path]:
     ax.set_xlabel(r"speed ratio $\gamma$")
     ax.set_ylabel(r"sampling efficiency $\zeta$")
     ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=3)
-    paths.append(_save(fig, out_dir / f"zeta_bands{suffix}.png"))
+    return _save(fig, out_dir / f"zeta_bands{suffix}.png")
 
+
+def _domain_map(ds: xr.Dataset, out_dir: Path, suffix: str) -> Path:
+    """Box draws inside and outside the domain in the two inputs that push samples out most."""
+    plt = _plt()
+    gamma, params, noises, colors, direct = _uq_context(ds)
     fig, ax = plt.subplots(figsize=(5.5, 4.2))
     vst = ds.validity_ST.isel(gamma=0)
     model_params = [p for p in params if p != "noise"]
@@ -205,8 +228,13 @@ def plot_uq(ds: xr.Dataset, out_dir: Path, suffix: str = "") -> list[Path]:
         ax.set_ylabel(f"{top[1]} [{units[jy]}]")
         ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=2)
     ax.set_title("the model's domain in the prior box", fontsize=10)
-    paths.append(_save(fig, out_dir / f"domain_map{suffix}.png"))
+    return _save(fig, out_dir / f"domain_map{suffix}.png")
 
+
+def _pce_loo_figure(ds: xr.Dataset, out_dir: Path, suffix: str) -> Path:
+    """The PCE's validation error against gamma, with the flag threshold."""
+    plt = _plt()
+    gamma, params, noises, colors, direct = _uq_context(ds)
     fig, ax = plt.subplots(figsize=(5.5, 3.8))
     positive = False
     for noise in noises:
@@ -222,8 +250,7 @@ def plot_uq(ds: xr.Dataset, out_dir: Path, suffix: str = "") -> list[Path]:
     ax.set_xlabel(r"speed ratio $\gamma$")
     ax.set_ylabel("relative LOO error of the PCE")
     ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.18), ncol=3)
-    paths.append(_save(fig, out_dir / f"pce_loo_error{suffix}.png"))
-    return paths
+    return _save(fig, out_dir / f"pce_loo_error{suffix}.png")
 
 
 def plot_breakdown(ds: xr.Dataset, out_dir: Path) -> list[Path]:

@@ -205,7 +205,6 @@ def uq_report(config: StudyConfig, ds: xr.Dataset, s: dict[str, Any],
     gamma = ds.gamma.values
     params = [str(p) for p in ds.parameter.values]
     model_params = [p for p in params if p != "noise"]
-    reps = s["replicates"]
     lines = [f"# {config.title}", "",
              f"Study `{config.name}` (kind `uq`), soil "
              f"{'user' if config.user_soil is not None else soil or config.model.soil}, "
@@ -248,6 +247,15 @@ def uq_report(config: StudyConfig, ds: xr.Dataset, s: dict[str, Any],
         for j, g in enumerate(gamma):
             lines.append(f"| {g:.3g} | {wn['ranking'][j]} | "
                          f"{_pm(wn['shapley']['noise'][j], wn['shapley_conf']['noise'][j], 2)} |")
+    lines += _bands_and_cross_check(s, gamma)
+    lines += _cost_lines(s, gamma) + figures_section(s.get("figures", []) if figures is None
+                                                     else figures)
+    return "\n".join(lines)
+
+
+def _bands_and_cross_check(s: dict[str, Any], gamma: np.ndarray) -> list[str]:
+    """The bands table and the direct-against-surrogate section of a uq report."""
+    lines: list[str] = []
     pred = s["band_width_90"].get("prediction", [float("nan")] * len(gamma))
     lines += ["", "## Bands on zeta(gamma) (5-95 %, direct sample of the target)", "",
               "With the multiplicative noise a measurement's band lies a little lower than the "
@@ -276,17 +284,21 @@ def uq_report(config: StudyConfig, ds: xr.Dataset, s: dict[str, Any],
                  "direct estimates (the control variate keeps them consistent whatever the "
                  "surrogate). Differences:", "",
                  *(f"- {line}" for line in s.get("methods_disagree_detail", []))]
-                if unflagged_bad else []),
-              "", "## Cost", "",
+                if unflagged_bad else [])]
+    return lines
+
+
+def _cost_lines(s: dict[str, Any], gamma: np.ndarray) -> list[str]:
+    """The cost section of a uq report."""
+    reps = s["replicates"]
+    return ["", "## Cost", "",
               f"{s['n_base']} base samples per replicate; replicates per gamma: "
               + ", ".join(f"{g:.3g}: {r}" for g, r in zip(gamma, reps, strict=True))
               + (f" (grown until every half-width <= {s['target_half_width']})"
                  if s.get("target_half_width") else "")
               + f"; {s['n_solves']['sobol']} model solves (direct), "
               f"{s['n_solves']['pce']} (PCE design). Largest half-width: "
-              f"{_f(s['half_width_max'])}.", "",
-              *figures_section(s.get("figures", []) if figures is None else figures)]
-    return "\n".join(lines)
+              f"{_f(s['half_width_max'])}.", ""]
 
 
 def _disagreements(ds: xr.Dataset, gammas: list[float]) -> list[str]:
