@@ -30,7 +30,7 @@ from auger_uq.calibration.data import measurements
 from auger_uq.calibration.forward import BatchForward, InsideDomain
 from auger_uq.calibration.posterior import LogPosterior, NoiseSpec
 from auger_uq.calibration.sampler import SamplerSettings, sample_posterior
-from auger_uq.calibration.sbc import finite_start, simulation_based_calibration
+from auger_uq.calibration.sbc import SBCSettings, finite_start, simulation_based_calibration
 from auger_uq.scenario.priors import study_inputs
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -48,9 +48,9 @@ def _posterior(data, friction: str = "mu_i") -> LogPosterior:
 def bench_sbc(n_datasets: int = 100, steps: int = 600, gammas=(3.0, 8.0, 16.0, 32.0)) -> dict:
     """SBC on the transient model; returns the summary (coverage, chi-square p-values)."""
     design = measurements(list(gammas))
-    res = simulation_based_calibration(_posterior, design, n_datasets,
-                                       np.random.default_rng(20180406), steps=steps,
-                                       walkers=16, n_rank_points=6, n_bins=10, progress=True)
+    res = simulation_based_calibration(
+        _posterior, design, n_datasets, np.random.default_rng(20180406),
+        settings=SBCSettings(steps=steps, walkers=16, n_rank_points=6, n_bins=10, progress=True))
     out = res.summary()
     out.update({"gammas": list(gammas), "steps": steps, "walkers": 16,
                 "model": "batch solver, mu_i friction, Soil-II, 10 % multiplicative noise",

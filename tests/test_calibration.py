@@ -31,6 +31,7 @@ from auger_uq.calibration.posterior import (
 )
 from auger_uq.calibration.sampler import SamplerSettings, sample_posterior
 from auger_uq.calibration.sbc import (
+    SBCSettings,
     finite_start,
     rank_uniformity,
     simulation_based_calibration,
@@ -254,8 +255,9 @@ def sbc_passes(res) -> bool:
 @pytest.mark.slow
 def test_sbc_ranks_uniform_and_90_percent_intervals_cover_84_to_96_percent():
     res = simulation_based_calibration(_sbc_posterior, SBC_DESIGN, 100,
-                                       np.random.default_rng(2018), steps=600, walkers=12,
-                                       check=False, derived=SBC_DERIVED)
+                                       np.random.default_rng(2018),
+                                       settings=SBCSettings(steps=600, walkers=12, check=False),
+                                       derived=SBC_DERIVED)
     assert sbc_passes(res), (res.coverage, res.p_value)
 
 
@@ -263,8 +265,8 @@ def test_sbc_ranks_uniform_and_90_percent_intervals_cover_84_to_96_percent():
 def test_sbc_fails_for_an_overconfident_likelihood():
     wrong = functools.partial(_sbc_posterior, sigma=0.10 / 5)
     res = simulation_based_calibration(wrong, SBC_DESIGN, 40, np.random.default_rng(3),
-                                       steps=600, walkers=12, simulator=_sbc_posterior,
-                                       check=False, derived=SBC_DERIVED)
+                                       settings=SBCSettings(steps=600, walkers=12, check=False),
+                                       simulator=_sbc_posterior, derived=SBC_DERIVED)
     assert not sbc_passes(res)
     # the data fix the slope of the line, so the prediction's intervals are far too narrow
     assert res.coverage["zeta_s(5)"] < 0.6

@@ -129,20 +129,47 @@ def simulate(posterior: LogPosterior, theta: NDArray[np.float64], rng: np.random
     return zeta + sd * rng.standard_normal(zeta.shape), ok
 
 
+@dataclass(frozen=True)
+class SBCSettings:
+    """How each synthetic data set of :func:`simulation_based_calibration` is sampled.
+
+    Parameters
+    ----------
+    steps : int
+        Sampler steps per data set; the second half is kept.
+    walkers : int
+        Ensemble size.
+    n_rank_points : int
+        Steps, evenly spaced over the kept half, whose walkers give the L =
+        n_rank_points x walkers rank draws (spacing them thins the chain, as
+        section 4 of the paper asks, so the ranks are not inflated by autocorrelation).
+    n_bins : int
+        Bins of the rank histogram for the chi-square test.
+    level : float
+        Level of the central credible interval whose coverage is counted.
+    progress : bool or None
+        tqdm bar over data sets.
+    check : bool
+        Compute each chain's R-hat (``r_hat_max``); False saves arviz's cost.
+    """
+
+    steps: int = 400
+    walkers: int = 16
+    n_rank_points: int = 6
+    n_bins: int = 10
+    level: float = 0.90
+    progress: bool | None = False
+    check: bool = True
+
+
 def simulation_based_calibration(
     make_posterior: Callable[[Measurements], LogPosterior],
     design: Measurements,
     n_datasets: int,
     rng: np.random.Generator,
     *,
-    steps: int = 400,
-    walkers: int = 16,
-    n_rank_points: int = 6,
-    n_bins: int = 10,
-    level: float = 0.90,
+    settings: SBCSettings = SBCSettings(),  # noqa: B008 (frozen dataclass)
     simulator: Callable[[Measurements], LogPosterior] | None = None,
-    progress: bool | None = False,
-    check: bool = True,
     derived: dict[str, Callable[[NDArray[np.float64]], NDArray[np.float64]]] | None = None,
 ) -> SBCResult:
     """Talts et al.'s algorithm 1 with this package's sampler.
@@ -157,25 +184,10 @@ def simulation_based_calibration(
         Number of synthetic data sets N.
     rng : numpy.random.Generator
         Every random draw (truths, noise, sampler seeds) comes from it.
-    steps : int
-        Sampler steps per data set; the second half is kept.
-    walkers : int
-        Ensemble size.
-    n_rank_points : int
-        Steps, evenly spaced over the kept half, whose walkers give the L =
-        n_rank_points x walkers rank draws (spacing them thins the chain, as
-        section 4 of the paper asks, so the ranks are not inflated by autocorrelation).
-    n_bins : int
-        Bins of the rank histogram for the chi-square test.
-    level : float
-        Level of the central credible interval whose coverage is counted.
+    settings : SBCSettings
     simulator : callable, optional
         ``simulator(data) -> LogPosterior`` that generates the data, if it differs from
         the inference (used to show that the check fails for a wrong likelihood).
-    progress : bool or None
-        tqdm bar over data sets.
-    check : bool
-        Compute each chain's R-hat (``r_hat_max``); False saves arviz's cost.
     derived : dict, optional
         name -> ``f(theta (sample, parameter)) -> (sample,)``: functions of the parameters
         ranked and covered like the parameters (Talts et al. test any function; a
@@ -187,6 +199,9 @@ def simulation_based_calibration(
     """
     from tqdm.auto import tqdm
 
+    steps, walkers, n_rank_points = settings.steps, settings.walkers, settings.n_rank_points
+    n_bins, level, progress, check = (settings.n_bins, settings.level, settings.progress,
+                                      settings.check)
     t0 = time.perf_counter()
     gen = (simulator or make_posterior)(design)
     derived = derived or {}
@@ -199,7 +214,7 @@ def simulation_based_calibration(
     ranks = np.empty((n_datasets, len(names)), dtype=np.int64)
     covered = np.empty((n_datasets, len(names)), dtype=bool)
     r_hat_max = np.empty(n_datasets)
-    settings = SamplerSettings(walkers=walkers)
+    sampler = SamplerSettings(walkers=walkers)
     n_rank = n_rank_points * walkers
     lo, hi = (1 - level) / 2, (1 + level) / 2
     disable = (not progress) if progress is not None else None
@@ -211,7 +226,7 @@ def simulation_based_calibration(
                 break
         post = make_posterior(design.with_zeta(zeta_obs[0], source="synthetic (SBC)"))
         x0 = _finite_start(post, walkers, rng)
-        res = sample_posterior(post, x0, gen.names, rng, settings, fixed_steps=steps,
+        res = sample_posterior(post, x0, gen.names, rng, sampler, fixed_steps=steps,
                                check_fixed=check)
         idx = np.linspace(0, res.chain.shape[0] - 1, n_rank_points).round().astype(int)
         rank_draws = with_derived(res.chain[idx].reshape(-1, len(gen.names)))

@@ -352,80 +352,123 @@ def run_breakdown_kind(config: StudyConfig, out_dir: Path, mapper: Callable) -> 
     """
     gamma = np.asarray(config.gamma, dtype=float)
     scene = scene_soils(config, config.soils)
-    soils, gravities, tols = tuple(scene), config.gravities, config.tolerances
-    names = list(config.inputs)
-    shape = (len(soils), len(gravities), len(tols))
-    q_levels = np.array([0.05, 0.5, 0.95])
-    gb_q = np.full((*shape, 3), np.nan)
-    gb_censored = np.zeros(shape)
-    idx = {k: np.full((*shape, len(names)), np.nan) for k in
-           ("S1", "S1_conf", "ST", "ST_conf", "shapley", "shapley_conf")}
-    gap_q = np.full((len(soils), len(gravities), gamma.size, 3), np.nan)
-    nominal_break = np.full(shape, np.nan)
-    n_failed = np.zeros((len(soils), len(gravities)), dtype=np.int64)
-    excluded = np.zeros(len(soils))
-    n_solves = 0
-    depth_needed = np.full((len(soils), len(gravities), len(tols), 4), np.nan)
-    depth_gammas = np.array([2.0, 4.0, 8.0, 16.0])
-    seeds = np.random.SeedSequence(config.seed).spawn(len(soils) * len(gravities))
+    soils = tuple(scene)
+    out = _BreakdownArrays.empty(len(soils), len(config.gravities), len(config.tolerances),
+                                 gamma.size, len(config.inputs))
+    seeds = np.random.SeedSequence(config.seed).spawn(len(soils) * len(config.gravities))
     for a, soil in enumerate(soils):
-        inputs = inputs_of(config, soil)
-        domain = domain_of(config, soil)
-        prior = TruncatedPrior(tuple(inputs), domain, domain.reads)
-        for b, grav in enumerate(gravities):
-            seq = seeds[a * len(gravities) + b]
-            rng_sample, rng_uq = np.random.default_rng(seq).spawn(2)
-            x, drawn = prior.sample(BREAKDOWN_SAMPLE, rng_sample)
-            excluded[a] = 1.0 - x.shape[0] / drawn
-            model = zeta_model(config, soil=soil, gravity=grav, output="gap")
-            ev = evaluate(model, x, map=mapper, chunk_size=config.chunk_size)
-            n_solves += ev.n_solves * gamma.size
-            valid = ev.valid.all(axis=1)
-            n_failed[a, b] = int((~valid).sum())
-            gap_q[a, b] = np.nanquantile(np.where(ev.valid, ev.zeta, np.nan), q_levels,
-                                         axis=0).T
-            nom_gap = np.abs(np.subtract(*_nominal_lines(config, soil, grav)))
-            for c, tol in enumerate(tols):
-                gb, cens = gamma_break(gamma, np.where(ev.valid, ev.zeta, np.inf), tol)
-                gb_q[a, b, c] = np.quantile(gb[valid], q_levels)
-                gb_censored[a, b, c] = float(cens[valid].mean())
-                nominal_break[a, b, c] = gamma_break(gamma, nom_gap[None, :], tol)[0][0]
-                for d, gd in enumerate(depth_gammas):
-                    depth_needed[a, b, c, d] = depth_to_line(
-                        scene[soil], float(gd), tol, gravity=grav,
-                        friction=config.model.friction, rpm=config.model.rpm,
-                        depth=config.model.depth, geometry=config.geometry)
-            res = run_uq(BreakModel(model, tuple(tols)), inputs, np.asarray(tols),
-                         seed=int(rng_uq.integers(2**62)), indices=config.sobol.settings(),
-                         pce=PCESettings(degrees=(1, 2, 3)), noise=None, domain=domain,
-                         map=mapper, chunk_size=config.chunk_size)
-            n_solves += int(res.n_solves.sum()) * gamma.size // len(tols)
-            for k in idx:
-                idx[k][a, b] = res[k].sel(uq_method="sobol", with_noise=False).values
+        for b, grav in enumerate(config.gravities):
+            _breakdown_cell(config, (a, soil, scene[soil]), (b, grav),
+                            seeds[a * len(config.gravities) + b], out, mapper)
+    ds = _breakdown_dataset(config, out, soils)
+    save_netcdf(ds, out_dir / f"{config.name}.nc")
+    figs = plots.plot_breakdown(ds, out_dir / config.name)
+    summary = report.summarize_breakdown(ds)
+    return _finish(config, out_dir, summary, figs,
+                   lambda s: report.breakdown_report(config, ds, s))
+
+
+BREAKDOWN_QUANTILES = (0.05, 0.5, 0.95)
+DEPTH_GAMMAS = (2.0, 4.0, 8.0, 16.0)
+"""Speed ratios of the nominal depth-to-the-line runs."""
+
+
+@dataclass
+class _BreakdownArrays:
+    """The breakdown study's results, filled soil by soil and gravity by gravity."""
+
+    gb_q: np.ndarray  # (soil, gravity, tol, quantile)
+    gb_censored: np.ndarray
+    idx: dict[str, np.ndarray]  # (soil, gravity, tol, parameter)
+    gap_q: np.ndarray  # (soil, gravity, gamma, quantile)
+    nominal_break: np.ndarray
+    n_failed: np.ndarray  # (soil, gravity)
+    excluded: np.ndarray  # (soil,)
+    depth_needed: np.ndarray  # (soil, gravity, tol, depth_gamma)
+    n_solves: int = 0
+
+    @classmethod
+    def empty(cls, n_soil: int, n_grav: int, n_tol: int, n_gamma: int,
+              n_par: int) -> _BreakdownArrays:
+        """NaN-filled arrays (zeros for the counts)."""
+        shape = (n_soil, n_grav, n_tol)
+        return cls(np.full((*shape, 3), np.nan), np.zeros(shape),
+                   {k: np.full((*shape, n_par), np.nan) for k in
+                    ("S1", "S1_conf", "ST", "ST_conf", "shapley", "shapley_conf")},
+                   np.full((n_soil, n_grav, n_gamma, 3), np.nan), np.full(shape, np.nan),
+                   np.zeros((n_soil, n_grav), dtype=np.int64), np.zeros(n_soil),
+                   np.full((*shape, len(DEPTH_GAMMAS)), np.nan))
+
+
+def _breakdown_cell(config: StudyConfig, soil_at: tuple[int, str, Soil],
+                    gravity_at: tuple[int, float], seq: np.random.SeedSequence,
+                    out: _BreakdownArrays, mapper: Callable) -> None:
+    """One soil at one gravity: the gap sample, gamma_break, depths and the indices."""
+    (a, soil, scene_soil), (b, grav) = soil_at, gravity_at
+    gamma, tols = np.asarray(config.gamma, dtype=float), config.tolerances
+    q_levels = np.array(BREAKDOWN_QUANTILES)
+    inputs = inputs_of(config, soil)
+    domain = domain_of(config, soil)
+    prior = TruncatedPrior(tuple(inputs), domain, domain.reads)
+    rng_sample, rng_uq = np.random.default_rng(seq).spawn(2)
+    x, drawn = prior.sample(BREAKDOWN_SAMPLE, rng_sample)
+    out.excluded[a] = 1.0 - x.shape[0] / drawn
+    model = zeta_model(config, soil=soil, gravity=grav, output="gap")
+    ev = evaluate(model, x, map=mapper, chunk_size=config.chunk_size)
+    out.n_solves += ev.n_solves * gamma.size
+    valid = ev.valid.all(axis=1)
+    out.n_failed[a, b] = int((~valid).sum())
+    out.gap_q[a, b] = np.nanquantile(np.where(ev.valid, ev.zeta, np.nan), q_levels, axis=0).T
+    nom_gap = np.abs(np.subtract(*_nominal_lines(config, soil, grav)))
+    for c, tol in enumerate(tols):
+        gb, cens = gamma_break(gamma, np.where(ev.valid, ev.zeta, np.inf), tol)
+        out.gb_q[a, b, c] = np.quantile(gb[valid], q_levels)
+        out.gb_censored[a, b, c] = float(cens[valid].mean())
+        out.nominal_break[a, b, c] = gamma_break(gamma, nom_gap[None, :], tol)[0][0]
+        for d, gd in enumerate(DEPTH_GAMMAS):
+            out.depth_needed[a, b, c, d] = depth_to_line(
+                scene_soil, float(gd), tol, gravity=grav, friction=config.model.friction,
+                rpm=config.model.rpm, depth=config.model.depth, geometry=config.geometry)
+    res = run_uq(BreakModel(model, tuple(tols)), inputs, np.asarray(tols),
+                 seed=int(rng_uq.integers(2**62)), indices=config.sobol.settings(),
+                 pce=PCESettings(degrees=(1, 2, 3)), noise=None, domain=domain,
+                 map=mapper, chunk_size=config.chunk_size)
+    out.n_solves += int(res.n_solves.sum()) * gamma.size // len(tols)
+    for k in out.idx:
+        out.idx[k][a, b] = res[k].sel(uq_method="sobol", with_noise=False).values
+
+
+def _breakdown_dataset(config: StudyConfig, out: _BreakdownArrays,
+                       soils: tuple[str, ...]) -> xr.Dataset:
+    """The breakdown study's dataset with its provenance."""
+    gamma = np.asarray(config.gamma, dtype=float)
+    gravities, tols, names = config.gravities, config.tolerances, list(config.inputs)
+    q_levels = np.array(BREAKDOWN_QUANTILES)
+    depth_gammas = np.array(DEPTH_GAMMAS)
     dims = ("soil", "gravity", "tol")  # not "tolerance": that is an argument of .sel()
     attrs_idx = {"units": "1"}
     ds = xr.Dataset(
         {
-            "gamma_break_quantile": ((*dims, "quantile"), gb_q, {"units": "1", "long_name":
+            "gamma_break_quantile": ((*dims, "quantile"), out.gb_q, {"units": "1", "long_name":
                                      "quantiles of gamma_break over the input uncertainty"}),
-            "gamma_break_censored_fraction": (dims, gb_censored, {"units": "1", "long_name":
+            "gamma_break_censored_fraction": (dims, out.gb_censored, {"units": "1", "long_name":
                                               "fraction of samples within tol on the whole "
                                               "gamma grid (gamma_break set to the grid end)"}),
-            "gamma_break_nominal": (dims, nominal_break, {"units": "1", "long_name":
+            "gamma_break_nominal": (dims, out.nominal_break, {"units": "1", "long_name":
                                     "gamma_break at the nominal inputs"}),
             **{k: ((*dims, "parameter"), v, {**attrs_idx, "long_name": INDEX_LONG_NAMES[k]})
-               for k, v in idx.items()},
-            "excluded_fraction": (("soil",), excluded, {"units": "1", "long_name":
+               for k, v in out.idx.items()},
+            "excluded_fraction": (("soil",), out.excluded, {"units": "1", "long_name":
                                   "prior mass of the box outside the model's domain"}),
-            "gap_quantile": (("soil", "gravity", "gamma", "quantile"), gap_q,
+            "gap_quantile": (("soil", "gravity", "gamma", "quantile"), out.gap_q,
                              {"units": "1", "long_name": "quantiles of |zeta - zeta_s| over "
                               "the input uncertainty"}),
-            "depth_to_line": ((*dims, "depth_gamma"), depth_needed,
+            "depth_to_line": ((*dims, "depth_gamma"), out.depth_needed,
                               {"units": "m", "long_name": "depth beyond which |zeta(h) - "
                                "zeta_s| stays within tol, nominal inputs (NaN: not by H)"}),
-            "n_failed": (("soil", "gravity"), n_failed, {"units": "1", "long_name":
+            "n_failed": (("soil", "gravity"), out.n_failed, {"units": "1", "long_name":
                          "sample rows inside the domain whose solve failed (any gamma)"}),
-            "n_evaluations": ((), int(n_solves),
+            "n_evaluations": ((), int(out.n_solves),
                               {"units": "1", "long_name": "model solves (sample x gamma)"}),
         },
         coords={
@@ -447,11 +490,7 @@ def run_breakdown_kind(config: StudyConfig, out_dir: Path, mapper: Callable) -> 
     ds.attrs["target"] = ("the prior truncated to the model's domain; indices of "
                           "log(gamma_break) by auger_uq.uq.run_uq (Shapley, full first-order, "
                           "independent total; 95 % Student-t over replicates)")
-    save_netcdf(ds, out_dir / f"{config.name}.nc")
-    figs = plots.plot_breakdown(ds, out_dir / config.name)
-    summary = report.summarize_breakdown(ds)
-    return _finish(config, out_dir, summary, figs,
-                   lambda s: report.breakdown_report(config, ds, s))
+    return ds
 
 
 BREAKDOWN_SAMPLE = 2048
