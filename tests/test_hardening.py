@@ -35,30 +35,15 @@ from auger_uq.outputs.report import write_results_readme
 from auger_uq.run.budget import MEMORY_LIMIT_ENV, estimate_memory
 from auger_uq.run.pipeline import RESULTS_README_MARK
 from auger_uq.spec.study_file import load_study
+from auger_uq.testing import tiny_study_text
 
 ROOT = Path(__file__).resolve().parents[1]
 
-TINY = """\
-[study]
-name = "{name}"
-kind = "uq"
-seed = {seed}
-[model]
-soil = "I"
-friction = "constant"
-[gamma]
-values = [2.0, 8.0]
-[sobol]
-n_base = 16
-replicates = 10
-[pce]
-max_degree = 2
-"""
 
 
 def tiny(tmp_path: Path, name: str = "tiny", seed: int = 3, extra: str = "") -> Path:
     path = tmp_path / f"{name}.toml"
-    path.write_text(TINY.format(name=name, seed=seed) + extra)
+    path.write_text(tiny_study_text(name=name, seed=seed) + extra)
     return path
 
 
@@ -225,7 +210,7 @@ def test_a_study_larger_than_the_memory_is_refused_before_work(tmp_path, monkeyp
     # 1.7 GB) fits the 2 GiB plan: it is refused on a machine with 1 GB
     limit = "1G" if extra == "PROJ" else "16G"
     monkeypatch.setenv(MEMORY_LIMIT_ENV, limit)
-    text = TINY.format(name="big", seed=0)
+    text = tiny_study_text(name="big", seed=0)
     if extra == "":
         text = text.replace("values = [2.0, 8.0]", "min = 1.5\nmax = 100.0\nn = 1000")
         text = text.replace("n_base = 16\nreplicates = 10",
@@ -250,7 +235,7 @@ def test_a_study_larger_than_the_memory_is_refused_before_work(tmp_path, monkeyp
 
 
 def test_the_2_16_by_1000_gamma_study_is_estimated_above_its_output_arrays(tmp_path):
-    text = TINY.format(name="big", seed=0).replace(
+    text = tiny_study_text(name="big", seed=0).replace(
         "values = [2.0, 8.0]", "min = 1.5\nmax = 100.0\nn = 1000").replace(
         "n_base = 16\nreplicates = 10", "n_base = 65536\nreplicates = 10")
     (tmp_path / "big.toml").write_text(text)
@@ -303,7 +288,7 @@ PEAK_STUDIES = {
 def test_memory_estimate_against_the_measured_peak(tmp_path, case):
     old, new, _ = PEAK_STUDIES[case]
     path = tmp_path / f"{case}.toml"
-    path.write_text(TINY.format(name=case, seed=0).replace(old, new))
+    path.write_text(tiny_study_text(name=case, seed=0).replace(old, new))
     env = {**os.environ, "PYTHONPATH": str(ROOT), "OPENBLAS_NUM_THREADS": "1"}
     r = subprocess.run([sys.executable, "-c", PEAK_SCRIPT, str(path)], capture_output=True,
                        text=True, env=env, timeout=600)

@@ -20,26 +20,12 @@ import xarray as xr
 from auger_uq.run.checkpoint import ChunkCheckpoint, chunk_key
 from auger_uq.run.pipeline import checkpoint_dir, dask_map, run_study
 from auger_uq.spec.study_file import load_study
+from auger_uq.testing import tiny_study_text
 from auger_uq.uq import load_dataset
 
 ROOT = Path(__file__).resolve().parents[1]
 
-TINY = """
-[study]
-name = "tiny"
-kind = "uq"
-seed = 3
-[model]
-soil = "I"
-friction = "constant"
-[gamma]
-values = [2.0, 4.0, 8.0]
-[sobol]
-n_base = 16
-replicates = 10
-[pce]
-max_degree = 2
-"""
+TINY = tiny_study_text(gammas=(2.0, 4.0, 8.0))
 
 # ~200 chunks of 8 rows, about 10 s in-process: long enough to be killed mid-run.
 LONG = """

@@ -13,26 +13,12 @@ import xarray as xr
 
 from auger_uq.run.pipeline import run_study
 from auger_uq.spec.study_file import StudyError, load_study, parse_study
+from auger_uq.testing import tiny_study_text
 from auger_uq.uq import load_dataset
 
 ROOT = Path(__file__).resolve().parents[1]
 
-TINY = """
-[study]
-name = "tiny"
-kind = "uq"
-seed = 3
-[model]
-soil = "I"
-friction = "constant"
-[gamma]
-values = [2.0, 8.0]
-[sobol]
-n_base = 16
-replicates = 10
-[pce]
-max_degree = 2
-"""
+TINY = tiny_study_text()
 
 
 def _cli(*args: str) -> subprocess.CompletedProcess:

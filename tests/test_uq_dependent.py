@@ -22,6 +22,7 @@ from scipy import integrate, stats
 
 from auger_uq.scenario.priors import study_inputs
 from auger_uq.scenario.zeta_model import DomainPredicate
+from auger_uq.testing import ishigami, ishigami_indices, ishigami_inputs
 from auger_uq.uq import (
     GaussianPrior,
     TruncatedPrior,
@@ -38,27 +39,14 @@ from auger_uq.uq.dependent import (
 )
 from auger_uq.uq.distributions import UncertainInput, Uniform
 
-A_ISH, B_ISH = 7.0, 0.1
-
-
-def ishigami(x: np.ndarray) -> np.ndarray:
-    return (np.sin(x[:, 0]) + A_ISH * np.sin(x[:, 1]) ** 2
-            + B_ISH * x[:, 2] ** 4 * np.sin(x[:, 0]))
-
 
 def ishigami_truth() -> dict[str, np.ndarray]:
-    a, b = A_ISH, B_ISH
-    v1 = 0.5 * (1 + b * np.pi**4 / 5) ** 2
-    v2 = a**2 / 8
-    v13 = b**2 * np.pi**8 * (1 / 18 - 1 / 50)
-    v = v1 + v2 + v13
-    return {"S1": np.array([v1, v2, 0.0]) / v, "ST": np.array([v1 + v13, v2, v13]) / v,
-            "shapley": np.array([v1 + v13 / 2, v2, v13 / 2]) / v}
+    t = ishigami_indices()
+    return {k: t[k] for k in ("S1", "ST", "shapley")}
 
 
 def ishigami_prior() -> TruncatedPrior:
-    return TruncatedPrior(tuple(UncertainInput(f"x{i}", "1", 0.0, Uniform(-np.pi, np.pi))
-                                for i in range(3)))
+    return TruncatedPrior(tuple(ishigami_inputs()))
 
 
 BETA = np.array([1.0, 1.0, 1.0])

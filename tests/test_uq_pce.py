@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
+from auger_uq.testing import ISHIGAMI_A, ishigami, ishigami_indices, ishigami_inputs
 from auger_uq.uq import (
     LogNormal,
     Normal,
@@ -20,25 +21,9 @@ from auger_uq.uq import (
 )
 from auger_uq.uq.pce import orthonormal_basis, sobol_from_coefficients
 
-A_ISH, B_ISH, PI = 7.0, 0.1, np.pi
-ISHIGAMI = [UncertainInput(f"x{i}", "1", 0.0, Uniform(-PI, PI)) for i in (1, 2, 3)]
-
-
-def ishigami(x: np.ndarray) -> np.ndarray:
-    return np.sin(x[:, 0]) + A_ISH * np.sin(x[:, 1]) ** 2 + B_ISH * x[:, 2] ** 4 * np.sin(x[:, 0])
-
-
-def ishigami_truth() -> dict[str, np.ndarray | float]:
-    v1 = 0.5 * (1 + B_ISH * PI**4 / 5) ** 2
-    v2, v13 = A_ISH**2 / 8, 8 * B_ISH**2 * PI**8 / 225
-    var = v1 + v2 + v13
-    return {
-        "S1": np.array([v1, v2, 0.0]) / var,
-        "ST": np.array([v1 + v13, v2, v13]) / var,
-        "S13": v13 / var,
-        "mean": A_ISH / 2,
-        "var": var,
-    }
+PI = np.pi
+ISHIGAMI = ishigami_inputs()
+ishigami_truth = ishigami_indices
 
 
 # exponential decay y = exp(-k t), k ~ U(K1, K2); one output per t (like one per gamma)
@@ -204,11 +189,11 @@ def test_degree_selection_finds_the_exact_degree_and_vectorises() -> None:
 def test_failed_points_regression_uses_valid_only_projection_gives_nan() -> None:
     settings = PCESettings(method="regression", degrees=(6, 8), n_samples=512, n_bootstrap=0)
     x, _ = pce_design(ISHIGAMI[:2], settings, seed=1)
-    y = np.sin(x[:, 0]) + A_ISH * np.sin(x[:, 1]) ** 2
+    y = np.sin(x[:, 0]) + ISHIGAMI_A * np.sin(x[:, 1]) ** 2
     valid = np.random.default_rng(2).random(len(y)) > 0.1
     res = fit_pce(x, np.where(valid, y, np.nan), ISHIGAMI[:2], settings, valid=valid)
     assert res.n_used[0] == valid.sum()
-    v1, v2 = 0.5, A_ISH**2 / 8
+    v1, v2 = 0.5, ISHIGAMI_A**2 / 8
     np.testing.assert_allclose(res.S1[0], [v1 / (v1 + v2), v2 / (v1 + v2)], atol=1e-3)
     proj = PCESettings(method="projection", degrees=(2,))
     xq, wq = pce_design(ISHIGAMI[:2], proj, seed=0)

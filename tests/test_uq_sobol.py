@@ -6,6 +6,8 @@ import numpy as np
 import pytest
 from SALib.analyze import sobol as salib_analyze
 
+from auger_uq.testing import ishigami, ishigami_inputs
+from auger_uq.testing import ishigami_indices as exact_ishigami
 from auger_uq.uq import (
     SobolSettings,
     UncertainInput,
@@ -18,22 +20,14 @@ from auger_uq.uq import (
 )
 from auger_uq.uq.sobol import block_size, complete_blocks
 
-A_ISH, B_ISH = 7.0, 0.1
 PI = np.pi
-ISHIGAMI = [UncertainInput(f"x{i}", "1", 0.0, Uniform(-PI, PI)) for i in (1, 2, 3)]
-
-
-def ishigami(x: np.ndarray) -> np.ndarray:
-    return np.sin(x[:, 0]) + A_ISH * np.sin(x[:, 1]) ** 2 + B_ISH * x[:, 2] ** 4 * np.sin(x[:, 0])
+ISHIGAMI = ishigami_inputs()
 
 
 def ishigami_indices() -> tuple[np.ndarray, np.ndarray, float]:
-    """Closed forms (Ishigami & Homma 1990; Sobol' & Levitan 1999): S1, ST, S13."""
-    v1 = 0.5 * (1 + B_ISH * PI**4 / 5) ** 2
-    v2 = A_ISH**2 / 8
-    v13 = 8 * B_ISH**2 * PI**8 / 225
-    var = v1 + v2 + v13
-    return np.array([v1, v2, 0.0]) / var, np.array([v1 + v13, v2, v13]) / var, v13 / var
+    """Closed forms (auger_uq.testing): S1, ST, S13."""
+    t = exact_ishigami()
+    return t["S1"], t["ST"], t["S13"]
 
 
 G_A = np.array([0.0, 1.0, 4.5, 9.0, 99.0, 99.0])
