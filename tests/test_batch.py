@@ -123,7 +123,7 @@ def test_batch_near_gamma_one_matches_reference(soil: str) -> None:
 
 def test_stale_cache_stamp_follows_numba_cache_dir(tmp_path) -> None:
     """With NUMBA_CACHE_DIR set, the physics stamp sits next to numba's cache files there."""
-    code = ("from auger_uq import batch\n"
+    code = ("from auger_uq.model import batch\n"
             "batch.solve_batch([4.0], soil='II', friction='constant')\n"
             "print(batch._cache_dir())\n")
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}

@@ -465,7 +465,7 @@ def test_ctrl_c_after_the_dataset_was_staged_writes_nothing_and_keeps_checkpoint
         tmp_path, monkeypatch):
     out = tmp_path / "out"
     study = tiny(tmp_path)
-    _interrupting(monkeypatch, "plots.plot_uq")  # after NAME.nc was written (staged)
+    _interrupting(monkeypatch, "outputs.plots.plot_uq")  # after NAME.nc was written (staged)
     rc, _, err = cli("run", study, "--out", out, "--no-progress")
     assert rc == 130 and len(err.splitlines()) == 1, err
     assert "interrupted: tiny not written" in err and "--resume" in err
@@ -486,7 +486,7 @@ def test_ctrl_c_after_the_dataset_was_staged_writes_nothing_and_keeps_checkpoint
 
 def test_ctrl_c_while_publishing_completes_the_outputs_and_says_so(tmp_path, monkeypatch):
     out = tmp_path / "out"
-    _interrupting(monkeypatch, "runner._publish", after=True)
+    _interrupting(monkeypatch, "run.pipeline._publish", after=True)
     rc, _, err = cli("run", tiny(tmp_path), tiny(tmp_path, "second"), "--out", out,
                      "--no-progress")
     assert rc == 130, err
