@@ -43,11 +43,15 @@ from auger_uq.uq import NoiseModel, PCESettings, Provenance, TruncatedPrior, run
 from auger_uq.uq.evaluation import evaluate
 
 
-def _settings(config: StudyConfig) -> dict[str, Any]:
+BATCH_SOLVER = "auger_uq.model.batch (Radau IIA, per-sample error control)"
+REFERENCE_SOLVER = "auger_uq.model.solver (scipy solve_ivp, LSODA)"
+
+
+def _settings(config: StudyConfig, solver: str = BATCH_SOLVER) -> dict[str, Any]:
+    """The model settings a dataset records, with the solver that made its numbers."""
     m = config.model
     return {"soil": m.soil, "friction": m.friction, "gravity": m.gravity, "rpm": m.rpm,
-            "depth": m.depth,
-            "solver": "auger_uq.model.batch (Radau IIA, per-sample error control)"}
+            "depth": m.depth, "solver": solver}
 
 
 SALTELLI_SAMPLE_VARIABLES: tuple[str, ...] = ("sobol_design", "sobol_zeta", "sobol_status")
@@ -226,7 +230,8 @@ def run_transients_kind(config: StudyConfig, out_dir: Path, mapper: Callable) ->
         {"gamma": "gamma_unify", "zeta": "unify_zeta", "zeta_steady": "unify_zeta_steady",
          "status": "unify_status", "soil": "unify_soil"})
     ds = xr.merge([ds, unify.isel(rpm=0, drop=True)], combine_attrs="override")
-    ds.attrs.update(provenance_attrs(config, _settings(config)))
+    ds.attrs.update(provenance_attrs(config, _settings(
+        config, f"{REFERENCE_SOLVER} for the depth profiles; {BATCH_SOLVER} for unify_*")))
     ds.attrs.update(scene_attrs(config, label))
     save_netcdf(ds, out_dir / f"{config.name}.nc")
     figs = plots.plot_profiles(ds, out_dir / config.name)
