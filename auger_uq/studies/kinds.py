@@ -42,7 +42,6 @@ from auger_uq.studies.sweeps import depth_profiles, sweep_zeta_gamma
 from auger_uq.uq import NoiseModel, PCESettings, Provenance, TruncatedPrior, run_uq
 from auger_uq.uq.evaluation import evaluate
 
-
 BATCH_SOLVER = "auger_uq.model.batch (Radau IIA, per-sample error control)"
 REFERENCE_SOLVER = "auger_uq.model.solver (scipy solve_ivp, LSODA)"
 
