@@ -44,9 +44,11 @@ import hashlib
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import NamedTuple
 
 import numba
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import physics as ph
 from .params import (
@@ -127,24 +129,6 @@ class BatchResult:
     n_steps: np.ndarray
     n_rhs: np.ndarray
     u_i_over_v_end: np.ndarray
-
-
-@numba.njit(cache=True, error_model="numpy")
-def _dudh(h, u, x, consts, prm, use_mu_i, nodes, weights, p_guess):
-    """du/dh [1/m] (NaN on a runaway), P [Pa] and d(du/dh)/dx [1/m^2] at (h, u, x).
-
-    ``consts`` are the sample's :func:`physics.model_constants`, formed once per
-    sample in :func:`_solve_one`: :func:`physics.model_state_core` on them gives
-    bit-for-bit what :func:`physics.model_state` gives, without its atan and
-    sin/cos per call.
-    """
-    r = ph.model_state_core(h, u, x, consts, prm[4], prm[5], prm[7], prm[11], prm[12],
-                            use_mu_i, nodes, weights, p_guess)
-    dudh = r[0]
-    pressure = r[1]
-    if not r[5]:
-        dudh = math.nan
-    return dudh, pressure, r[6]
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -277,316 +261,590 @@ def _empty_depth(t, x, step, c, z):
     return t + hi * step
 
 
-@numba.njit(cache=True, error_model="numpy")
-def _solve_one(prm, use_mu_i, depth, h0, rtol, atol_u, atol_x, max_steps, nodes, weights):
-    """Radau IIA integration of one sample; returns (zeta, status, steps, rhs, u_end)."""
-    # prm: v, omega, r_i, pitch, rho, mu_s, mu_0, mu_2, eta, I_0, n_band, g, lambda
-    pitch = prm[3]
-    eta = prm[8]
-    rbar, beta, xi, s_o, s_i, s_b = ph.helix_geometry(prm[2], eta, pitch)
-    code = ph.domain_code(prm[5], prm[6], eta, pitch, beta)
-    if code == 1:
-        return math.nan, 1, 0, 0, math.nan
-    consts = ph.model_constants(prm[0], prm[1], prm[2], pitch, prm[4], prm[6], eta, prm[9],
-                                prm[10], prm[11])
-    a_mat = np.empty((3, 3))
+class _Sample(NamedTuple):
+    """What the step loop needs of one sample, fixed over its integration.
+
+    Attributes
+    ----------
+    consts : physics.ModelConstants
+        The sample's factors of the right-hand side (formed once per sample:
+        bit for bit what :func:`physics.model_state` forms at every call, without
+        its atan and sin/cos).
+    friction : physics.FrictionModel
+        Friction law and quadrature rule.
+    depth : float
+        Target depth H [m].
+    code : int
+        Domain status of the sample (OK or RISING_LINE), returned on success.
+    rtol : float
+        Relative tolerance [-].
+    atol_u : float
+        Absolute tolerance on u [-], the option times min(1, gamma - 1).
+    atol_x : float
+        Absolute tolerance on x [m], the option times H.
+    newton_tol : float
+        Convergence threshold of the Newton iteration (scaled norm) [-].
+    max_steps : int
+        Step budget.
+    a_f, b_f : float
+        F0(h) = a_f + b_f h of the empty column [N], [N/m]
+        (:func:`physics.empty_column_force`).
+    k_empty : float
+        k of du/dh = -k F0 / h at h_i = 0 [1/N].
+    """
+
+    consts: ph.ModelConstants
+    friction: ph.FrictionModel
+    depth: float
+    code: int
+    rtol: float
+    atol_u: float
+    atol_x: float
+    newton_tol: float
+    max_steps: int
+    a_f: float
+    b_f: float
+    k_empty: float
+
+
+class _Point(NamedTuple):
+    """A point of the path with its right-hand side."""
+
+    h: float
+    """Depth [m]."""
+    u: float
+    """u_i / v [-]."""
+    x: float
+    """int_0^h u dh [m]."""
+    f: float
+    """du/dh [1/m] (NaN on a runaway)."""
+    f_x: float
+    """d(du/dh)/dx [1/m^2] (NaN where not formed)."""
+    pressure: float
+    """P [Pa]: the warm start of the next pressure iterations."""
+
+
+class _Jacobian(NamedTuple):
+    """The last difference Jacobian, entries du'/du [1/m] and du'/dx [1/m^2], at depth
+    ``h`` [m], and their trends to the previous one (power ``p_*``, or slope ``s_*``
+    when ``p_* = 0``; :func:`_jacobian_trend`)."""
+
+    h: float
+    j_uu: float
+    j_ux: float
+    p_uu: float
+    s_uu: float
+    p_ux: float
+    s_ux: float
+
+
+class _Work(NamedTuple):
+    """Scratch arrays of one sample's integration (the stage vectors are ordered
+    u_1, x_1, u_2, x_2, u_3, x_3)."""
+
+    a: np.ndarray
+    """Radau IIA coefficients a_ij."""
+    c: np.ndarray
+    """Radau IIA nodes c_i."""
+    e: np.ndarray
+    """Weights of the embedded error estimate."""
+    z: np.ndarray
+    """Stage increments Z_i = y(t + c_i h) - y(t)."""
+    fz: np.ndarray
+    """Right-hand sides at the stages."""
+    z_prev: np.ndarray
+    """Z of the last accepted step (for the prediction of the next one)."""
+    mat: np.ndarray
+    """6x6 Newton matrix, overwritten by its LU factors."""
+    piv: np.ndarray
+    """Pivots of ``mat``."""
+    residual: np.ndarray
+    """Newton right-hand side -Z + h A F(Z)."""
+    dz: np.ndarray
+    """Newton correction."""
+    j_uu: np.ndarray
+    """du'/du at the three stage depths."""
+    j_ux: np.ndarray
+    """du'/dx at the three stage depths."""
+    p_stage: np.ndarray
+    """Warm starts of the pressure iteration at the three stages [Pa]."""
+    counts: np.ndarray
+    """Accepted steps, right-hand-side calls and empty-column switches."""
+
+
+_STEPS = 0
+_RHS = 1
+_SWITCHES = 2
+_CONVERGED = 0
+_BAD_RHS = 1
+"""Newton outcome: a stage right-hand side was not finite."""
+_SLOW = 2
+"""Newton outcome: diverging (rate >= 1) or not converged within _NEWTON_MAXITER."""
+_GO = -1
+"""A step helper's "carry on"; otherwise it returns the status that ends the sample."""
+_HELD = -2
+"""The column stays empty and held to the target depth (zeta = 0, u = 1)."""
+_FAILED = 5
+_RUNAWAY = 6
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _dudh(h, u, x, sample, p_guess):
+    """du/dh [1/m] (NaN on a runaway), P [Pa] and d(du/dh)/dx [1/m^2] at (h, u, x).
+
+    :func:`physics.model_state_core` on the sample's constants, warm-started at
+    ``p_guess`` [Pa].
+    """
+    r = ph.model_state_core(h, u, x, sample.consts, sample.friction, p_guess)
+    dudh = r[0]
+    pressure = r[1]
+    if not r[5]:
+        dudh = math.nan
+    return dudh, pressure, r[6]
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _workspace():
+    """A fresh :class:`_Work` (the Radau IIA tables copied in, the counters at zero)."""
+    a = np.empty((3, 3))
     c = np.empty(3)
     e = np.empty(3)
     for i in range(3):
         c[i] = _C[i]
         e[i] = _E[i]
         for j in range(3):
-            a_mat[i, j] = _A[i, j]
-    # Start on the h -> 0 asymptotic solution (as the reference solver does).
-    gamma = prm[1] * pitch / (2.0 * math.pi * prm[0])
-    # Near gamma = 1 little leaves the tube and u = u_i/v is itself of order gamma - 1:
-    # its absolute tolerance shrinks with it (unchanged for gamma >= 2).
-    atol_u = atol_u * min(1.0, gamma - 1.0)
-    if not math.isfinite(consts[19]):  # g / v^2 overflows: v not representable
-        return math.nan, 6, 0, 0, math.nan
-    # The empty tube (docs/model.md): held with u = 1 while F0(h) = a_f + b_f h < 0.
-    a_f, b_f = ph.empty_column_force(consts, prm[4], prm[5], prm[7], prm[11], use_mu_i)
-    k_empty = math.sin(beta) / (prm[4] * s_i * prm[0] * prm[0])
-    if a_f < 0.0:
-        # gamma > 1 + K tan^2(beta): the start solution would have u > 1 (h_i < 0); the tube
-        # starts empty and held, and the free model resumes where F0 turns positive.
-        h_rel = _release_depth(a_f, b_f, 0.0)
-        if not h_rel < depth:
-            return 0.0, code, 0, 0, 1.0
-        if h_rel < h0:  # released above h0: start there, still empty (as the reference)
-            t = h0
-            u = 1.0
-            x = h0
-            step0 = 1e-2 * h0
-        else:
-            t, u, x, step0 = _restart(h_rel, depth, a_f, b_f, k_empty)
+            a[i, j] = _A[i, j]
+    return _Work(a, c, e, np.zeros(6), np.zeros(6), np.zeros(6), np.empty((6, 6)),
+                 np.zeros(6, dtype=np.int64), np.empty(6), np.empty(6), np.zeros(3),
+                 np.zeros(3), np.zeros(3), np.zeros(3, dtype=np.int64))
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _jacobian(point, jac, sample, work):
+    """A fresh :class:`_Jacobian` at ``point``, with its trend from ``jac``.
+
+    (du/dh, dx/dh) = (F(h, u, x), u): du'/du by a forward difference; du'/dx
+    comes with the point's right-hand side from the pressure equation (x enters
+    only through h_i), a forward difference only where the quadrature's slope
+    in P is not formed (P < 0, the first micrometres). Saves one call per
+    Jacobian.
+    """
+    t = point.h
+    u = point.u
+    x = point.x
+    counts = work.counts
+    du = 1e-7 * max(1.0, abs(u))
+    fu, _, _ = _dudh(t, u + du, x, sample, point.pressure)
+    counts[_RHS] += 1
+    j_uu = (fu - point.f) / du
+    j_ux = point.f_x
+    if not math.isfinite(j_ux):
+        dx = 1e-7 * max(1e-3 * sample.depth, abs(x)) + 1e-12
+        fx, _, _ = _dudh(t, u, x + dx, sample, point.pressure)
+        counts[_RHS] += 1
+        j_ux = (fx - point.f) / dx
+    p_uu, s_uu, p_ux, s_ux = jac.p_uu, jac.s_uu, jac.p_ux, jac.s_ux
+    if t > jac.h:  # not at the first Jacobian (of the sample, or after a restart)
+        p_uu, s_uu = _jacobian_trend(jac.j_uu, j_uu, jac.h, t)
+        p_ux, s_ux = _jacobian_trend(jac.j_ux, j_ux, jac.h, t)
+    return _Jacobian(t, j_uu, j_ux, p_uu, s_uu, p_ux, s_ux)
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _newton_matrix(work, jac, t, step):
+    """Form and factorise the Newton matrix of the stage equations for a step from t [m].
+
+    d/dZ_j [Z_i - h sum_j a_ij f(y + Z_j)] = I - h a_ij J_j, with
+    J_j = [[j_uu, j_ux], [1, 0]] carried to stage j's depth (:func:`_stage_jacobian`).
+    Factorised once per step attempt; every Newton iteration reuses it.
+    """
+    a = work.a
+    c = work.c
+    j_uu = work.j_uu
+    j_ux = work.j_ux
+    mat = work.mat
+    for j in range(3):
+        tj = t + c[j] * step
+        j_uu[j] = _stage_jacobian(jac.j_uu, jac.p_uu, jac.s_uu, jac.h, tj)
+        j_ux[j] = _stage_jacobian(jac.j_ux, jac.p_ux, jac.s_ux, jac.h, tj)
+    for i in range(3):
+        for j in range(3):
+            ha = step * a[i, j]
+            mat[2 * i, 2 * j] = -ha * j_uu[j]
+            mat[2 * i, 2 * j + 1] = -ha * j_ux[j]
+            mat[2 * i + 1, 2 * j] = -ha
+            mat[2 * i + 1, 2 * j + 1] = 0.0
+        mat[2 * i, 2 * i] += 1.0
+        mat[2 * i + 1, 2 * i + 1] += 1.0
+    _lu_factor(mat, work.piv)
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _predict_stages(work, step, prev_step, have_prev):
+    """Starting Z of the Newton iteration (into ``work.z``).
+
+    With a previous step (of size ``prev_step`` [m]) its collocation polynomial
+    (P(0) = 0, P(c_i) = Z_i) is extrapolated to the new stage points and
+    Z_3 = y_new - y_old subtracted; otherwise Z = 0.
+    """
+    c = work.c
+    z = work.z
+    z_prev = work.z_prev
+    if not have_prev:
+        for k in range(6):
+            z[k] = 0.0
+        return
+    for j in range(3):
+        tau = 1.0 + c[j] * step / prev_step
+        for comp in range(2):
+            val = 0.0
+            for i in range(3):
+                li = tau / c[i]
+                for kk in range(3):
+                    if kk != i:
+                        li *= (tau - c[kk]) / (c[i] - c[kk])
+                val += z_prev[2 * i + comp] * li
+            z[2 * j + comp] = val - z_prev[4 + comp]
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _stage_residual(point, step, sample, work):
+    """Right-hand sides at the stages and the Newton right-hand side -Z + h A F(Z).
+
+    The pressure iteration of each stage is warm-started from that stage's
+    value at the previous Newton iterate (``work.p_stage``). Returns False when
+    a right-hand side is not finite.
+    """
+    a = work.a
+    c = work.c
+    z = work.z
+    fz = work.fz
+    p_stage = work.p_stage
+    residual = work.residual
+    for i in range(3):
+        ui = point.u + z[2 * i]
+        xi_ = point.x + z[2 * i + 1]
+        fz[2 * i], p_stage[i], _ = _dudh(point.h + c[i] * step, ui, xi_, sample, p_stage[i])
+        fz[2 * i + 1] = ui
+    work.counts[_RHS] += 3
+    ok = True
+    for k in range(6):
+        if not math.isfinite(fz[k]):
+            ok = False
+    if not ok:
+        return False
+    for i in range(3):
+        r0 = -z[2 * i]
+        r1 = -z[2 * i + 1]
+        for j in range(3):
+            r0 += step * a[i, j] * fz[2 * j]
+            r1 += step * a[i, j] * fz[2 * j + 1]
+        residual[2 * i] = r0
+        residual[2 * i + 1] = r1
+    return True
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _solve_stages(point, step, sample, work):
+    """Simplified Newton iteration of the stage equations, from the prediction in work.z.
+
+    Returns (outcome, iterations, rate): _CONVERGED (Z in ``work.z``), _BAD_RHS or
+    _SLOW; the rate is the last contraction factor of the scaled corrections.
+    The stop test is Hairer & Wanner's: eta_k |dZ| < newton_tol with
+    eta_k = rate / (1 - rate).
+    """
+    t = point.h
+    c = work.c
+    p_stage = work.p_stage
+    z = work.z
+    dz = work.dz
+    mat = work.mat
+    piv = work.piv
+    residual = work.residual
+    for j in range(3):
+        # P grows about linearly with depth: carried from the step's start
+        p_stage[j] = point.pressure * (t + c[j] * step) / t
+    su = sample.atol_u + sample.rtol * abs(point.u)
+    sx = sample.atol_x + sample.rtol * abs(point.x)
+    dz_old = -1.0
+    rate = 1.0
+    for it in range(_NEWTON_MAXITER):
+        if not _stage_residual(point, step, sample, work):
+            return _BAD_RHS, it + 1, rate
+        _lu_solve(mat, piv, residual, dz)
+        nrm = 0.0
+        for i in range(3):
+            nrm += (dz[2 * i] / su) ** 2 + (dz[2 * i + 1] / sx) ** 2
+        nrm = math.sqrt(nrm / 6.0)
+        if dz_old > 0.0:
+            rate = nrm / dz_old
+            if rate >= 1.0:
+                return _SLOW, it + 1, rate
+        for k in range(6):
+            z[k] += dz[k]
+        if nrm == 0.0 or (dz_old > 0.0 and rate / (1.0 - rate) * nrm < sample.newton_tol):
+            return _CONVERGED, it + 1, rate
+        dz_old = nrm
+    return _SLOW, _NEWTON_MAXITER, rate
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _error_norm(point, step, jac, sample, work, refine):
+    """Scaled norm of the embedded error estimate of the step just solved (Z in work.z).
+
+    err = (gamma0/h I - J)^-1 (f0 + E.Z/h) (Hairer & Wanner IV.8.19-20), J the
+    Jacobian at its own depth. With ``refine`` (the first step, or after a
+    rejection) a norm above 1 is formed once more with f at y + err instead of
+    f0, as in their RADAU5 (costs one right-hand side).
+    """
+    z = work.z
+    e = work.e
+    u = point.u
+    x = point.x
+    ze0 = (e[0] * z[0] + e[1] * z[2] + e[2] * z[4]) / step
+    ze1 = (e[0] * z[1] + e[1] * z[3] + e[2] * z[5]) / step
+    g0h = _GAMMA0 / step
+    m00 = g0h - jac.j_uu
+    m01 = -jac.j_ux
+    m10 = -1.0
+    m11 = g0h
+    det = m00 * m11 - m01 * m10
+    b0 = point.f + ze0
+    b1 = u + ze1
+    err0 = (b0 * m11 - m01 * b1) / det
+    err1 = (m00 * b1 - m10 * b0) / det
+    su = sample.atol_u + sample.rtol * max(abs(u), abs(u + z[4]))
+    sx = sample.atol_x + sample.rtol * max(abs(x), abs(x + z[5]))
+    err_norm = math.sqrt(0.5 * ((err0 / su) ** 2 + (err1 / sx) ** 2))
+    if err_norm > 1.0 and refine:
+        fe, _, _ = _dudh(point.h, u + err0, x + err1, sample, point.pressure)
+        work.counts[_RHS] += 1
+        if math.isfinite(fe):
+            b0 = fe + ze0
+            b1 = (u + err0) + ze1
+            err0 = (b0 * m11 - m01 * b1) / det
+            err1 = (m00 * b1 - m10 * b0) / det
+            err_norm = math.sqrt(0.5 * ((err0 / su) ** 2 + (err1 / sx) ** 2))
+    return err_norm
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _step_factor(err_norm, n_iter, accepted, rejected):
+    """Factor on the step size after an attempt with scaled error ``err_norm``.
+
+    Hairer & Wanner's controller (exponent 1/4) with a safety factor that shrinks
+    with the Newton iterations: in (0.2, 10] after an accepted step, at most 1
+    right after a rejection; in [0.2, 1) after a rejected one.
+    """
+    safety = 0.9 * (2 * _NEWTON_MAXITER + 1) / (2 * _NEWTON_MAXITER + n_iter)
+    if not accepted:
+        return max(0.2, safety * err_norm ** -0.25)
+    if err_norm == 0.0:
+        factor = 10.0
     else:
-        t = h0
-        u = min(ph.inner_start_ratio(gamma, beta, s_o, s_i), 1.0)
-        x = u * h0
-        step0 = 1e-2 * h0
-    n_switch = 0
-    p_last = math.nan
-    atx = atol_x * depth
-    n_rhs = 0
-    f0, p_last, fx0 = _dudh(t, u, x, consts, prm, use_mu_i, nodes, weights, p_last)
-    n_rhs += 1
+        factor = min(10.0, safety * err_norm ** -0.25)
+    if rejected:
+        factor = min(1.0, factor)
+    return factor
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _end_point(point, step, sample, work):
+    """The :class:`_Point` at the end of the step just solved (Z in work.z).
+
+    Its pressure iteration is warm-started from the last stage's (same depth).
+    """
+    t_new = point.h + step
+    z = work.z
+    u_new = point.u + z[4]
+    x_new = point.x + z[5]
+    f_new, p_new, fx_new = _dudh(t_new, u_new, x_new, sample, work.p_stage[2])
+    work.counts[_RHS] += 1
+    return _Point(t_new, u_new, x_new, f_new, fx_new, p_new)
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _refill(point, step, sample, work):
+    """The column emptied within the step from ``point`` (h_i = 0 with u > 1).
+
+    Locates the depth on the collocation polynomial, holds the tube empty while
+    F0 < 0, and resumes the free model on the local expansion where it refills.
+    Returns (_GO, point, first step) of the restart, or (the status that ends the
+    sample: _FAILED, _HELD or _RUNAWAY, point, step).
+    """
+    work.counts[_SWITCHES] += 1
+    if work.counts[_SWITCHES] > _MAX_SWITCHES:
+        return _FAILED, point, step
+    t_hit = _empty_depth(point.h, point.x, step, work.c, work.z)
+    h_rel = _release_depth(sample.a_f, sample.b_f, t_hit)
+    work.counts[_STEPS] += 1
+    if not h_rel < sample.depth:
+        return _HELD, point, step
+    t, u, x, step = _restart(h_rel, sample.depth, sample.a_f, sample.b_f, sample.k_empty)
+    f0, p0, fx0 = _dudh(t, u, x, sample, math.nan)
+    work.counts[_RHS] += 1
     if not math.isfinite(f0):
-        return math.nan, 6, 0, n_rhs, math.nan
-    step = min(step0, depth - t)
-    z = np.zeros(6)
-    fz = np.zeros(6)
-    mat = np.empty((6, 6))
-    rhs6 = np.empty(6)
-    dzv = np.empty(6)
-    piv = np.zeros(6, dtype=np.int64)
-    mat2 = np.empty((2, 2))
+        return _RUNAWAY, point, step
+    return _GO, _Point(t, u, x, f0, fx0, p0), step
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _stopped(stop, sample, work):
+    """The kernel's result tuple for a sample ended by status ``stop`` (or _HELD)."""
+    if stop == _HELD:
+        return 0.0, sample.code, work.counts[_STEPS], work.counts[_RHS], 1.0
+    return math.nan, stop, work.counts[_STEPS], work.counts[_RHS], math.nan
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _integrate(sample, point, step):
+    """Radau IIA steps from ``point`` to the target depth, first step ``step`` [m].
+
+    Returns (zeta, status, steps, right-hand sides, u at the end). A step is tried
+    until its Newton iteration converges and its error estimate is <= 1: Newton
+    trouble halves it (after one retry with a fresh Jacobian if the old one was
+    not), a large error shrinks it by :func:`_step_factor`.
+    """
+    work = _workspace()
+    work.counts[_RHS] = 1  # the right-hand side at the start point
+    jac = _Jacobian(point.h, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     need_jac = True
     jac_fresh = False
-    j_uu = 0.0
-    j_ux = 0.0
-    # Jacobian model along the step (see _stage_jacobian): J(h) = J(h_jac) (h/h_jac)^p
-    t_jac = t
-    p_uu = 0.0
-    p_ux = 0.0
-    s_uu = 0.0
-    s_ux = 0.0
-    juu_st = np.zeros(3)
-    p_st = np.zeros(3)
-    jux_st = np.zeros(3)
-    z_prev = np.zeros(6)
     prev_step = 1.0
     have_prev = False
-    n_steps = 0
     rejected = False
     first = True
-    newton_tol = max(1e-3, min(0.03, math.sqrt(rtol)))
-    while t < depth:
-        if n_steps >= max_steps:
-            return math.nan, 5, n_steps, n_rhs, math.nan
-        if t + step > depth or (depth - (t + step)) < 1e-12 * depth:
-            step = depth - t
+    depth = sample.depth
+    while point.h < depth:
+        if work.counts[_STEPS] >= sample.max_steps:
+            return _stopped(_FAILED, sample, work)
+        if point.h + step > depth or (depth - (point.h + step)) < 1e-12 * depth:
+            step = depth - point.h
         if need_jac:
-            # Jacobian of (du/dh, dx/dh) = (F(h, u, x), u) by forward differences.
-            du = 1e-7 * max(1.0, abs(u))
-            fu, _, _ = _dudh(t, u + du, x, consts, prm, use_mu_i, nodes, weights, p_last)
-            n_rhs += 1
-            nj_uu = (fu - f0) / du
-            # du'/dx comes with f0 from the pressure equation (x enters only through
-            # h_i); a forward difference only where the quadrature's slope in P is not
-            # formed (P < 0, the first micrometres). Saves one call per Jacobian.
-            nj_ux = fx0
-            if not math.isfinite(nj_ux):
-                dx = 1e-7 * max(1e-3 * depth, abs(x)) + 1e-12
-                fx, _, _ = _dudh(t, u, x + dx, consts, prm, use_mu_i, nodes, weights, p_last)
-                n_rhs += 1
-                nj_ux = (fx - f0) / dx
-            if t > t_jac:  # not at the first Jacobian (t_jac starts at h0)
-                p_uu, s_uu = _jacobian_trend(j_uu, nj_uu, t_jac, t)
-                p_ux, s_ux = _jacobian_trend(j_ux, nj_ux, t_jac, t)
-            j_uu = nj_uu
-            j_ux = nj_ux
-            t_jac = t
+            jac = _jacobian(point, jac, sample, work)
             jac_fresh = True
             need_jac = False
-        accepted = False
-        while not accepted:
-            if step < 1e-14 * max(t, 1e-12):
-                return math.nan, 5, n_steps, n_rhs, math.nan
-            # Newton matrix of the stage equations, d/dZ_j [Z_i - h sum_j a_ij f(y + Z_j)]
-            # = I - h a_ij J_j, with J_j = [[j_uu, j_ux], [1, 0]] at stage j's depth.
-            for j in range(3):
-                tj = t + c[j] * step
-                juu_st[j] = _stage_jacobian(j_uu, p_uu, s_uu, t_jac, tj)
-                jux_st[j] = _stage_jacobian(j_ux, p_ux, s_ux, t_jac, tj)
-            for i in range(3):
-                for j in range(3):
-                    ha = step * a_mat[i, j]
-                    mat[2 * i, 2 * j] = -ha * juu_st[j]
-                    mat[2 * i, 2 * j + 1] = -ha * jux_st[j]
-                    mat[2 * i + 1, 2 * j] = -ha
-                    mat[2 * i + 1, 2 * j + 1] = 0.0
-                mat[2 * i, 2 * i] += 1.0
-                mat[2 * i + 1, 2 * i + 1] += 1.0
-            _lu_factor(mat, piv)  # once per attempt; every Newton iteration reuses it
-            if have_prev:
-                # Extrapolate the last step's collocation polynomial (P(0) = 0,
-                # P(c_i) = Z_i) to the new stage points; subtract Z_3 = y_new - y_old.
-                for j in range(3):
-                    tau = 1.0 + c[j] * step / prev_step
-                    for comp in range(2):
-                        val = 0.0
-                        for i in range(3):
-                            li = tau / c[i]
-                            for kk in range(3):
-                                if kk != i:
-                                    li *= (tau - c[kk]) / (c[i] - c[kk])
-                            val += z_prev[2 * i + comp] * li
-                        z[2 * j + comp] = val - z_prev[4 + comp]
-            else:
-                for k in range(6):
-                    z[k] = 0.0
-            converged = False
-            dz_old = -1.0
-            rate = 1.0
-            n_iter = 0
-            # Warm starts of the pressure iteration at each stage: P carried from the
-            # step's start (P grows about linearly with depth), then each stage's own
-            # value from the previous Newton iteration.
-            for j in range(3):
-                p_st[j] = p_last * (t + c[j] * step) / t
-            bad = False
-            for it in range(_NEWTON_MAXITER):
-                n_iter = it + 1
-                for i in range(3):
-                    ui = u + z[2 * i]
-                    xi_ = x + z[2 * i + 1]
-                    fz[2 * i], p_st[i], _ = _dudh(t + c[i] * step, ui, xi_, consts, prm, use_mu_i,
-                                               nodes, weights, p_st[i])
-                    fz[2 * i + 1] = ui
-                n_rhs += 3
-                ok = True
-                for k in range(6):
-                    if not math.isfinite(fz[k]):
-                        ok = False
-                if not ok:
-                    bad = True
-                    break
-                for i in range(3):
-                    r0 = -z[2 * i]
-                    r1 = -z[2 * i + 1]
-                    for j in range(3):
-                        r0 += step * a_mat[i, j] * fz[2 * j]
-                        r1 += step * a_mat[i, j] * fz[2 * j + 1]
-                    rhs6[2 * i] = r0
-                    rhs6[2 * i + 1] = r1
-                _lu_solve(mat, piv, rhs6, dzv)
-                nrm = 0.0
-                for i in range(3):
-                    su = atol_u + rtol * abs(u)
-                    sx = atx + rtol * abs(x)
-                    nrm += (dzv[2 * i] / su) ** 2 + (dzv[2 * i + 1] / sx) ** 2
-                nrm = math.sqrt(nrm / 6.0)
-                if dz_old > 0.0:
-                    rate = nrm / dz_old
-
-
-                if dz_old > 0.0 and (rate >= 1.0 or
-                                     rate ** (_NEWTON_MAXITER - it) / (1.0 - rate) * nrm
-                                     > newton_tol):
-                    if rate >= 1.0:
-                        break
-                for k in range(6):
-                    z[k] += dzv[k]
-                if nrm == 0.0 or (dz_old > 0.0 and rate / (1.0 - rate) * nrm < newton_tol):
-                    converged = True
-                    break
-                dz_old = nrm
-            if bad or not converged:
-                if not jac_fresh and not bad:
-                    need_jac = True
-                    break  # retry this step with a fresh Jacobian
+        while True:  # attempts at this step until one is accepted or wants a fresh Jacobian
+            if step < 1e-14 * max(point.h, 1e-12):
+                return _stopped(_FAILED, sample, work)
+            _newton_matrix(work, jac, point.h, step)
+            _predict_stages(work, step, prev_step, have_prev)
+            outcome, n_iter, rate = _solve_stages(point, step, sample, work)
+            if outcome == _SLOW and not jac_fresh:
+                need_jac = True  # retry this step with a fresh Jacobian
+                break
+            if outcome != _CONVERGED:
                 step *= 0.5
                 rejected = True
                 continue
-            u_new = u + z[4]
-            x_new = x + z[5]
-            # error estimate
-            ze0 = (e[0] * z[0] + e[1] * z[2] + e[2] * z[4]) / step
-            ze1 = (e[0] * z[1] + e[1] * z[3] + e[2] * z[5]) / step
-            g0h = _GAMMA0 / step
-            mat2[0, 0] = g0h - j_uu
-            mat2[0, 1] = -j_ux
-            mat2[1, 0] = -1.0
-            mat2[1, 1] = g0h
-            b0 = f0 + ze0
-            b1 = u + ze1
-            det = mat2[0, 0] * mat2[1, 1] - mat2[0, 1] * mat2[1, 0]
-            err0 = (b0 * mat2[1, 1] - mat2[0, 1] * b1) / det
-            err1 = (mat2[0, 0] * b1 - mat2[1, 0] * b0) / det
-            su = atol_u + rtol * max(abs(u), abs(u_new))
-            sx = atx + rtol * max(abs(x), abs(x_new))
-            err_norm = math.sqrt(0.5 * ((err0 / su) ** 2 + (err1 / sx) ** 2))
-            if err_norm > 1.0 and (first or rejected):
-                fe, _, _ = _dudh(t, u + err0, x + err1, consts, prm, use_mu_i, nodes, weights,
-                              p_last)
-                n_rhs += 1
-                if math.isfinite(fe):
-                    b0 = fe + ze0
-                    b1 = (u + err0) + ze1
-                    err0 = (b0 * mat2[1, 1] - mat2[0, 1] * b1) / det
-                    err1 = (mat2[0, 0] * b1 - mat2[1, 0] * b0) / det
-                    err_norm = math.sqrt(0.5 * ((err0 / su) ** 2 + (err1 / sx) ** 2))
-            safety = 0.9 * (2 * _NEWTON_MAXITER + 1) / (2 * _NEWTON_MAXITER + n_iter)
-            if err_norm > 1.0:
-                step *= max(0.2, safety * err_norm ** -0.25)
-                rejected = True
-                continue
-            accepted = True
-            # Keep the Jacobian while Newton converges fast (Hairer & Wanner's THET).
-            need_jac = not (n_iter > 1 and rate < 1e-3)
-            jac_fresh = False
-            for k in range(6):
-                z_prev[k] = z[k]
-            prev_step = step
-            have_prev = True
-            t_new = t + step
-            f_new, p_new, fx_new = _dudh(t_new, u_new, x_new, consts, prm, use_mu_i, nodes, weights,
-                                 p_st[2])
-            n_rhs += 1
-            if not math.isfinite(f_new) or abs(p_new) > 1.0e6:
-                return math.nan, 6, n_steps, n_rhs, math.nan
-            if not t_new - x_new >= -_EMPTY_TOLERANCE * t_new:
-                # The column emptied within the step (h_i = 0 with u > 1): locate the depth
-                # on the collocation polynomial, hold the tube empty while F0 < 0, and resume
-                # the free model on the local expansion where it refills.
-                n_switch += 1
-                if n_switch > _MAX_SWITCHES:
-                    return math.nan, 5, n_steps, n_rhs, math.nan
-                t_hit = _empty_depth(t, x, step, c, z)
-                h_rel = _release_depth(a_f, b_f, t_hit)
-                n_steps += 1
-                if not h_rel < depth:
-                    return 0.0, code, n_steps, n_rhs, 1.0
-                t, u, x, step = _restart(h_rel, depth, a_f, b_f, k_empty)
-                f0, p_last, fx0 = _dudh(t, u, x, consts, prm, use_mu_i, nodes, weights,
-                                        math.nan)
-                n_rhs += 1
-                if not math.isfinite(f0):
-                    return math.nan, 6, n_steps, n_rhs, math.nan
-                need_jac = True
-                t_jac = t
-                p_uu = p_ux = s_uu = s_ux = 0.0
-                have_prev = False
-                first = True
-                rejected = False
-                continue
-            t = t_new
-            u = u_new
-            x = x_new
-            f0 = f_new
-            fx0 = fx_new
-            p_last = p_new
-            n_steps += 1
-            if err_norm == 0.0:
-                factor = 10.0
-            else:
-                factor = min(10.0, safety * err_norm ** -0.25)
-            if rejected:
-                factor = min(1.0, factor)
-            step *= factor
+            err_norm = _error_norm(point, step, jac, sample, work, first or rejected)
+            if not err_norm > 1.0:  # (a NaN norm is accepted, as ever)
+                break
+            step *= _step_factor(err_norm, n_iter, False, rejected)
+            rejected = True
+        if need_jac:
+            continue
+        # Accepted. Keep the Jacobian while Newton converges fast (Hairer & Wanner's THET).
+        need_jac = not (n_iter > 1 and rate < 1e-3)
+        jac_fresh = False
+        z = work.z
+        z_prev = work.z_prev
+        for k in range(6):
+            z_prev[k] = z[k]
+        prev_step = step
+        have_prev = True
+        end = _end_point(point, step, sample, work)
+        if not math.isfinite(end.f) or abs(end.pressure) > 1.0e6:
+            return _stopped(_RUNAWAY, sample, work)
+        if not end.h - end.x >= -_EMPTY_TOLERANCE * end.h:
+            stop, point, step = _refill(point, step, sample, work)
+            if stop != _GO:
+                return _stopped(stop, sample, work)
+            need_jac = True
+            jac = _Jacobian(point.h, jac.j_uu, jac.j_ux, 0.0, 0.0, 0.0, 0.0)
+            have_prev = False
+            first = True
             rejected = False
-            first = False
-    zeta = (depth - x) / depth
-    if abs(zeta) > 20.0:
-        return zeta, 6, n_steps, n_rhs, u
-    return zeta, code, n_steps, n_rhs, u
+            continue
+        point = end
+        work.counts[_STEPS] += 1
+        step *= _step_factor(err_norm, n_iter, True, rejected)
+        rejected = False
+        first = False
+    zeta = (depth - point.x) / depth
+    status = _RUNAWAY if abs(zeta) > 20.0 else sample.code
+    return zeta, status, work.counts[_STEPS], work.counts[_RHS], point.u
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _sample(inputs, depth, numerics, friction, code):
+    """The :class:`_Sample` of one row (``numerics``: start depth, rtol, atol_u, atol_x,
+    max_steps of the options)."""
+    consts = ph.model_constants(inputs)
+    gamma = inputs.omega * inputs.pitch / (2.0 * math.pi * inputs.v)
+    # Near gamma = 1 little leaves the tube and u = u_i/v is itself of order gamma - 1:
+    # its absolute tolerance shrinks with it (unchanged for gamma >= 2).
+    atol_u = numerics.atol_u * min(1.0, gamma - 1.0)
+    # The empty tube (docs/model.md): held with u = 1 while F0(h) = a_f + b_f h < 0.
+    a_f, b_f = ph.empty_column_force(consts, friction)
+    k_empty = consts.sb / (inputs.rho * consts.s_i * inputs.v * inputs.v)
+    newton_tol = max(1e-3, min(0.03, math.sqrt(numerics.rtol)))
+    return _Sample(consts, friction, depth, code, numerics.rtol, atol_u,
+                   numerics.atol_x * depth, newton_tol, numerics.max_steps, a_f, b_f, k_empty)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _start(sample, gamma, beta, h0):
+    """Where the free model starts: (h, u, x, first step [m]); h = inf if it never does.
+
+    On the h -> 0 asymptotic solution at h0 (as the reference solver does), or,
+    when that would have u > 1 (h_i < 0: a_f < 0, gamma > 1 + K tan^2(beta)),
+    with the tube empty and held until F0 turns positive.
+    """
+    c = sample.consts
+    if sample.a_f < 0.0:
+        h_rel = _release_depth(sample.a_f, sample.b_f, 0.0)
+        if not h_rel < sample.depth:
+            return math.inf, 1.0, math.inf, 0.0
+        if h_rel < h0:  # released above h0: start there, still empty (as the reference)
+            return h0, 1.0, h0, 1e-2 * h0
+        return _restart(h_rel, sample.depth, sample.a_f, sample.b_f, sample.k_empty)
+    u = min(ph.inner_start_ratio(gamma, beta, c.s_o, c.s_i), 1.0)
+    return h0, u, u * h0, 1e-2 * h0
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _solve_one(inputs, depth, numerics, friction):
+    """Radau IIA integration of one sample; returns (zeta, status, steps, rhs, u_end)."""
+    _, beta, _, _, _, _ = ph.helix_geometry(inputs.r_i, inputs.eta, inputs.pitch)
+    code = ph.domain_code(inputs.mu_s, inputs.mu_0, inputs.eta, inputs.pitch, beta)
+    if code == 1:
+        return math.nan, 1, 0, 0, math.nan
+    sample = _sample(inputs, depth, numerics, friction, code)
+    if not math.isfinite(sample.consts.g_vv):  # g / v^2 overflows: v not representable
+        return math.nan, 6, 0, 0, math.nan
+    gamma = inputs.omega * inputs.pitch / (2.0 * math.pi * inputs.v)
+    t, u, x, step0 = _start(sample, gamma, beta, numerics.start_depth)
+    if t == math.inf:  # the column stays empty and held to the target depth
+        return 0.0, code, 0, 0, 1.0
+    f0, p0, fx0 = _dudh(t, u, x, sample, math.nan)
+    if not math.isfinite(f0):
+        return math.nan, 6, 0, 1, math.nan
+    return _integrate(sample, _Point(t, u, x, f0, fx0, p0), min(step0, depth - t))
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _inputs_of(row):
+    """The :class:`physics.ModelInputs` of a row of the kernel's input table."""
+    return ph.ModelInputs(row.v, row.omega, row.r_i, row.pitch, row.rho, row.mu_s, row.mu_0,
+                          row.mu_2, row.eta, row.i_0, row.n_band, row.gravity,
+                          row.janssen_length)
 
 
 @numba.njit(parallel=True, cache=True, error_model="numpy")
-def _solve_many(prm, use_mu_i, depth, h0, rtol, atol_u, atol_x, max_steps, nodes, weights,
-                todo):
-    n = prm.shape[0]
+def _solve_many(rows, depth, todo, numerics, friction):
+    """:func:`_solve_one` over the rows marked ``todo``, in parallel; NaN/0 elsewhere."""
+    n = rows.shape[0]
     zeta = np.full(n, np.nan)
     status = np.zeros(n, dtype=np.int64)
     steps = np.zeros(n, dtype=np.int64)
@@ -596,11 +854,11 @@ def _solve_many(prm, use_mu_i, depth, h0, rtol, atol_u, atol_x, max_steps, nodes
     for k in numba.prange(n):
         if not todo[k]:
             continue
-        gamma = prm[k, 1] * prm[k, 3] / (2.0 * math.pi * prm[k, 0])
-        zeta_s[k] = ph.steady_efficiency(gamma, prm[k, 5], prm[k, 6], prm[k, 8], prm[k, 2],
-                                         prm[k, 3])
-        zk, sk, nk, rk, uk = _solve_one(prm[k], use_mu_i, depth[k], h0, rtol, atol_u, atol_x,
-                                        max_steps, nodes, weights)
+        inputs = _inputs_of(rows[k])
+        gamma = inputs.omega * inputs.pitch / (2.0 * math.pi * inputs.v)
+        zeta_s[k] = ph.steady_efficiency(gamma, inputs.mu_s, inputs.mu_0, inputs.eta,
+                                         inputs.r_i, inputs.pitch)
+        zk, sk, nk, rk, uk = _solve_one(inputs, depth[k], numerics, friction)
         zeta[k] = zk
         status[k] = sk
         steps[k] = nk
@@ -652,33 +910,15 @@ PER_SAMPLE_FIELDS: tuple[str, ...] = (
 )
 
 
-def solve_batch(
-    gamma: np.ndarray | float,
-    *,
-    soil: str | np.ndarray = "II",
-    rpm: np.ndarray | float = 120.0,
-    mu_s: np.ndarray | float | None = None,
-    mu_0: np.ndarray | float | None = None,
-    mu_2: np.ndarray | float | None = None,
-    eta: np.ndarray | float | None = None,
-    I_0: np.ndarray | float | None = None,  # noqa: N803 - the paper's symbol
-    rho: np.ndarray | float | None = None,
-    n_band: np.ndarray | float | None = None,
-    gravity: np.ndarray | float = G_EARTH,
-    depth: np.ndarray | float = 1.0,
-    friction: str = "mu_i",
-    geometry: Geometry | None = None,
-    r_i: np.ndarray | float | None = None,
-    r_o: np.ndarray | float | None = None,
-    pitch: np.ndarray | float | None = None,
-    options: BatchOptions | None = None,
-) -> BatchResult:
-    """Solve N samples at once; every argument may be a scalar or an array of length N.
+@dataclass(frozen=True)
+class SampleColumns:
+    """Per-sample inputs of :func:`solve_batch`, each a scalar or an array of length N.
+
+    The keyword arguments of :func:`solve_batch` besides gamma, friction, geometry
+    and options are these fields; the defaults are here.
 
     Parameters
     ----------
-    gamma : array_like
-        Speed ratio omega b / (2 pi v) [-] (eq. L3).
     soil : {"I", "II"} or array of them
         Preset supplying every soil parameter not given explicitly.
     rpm : array_like
@@ -695,18 +935,69 @@ def solve_batch(
         g [m/s^2].
     depth : array_like
         Target depth H [m].
+    r_i, r_o, pitch : array_like, optional
+        Per-sample drill: coring-tube radius, flight radius and pitch b [m]; None
+        takes the ``geometry`` of :func:`solve_batch`.
+    """
+
+    soil: str | np.ndarray = "II"
+    rpm: ArrayLike = 120.0
+    mu_s: ArrayLike | None = None
+    mu_0: ArrayLike | None = None
+    mu_2: ArrayLike | None = None
+    eta: ArrayLike | None = None
+    I_0: ArrayLike | None = None  # noqa: N815 - the paper's symbol
+    rho: ArrayLike | None = None
+    n_band: ArrayLike | None = None
+    gravity: ArrayLike = G_EARTH
+    depth: ArrayLike = 1.0
+    r_i: ArrayLike | None = None
+    r_o: ArrayLike | None = None
+    pitch: ArrayLike | None = None
+
+
+class _Numerics(NamedTuple):
+    """The options the compiled kernel reads (:class:`BatchOptions`)."""
+
+    start_depth: float
+    rtol: float
+    atol_u: float
+    atol_x: float
+    max_steps: int
+
+
+INPUT_DTYPE = np.dtype([(name, np.float64) for name in ph.ModelInputs._fields])
+"""Row type of the kernel's input table: the fields of :class:`physics.ModelInputs`."""
+
+
+def solve_batch(
+    gamma: np.ndarray | float,
+    *,
+    friction: str = "mu_i",
+    geometry: Geometry | None = None,
+    options: BatchOptions | None = None,
+    **columns: ArrayLike | None,
+) -> BatchResult:
+    """Solve N samples at once; every argument may be a scalar or an array of length N.
+
+    Parameters
+    ----------
+    gamma : array_like
+        Speed ratio omega b / (2 pi v) [-] (eq. L3).
     friction : {"mu_i", "constant"}
         Friction law (for all samples).
     geometry : Geometry, optional
         Drill geometry of every sample (default: the paper's).
-    r_i, r_o, pitch : array_like, optional
-        Per-sample drill: coring-tube radius, flight radius and pitch b [m]; None
-        takes ``geometry``'s. A row with r_i <= 0, pitch <= 0, r_o <= r_i or eta
-        outside (0, r_o - r_i) (:func:`auger_uq.params.eta_fits_groove`, the rule of
-        the reference solver) is INVALID_INPUT. gamma is omega b / (2 pi v) with the
-        row's pitch.
     options : BatchOptions, optional
         Numerical settings.
+    **columns
+        The per-sample inputs, by the names and with the defaults of
+        :class:`SampleColumns` (soil, rpm, mu_s, mu_0, mu_2, eta, I_0, rho,
+        n_band, gravity [m/s^2], depth [m], r_i, r_o, pitch [m]); an unknown name is a
+        TypeError. A row with r_i <= 0, pitch <= 0, r_o <= r_i or eta outside
+        (0, r_o - r_i) (:func:`auger_uq.params.eta_fits_groove`, the rule of the
+        reference solver) is INVALID_INPUT. gamma is omega b / (2 pi v) with the
+        row's pitch.
 
     Returns
     -------
@@ -718,63 +1009,91 @@ def solve_batch(
     """
     if friction not in FRICTION_LAWS:
         raise InputError(f"friction must be one of {list(FRICTION_LAWS)}, got {friction!r}")
-    geometry = geometry or Geometry()
+    cols = SampleColumns(**columns)
     options = options or BatchOptions()
     gamma = np.atleast_1d(np.asarray(gamma, dtype=float))
-    n = gamma.size
-    soil_arr = np.broadcast_to(np.asarray(soil, dtype=object), (n,))
-    cols = {}
-    for name in ("mu_s", "mu_0", "mu_2", "eta", "I_0", "rho"):
-        given = locals()[name]
-        if given is None:
-            cols[name] = _from_preset(soil_arr, name)
-        else:
-            cols[name] = np.broadcast_to(np.asarray(given, dtype=float), (n,)).copy()
-    rpm_a = np.broadcast_to(np.asarray(rpm, dtype=float), (n,))
-    g_a = np.broadcast_to(np.asarray(gravity, dtype=float), (n,))
-    depth_a = np.broadcast_to(np.asarray(depth, dtype=float), (n,)).astype(float)
-    preset_n_band = _from_preset(soil_arr, "n_band")
-    # an unknown preset name marks the row invalid (its NaN n_band), explicit values or not
-    cols["rho"] = np.where(np.isnan(preset_n_band), np.nan, cols["rho"])
-    n_band = (preset_n_band if n_band is None
-              else np.broadcast_to(np.asarray(n_band, dtype=float), (n,)).copy())
-    drill = {name: np.broadcast_to(np.asarray(getattr(geometry, name) if given is None
-                                              else given, dtype=float), (n,))
-             for name, given in (("r_i", r_i), ("r_o", r_o), ("pitch", pitch))}
-    status = np.full(n, int(Status.OK), dtype=np.int64)
-    with np.errstate(invalid="ignore"):
-        invalid = ~(
-            (cols["rho"] > 0) & (cols["mu_s"] > 0) & (cols["mu_0"] > 0) & (cols["mu_2"] > 0)
-            & (cols["mu_2"] >= cols["mu_s"])
-            & geometry_is_valid(drill["r_i"], drill["r_o"], drill["pitch"])
-            & eta_fits_groove(cols["eta"], drill["r_i"], drill["r_o"])
-            & (cols["I_0"] > 0) & (n_band > 0) & (g_a > 0) & (depth_a > 0) & (rpm_a > 0)
-            & np.isfinite(gamma)
-        )
-        choking = ~invalid & ~(gamma > 1.0)
-    status[invalid] = int(Status.INVALID_INPUT)
-    status[choking] = int(Status.CHOKING)
+    table = _column_table(gamma, cols, geometry or Geometry())
+    status = _row_status(gamma, table)
     todo = status == int(Status.OK)
-    omega = rpm_a * 2.0 * np.pi / 60.0
-    with np.errstate(divide="ignore", invalid="ignore"):
-        v = omega * drill["pitch"] / (2.0 * np.pi * gamma)
-    lam = (np.full(n, options.janssen_length) if options.janssen_length
-           else drill["pitch"])
-    prm = np.column_stack([
-        v, omega, drill["r_i"], drill["pitch"], cols["rho"],
-        cols["mu_s"], cols["mu_0"], cols["mu_2"], cols["eta"], cols["I_0"], n_band, g_a,
-        lam,
-    ]).astype(float)
-    prm[~todo] = np.nan
-    nodes, weights = np.polynomial.legendre.leggauss(options.n_quadrature)
+    rows = _kernel_rows(gamma, table, options.janssen_length, todo)
+    numerics = _Numerics(options.start_depth, options.rtol, options.atol_u, options.atol_x,
+                         options.max_steps)
     _refresh_stale_cache()
     zeta, st, steps, nrhs, u_end, zeta_s = _solve_many(
-        prm, friction == "mu_i", depth_a, options.start_depth, options.rtol, options.atol_u,
-        options.atol_x, options.max_steps, nodes, weights, todo,
+        rows, table["depth"], todo, numerics, ph.friction_model(friction, options.n_quadrature),
     )
     status[todo] = st[todo]
     return BatchResult(zeta=zeta, zeta_steady=zeta_s, status=status, n_steps=steps,
                        n_rhs=nrhs, u_i_over_v_end=u_end)
+
+
+def _column_table(gamma: np.ndarray, cols: SampleColumns,
+                  geometry: Geometry) -> dict[str, np.ndarray]:
+    """Every per-sample input as a float array of length N (presets and geometry filled in).
+
+    An unknown preset name marks the row invalid (its rho is NaN), explicit values or not.
+    """
+    n = gamma.size
+    soil_arr = np.broadcast_to(np.asarray(cols.soil, dtype=object), (n,))
+    table = {}
+    for name in ("mu_s", "mu_0", "mu_2", "eta", "I_0", "rho"):
+        given = getattr(cols, name)
+        if given is None:
+            table[name] = _from_preset(soil_arr, name)
+        else:
+            table[name] = np.broadcast_to(np.asarray(given, dtype=float), (n,)).copy()
+    table["rpm"] = np.broadcast_to(np.asarray(cols.rpm, dtype=float), (n,))
+    table["gravity"] = np.broadcast_to(np.asarray(cols.gravity, dtype=float), (n,))
+    table["depth"] = np.broadcast_to(np.asarray(cols.depth, dtype=float), (n,)).astype(float)
+    preset_n_band = _from_preset(soil_arr, "n_band")
+    table["rho"] = np.where(np.isnan(preset_n_band), np.nan, table["rho"])
+    table["n_band"] = (preset_n_band if cols.n_band is None
+                       else np.broadcast_to(np.asarray(cols.n_band, dtype=float), (n,)).copy())
+    for name in ("r_i", "r_o", "pitch"):
+        given = getattr(cols, name)
+        table[name] = np.broadcast_to(np.asarray(getattr(geometry, name) if given is None
+                                                 else given, dtype=float), (n,))
+    return table
+
+
+def _row_status(gamma: np.ndarray, table: dict[str, np.ndarray]) -> np.ndarray:
+    """OK, INVALID_INPUT or CHOKING per row (the vectorised input checks)."""
+    status = np.full(gamma.size, int(Status.OK), dtype=np.int64)
+    t = table
+    with np.errstate(invalid="ignore"):
+        invalid = ~(
+            (t["rho"] > 0) & (t["mu_s"] > 0) & (t["mu_0"] > 0) & (t["mu_2"] > 0)
+            & (t["mu_2"] >= t["mu_s"])
+            & geometry_is_valid(t["r_i"], t["r_o"], t["pitch"])
+            & eta_fits_groove(t["eta"], t["r_i"], t["r_o"])
+            & (t["I_0"] > 0) & (t["n_band"] > 0) & (t["gravity"] > 0) & (t["depth"] > 0)
+            & (t["rpm"] > 0) & np.isfinite(gamma)
+        )
+        choking = ~invalid & ~(gamma > 1.0)
+    status[invalid] = int(Status.INVALID_INPUT)
+    status[choking] = int(Status.CHOKING)
+    return status
+
+
+def _kernel_rows(gamma: np.ndarray, table: dict[str, np.ndarray],
+                 janssen_length: float | None, todo: np.ndarray) -> np.ndarray:
+    """The kernel's input table (:data:`INPUT_DTYPE`, SI units); NaN in rows not to solve.
+
+    v = omega b / (2 pi gamma) [m/s] with omega [rad/s] from the rpm; the Janssen length
+    is the option's, or the row's pitch when it is None.
+    """
+    n = gamma.size
+    omega = table["rpm"] * 2.0 * np.pi / 60.0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        v = omega * table["pitch"] / (2.0 * np.pi * gamma)
+    rows = np.empty(n, dtype=INPUT_DTYPE)
+    values = {"v": v, "omega": omega, "i_0": table["I_0"],
+              "janssen_length": (np.full(n, janssen_length) if janssen_length
+                                 else table["pitch"])}
+    for name in INPUT_DTYPE.names:
+        rows[name] = values[name] if name in values else table[name]
+    rows[~todo] = np.nan
+    return rows
 
 
 def _unique_soils(soil_arr: np.ndarray) -> list[str]:

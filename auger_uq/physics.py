@@ -40,9 +40,164 @@ Feng, Huang, Pang, Huang & Liu, J. Fluid Mech. 935, A26 (2022), sections 2-5.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba.extending import register_jitable
+
+# ---------------------------------------------------------------------------
+# The inputs of one model evaluation, as named tuples: numba types them as named
+# tuples too, so one object serves the reference solver (plain Python) and the
+# compiled batch solver, and a function takes a few of them instead of a long list
+# of floats.
+
+
+class ModelInputs(NamedTuple):
+    """Drive, drill and soil of one evaluation of the transient model (SI units).
+
+    Attributes
+    ----------
+    v : float
+        Penetration speed [m/s].
+    omega : float
+        Rotation rate [rad/s].
+    r_i : float
+        Coring-tube radius [m].
+    pitch : float
+        Flight pitch b [m].
+    rho : float
+        Bulk density [kg/m^3].
+    mu_s, mu_0, mu_2 : float
+        Friction coefficients of mu(I) (mu_s, mu_2) and of the wall (mu_0) [-].
+    eta : float
+        Flowing-layer thickness [m].
+    i_0 : float
+        Inertial-number scale I_0 of mu(I) [-].
+    n_band : float
+        Shear-band thickness N in grain diameters [-].
+    gravity : float
+        g [m/s^2].
+    janssen_length : float
+        Decay length lambda of the Janssen profile [m] (eq. pre_dis).
+    """
+
+    v: float
+    omega: float
+    r_i: float
+    pitch: float
+    rho: float
+    mu_s: float
+    mu_0: float
+    mu_2: float
+    eta: float
+    i_0: float
+    n_band: float
+    gravity: float
+    janssen_length: float
+
+
+class FrictionModel(NamedTuple):
+    """The friction law and the quadrature rule of its channel integral.
+
+    Attributes
+    ----------
+    use_mu_i : bool
+        mu(I) along the channel (True, the paper's model) or the constant mu_s.
+    nodes, weights : numpy.ndarray
+        Gauss-Legendre rule on [-1, 1] of the mu(I) friction integral.
+    """
+
+    use_mu_i: bool
+    nodes: np.ndarray
+    weights: np.ndarray
+
+
+def friction_model(friction: str, n_quadrature: int) -> FrictionModel:
+    """:class:`FrictionModel` of a friction-law name ("mu_i" or "constant") and a node count."""
+    nodes, weights = np.polynomial.legendre.leggauss(n_quadrature)
+    return FrictionModel(friction == "mu_i", nodes, weights)
+
+
+class LayerFlow(NamedTuple):
+    """Kinematics of the flowing layer that enter its friction.
+
+    Attributes
+    ----------
+    p_c : float
+        Centrifugal pressure rho eta u_h^2 / rbar [Pa] (eq. centrifugalforce).
+    c_theta : float
+        cos(theta) + mu_0 sin(theta) [-].
+    speed : float
+        |u| = sqrt(u_s^2 + u_xi^2) [m/s].
+    """
+
+    p_c: float
+    c_theta: float
+    speed: float
+
+
+class ModelConstants(NamedTuple):
+    """Depth- and state-independent factors of the right-hand side of one sample.
+
+    Formed once per sample by :func:`model_constants`; :func:`model_state_core`
+    and the empty-column functions read them instead of recomputing the helix
+    geometry and the parameter products at every call.
+
+    Attributes
+    ----------
+    v, rbar, xi, s_o, s_i : float
+        v [m/s], mean layer radius [m], layer width b cos(beta) [m], channel
+        cross-sections S_o, S_i [m^2].
+    sb, cb : float
+        sin(beta), cos(beta) [-].
+    u_xi : float
+        omega rbar sin(beta) - v cos(beta) [m/s] (eq. mu_n).
+    k_ui, k_v, k_w : float
+        u_s = k_ui u_i + k_v - k_w (eq. volumeconservation): S_i/S_o [-],
+        v cos^2(beta)/sin(beta) [m/s], omega rbar cos(beta) [m/s].
+    mu0_uxi, uxi_sb : float
+        mu_0 u_xi and u_xi sin(beta) [m/s].
+    rho_eta : float
+        rho eta [kg/m^2].
+    k_wall : float
+        (xi + 2 eta) mu_0 [m].
+    k_grav : float
+        eta mu_0 rho g b cos^2(beta) [N/m^2], the gravity part of -Fr per unit length.
+    a_num, sqrt_rho : float
+        I_0 N [-] and sqrt(rho) [kg^0.5/m^1.5] of a = I_0 N / (|u| sqrt(rho)).
+    vv, g_vv : float
+        v^2 [m^2/s^2] and g / v^2 [1/m].
+    rho, mu_s, mu_2, gravity, janssen_length : float
+        The inputs of the same names (:class:`ModelInputs`).
+    """
+
+    v: float
+    rbar: float
+    xi: float
+    s_o: float
+    s_i: float
+    sb: float
+    cb: float
+    u_xi: float
+    k_ui: float
+    k_v: float
+    k_w: float
+    mu0_uxi: float
+    uxi_sb: float
+    rho_eta: float
+    k_wall: float
+    k_grav: float
+    a_num: float
+    sqrt_rho: float
+    vv: float
+    g_vv: float
+    rho: float
+    mu_s: float
+    mu_2: float
+    gravity: float
+    janssen_length: float
+
+
 
 # ---------------------------------------------------------------------------
 # Geometry and kinematics (section 2, eqs. L1, L3, areas, mu_n)
@@ -237,24 +392,9 @@ def _excess_friction(
 def friction_force(
     pressure: float,
     length: float,
-    janssen_length: float,
-    p_c: float,
-    c_theta: float,
-    speed: float,
-    xi: float,
-    eta: float,
-    beta: float,
-    rho: float,
-    gravity: float,
-    pitch: float,
-    mu_s: float,
-    mu_0: float,
-    mu_2: float,
-    i_0: float,
-    n_band: float,
-    use_mu_i: bool,
-    nodes: np.ndarray,
-    weights: np.ndarray,
+    flow: LayerFlow,
+    inputs: ModelInputs,
+    friction: FrictionModel,
 ) -> tuple:
     """Friction force Fr on the flowing layer and the integral Phi = int tau_1/ (-c) ds.
 
@@ -264,16 +404,14 @@ def friction_force(
         Bottom pressure P [Pa].
     length : float
         Immersed channel length l = h / sin(beta) [m].
-    janssen_length : float
-        Decay length lambda of the Janssen profile [m].
-    p_c : float
-        Centrifugal pressure rho eta u_h^2 / rbar [Pa].
-    c_theta : float
-        cos(theta) + mu_0 sin(theta) [-].
-    speed : float
-        |u| = sqrt(u_s^2 + u_xi^2) [m/s].
-    use_mu_i : bool
-        mu(I) along the channel (True) or the constant ``mu_s`` (False).
+    flow : LayerFlow
+        p_c [Pa], c_theta = cos(theta) + mu_0 sin(theta) [-] and |u| [m/s].
+    inputs : ModelInputs
+        The sample's soil, drill and gravity [SI] (the drive is not used: it enters
+        through ``flow``); the layer width xi and the helix angle beta follow from
+        r_i, eta and the pitch (:func:`helix_geometry`).
+    friction : FrictionModel
+        mu(I) along the channel or the constant ``mu_s``, and the quadrature rule.
 
     Returns
     -------
@@ -294,18 +432,23 @@ def friction_force(
     Eqs. granularfriction, tau1, lateralpressure, centrifugalforce, pre_dis,
     sigma2, tau2, friction; eq. unidyna1def for the constant-mu check.
     """
-    jj = janssen_integral_factor(length, janssen_length)
-    phi = mu_s * (jj * pressure + length * p_c)
-    if use_mu_i and mu_2 > mu_s:
-        a_coef = i_0 * n_band / (speed * math.sqrt(rho))
+    _, beta, xi, _, _, _ = helix_geometry(inputs.r_i, inputs.eta, inputs.pitch)
+    lam = inputs.janssen_length
+    mu_s = inputs.mu_s
+    mu_0 = inputs.mu_0
+    jj = janssen_integral_factor(length, lam)
+    phi = mu_s * (jj * pressure + length * flow.p_c)
+    if friction.use_mu_i and inputs.mu_2 > mu_s:
+        a_coef = inputs.i_0 * inputs.n_band / (flow.speed * math.sqrt(inputs.rho))
         phi += _excess_friction(
-            pressure, length, janssen_length, p_c, a_coef, mu_2 - mu_s, nodes, weights
+            pressure, length, lam, flow.p_c, a_coef, inputs.mu_2 - mu_s, friction.nodes,
+            friction.weights,
         )[0]
     cb = math.cos(beta)
     minus_fr = (
-        xi * c_theta * phi
-        + (xi + 2.0 * eta) * mu_0 * jj * pressure
-        + eta * mu_0 * rho * gravity * pitch * cb * cb * length
+        xi * flow.c_theta * phi
+        + (xi + 2.0 * inputs.eta) * mu_0 * jj * pressure
+        + inputs.eta * mu_0 * inputs.rho * inputs.gravity * inputs.pitch * cb * cb * length
     )
     return -minus_fr, phi
 
@@ -315,63 +458,63 @@ def friction_force(
 
 
 @register_jitable
-def model_constants(
-    v: float,
-    omega: float,
-    r_i: float,
-    pitch: float,
-    rho: float,
-    mu_0: float,
-    eta: float,
-    i_0: float,
-    n_band: float,
-    gravity: float,
-) -> tuple:
+def model_constants(inputs: ModelInputs) -> ModelConstants:
     """Depth- and state-independent factors of :func:`model_state` for one sample.
 
     Parameters
     ----------
-    v, omega : float
-        Penetration speed [m/s] and rotation rate [rad/s].
-    r_i, pitch, eta : float
-        Tube radius, flight pitch and layer thickness [m].
-    rho : float
-        Bulk density [kg/m^3].
-    mu_0, i_0, n_band : float
-        Wall friction, I_0 and the band number N [-].
-    gravity : float
-        g [m/s^2].
+    inputs : ModelInputs
+        Drive, drill and soil of the sample [SI].
 
     Returns
     -------
-    tuple of float
+    ModelConstants
         The helix geometry and the products of parameters that
-        :func:`model_state_core` needs (see there). Each is formed exactly as the
+        :func:`model_state_core` needs. Each is formed exactly as the
         expression it replaces would form it (same operands, same order), so the
         core gives bit-for-bit the results of evaluating everything at every call;
         a batch solver computes them once per sample instead of once per
         right-hand-side call (they cost an atan and several sin/cos).
     """
-    rbar, beta, xi, s_o, s_i, _ = helix_geometry(r_i, eta, pitch)
+    v = inputs.v
+    eta = inputs.eta
+    rho = inputs.rho
+    mu_0 = inputs.mu_0
+    gravity = inputs.gravity
+    rbar, beta, xi, s_o, s_i, _ = helix_geometry(inputs.r_i, eta, inputs.pitch)
     sb = math.sin(beta)
     cb = math.cos(beta)
-    u_xi = normal_velocity(omega, rbar, beta, v)
+    u_xi = normal_velocity(inputs.omega, rbar, beta, v)
     vv = v * v
-    return (
+    return ModelConstants(
         v, rbar, xi, s_o, s_i, sb, cb, u_xi,
         s_i / s_o,  # u_s = k_ui u_i + k_v - k_w (streamwise_velocity)
         v * cb * cb / sb,
-        omega * rbar * cb,
+        inputs.omega * rbar * cb,
         mu_0 * u_xi,  # c_theta numerator
         u_xi * sb,  # u_h = u_xi sin(beta) - u_s cos(beta)
         rho * eta,  # p_c = rho eta u_h^2 / rbar
         (xi + 2.0 * eta) * mu_0,  # wall part of k_lin
-        eta * mu_0 * rho * gravity * pitch * cb * cb,  # f0 gravity part per unit length
-        i_0 * n_band,  # a_coef numerator
+        eta * mu_0 * rho * gravity * inputs.pitch * cb * cb,  # f0 gravity part per unit length
+        inputs.i_0 * inputs.n_band,  # a_coef numerator
         math.sqrt(rho),  # a_coef denominator factor
         vv,
         gravity / vv,
+        rho, inputs.mu_s, inputs.mu_2, gravity, inputs.janssen_length,
     )
+
+
+@register_jitable
+def layer_flow(u_s: float, consts: ModelConstants) -> LayerFlow:
+    """p_c, c_theta and |u| of the layer at streamwise velocity u_s [m/s] (eq. centrifugalforce).
+
+    cos(theta) = u_s/|u|, sin(theta) = u_xi/|u| (theta = atan2(u_xi, u_s)).
+    """
+    speed = math.sqrt(u_s * u_s + consts.u_xi * consts.u_xi)
+    c_theta = (u_s + consts.mu0_uxi) / speed
+    u_h = consts.uxi_sb - u_s * consts.cb
+    p_c = consts.rho_eta * u_h * u_h / consts.rbar
+    return LayerFlow(p_c, c_theta, speed)
 
 
 @register_jitable
@@ -379,15 +522,8 @@ def model_state_core(
     h: float,
     u: float,
     x: float,
-    consts: tuple,
-    rho: float,
-    mu_s: float,
-    mu_2: float,
-    gravity: float,
-    janssen_length: float,
-    use_mu_i: bool,
-    nodes: np.ndarray,
-    weights: np.ndarray,
+    consts: ModelConstants,
+    friction: FrictionModel,
     p_guess: float,
     with_dx: bool = True,
 ) -> tuple:
@@ -397,14 +533,10 @@ def model_state_core(
     ----------
     h, u, x : float
         Depth [m], u_i / v [-] and int_0^h u dh [m].
-    consts : tuple of float
+    consts : ModelConstants
         :func:`model_constants` of the sample.
-    rho, mu_s, mu_2, gravity, janssen_length : float
-        As in :func:`model_state` [SI].
-    use_mu_i : bool
-        mu(I) friction (True) or constant mu_s.
-    nodes, weights : ndarray
-        Gauss-Legendre rule on [-1, 1] of the friction integral.
+    friction : FrictionModel
+        mu(I) friction or constant mu_s, and the quadrature rule.
     p_guess : float
         Starting value of the pressure iteration [Pa].
     with_dx : bool
@@ -421,15 +553,18 @@ def model_state_core(
         the pressure equation (exact for the quadrature formula); NaN where the
         quadrature's slope in P is not formed (P < 0 early on).
     """
-    (v, rbar, xi, s_o, s_i, sb, cb, u_xi, k_ui, k_v, k_w, mu0_uxi, uxi_sb, rho_eta,
-     k_wall, k_grav, a_num, sqrt_rho, vv, g_vv) = consts
-    u_i = u * v
-    u_s = k_ui * u_i + k_v - k_w
-    speed = math.sqrt(u_s * u_s + u_xi * u_xi)
-    # cos(theta) = u_s/|u|, sin(theta) = u_xi/|u| (theta = atan2(u_xi, u_s))
-    c_theta = (u_s + mu0_uxi) / speed
-    u_h = uxi_sb - u_s * cb
-    p_c = rho_eta * u_h * u_h / rbar
+    v = consts.v
+    s_o = consts.s_o
+    s_i = consts.s_i
+    sb = consts.sb
+    xi = consts.xi
+    rho = consts.rho
+    mu_s = consts.mu_s
+    gravity = consts.gravity
+    lam = consts.janssen_length
+    vv = consts.vv
+    u_s = consts.k_ui * (u * v) + consts.k_v - consts.k_w
+    p_c, c_theta, speed = layer_flow(u_s, consts)
     length = h / sb
     h_i = h - x
     # R(P) = P a0 - h_i [rho S_o (h g + v u_s / sin b) - Fr(P)] - (h / sin b) C2'
@@ -438,31 +573,32 @@ def model_state_core(
     b0 = h_i * rho * s_o * (h * gravity + v * u_s / sb)
 
     # Linear part (exact for constant mu): -Fr = k_lin P + f0 [+ xi c_theta * excess(P)]
-    jj = janssen_integral_factor(length, janssen_length)
-    k_lin = xi * c_theta * mu_s * jj + k_wall * jj
-    f0 = xi * c_theta * mu_s * length * p_c + k_grav * length
+    jj = janssen_integral_factor(length, lam)
+    k_lin = xi * c_theta * mu_s * jj + consts.k_wall * jj
+    f0 = xi * c_theta * mu_s * length * p_c + consts.k_grav * length
     slope = a0 - h_i * k_lin
     ok = slope > 0.0
     rhs0 = b0 + h_i * f0 + c2
     pressure = rhs0 / slope
     excess = 0.0
     dr_dp = slope  # dR/dP, R(P) = P slope - rhs0 - coef E(P); NaN where not formed
-    if use_mu_i and mu_2 > mu_s and ok:
+    if friction.use_mu_i and consts.mu_2 > mu_s and ok:
         # mu(I): P slope = rhs0 + coef E(P), E the excess friction (concave, small).
         # Newton steps on r(P) = P slope - rhs0 - coef E(P) from the warm start, with
         # the exact slope of the quadrature; secant steps where that slope is not
         # formed (P < 0 early on). Each step costs one quadrature. The iteration
         # stops once a Newton step is below 1e-7 P (the next one would be ~1e-14 P:
         # E is smooth and coef E'/slope < 1); E is then carried along its slope.
-        a_coef = a_num / (speed * sqrt_rho)
-        d_mu = mu_2 - mu_s
+        a_coef = consts.a_num / (speed * consts.sqrt_rho)
+        d_mu = consts.mu_2 - mu_s
         coef = h_i * xi * c_theta
+        nodes = friction.nodes
+        weights = friction.weights
         p1 = p_guess if math.isfinite(p_guess) else pressure
         p0 = math.nan
         r0 = math.nan
         for _ in range(60):
-            e1, de1 = _excess_friction(p1, length, janssen_length, p_c, a_coef, d_mu, nodes,
-                                       weights)
+            e1, de1 = _excess_friction(p1, length, lam, p_c, a_coef, d_mu, nodes, weights)
             r1 = p1 * slope - rhs0 - coef * e1
             dr = slope - coef * de1
             if math.isfinite(dr) and dr > 0.0:
@@ -486,7 +622,7 @@ def model_state_core(
     fr = -(k_lin * pressure + f0 + xi * c_theta * excess)
     phi = mu_s * (jj * pressure + length * p_c) + excess
     if h_i > 0.0:
-        dudh = g_vv - (pressure / rho + vv * u * (1.0 - u)) / (vv * h_i)
+        dudh = consts.g_vv - (pressure / rho + vv * u * (1.0 - u)) / (vv * h_i)
     else:
         # Empty column (h_i = 0 to rounding, only next to a held empty tube): the form above
         # is 0/0 there. Substituting eq. pressure gives the same du/dh from the flight
@@ -509,22 +645,8 @@ def model_state(
     h: float,
     u: float,
     x: float,
-    v: float,
-    omega: float,
-    r_i: float,
-    pitch: float,
-    rho: float,
-    mu_s: float,
-    mu_0: float,
-    mu_2: float,
-    eta: float,
-    i_0: float,
-    n_band: float,
-    gravity: float,
-    janssen_length: float,
-    use_mu_i: bool,
-    nodes: np.ndarray,
-    weights: np.ndarray,
+    inputs: ModelInputs,
+    friction: FrictionModel,
     p_guess: float,
 ) -> tuple:
     """Closure of the transient model at depth h: the bottom pressure and its companions.
@@ -537,8 +659,10 @@ def model_state(
         u_i / v [-].
     x : float
         int_0^h u dh [m]; the sampled column is h_i = h - x.
-    v, omega : float
-        Penetration speed [m/s] and rotation rate [rad/s].
+    inputs : ModelInputs
+        Drive, drill and soil of the sample [SI].
+    friction : FrictionModel
+        mu(I) friction or constant mu_s, and the quadrature rule.
     p_guess : float
         Starting value of the pressure iteration [Pa] (mu(I) only).
 
@@ -559,19 +683,16 @@ def model_state(
     ok : bool
         False when the pressure equation has no positive-slope root (runaway).
     """
-    consts = model_constants(v, omega, r_i, pitch, rho, mu_0, eta, i_0, n_band, gravity)
+    consts = model_constants(inputs)
     dudh, pressure, fr, phi, u_s, ok, _ = model_state_core(
-        h, u, x, consts, rho, mu_s, mu_2, gravity, janssen_length, use_mu_i, nodes, weights,
-        p_guess, False,
+        h, u, x, consts, friction, p_guess, False,
     )
-    theta = math.atan2(consts[7], u_s)
+    theta = math.atan2(consts.u_xi, u_s)
     return dudh, pressure, fr, phi, u_s, theta, ok
 
 
 @register_jitable
-def empty_column_force(
-    consts: tuple, rho: float, mu_s: float, mu_2: float, gravity: float, use_mu_i: bool
-) -> tuple:
+def empty_column_force(consts: ModelConstants, friction: FrictionModel) -> tuple:
     """Flight force at zero bottom pressure with an empty tube, F0(h) = A + B h [N].
 
     With the column empty (h_i = 0) and nothing entering (u_i = v), the kinematic
@@ -589,16 +710,10 @@ def empty_column_force(
 
     Parameters
     ----------
-    consts : tuple of float
+    consts : ModelConstants
         :func:`model_constants` of the sample.
-    rho : float
-        Bulk density [kg/m^3].
-    mu_s, mu_2 : float
-        Friction coefficients of mu(I) [-].
-    gravity : float
-        g [m/s^2].
-    use_mu_i : bool
-        mu(I) (True) or the constant mu_s (False).
+    friction : FrictionModel
+        mu(I) (``use_mu_i``) or the constant mu_s; the quadrature is not needed.
 
     Returns
     -------
@@ -613,36 +728,24 @@ def empty_column_force(
     ----------
     Eqs. outacc, pressure, volumeconservation, friction (at P = 0).
     """
-    (v, rbar, xi, s_o, s_i, sb, cb, u_xi, k_ui, k_v, k_w, mu0_uxi, uxi_sb, rho_eta,
-     k_wall, k_grav, a_num, sqrt_rho, vv, g_vv) = consts
-    u_s = k_ui * v + k_v - k_w
-    speed = math.sqrt(u_s * u_s + u_xi * u_xi)
-    c_theta = (u_s + mu0_uxi) / speed
-    u_h = uxi_sb - u_s * cb
-    p_c = rho_eta * u_h * u_h / rbar
+    v = consts.v
+    mu_s = consts.mu_s
+    u_s = consts.k_ui * v + consts.k_v - consts.k_w
+    p_c, c_theta, speed = layer_flow(u_s, consts)
     mu_p = mu_s * p_c  # mu(I) sigma_1 at sigma_1 = p_c (as _excess_friction at P = 0)
-    if use_mu_i and mu_2 > mu_s:
-        a_coef = a_num / (speed * sqrt_rho)
+    if friction.use_mu_i and consts.mu_2 > mu_s:
+        a_coef = consts.a_num / (speed * consts.sqrt_rho)
         q_c = math.sqrt(p_c) if p_c > 0.0 else 0.0
-        mu_p += (mu_2 - mu_s) * p_c / (1.0 + a_coef * q_c)
-    a_force = rho * s_o * v * u_s / sb
-    b_force = rho * s_o * gravity + (xi * c_theta * mu_p + k_grav) / sb
+        mu_p += (consts.mu_2 - mu_s) * p_c / (1.0 + a_coef * q_c)
+    a_force = consts.rho * consts.s_o * v * u_s / consts.sb
+    b_force = (consts.rho * consts.s_o * consts.gravity
+               + (consts.xi * c_theta * mu_p + consts.k_grav) / consts.sb)
     return a_force, b_force
 
 
 @register_jitable
 def empty_column_state(
-    pressure: float,
-    h: float,
-    consts: tuple,
-    rho: float,
-    mu_s: float,
-    mu_2: float,
-    gravity: float,
-    janssen_length: float,
-    use_mu_i: bool,
-    nodes: np.ndarray,
-    weights: np.ndarray,
+    pressure: float, h: float, consts: ModelConstants, friction: FrictionModel
 ) -> tuple:
     """Flight balance with an empty, held tube (h_i = 0, u_i = v) at pressure P.
 
@@ -652,14 +755,10 @@ def empty_column_state(
         Trial bottom pressure P [Pa].
     h : float
         Depth [m].
-    consts : tuple of float
+    consts : ModelConstants
         :func:`model_constants` of the sample.
-    rho, mu_s, mu_2, gravity, janssen_length : float
-        As in :func:`model_state` [SI].
-    use_mu_i : bool
-        mu(I) friction (True) or constant mu_s.
-    nodes, weights : ndarray
-        Gauss-Legendre rule of the friction integral.
+    friction : FrictionModel
+        mu(I) friction or constant mu_s, and the quadrature rule.
 
     Returns
     -------
@@ -674,22 +773,21 @@ def empty_column_state(
     ----------
     Eqs. outacc, pressure, friction.
     """
-    (v, rbar, xi, s_o, s_i, sb, cb, u_xi, k_ui, k_v, k_w, mu0_uxi, uxi_sb, rho_eta,
-     k_wall, k_grav, a_num, sqrt_rho, vv, g_vv) = consts
-    u_s = k_ui * v + k_v - k_w
-    speed = math.sqrt(u_s * u_s + u_xi * u_xi)
-    c_theta = (u_s + mu0_uxi) / speed
-    u_h = uxi_sb - u_s * cb
-    p_c = rho_eta * u_h * u_h / rbar
-    length = h / sb
-    jj = janssen_integral_factor(length, janssen_length)
+    v = consts.v
+    mu_s = consts.mu_s
+    lam = consts.janssen_length
+    u_s = consts.k_ui * v + consts.k_v - consts.k_w
+    p_c, c_theta, speed = layer_flow(u_s, consts)
+    length = h / consts.sb
+    jj = janssen_integral_factor(length, lam)
     phi = mu_s * (jj * pressure + length * p_c)
-    if use_mu_i and mu_2 > mu_s:
-        a_coef = a_num / (speed * sqrt_rho)
-        phi += _excess_friction(pressure, length, janssen_length, p_c, a_coef, mu_2 - mu_s,
-                                nodes, weights)[0]
-    fr = -(xi * c_theta * phi + k_wall * jj * pressure + k_grav * length)
-    residual = rho * s_o * (h * gravity + v * u_s / sb) - fr - pressure * s_o
+    if friction.use_mu_i and consts.mu_2 > mu_s:
+        a_coef = consts.a_num / (speed * consts.sqrt_rho)
+        phi += _excess_friction(pressure, length, lam, p_c, a_coef, consts.mu_2 - mu_s,
+                                friction.nodes, friction.weights)[0]
+    fr = -(consts.xi * c_theta * phi + consts.k_wall * jj * pressure + consts.k_grav * length)
+    residual = (consts.rho * consts.s_o * (h * consts.gravity + v * u_s / consts.sb) - fr
+                - pressure * consts.s_o)
     return residual, fr, phi, u_s
 
 

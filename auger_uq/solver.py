@@ -44,7 +44,6 @@ MAX_SWITCHES = 100
 """Times the column may empty again before the solve is given up (INTEGRATION_FAILED)."""
 EMPTY_TOLERANCE = 8.0 * np.finfo(float).eps
 """A column h_i > -EMPTY_TOLERANCE h [m] counts as empty, not negative (rounding of h - x)."""
-"""Times the column may empty again before the solve is given up (INTEGRATION_FAILED)."""
 
 
 @dataclass(frozen=True)
@@ -187,78 +186,158 @@ def solve(
     nan = math.nan
     if domain == Status.NO_STEADY_ROOT:
         return Solution(nan, nan, nan, nan, nan, domain)
-
-    v, omega = drive.penetration_speed, drive.rotation_rate
-    lam = options.janssen_length or geometry.pitch
-    nodes, weights = np.polynomial.legendre.leggauss(options.n_quadrature)
-    use_mu_i = friction == "mu_i"
-    rbar, beta, xi, s_o, s_i, s_b = ph.helix_geometry(geometry.r_i, soil.eta, geometry.pitch)
-    u_xi = ph.normal_velocity(omega, rbar, beta, v)
-    if not (v * v > 0.0 and math.isfinite(u_xi)):
+    v = drive.penetration_speed
+    rbar, beta, *_ = ph.helix_geometry(geometry.r_i, soil.eta, geometry.pitch)
+    if not (v * v > 0.0 and math.isfinite(ph.normal_velocity(drive.rotation_rate, rbar, beta,
+                                                              v))):
         # v^2 underflows (gamma ~ 1e154 and above): the model's 1/v^2 is not representable.
         # The batch solver ends such samples as runaways (its right-hand side is NaN).
         return Solution(nan, zeta_s, theta_s, nan, nan, Status.RUNAWAY)
-    args = (v, omega, geometry.r_i, geometry.pitch, soil.rho, soil.mu_s, soil.mu_0, soil.mu_2,
-            soil.eta, soil.I_0, soil.n_band, gravity, lam, use_mu_i, nodes, weights)
-    # The per-sample factors of the right-hand side, formed once per solve as the
-    # batch solver does (same values as model_state forms at every call).
-    consts = ph.model_constants(v, omega, geometry.r_i, geometry.pitch, soil.rho, soil.mu_0,
-                                soil.eta, soil.I_0, soil.n_band, gravity)
-    core_args = (soil.rho, soil.mu_s, soil.mu_2, gravity, lam, use_mu_i, nodes, weights)
-    empty = _EmptyColumn(consts, soil, gravity, lam, use_mu_i, nodes, weights, beta, s_i, v)
-    last_p = [math.nan]
-    counter = [0]
-    t_start = time.perf_counter()
+    run = _Integration(_model(soil, drive, geometry, gravity, friction, options), options,
+                       depth)
+    h_eval = _depth_grid(options.start_depth, depth) if profiles else None
+    try:
+        segments = run.segments(gamma, h_eval)
+    except _Budget:
+        return Solution(nan, zeta_s, theta_s, nan, nan, Status.STEP_BUDGET, run.n_rhs)
+    except _Runaway:
+        return Solution(nan, zeta_s, theta_s, nan, nan, Status.RUNAWAY, run.n_rhs)
+    except (_Failed, ArithmeticError):  # ArithmeticError: e.g. eta = 1e-300, a division by
+        # zero in the right-hand side (the batch solver's numpy error model makes the same
+        # point a NaN and a status)
+        return Solution(nan, zeta_s, theta_s, nan, nan, Status.INTEGRATION_FAILED, run.n_rhs)
+    out = _solution(run, segments, zeta_s, theta_s, domain)
+    if profiles:
+        out.depth, out.profiles = _profiles(run, segments, h_eval)
+    return out
 
-    def closure(h: float, y: np.ndarray) -> tuple:
-        return ph.model_state(h, y[0], y[1], *args, last_p[0])
 
-    def rhs(h: float, y: np.ndarray) -> list[float]:
-        counter[0] += 1
-        if counter[0] > options.max_steps or (
-            counter[0] % 1000 == 0 and time.perf_counter() - t_start > options.max_seconds
+class _Failed(Exception):
+    pass
+
+
+@dataclass(frozen=True)
+class _Model:
+    """One sample's transient model in the forms the integration needs.
+
+    Attributes
+    ----------
+    inputs : physics.ModelInputs
+        Drive, drill and soil [SI].
+    friction : physics.FrictionModel
+        Friction law and quadrature rule.
+    consts : physics.ModelConstants
+        The per-sample factors of the right-hand side, formed once per solve as the
+        batch solver does (same values as model_state forms at every call).
+    beta, s_b, r_o : float
+        Helix angle [rad], bottom cross-section [m^2] and flight radius r_i + a [m].
+    """
+
+    inputs: ph.ModelInputs
+    friction: ph.FrictionModel
+    consts: ph.ModelConstants
+    beta: float
+    s_b: float
+    r_o: float
+
+
+def _model(soil: Soil, drive: Drive, geometry: Geometry, gravity: float, friction: str,
+           options: SolverOptions) -> _Model:
+    """The :class:`_Model` of a validated sample."""
+    inputs = ph.ModelInputs(
+        drive.penetration_speed, drive.rotation_rate, geometry.r_i, geometry.pitch, soil.rho,
+        soil.mu_s, soil.mu_0, soil.mu_2, soil.eta, soil.I_0, soil.n_band, gravity,
+        options.janssen_length or geometry.pitch,
+    )
+    _, beta, _, _, _, s_b = ph.helix_geometry(geometry.r_i, soil.eta, geometry.pitch)
+    return _Model(inputs, ph.friction_model(friction, options.n_quadrature),
+                  ph.model_constants(inputs), beta, s_b, geometry.r_i + geometry.groove_depth)
+
+
+def _column_empties(h: float, y: np.ndarray) -> float:
+    """Event of :func:`scipy.integrate.solve_ivp`: h_i crossing zero from above.
+
+    A column within rounding of empty (8 ulp of h, the precision of h - x) is not
+    taken for a negative one.
+    """
+    return h - y[1] + EMPTY_TOLERANCE * h
+
+
+_column_empties.terminal = True
+_column_empties.direction = -1.0
+
+
+class _Integration:
+    """The path of one sample: solve_ivp over the free stretches, held empty ones between.
+
+    Counts the right-hand-side calls (``n_rhs``) against the budgets of the options and
+    warm-starts each pressure iteration from the last pressure found (``last_p``).
+    """
+
+    def __init__(self, model: _Model, options: SolverOptions, depth: float) -> None:
+        self.model = model
+        self.options = options
+        self.depth = depth
+        self.empty = _EmptyColumn(model.consts, model.friction)
+        self.last_p = math.nan
+        self.n_rhs = 0
+        self._t_start = time.perf_counter()
+
+    def closure(self, h: float, y: np.ndarray) -> tuple:
+        """:func:`physics.model_state` at (h, u, x), warm-started from ``last_p``."""
+        return ph.model_state(h, y[0], y[1], self.model.inputs, self.model.friction,
+                              self.last_p)
+
+    def rhs(self, h: float, y: np.ndarray) -> list[float]:
+        """d(u, x, m_rem)/dh [1/m, -, kg/m]; raises _Budget or _Runaway."""
+        self.n_rhs += 1
+        if self.n_rhs > self.options.max_steps or (
+            self.n_rhs % 1000 == 0
+            and time.perf_counter() - self._t_start > self.options.max_seconds
         ):
             raise _Budget
-        dudh, pressure, _, _, u_s, ok, _ = ph.model_state_core(h, y[0], y[1], consts,
-                                                               *core_args, last_p[0], False)
+        c = self.model.consts
+        dudh, pressure, _, _, u_s, ok, _ = ph.model_state_core(h, y[0], y[1], c,
+                                                               self.model.friction,
+                                                               self.last_p, False)
         if not ok or not math.isfinite(dudh) or abs(pressure) > RUNAWAY_PRESSURE:
             raise _Runaway
-        last_p[0] = pressure
-        u_up = u_xi * math.cos(beta) + u_s * math.sin(beta)
-        return [dudh, y[0], soil.rho * s_o * u_up / (math.sin(beta) * v)]
+        self.last_p = pressure
+        u_up = c.u_xi * c.cb + u_s * c.sb
+        return [dudh, y[0], c.rho * c.s_o * u_up / (c.sb * c.v)]
 
-    def column_empties(h: float, y: np.ndarray) -> float:
-        # h_i crossing zero from above; a column within rounding of empty (8 ulp of h,
-        # the precision of h - x) is not taken for a negative one
-        return h - y[1] + EMPTY_TOLERANCE * h
+    def start(self, gamma: float) -> tuple[list[tuple], tuple | None]:
+        """The held stretch before the first free one (if any), and where that one starts.
 
-    column_empties.terminal = True
-    column_empties.direction = -1.0
+        Returns the segments so far and (h, state, first step) of the first free
+        stretch, or None when the column stays empty to the target depth.
+        """
+        c = self.model.consts
+        h0 = self.options.start_depth
+        if self.empty.a_force < 0.0:
+            # gamma > 1 + K tan^2(beta): the start solution would have u_i > v, i.e. h_i < 0.
+            # The tube starts empty and is held so (u_i = v) until F0(h) = A + B h > 0.
+            h_free = self.empty.release_depth(0.0)
+            if h_free < h0:
+                # Released above the regularisation depth (gamma within ~1e-3 of gamma_c): the
+                # free model starts at h0 with the column still empty (it would hold about
+                # B h0^2 sin(beta) / (2 rho S_i v^2), < 1e-10 m, there).
+                return [("empty", 0.0, h0)], (h0, [1.0, h0, c.rho * c.s_i * h0], None)
+            y_free = self.empty.restart(h_free, self.depth) if h_free < self.depth else None
+            return [("empty", 0.0, min(h_free, self.depth))], y_free
+        u_start = min(ph.inner_start_ratio(gamma, self.model.beta, c.s_o, c.s_i), 1.0)
+        return [], (h0, [u_start, u_start * h0, c.rho * c.s_i * u_start * h0], None)
 
-    # Segments of the path: ("free", solve_ivp result) or ("empty", h_from, h_to).
-    segments: list[tuple] = []
-    h_eval = _depth_grid(options.start_depth, depth) if profiles else None
-    atol = [options.atol, options.atol, options.atol * soil.rho * s_i]
-    if empty.a_force < 0.0:
-        # gamma > 1 + K tan^2(beta): the start solution would have u_i > v, i.e. h_i < 0.
-        # The tube starts empty and is held so (u_i = v) until F0(h) = A + B h > 0.
-        h_free = empty.release_depth(0.0)
-        if h_free < options.start_depth:
-            # Released above the regularisation depth (gamma within ~1e-3 of gamma_c): the
-            # free model starts at h0 with the column still empty (it would hold about
-            # B h0^2 sin(beta) / (2 rho S_i v^2), < 1e-10 m, there).
-            h_free = options.start_depth
-            segments.append(("empty", 0.0, h_free))
-            y_free = (h_free, [1.0, h_free, soil.rho * s_i * h_free], None)
-        else:
-            segments.append(("empty", 0.0, min(h_free, depth)))
-            y_free = empty.restart(h_free, depth) if h_free < depth else None
-    else:
-        h0 = options.start_depth
-        u_start = min(ph.inner_start_ratio(gamma, beta, s_o, s_i), 1.0)
-        y_free = (h0, [u_start, u_start * h0, soil.rho * s_i * u_start * h0], None)
-    n_switch = 0
-    try:
+    def segments(self, gamma: float, h_eval: np.ndarray | None) -> list[tuple]:
+        """The path as segments ("free", solve_ivp result) or ("empty", h_from, h_to).
+
+        Raises _Failed (solve_ivp failed, or the column emptied too often), _Budget or
+        _Runaway.
+        """
+        opts, depth, c = self.options, self.depth, self.model.consts
+        segments, y_free = self.start(gamma)
+        atol = [opts.atol, opts.atol, opts.atol * c.rho * c.s_i]
+        n_switch = 0
         while y_free is not None:
             # after a held stretch the first step is the restart offset: the state is
             # tiny there and an explicit method's own guess would step far past it
@@ -266,12 +345,11 @@ def solve(
             t_eval = None
             if h_eval is not None:
                 t_eval = h_eval[(h_eval >= h_from) & (h_eval <= depth)]
-            sol = solve_ivp(rhs, (h_from, depth), y0, method=options.method,
-                            rtol=options.rtol, atol=atol, t_eval=t_eval,
-                            events=column_empties, first_step=first_step)
+            sol = solve_ivp(self.rhs, (h_from, depth), y0, method=opts.method,
+                            rtol=opts.rtol, atol=atol, t_eval=t_eval,
+                            events=_column_empties, first_step=first_step)
             if not sol.success:
-                return Solution(nan, zeta_s, theta_s, nan, nan, Status.INTEGRATION_FAILED,
-                                counter[0])
+                raise _Failed
             segments.append(("free", sol))
             y_free = None
             if sol.status == 1 and sol.t_events[0].size:
@@ -279,41 +357,36 @@ def solve(
                 # F0 < 0; if F0 >= 0 there it refills at once (u_i set to v).
                 n_switch += 1
                 if n_switch > MAX_SWITCHES:
-                    return Solution(nan, zeta_s, theta_s, nan, nan,
-                                    Status.INTEGRATION_FAILED, counter[0])
+                    raise _Failed
                 h_hit = float(sol.t_events[0][0])
-                h_rel = empty.release_depth(h_hit)
+                h_rel = self.empty.release_depth(h_hit)
                 segments.append(("empty", h_hit, min(h_rel, depth)))
                 if h_rel < depth:
-                    y_free = empty.restart(h_rel, depth)
-    except _Budget:
-        return Solution(nan, zeta_s, theta_s, nan, nan, Status.STEP_BUDGET, counter[0])
-    except _Runaway:
-        return Solution(nan, zeta_s, theta_s, nan, nan, Status.RUNAWAY, counter[0])
-    except ArithmeticError:  # e.g. eta = 1e-300: a division by zero in the right-hand side
-        # (the batch solver's numpy error model makes the same point a NaN and a status)
-        return Solution(nan, zeta_s, theta_s, nan, nan, Status.INTEGRATION_FAILED, counter[0])
+                    y_free = self.empty.restart(h_rel, depth)
+        return segments
+
+
+def _solution(run: _Integration, segments: list[tuple], zeta_s: float, theta_s: float,
+              domain: Status) -> Solution:
+    """The :class:`Solution` at the target depth of an integrated path (no profiles)."""
+    depth, model, c = run.depth, run.model, run.model.consts
     last = segments[-1]
     if last[0] == "free":
         u_end, x_end, m_rem = last[1].y[:, -1]
-        theta_end = closure(depth, last[1].y[:, -1])[5]
+        theta_end = run.closure(depth, last[1].y[:, -1])[5]
     else:
-        u_end, x_end, m_rem = 1.0, depth, soil.rho * s_i * depth
-        theta_end = math.atan2(u_xi, empty.u_s)
+        u_end, x_end, m_rem = 1.0, depth, c.rho * c.s_i * depth
+        theta_end = math.atan2(c.u_xi, run.empty.u_s)
     zeta = (depth - x_end) / depth
-    m_i = soil.rho * s_i * (depth - x_end)
-    m_o = soil.rho * s_o * depth / math.sin(beta)
-    m_b = soil.rho * s_b * depth
+    m_i = c.rho * c.s_i * (depth - x_end)
+    m_o = c.rho * c.s_o * depth / c.sb
+    m_b = c.rho * model.s_b * depth
     status = domain
     if abs(zeta) > RUNAWAY_ZETA:
         status = Status.RUNAWAY
-    out = Solution(zeta, zeta_s, theta_s, theta_end, u_end, status, counter[0],
+    out = Solution(zeta, zeta_s, theta_s, theta_end, u_end, status, run.n_rhs,
                    abs(m_i + m_o + m_rem - m_b) / m_b)
     out.empty_depth = sum(seg[2] - seg[1] for seg in segments if seg[0] == "empty")
-    if profiles:
-        out.depth, out.profiles = _profiles(segments, h_eval, closure, empty, v, beta, xi,
-                                            geometry.r_i + geometry.groove_depth, soil.rho,
-                                            s_i, s_o, s_b)
     return out
 
 
@@ -326,14 +399,14 @@ class _EmptyColumn:
     free model resumes from h_i = 0, u_i = v.
     """
 
-    def __init__(self, consts, soil, gravity, lam, use_mu_i, nodes, weights, beta, s_i, v):
+    def __init__(self, consts: ph.ModelConstants, friction: ph.FrictionModel) -> None:
         self.consts = consts
-        self.args = (soil.rho, soil.mu_s, soil.mu_2, gravity, lam, use_mu_i, nodes, weights)
-        self.a_force, self.b_force = ph.empty_column_force(consts, soil.rho, soil.mu_s,
-                                                           soil.mu_2, gravity, use_mu_i)
-        self.k = math.sin(beta) / (soil.rho * s_i * v * v)  # du/dh = -k F0 / h at h_i = 0
-        self.rho_s_i = soil.rho * s_i
-        self.u_s = consts[8] * v + consts[9] - consts[10]
+        self.friction = friction
+        self.a_force, self.b_force = ph.empty_column_force(consts, friction)
+        # du/dh = -k F0 / h at h_i = 0
+        self.k = consts.sb / (consts.rho * consts.s_i * consts.v * consts.v)
+        self.rho_s_i = consts.rho * consts.s_i
+        self.u_s = consts.k_ui * consts.v + consts.k_v - consts.k_w
 
     def release_depth(self, h: float) -> float:
         """First depth >= h [m] where the held column releases (F0 >= 0); inf if never."""
@@ -361,7 +434,7 @@ class _EmptyColumn:
     def state(self, h: float, p_guess: float) -> tuple:
         """P [Pa], Fr [N], Phi [N/m], u_s [m/s] of the held column at depth h."""
         def resid(p: float) -> float:
-            return ph.empty_column_state(p, h, self.consts, *self.args)[0]
+            return ph.empty_column_state(p, h, self.consts, self.friction)[0]
 
         lo = hi = p_guess if math.isfinite(p_guess) else 0.0
         step = max(1.0, abs(lo))
@@ -373,7 +446,7 @@ class _EmptyColumn:
             hi += step
             step *= 2.0
         p = brentq(resid, lo, hi, xtol=1e-12, rtol=1e-14) if lo != hi else lo
-        _, fr, phi, u_s = ph.empty_column_state(p, h, self.consts, *self.args)
+        _, fr, phi, u_s = ph.empty_column_state(p, h, self.consts, self.friction)
         return p, fr, phi, u_s
 
 
@@ -384,10 +457,11 @@ def _depth_grid(h0: float, depth: float) -> np.ndarray:
     return np.unique(np.concatenate([near, far]))
 
 
-def _profiles(segments, h_eval, closure, empty, v, beta, xi, r_o, rho, s_i, s_o,
-              s_b) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+def _profiles(run: _Integration, segments: list[tuple],
+              h_eval: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """Profiles on the depth grid, the free segments from their solutions, the held
     empty ones (x = h, u = 1, m_rem = rho S_i h) from the flight balance."""
+    model, c = run.model, run.model.consts
     hs: list[float] = []
     ys: list[np.ndarray] = []
     held: list[bool] = []
@@ -400,7 +474,7 @@ def _profiles(segments, h_eval, closure, empty, v, beta, xi, r_o, rho, s_i, s_o,
         else:
             for h in h_eval[(h_eval >= seg[1]) & (h_eval <= seg[2])]:
                 hs.append(float(h))
-                ys.append(np.array([1.0, h, rho * s_i * h]))
+                ys.append(np.array([1.0, h, c.rho * c.s_i * h]))
                 held.append(True)
     order = np.argsort(hs, kind="stable")
     keys = ("u_i_over_v", "u_s_over_v", "tan_theta", "pressure", "friction_force", "torque",
@@ -410,19 +484,20 @@ def _profiles(segments, h_eval, closure, empty, v, beta, xi, r_o, rho, s_i, s_o,
     for j, k in enumerate(order):
         h, y = hs[k], ys[k]
         if held[k]:
-            pressure, fr, phi, u_s = empty.state(h, p_last)
-            theta = math.atan2(empty.consts[7], u_s)
+            pressure, fr, phi, u_s = run.empty.state(h, p_last)
+            theta = math.atan2(c.u_xi, u_s)
         else:
-            _, pressure, fr, phi, u_s, theta, _ = closure(h, y)
+            _, pressure, fr, phi, u_s, theta, _ = run.closure(h, y)
         p_last = pressure
         out["u_i_over_v"][j] = y[0]
-        out["u_s_over_v"][j] = u_s / v
+        out["u_s_over_v"][j] = u_s / c.v
         out["tan_theta"][j] = math.tan(theta)
         out["pressure"][j] = pressure
         out["friction_force"][j] = fr
-        out["torque"][j] = ph.resisting_torque(phi, theta, beta, xi, r_o)
+        out["torque"][j] = ph.resisting_torque(phi, theta, model.beta, c.xi, model.r_o)
         out["zeta"][j] = (h - y[1]) / h
-        m_i = rho * s_i * (h - y[1])
-        m_o = rho * s_o * h / math.sin(beta)
-        out["mass_balance_error"][j] = abs(m_i + m_o + y[2] - rho * s_b * h) / (rho * s_b * h)
+        m_i = c.rho * c.s_i * (h - y[1])
+        m_o = c.rho * c.s_o * h / c.sb
+        out["mass_balance_error"][j] = (abs(m_i + m_o + y[2] - c.rho * model.s_b * h)
+                                        / (c.rho * model.s_b * h))
     return np.asarray(hs)[order], out
