@@ -262,7 +262,8 @@ def _empty_depth(t, x, step, c, z):
 
 
 class _Sample(NamedTuple):
-    """What the step loop needs of one sample, fixed over its integration.
+    """What the step loop needs of one sample, fixed over its integration (all scalars:
+    a tuple of arrays would cost reference counting at every call it is passed to).
 
     Attributes
     ----------
@@ -270,8 +271,6 @@ class _Sample(NamedTuple):
         The sample's factors of the right-hand side (formed once per sample:
         bit for bit what :func:`physics.model_state` forms at every call, without
         its atan and sin/cos).
-    friction : physics.FrictionModel
-        Friction law and quadrature rule.
     depth : float
         Target depth H [m].
     code : int
@@ -294,7 +293,6 @@ class _Sample(NamedTuple):
     """
 
     consts: ph.ModelConstants
-    friction: ph.FrictionModel
     depth: float
     code: int
     rtol: float
@@ -338,43 +336,28 @@ class _Jacobian(NamedTuple):
     s_ux: float
 
 
-class _Work(NamedTuple):
-    """Scratch arrays of one sample's integration (the stage vectors are ordered
-    u_1, x_1, u_2, x_2, u_3, x_3)."""
+class _Stages(NamedTuple):
+    """The three stages of the step being tried; vectors ordered u_1, x_1, u_2, x_2, u_3, x_3."""
 
-    a: np.ndarray
-    """Radau IIA coefficients a_ij."""
-    c: np.ndarray
-    """Radau IIA nodes c_i."""
-    e: np.ndarray
-    """Weights of the embedded error estimate."""
     z: np.ndarray
-    """Stage increments Z_i = y(t + c_i h) - y(t)."""
-    fz: np.ndarray
-    """Right-hand sides at the stages."""
-    z_prev: np.ndarray
-    """Z of the last accepted step (for the prediction of the next one)."""
+    """Increments Z_i = y(t + c_i h) - y(t)."""
+    f: np.ndarray
+    """Right-hand sides at y + Z_i."""
+    pressure: np.ndarray
+    """P at the three stages [Pa], the warm starts of their pressure iterations."""
+
+
+class _Newton(NamedTuple):
+    """Scratch of the Newton iteration on the stage equations."""
+
     mat: np.ndarray
     """6x6 Newton matrix, overwritten by its LU factors."""
     piv: np.ndarray
-    """Pivots of ``mat``."""
-    residual: np.ndarray
-    """Newton right-hand side -Z + h A F(Z)."""
-    dz: np.ndarray
-    """Newton correction."""
-    j_uu: np.ndarray
-    """du'/du at the three stage depths."""
-    j_ux: np.ndarray
-    """du'/dx at the three stage depths."""
-    p_stage: np.ndarray
-    """Warm starts of the pressure iteration at the three stages [Pa]."""
-    counts: np.ndarray
-    """Accepted steps, right-hand-side calls and empty-column switches."""
+    """Row pivots of the factorisation."""
+    r: np.ndarray
+    """Right-hand side -Z + h A F(Z), then (solved in place) the correction."""
 
 
-_STEPS = 0
-_RHS = 1
-_SWITCHES = 2
 _CONVERGED = 0
 _BAD_RHS = 1
 """Newton outcome: a stage right-hand side was not finite."""
@@ -389,13 +372,13 @@ _RUNAWAY = 6
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
-def _dudh(h, u, x, sample, p_guess):
+def _dudh(h, u, x, consts, friction, p_guess):
     """du/dh [1/m] (NaN on a runaway), P [Pa] and d(du/dh)/dx [1/m^2] at (h, u, x).
 
     :func:`physics.model_state_core` on the sample's constants, warm-started at
     ``p_guess`` [Pa].
     """
-    r = ph.model_state_core(h, u, x, sample.consts, sample.friction, p_guess)
+    r = ph.model_state_core(h, u, x, consts, friction, p_guess)
     dudh = r[0]
     pressure = r[1]
     if not r[5]:
@@ -404,205 +387,167 @@ def _dudh(h, u, x, sample, p_guess):
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
-def _workspace():
-    """A fresh :class:`_Work` (the Radau IIA tables copied in, the counters at zero)."""
-    a = np.empty((3, 3))
-    c = np.empty(3)
-    e = np.empty(3)
-    for i in range(3):
-        c[i] = _C[i]
-        e[i] = _E[i]
-        for j in range(3):
-            a[i, j] = _A[i, j]
-    return _Work(a, c, e, np.zeros(6), np.zeros(6), np.zeros(6), np.empty((6, 6)),
-                 np.zeros(6, dtype=np.int64), np.empty(6), np.empty(6), np.zeros(3),
-                 np.zeros(3), np.zeros(3), np.zeros(3, dtype=np.int64))
-
-
-@numba.njit(cache=True, error_model="numpy", inline="always")
-def _jacobian(point, jac, sample, work):
+def _jacobian(point, jac, sample, friction):
     """A fresh :class:`_Jacobian` at ``point``, with its trend from ``jac``.
 
     (du/dh, dx/dh) = (F(h, u, x), u): du'/du by a forward difference; du'/dx
     comes with the point's right-hand side from the pressure equation (x enters
     only through h_i), a forward difference only where the quadrature's slope
-    in P is not formed (P < 0, the first micrometres). Saves one call per
-    Jacobian.
+    in P is not formed (P < 0, the first micrometres). Returns the Jacobian and
+    the number of right-hand sides it cost.
     """
     t = point.h
     u = point.u
     x = point.x
-    counts = work.counts
     du = 1e-7 * max(1.0, abs(u))
-    fu, _, _ = _dudh(t, u + du, x, sample, point.pressure)
-    counts[_RHS] += 1
+    fu, _, _ = _dudh(t, u + du, x, sample.consts, friction, point.pressure)
+    n_rhs = 1
     j_uu = (fu - point.f) / du
     j_ux = point.f_x
     if not math.isfinite(j_ux):
         dx = 1e-7 * max(1e-3 * sample.depth, abs(x)) + 1e-12
-        fx, _, _ = _dudh(t, u, x + dx, sample, point.pressure)
-        counts[_RHS] += 1
+        fx, _, _ = _dudh(t, u, x + dx, sample.consts, friction, point.pressure)
+        n_rhs += 1
         j_ux = (fx - point.f) / dx
     p_uu, s_uu, p_ux, s_ux = jac.p_uu, jac.s_uu, jac.p_ux, jac.s_ux
     if t > jac.h:  # not at the first Jacobian (of the sample, or after a restart)
         p_uu, s_uu = _jacobian_trend(jac.j_uu, j_uu, jac.h, t)
         p_ux, s_ux = _jacobian_trend(jac.j_ux, j_ux, jac.h, t)
-    return _Jacobian(t, j_uu, j_ux, p_uu, s_uu, p_ux, s_ux)
+    return _Jacobian(t, j_uu, j_ux, p_uu, s_uu, p_ux, s_ux), n_rhs
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
-def _newton_matrix(work, jac, t, step):
+def _newton_matrix(newton, jac, t, step):
     """Form and factorise the Newton matrix of the stage equations for a step from t [m].
 
     d/dZ_j [Z_i - h sum_j a_ij f(y + Z_j)] = I - h a_ij J_j, with
     J_j = [[j_uu, j_ux], [1, 0]] carried to stage j's depth (:func:`_stage_jacobian`).
     Factorised once per step attempt; every Newton iteration reuses it.
     """
-    a = work.a
-    c = work.c
-    j_uu = work.j_uu
-    j_ux = work.j_ux
-    mat = work.mat
-    for j in range(3):
-        tj = t + c[j] * step
-        j_uu[j] = _stage_jacobian(jac.j_uu, jac.p_uu, jac.s_uu, jac.h, tj)
-        j_ux[j] = _stage_jacobian(jac.j_ux, jac.p_ux, jac.s_ux, jac.h, tj)
+    t0 = t + _C[0] * step
+    t1 = t + _C[1] * step
+    t2 = t + _C[2] * step
+    j_uu = (_stage_jacobian(jac.j_uu, jac.p_uu, jac.s_uu, jac.h, t0),
+            _stage_jacobian(jac.j_uu, jac.p_uu, jac.s_uu, jac.h, t1),
+            _stage_jacobian(jac.j_uu, jac.p_uu, jac.s_uu, jac.h, t2))
+    j_ux = (_stage_jacobian(jac.j_ux, jac.p_ux, jac.s_ux, jac.h, t0),
+            _stage_jacobian(jac.j_ux, jac.p_ux, jac.s_ux, jac.h, t1),
+            _stage_jacobian(jac.j_ux, jac.p_ux, jac.s_ux, jac.h, t2))
+    mat = newton.mat
     for i in range(3):
         for j in range(3):
-            ha = step * a[i, j]
+            ha = step * _A[i, j]
             mat[2 * i, 2 * j] = -ha * j_uu[j]
             mat[2 * i, 2 * j + 1] = -ha * j_ux[j]
             mat[2 * i + 1, 2 * j] = -ha
             mat[2 * i + 1, 2 * j + 1] = 0.0
         mat[2 * i, 2 * i] += 1.0
         mat[2 * i + 1, 2 * i + 1] += 1.0
-    _lu_factor(mat, work.piv)
+    _lu_factor(mat, newton.piv)
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
-def _predict_stages(work, step, prev_step, have_prev):
-    """Starting Z of the Newton iteration (into ``work.z``).
+def _predict_stages(z, z_prev, step, prev_step, have_prev):
+    """Starting Z of the Newton iteration (into ``z``).
 
-    With a previous step (of size ``prev_step`` [m]) its collocation polynomial
-    (P(0) = 0, P(c_i) = Z_i) is extrapolated to the new stage points and
-    Z_3 = y_new - y_old subtracted; otherwise Z = 0.
+    With a previous step (of size ``prev_step`` [m], increments ``z_prev``) its
+    collocation polynomial (P(0) = 0, P(c_i) = Z_i) is extrapolated to the new
+    stage points and Z_3 = y_new - y_old subtracted; otherwise Z = 0.
     """
-    c = work.c
-    z = work.z
-    z_prev = work.z_prev
     if not have_prev:
         for k in range(6):
             z[k] = 0.0
         return
     for j in range(3):
-        tau = 1.0 + c[j] * step / prev_step
+        tau = 1.0 + _C[j] * step / prev_step
         for comp in range(2):
             val = 0.0
             for i in range(3):
-                li = tau / c[i]
+                li = tau / _C[i]
                 for kk in range(3):
                     if kk != i:
-                        li *= (tau - c[kk]) / (c[i] - c[kk])
+                        li *= (tau - _C[kk]) / (_C[i] - _C[kk])
                 val += z_prev[2 * i + comp] * li
             z[2 * j + comp] = val - z_prev[4 + comp]
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
-def _stage_residual(point, step, sample, work):
-    """Right-hand sides at the stages and the Newton right-hand side -Z + h A F(Z).
+def _solve_stages(point, step, sample, friction, stages, newton):
+    """Simplified Newton iteration of the stage equations, from the prediction in stages.z.
 
-    The pressure iteration of each stage is warm-started from that stage's
-    value at the previous Newton iterate (``work.p_stage``). Returns False when
-    a right-hand side is not finite.
+    Each iteration evaluates the three stages (their pressure iterations
+    warm-started from the previous iterate's, at first from the step's start
+    carried along P ~ h) and solves with the LU factors in ``newton``. The stop
+    test is Hairer & Wanner's, eta_k |dZ| < newton_tol with eta_k = rate / (1 - rate).
+
+    Returns
+    -------
+    outcome : int
+        _CONVERGED (Z in ``stages.z``), _BAD_RHS or _SLOW.
+    n_iter : int
+        Newton iterations done.
+    rate : float
+        Last contraction factor of the scaled corrections.
+    n_rhs : int
+        Right-hand sides evaluated.
     """
-    a = work.a
-    c = work.c
-    z = work.z
-    fz = work.fz
-    p_stage = work.p_stage
-    residual = work.residual
-    for i in range(3):
-        ui = point.u + z[2 * i]
-        xi_ = point.x + z[2 * i + 1]
-        fz[2 * i], p_stage[i], _ = _dudh(point.h + c[i] * step, ui, xi_, sample, p_stage[i])
-        fz[2 * i + 1] = ui
-    work.counts[_RHS] += 3
-    ok = True
-    for k in range(6):
-        if not math.isfinite(fz[k]):
-            ok = False
-    if not ok:
-        return False
-    for i in range(3):
-        r0 = -z[2 * i]
-        r1 = -z[2 * i + 1]
-        for j in range(3):
-            r0 += step * a[i, j] * fz[2 * j]
-            r1 += step * a[i, j] * fz[2 * j + 1]
-        residual[2 * i] = r0
-        residual[2 * i + 1] = r1
-    return True
-
-
-@numba.njit(cache=True, error_model="numpy", inline="always")
-def _solve_stages(point, step, sample, work):
-    """Simplified Newton iteration of the stage equations, from the prediction in work.z.
-
-    Returns (outcome, iterations, rate): _CONVERGED (Z in ``work.z``), _BAD_RHS or
-    _SLOW; the rate is the last contraction factor of the scaled corrections.
-    The stop test is Hairer & Wanner's: eta_k |dZ| < newton_tol with
-    eta_k = rate / (1 - rate).
-    """
-    t = point.h
-    c = work.c
-    p_stage = work.p_stage
-    z = work.z
-    dz = work.dz
-    mat = work.mat
-    piv = work.piv
-    residual = work.residual
+    t, u, x = point.h, point.u, point.x
+    z, fz, p_st = stages
+    mat, piv, r = newton
     for j in range(3):
-        # P grows about linearly with depth: carried from the step's start
-        p_stage[j] = point.pressure * (t + c[j] * step) / t
-    su = sample.atol_u + sample.rtol * abs(point.u)
-    sx = sample.atol_x + sample.rtol * abs(point.x)
+        p_st[j] = point.pressure * (t + _C[j] * step) / t
+    su = sample.atol_u + sample.rtol * abs(u)
+    sx = sample.atol_x + sample.rtol * abs(x)
     dz_old = -1.0
     rate = 1.0
     for it in range(_NEWTON_MAXITER):
-        if not _stage_residual(point, step, sample, work):
-            return _BAD_RHS, it + 1, rate
-        _lu_solve(mat, piv, residual, dz)
+        ok = True
+        for i in range(3):
+            ui = u + z[2 * i]
+            fz[2 * i], p_st[i], _ = _dudh(t + _C[i] * step, ui, x + z[2 * i + 1],
+                                          sample.consts, friction, p_st[i])
+            fz[2 * i + 1] = ui
+            ok = ok and math.isfinite(fz[2 * i]) and math.isfinite(ui)
+        if not ok:
+            return _BAD_RHS, it + 1, rate, 3 * (it + 1)
+        for i in range(3):
+            r0 = -z[2 * i]
+            r1 = -z[2 * i + 1]
+            for j in range(3):
+                r0 += step * _A[i, j] * fz[2 * j]
+                r1 += step * _A[i, j] * fz[2 * j + 1]
+            r[2 * i] = r0
+            r[2 * i + 1] = r1
+        _lu_solve(mat, piv, r, r)  # in place: r becomes the correction dZ
         nrm = 0.0
         for i in range(3):
-            nrm += (dz[2 * i] / su) ** 2 + (dz[2 * i + 1] / sx) ** 2
+            nrm += (r[2 * i] / su) ** 2 + (r[2 * i + 1] / sx) ** 2
         nrm = math.sqrt(nrm / 6.0)
         if dz_old > 0.0:
             rate = nrm / dz_old
             if rate >= 1.0:
-                return _SLOW, it + 1, rate
+                return _SLOW, it + 1, rate, 3 * (it + 1)
         for k in range(6):
-            z[k] += dz[k]
+            z[k] += r[k]
         if nrm == 0.0 or (dz_old > 0.0 and rate / (1.0 - rate) * nrm < sample.newton_tol):
-            return _CONVERGED, it + 1, rate
+            return _CONVERGED, it + 1, rate, 3 * (it + 1)
         dz_old = nrm
-    return _SLOW, _NEWTON_MAXITER, rate
+    return _SLOW, _NEWTON_MAXITER, rate, 3 * _NEWTON_MAXITER
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
-def _error_norm(point, step, jac, sample, work, refine):
-    """Scaled norm of the embedded error estimate of the step just solved (Z in work.z).
+def _error_norm(point, step, jac, sample, friction, z, refine):
+    """Scaled norm of the embedded error estimate of the step just solved (increments z).
 
     err = (gamma0/h I - J)^-1 (f0 + E.Z/h) (Hairer & Wanner IV.8.19-20), J the
     Jacobian at its own depth. With ``refine`` (the first step, or after a
     rejection) a norm above 1 is formed once more with f at y + err instead of
-    f0, as in their RADAU5 (costs one right-hand side).
+    f0, as in their RADAU5. Returns the norm and the right-hand sides it cost.
     """
-    z = work.z
-    e = work.e
     u = point.u
     x = point.x
-    ze0 = (e[0] * z[0] + e[1] * z[2] + e[2] * z[4]) / step
-    ze1 = (e[0] * z[1] + e[1] * z[3] + e[2] * z[5]) / step
+    ze0 = (_E[0] * z[0] + _E[1] * z[2] + _E[2] * z[4]) / step
+    ze1 = (_E[0] * z[1] + _E[1] * z[3] + _E[2] * z[5]) / step
     g0h = _GAMMA0 / step
     m00 = g0h - jac.j_uu
     m01 = -jac.j_ux
@@ -616,16 +561,16 @@ def _error_norm(point, step, jac, sample, work, refine):
     su = sample.atol_u + sample.rtol * max(abs(u), abs(u + z[4]))
     sx = sample.atol_x + sample.rtol * max(abs(x), abs(x + z[5]))
     err_norm = math.sqrt(0.5 * ((err0 / su) ** 2 + (err1 / sx) ** 2))
-    if err_norm > 1.0 and refine:
-        fe, _, _ = _dudh(point.h, u + err0, x + err1, sample, point.pressure)
-        work.counts[_RHS] += 1
-        if math.isfinite(fe):
-            b0 = fe + ze0
-            b1 = (u + err0) + ze1
-            err0 = (b0 * m11 - m01 * b1) / det
-            err1 = (m00 * b1 - m10 * b0) / det
-            err_norm = math.sqrt(0.5 * ((err0 / su) ** 2 + (err1 / sx) ** 2))
-    return err_norm
+    if not (err_norm > 1.0 and refine):
+        return err_norm, 0
+    fe, _, _ = _dudh(point.h, u + err0, x + err1, sample.consts, friction, point.pressure)
+    if math.isfinite(fe):
+        b0 = fe + ze0
+        b1 = (u + err0) + ze1
+        err0 = (b0 * m11 - m01 * b1) / det
+        err1 = (m00 * b1 - m10 * b0) / det
+        err_norm = math.sqrt(0.5 * ((err0 / su) ** 2 + (err1 / sx) ** 2))
+    return err_norm, 1
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
@@ -649,55 +594,49 @@ def _step_factor(err_norm, n_iter, accepted, rejected):
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
-def _end_point(point, step, sample, work):
-    """The :class:`_Point` at the end of the step just solved (Z in work.z).
+def _end_point(point, step, sample, friction, stages):
+    """The :class:`_Point` at the end of the step just solved (one right-hand side).
 
     Its pressure iteration is warm-started from the last stage's (same depth).
     """
     t_new = point.h + step
-    z = work.z
-    u_new = point.u + z[4]
-    x_new = point.x + z[5]
-    f_new, p_new, fx_new = _dudh(t_new, u_new, x_new, sample, work.p_stage[2])
-    work.counts[_RHS] += 1
+    u_new = point.u + stages.z[4]
+    x_new = point.x + stages.z[5]
+    f_new, p_new, fx_new = _dudh(t_new, u_new, x_new, sample.consts, friction,
+                                 stages.pressure[2])
     return _Point(t_new, u_new, x_new, f_new, fx_new, p_new)
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
-def _refill(point, step, sample, work):
-    """The column emptied within the step from ``point`` (h_i = 0 with u > 1).
+def _refill(point, step, sample, friction, z):
+    """Restart after the column emptied within the step from ``point`` (h_i = 0, u > 1).
 
-    Locates the depth on the collocation polynomial, holds the tube empty while
-    F0 < 0, and resumes the free model on the local expansion where it refills.
-    Returns (_GO, point, first step) of the restart, or (the status that ends the
-    sample: _FAILED, _HELD or _RUNAWAY, point, step).
+    Locates the depth on the step's collocation polynomial (increments z), holds
+    the tube empty while F0 < 0, and resumes the free model on the local expansion
+    where it refills. Returns (_GO, restart point, first step, right-hand sides
+    used), or (the status that ends the sample, _HELD or _RUNAWAY, ...).
     """
-    work.counts[_SWITCHES] += 1
-    if work.counts[_SWITCHES] > _MAX_SWITCHES:
-        return _FAILED, point, step
-    t_hit = _empty_depth(point.h, point.x, step, work.c, work.z)
+    t_hit = _empty_depth(point.h, point.x, step, _C, z)
     h_rel = _release_depth(sample.a_f, sample.b_f, t_hit)
-    work.counts[_STEPS] += 1
     if not h_rel < sample.depth:
-        return _HELD, point, step
+        return _HELD, point, step, 0
     t, u, x, step = _restart(h_rel, sample.depth, sample.a_f, sample.b_f, sample.k_empty)
-    f0, p0, fx0 = _dudh(t, u, x, sample, math.nan)
-    work.counts[_RHS] += 1
+    f0, p0, fx0 = _dudh(t, u, x, sample.consts, friction, math.nan)
     if not math.isfinite(f0):
-        return _RUNAWAY, point, step
-    return _GO, _Point(t, u, x, f0, fx0, p0), step
+        return _RUNAWAY, point, step, 1
+    return _GO, _Point(t, u, x, f0, fx0, p0), step, 1
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
-def _stopped(stop, sample, work):
-    """The kernel's result tuple for a sample ended by status ``stop`` (or _HELD)."""
+def _stopped(stop, code, n_steps, n_rhs):
+    """The kernel's result for a sample ended by status ``stop`` (or _HELD: zeta = 0)."""
     if stop == _HELD:
-        return 0.0, sample.code, work.counts[_STEPS], work.counts[_RHS], 1.0
-    return math.nan, stop, work.counts[_STEPS], work.counts[_RHS], math.nan
+        return 0.0, code, n_steps, n_rhs, 1.0
+    return math.nan, stop, n_steps, n_rhs, math.nan
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _integrate(sample, point, step):
+def _integrate(sample, friction, point, step):
     """Radau IIA steps from ``point`` to the target depth, first step ``step`` [m].
 
     Returns (zeta, status, steps, right-hand sides, u at the end). A step is tried
@@ -705,31 +644,32 @@ def _integrate(sample, point, step):
     trouble halves it (after one retry with a fresh Jacobian if the old one was
     not), a large error shrinks it by :func:`_step_factor`.
     """
-    work = _workspace()
-    work.counts[_RHS] = 1  # the right-hand side at the start point
+    stages = _Stages(np.zeros(6), np.zeros(6), np.zeros(3))
+    newton = _Newton(np.empty((6, 6)), np.zeros(6, dtype=np.int64), np.empty(6))
+    z = stages.z
+    z_prev = np.zeros(6)
     jac = _Jacobian(point.h, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-    need_jac = True
-    jac_fresh = False
+    need_jac, jac_fresh, have_prev, rejected, first = True, False, False, False, True
     prev_step = 1.0
-    have_prev = False
-    rejected = False
-    first = True
+    n_steps, n_rhs, n_switch = 0, 1, 0  # one right-hand side: at the start point
     depth = sample.depth
     while point.h < depth:
-        if work.counts[_STEPS] >= sample.max_steps:
-            return _stopped(_FAILED, sample, work)
+        if n_steps >= sample.max_steps:
+            return _stopped(_FAILED, sample.code, n_steps, n_rhs)
         if point.h + step > depth or (depth - (point.h + step)) < 1e-12 * depth:
             step = depth - point.h
         if need_jac:
-            jac = _jacobian(point, jac, sample, work)
-            jac_fresh = True
-            need_jac = False
+            jac, n = _jacobian(point, jac, sample, friction)
+            n_rhs += n
+            jac_fresh, need_jac = True, False
         while True:  # attempts at this step until one is accepted or wants a fresh Jacobian
             if step < 1e-14 * max(point.h, 1e-12):
-                return _stopped(_FAILED, sample, work)
-            _newton_matrix(work, jac, point.h, step)
-            _predict_stages(work, step, prev_step, have_prev)
-            outcome, n_iter, rate = _solve_stages(point, step, sample, work)
+                return _stopped(_FAILED, sample.code, n_steps, n_rhs)
+            _newton_matrix(newton, jac, point.h, step)
+            _predict_stages(z, z_prev, step, prev_step, have_prev)
+            outcome, n_iter, rate, n = _solve_stages(point, step, sample, friction, stages,
+                                                     newton)
+            n_rhs += n
             if outcome == _SLOW and not jac_fresh:
                 need_jac = True  # retry this step with a fresh Jacobian
                 break
@@ -737,43 +677,45 @@ def _integrate(sample, point, step):
                 step *= 0.5
                 rejected = True
                 continue
-            err_norm = _error_norm(point, step, jac, sample, work, first or rejected)
-            if not err_norm > 1.0:  # (a NaN norm is accepted, as ever)
+            err_norm, n = _error_norm(point, step, jac, sample, friction, z, first or rejected)
+            n_rhs += n
+            if not err_norm > 1.0:  # accepted (a NaN norm too, as before the kernel's split)
                 break
             step *= _step_factor(err_norm, n_iter, False, rejected)
             rejected = True
         if need_jac:
             continue
-        # Accepted. Keep the Jacobian while Newton converges fast (Hairer & Wanner's THET).
+        # Keep the Jacobian while Newton converges fast (Hairer & Wanner's THET).
         need_jac = not (n_iter > 1 and rate < 1e-3)
         jac_fresh = False
-        z = work.z
-        z_prev = work.z_prev
         for k in range(6):
             z_prev[k] = z[k]
         prev_step = step
         have_prev = True
-        end = _end_point(point, step, sample, work)
+        end = _end_point(point, step, sample, friction, stages)
+        n_rhs += 1
         if not math.isfinite(end.f) or abs(end.pressure) > 1.0e6:
-            return _stopped(_RUNAWAY, sample, work)
+            return _stopped(_RUNAWAY, sample.code, n_steps, n_rhs)
         if not end.h - end.x >= -_EMPTY_TOLERANCE * end.h:
-            stop, point, step = _refill(point, step, sample, work)
+            n_switch += 1
+            if n_switch > _MAX_SWITCHES:
+                return _stopped(_FAILED, sample.code, n_steps, n_rhs)
+            n_steps += 1
+            stop, point, step, n = _refill(point, step, sample, friction, z)
+            n_rhs += n
             if stop != _GO:
-                return _stopped(stop, sample, work)
-            need_jac = True
+                return _stopped(stop, sample.code, n_steps, n_rhs)
             jac = _Jacobian(point.h, jac.j_uu, jac.j_ux, 0.0, 0.0, 0.0, 0.0)
-            have_prev = False
-            first = True
-            rejected = False
+            need_jac, have_prev, first, rejected = True, False, True, False
             continue
         point = end
-        work.counts[_STEPS] += 1
+        n_steps += 1
         step *= _step_factor(err_norm, n_iter, True, rejected)
         rejected = False
         first = False
     zeta = (depth - point.x) / depth
     status = _RUNAWAY if abs(zeta) > 20.0 else sample.code
-    return zeta, status, work.counts[_STEPS], work.counts[_RHS], point.u
+    return zeta, status, n_steps, n_rhs, point.u
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -789,8 +731,8 @@ def _sample(inputs, depth, numerics, friction, code):
     a_f, b_f = ph.empty_column_force(consts, friction)
     k_empty = consts.sb / (inputs.rho * consts.s_i * inputs.v * inputs.v)
     newton_tol = max(1e-3, min(0.03, math.sqrt(numerics.rtol)))
-    return _Sample(consts, friction, depth, code, numerics.rtol, atol_u,
-                   numerics.atol_x * depth, newton_tol, numerics.max_steps, a_f, b_f, k_empty)
+    return _Sample(consts, depth, code, numerics.rtol, atol_u, numerics.atol_x * depth,
+                   newton_tol, numerics.max_steps, a_f, b_f, k_empty)
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -827,10 +769,11 @@ def _solve_one(inputs, depth, numerics, friction):
     t, u, x, step0 = _start(sample, gamma, beta, numerics.start_depth)
     if t == math.inf:  # the column stays empty and held to the target depth
         return 0.0, code, 0, 0, 1.0
-    f0, p0, fx0 = _dudh(t, u, x, sample, math.nan)
+    f0, p0, fx0 = _dudh(t, u, x, sample.consts, friction, math.nan)
     if not math.isfinite(f0):
         return math.nan, 6, 0, 1, math.nan
-    return _integrate(sample, _Point(t, u, x, f0, fx0, p0), min(step0, depth - t))
+    return _integrate(sample, friction, _Point(t, u, x, f0, fx0, p0),
+                      min(step0, depth - t))
 
 
 @numba.njit(cache=True, error_model="numpy")
