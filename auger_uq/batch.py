@@ -32,6 +32,21 @@ its local errors decay within a step and enter zeta only through x. The
 accuracy of this choice is measured against the reference solver at rtol 1e-10
 by ``benchmarks/bench_solver.py``.
 
+The kernel: :func:`_solve_many` spreads the rows over threads; :func:`_solve_one`
+checks the domain, forms the sample's fixed data (:func:`_sample`) and its start
+(:func:`_start`); :func:`_integrate` is the step loop. Per step it refreshes the
+Jacobian when needed (:func:`_jacobian`), then tries the step: the Newton matrix
+(:func:`_newton_matrix`), the predicted stages (:func:`_predict_stages`), the stage
+Newton iteration (:func:`_solve_stages`) and the error estimate (:func:`_error_norm`),
+with the step control of :func:`_step_factor`; an accepted step ends at
+:func:`_end_point`, or, when the column empties within it, restarts at
+:func:`_refill`. Numba shapes this split: every reference-counted array handed to a
+function costs an atomic increment and decrement per call, so the per-sample data
+(:class:`_Sample`) hold scalars only, each helper receives just the arrays it uses,
+and the helpers are inlined into the loop (``inline="always"``). So split, the
+kernel gives the results of the former single function bit for bit
+(``benchmarks/check_identity.py``) in the same CPU time.
+
 References
 ----------
 Hairer & Wanner, Solving Ordinary Differential Equations II, 2nd ed., Springer
@@ -132,7 +147,7 @@ class BatchResult:
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _lu_factor(a, piv):
+def _lu_factor(a: np.ndarray, piv: np.ndarray) -> None:
     """LU factorisation with partial pivoting of a small dense matrix, in place.
 
     ``a`` is overwritten by L (unit diagonal, below) and U (on and above the
@@ -160,7 +175,7 @@ def _lu_factor(a, piv):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _lu_solve(lu, piv, b, z):
+def _lu_solve(lu: np.ndarray, piv: np.ndarray, b: np.ndarray, z: np.ndarray) -> None:
     """Solve with the factors of :func:`_lu_factor`: z = A^-1 b (b is left unchanged)."""
     n = b.shape[0]
     for k in range(n):
@@ -182,7 +197,8 @@ def _lu_solve(lu, piv, b, z):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _jacobian_trend(j_old, j_new, h_old, h_new):
+def _jacobian_trend(j_old: float, j_new: float, h_old: float,
+                    h_new: float) -> tuple[float, float]:
     """Trend of one Jacobian entry between two depths: (power p, slope s).
 
     The entries scale as powers of the depth (du/du ~ 1/h in the singular start,
@@ -196,7 +212,7 @@ def _jacobian_trend(j_old, j_new, h_old, h_new):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _stage_jacobian(j0, p, s, h0, h):
+def _stage_jacobian(j0: float, p: float, s: float, h0: float, h: float) -> float:
     """A Jacobian entry known at depth h0 [m], carried to depth h along its trend."""
     if p != 0.0:
         return j0 * (h / h0) ** p
@@ -212,7 +228,7 @@ _EMPTY_TOLERANCE = 8.0 * 2.220446049250313e-16
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _release_depth(a_f, b_f, h):
+def _release_depth(a_f: float, b_f: float, h: float) -> float:
     """First depth >= h [m] where a held empty column refills (F0 = a_f + b_f h >= 0)."""
     if a_f + b_f * h >= 0.0:
         return h
@@ -222,7 +238,8 @@ def _release_depth(a_f, b_f, h):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _restart(h_s, depth, a_f, b_f, k_empty):
+def _restart(h_s: float, depth: float, a_f: float, b_f: float,
+             k_empty: float) -> tuple[float, float, float, float]:
     """(h, u, x, first step) just after the column starts filling at h_s.
 
     As the reference solver (:meth:`auger_uq.solver._EmptyColumn.restart`): with
@@ -239,7 +256,7 @@ def _restart(h_s, depth, a_f, b_f, k_empty):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _empty_depth(t, x, step, c, z):
+def _empty_depth(t: float, x: float, step: float, c: np.ndarray, z: np.ndarray) -> float:
     """Depth in (t, t + step] where h_i = h - x(h) reaches 0, on the step's collocation
     polynomial x(t + tau step) = x + sum_i z_x,i l_i(tau) (l_i(0) = 0, l_i(c_j) = delta_ij),
     by bisection on h_i + tol h (> 0 at tau = 0, < 0 at tau = 1; tol = _EMPTY_TOLERANCE)."""
@@ -372,7 +389,8 @@ _RUNAWAY = 6
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
-def _dudh(h, u, x, consts, friction, p_guess):
+def _dudh(h: float, u: float, x: float, consts: ph.ModelConstants,
+          friction: ph.FrictionModel, p_guess: float) -> tuple[float, float, float]:
     """du/dh [1/m] (NaN on a runaway), P [Pa] and d(du/dh)/dx [1/m^2] at (h, u, x).
 
     :func:`physics.model_state_core` on the sample's constants, warm-started at
@@ -387,7 +405,8 @@ def _dudh(h, u, x, consts, friction, p_guess):
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
-def _jacobian(point, jac, sample, friction):
+def _jacobian(point: _Point, jac: _Jacobian, sample: _Sample,
+              friction: ph.FrictionModel) -> tuple[_Jacobian, int]:
     """A fresh :class:`_Jacobian` at ``point``, with its trend from ``jac``.
 
     (du/dh, dx/dh) = (F(h, u, x), u): du'/du by a forward difference; du'/dx
@@ -417,7 +436,7 @@ def _jacobian(point, jac, sample, friction):
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
-def _newton_matrix(newton, jac, t, step):
+def _newton_matrix(newton: _Newton, jac: _Jacobian, t: float, step: float) -> None:
     """Form and factorise the Newton matrix of the stage equations for a step from t [m].
 
     d/dZ_j [Z_i - h sum_j a_ij f(y + Z_j)] = I - h a_ij J_j, with
@@ -447,7 +466,8 @@ def _newton_matrix(newton, jac, t, step):
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
-def _predict_stages(z, z_prev, step, prev_step, have_prev):
+def _predict_stages(z: np.ndarray, z_prev: np.ndarray, step: float, prev_step: float,
+                    have_prev: bool) -> None:
     """Starting Z of the Newton iteration (into ``z``).
 
     With a previous step (of size ``prev_step`` [m], increments ``z_prev``) its
@@ -472,7 +492,8 @@ def _predict_stages(z, z_prev, step, prev_step, have_prev):
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
-def _solve_stages(point, step, sample, friction, stages, newton):
+def _solve_stages(point: _Point, step: float, sample: _Sample, friction: ph.FrictionModel,
+                  stages: _Stages, newton: _Newton) -> tuple[int, int, float, int]:
     """Simplified Newton iteration of the stage equations, from the prediction in stages.z.
 
     Each iteration evaluates the three stages (their pressure iterations
@@ -536,7 +557,8 @@ def _solve_stages(point, step, sample, friction, stages, newton):
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
-def _error_norm(point, step, jac, sample, friction, z, refine):
+def _error_norm(point: _Point, step: float, jac: _Jacobian, sample: _Sample,
+                friction: ph.FrictionModel, z: np.ndarray, refine: bool) -> tuple[float, int]:
     """Scaled norm of the embedded error estimate of the step just solved (increments z).
 
     err = (gamma0/h I - J)^-1 (f0 + E.Z/h) (Hairer & Wanner IV.8.19-20), J the
@@ -574,7 +596,7 @@ def _error_norm(point, step, jac, sample, friction, z, refine):
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
-def _step_factor(err_norm, n_iter, accepted, rejected):
+def _step_factor(err_norm: float, n_iter: int, accepted: bool, rejected: bool) -> float:
     """Factor on the step size after an attempt with scaled error ``err_norm``.
 
     Hairer & Wanner's controller (exponent 1/4) with a safety factor that shrinks
@@ -594,7 +616,8 @@ def _step_factor(err_norm, n_iter, accepted, rejected):
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
-def _end_point(point, step, sample, friction, stages):
+def _end_point(point: _Point, step: float, sample: _Sample, friction: ph.FrictionModel,
+               stages: _Stages) -> _Point:
     """The :class:`_Point` at the end of the step just solved (one right-hand side).
 
     Its pressure iteration is warm-started from the last stage's (same depth).
@@ -608,7 +631,8 @@ def _end_point(point, step, sample, friction, stages):
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
-def _refill(point, step, sample, friction, z):
+def _refill(point: _Point, step: float, sample: _Sample, friction: ph.FrictionModel,
+            z: np.ndarray) -> tuple[int, _Point, float, int]:
     """Restart after the column emptied within the step from ``point`` (h_i = 0, u > 1).
 
     Locates the depth on the step's collocation polynomial (increments z), holds
@@ -628,7 +652,7 @@ def _refill(point, step, sample, friction, z):
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
-def _stopped(stop, code, n_steps, n_rhs):
+def _stopped(stop: int, code: int, n_steps: int, n_rhs: int) -> tuple:
     """The kernel's result for a sample ended by status ``stop`` (or _HELD: zeta = 0)."""
     if stop == _HELD:
         return 0.0, code, n_steps, n_rhs, 1.0
@@ -636,7 +660,8 @@ def _stopped(stop, code, n_steps, n_rhs):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _integrate(sample, friction, point, step):
+def _integrate(sample: _Sample, friction: ph.FrictionModel, point: _Point,
+               step: float) -> tuple:
     """Radau IIA steps from ``point`` to the target depth, first step ``step`` [m].
 
     Returns (zeta, status, steps, right-hand sides, u at the end). A step is tried
@@ -719,7 +744,8 @@ def _integrate(sample, friction, point, step):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _sample(inputs, depth, numerics, friction, code):
+def _sample(inputs: ph.ModelInputs, depth: float, numerics: _Numerics,
+            friction: ph.FrictionModel, code: int) -> _Sample:
     """The :class:`_Sample` of one row (``numerics``: start depth, rtol, atol_u, atol_x,
     max_steps of the options)."""
     consts = ph.model_constants(inputs)
@@ -736,7 +762,8 @@ def _sample(inputs, depth, numerics, friction, code):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _start(sample, gamma, beta, h0):
+def _start(sample: _Sample, gamma: float, beta: float,
+           h0: float) -> tuple[float, float, float, float]:
     """Where the free model starts: (h, u, x, first step [m]); h = inf if it never does.
 
     On the h -> 0 asymptotic solution at h0 (as the reference solver does), or,
@@ -756,7 +783,8 @@ def _start(sample, gamma, beta, h0):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _solve_one(inputs, depth, numerics, friction):
+def _solve_one(inputs: ph.ModelInputs, depth: float, numerics: _Numerics,
+               friction: ph.FrictionModel) -> tuple:
     """Radau IIA integration of one sample; returns (zeta, status, steps, rhs, u_end)."""
     _, beta, _, _, _, _ = ph.helix_geometry(inputs.r_i, inputs.eta, inputs.pitch)
     code = ph.domain_code(inputs.mu_s, inputs.mu_0, inputs.eta, inputs.pitch, beta)
@@ -777,7 +805,7 @@ def _solve_one(inputs, depth, numerics, friction):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _inputs_of(row):
+def _inputs_of(row: np.void) -> ph.ModelInputs:
     """The :class:`physics.ModelInputs` of a row of the kernel's input table."""
     return ph.ModelInputs(row.v, row.omega, row.r_i, row.pitch, row.rho, row.mu_s, row.mu_0,
                           row.mu_2, row.eta, row.i_0, row.n_band, row.gravity,
@@ -785,7 +813,8 @@ def _inputs_of(row):
 
 
 @numba.njit(parallel=True, cache=True, error_model="numpy")
-def _solve_many(rows, depth, todo, numerics, friction):
+def _solve_many(rows: np.ndarray, depth: np.ndarray, todo: np.ndarray, numerics: _Numerics,
+                friction: ph.FrictionModel) -> tuple:
     """:func:`_solve_one` over the rows marked ``todo``, in parallel; NaN/0 elsewhere."""
     n = rows.shape[0]
     zeta = np.full(n, np.nan)

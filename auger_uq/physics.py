@@ -11,6 +11,11 @@ The independent variable of the transient model is the depth h = v t [m]; the
 state is (u, x) with u = u_i / v [-] and x = int_0^h u dh [m], so that the
 sampled column height is h_i = h - x and zeta(h) = h_i / h.
 
+The inputs of one evaluation travel as named tuples (:class:`ModelInputs`,
+:class:`FrictionModel`, :class:`ModelConstants`, :class:`LayerFlow`), which numba
+compiles as it compiles plain tuples: a function takes a few of them instead of a
+long list of floats.
+
 Choices made where the paper is inconsistent (see ``docs/model.md``):
 
 1. Helix angle: tan(beta) = b / (2 pi rbar) with rbar = r_i + eta/2 (eq. L1);
@@ -46,10 +51,8 @@ import numpy as np
 from numba.extending import register_jitable
 
 # ---------------------------------------------------------------------------
-# The inputs of one model evaluation, as named tuples: numba types them as named
-# tuples too, so one object serves the reference solver (plain Python) and the
-# compiled batch solver, and a function takes a few of them instead of a long list
-# of floats.
+# The inputs of one model evaluation (named tuples: one object serves the reference
+# solver in plain Python and the compiled batch solver)
 
 
 class ModelInputs(NamedTuple):

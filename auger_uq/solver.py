@@ -241,14 +241,36 @@ class _Model:
     r_o: float
 
 
+def model_inputs(soil: Soil, drive: Drive, gravity: float = G_EARTH,
+                 geometry: Geometry | None = None,
+                 janssen_length: float | None = None) -> ph.ModelInputs:
+    """The :class:`physics.ModelInputs` of a soil, a drive and a drill.
+
+    Parameters
+    ----------
+    soil : Soil
+        Soil properties (not validated here).
+    drive : Drive
+        Penetration speed [m/s] and rotation rate [rad/s].
+    gravity : float
+        g [m/s^2].
+    geometry : Geometry, optional
+        Drill geometry (default: the paper's).
+    janssen_length : float, optional
+        Decay length of the Janssen profile [m]; None means the pitch b (eq. pre_dis).
+    """
+    geometry = geometry or Geometry()
+    return ph.ModelInputs(
+        drive.penetration_speed, drive.rotation_rate, geometry.r_i, geometry.pitch, soil.rho,
+        soil.mu_s, soil.mu_0, soil.mu_2, soil.eta, soil.I_0, soil.n_band, gravity,
+        janssen_length or geometry.pitch,
+    )
+
+
 def _model(soil: Soil, drive: Drive, geometry: Geometry, gravity: float, friction: str,
            options: SolverOptions) -> _Model:
     """The :class:`_Model` of a validated sample."""
-    inputs = ph.ModelInputs(
-        drive.penetration_speed, drive.rotation_rate, geometry.r_i, geometry.pitch, soil.rho,
-        soil.mu_s, soil.mu_0, soil.mu_2, soil.eta, soil.I_0, soil.n_band, gravity,
-        options.janssen_length or geometry.pitch,
-    )
+    inputs = model_inputs(soil, drive, gravity, geometry, options.janssen_length)
     _, beta, _, _, _, s_b = ph.helix_geometry(geometry.r_i, soil.eta, geometry.pitch)
     return _Model(inputs, ph.friction_model(friction, options.n_quadrature),
                   ph.model_constants(inputs), beta, s_b, geometry.r_i + geometry.groove_depth)

@@ -21,6 +21,15 @@ GEOM = Geometry()
 R_I, PITCH = GEOM.r_i, GEOM.pitch
 NODES, WEIGHTS = np.polynomial.legendre.leggauss(24)
 SOILS = {"I": SOIL_I, "II": SOIL_II}
+MU_I = ph.FrictionModel(True, NODES, WEIGHTS)
+CONSTANT_MU = ph.FrictionModel(False, NODES, WEIGHTS)
+
+
+def inputs(soil: Soil, v: float = 0.0, omega: float = 0.0, gravity: float = 9.81,
+           janssen_length: float = PITCH) -> ph.ModelInputs:
+    """ModelInputs of ``soil`` on the paper's drill (the drive matters to model_state only)."""
+    return ph.ModelInputs(v, omega, R_I, PITCH, soil.rho, soil.mu_s, soil.mu_0, soil.mu_2,
+                          soil.eta, soil.I_0, soil.n_band, gravity, janssen_length)
 
 
 def helix(soil: Soil) -> tuple:
@@ -235,9 +244,8 @@ def test_constant_mu_friction_is_prediction7(name, pressure, length, theta_deg) 
              else math.radians(theta_deg))
     p_c = s.rho * s.eta * 0.2**2 / rbar
     c_theta = math.cos(theta) + s.mu_0 * math.sin(theta)
-    fr, phi = ph.friction_force(pressure, length, 2 * PITCH, p_c, c_theta, 0.2, xi, s.eta, beta,
-                                s.rho, 9.81, PITCH, s.mu_s, s.mu_0, s.mu_2, s.I_0, s.n_band,
-                                False, NODES, WEIGHTS)
+    fr, phi = ph.friction_force(pressure, length, ph.LayerFlow(p_c, c_theta, 0.2),
+                                inputs(s, janssen_length=2 * PITCH), CONSTANT_MU)
     expected = _paper_prediction7(pressure, length, p_c, theta, s.mu_s, s.mu_0, s.eta, beta,
                                   s.rho, 9.81)
     assert -fr / s_o == pytest.approx(expected, rel=1e-12)
@@ -332,17 +340,15 @@ def test_mu_i_pressure_solves_eq_pressure_from_any_warm_start(name, h, u, x_frac
     p_c = s.rho * s.eta * u_h * u_h / rbar
 
     def residual(p: float) -> float:
-        fr, _ = ph.friction_force(p, h / sb, PITCH, p_c, c_theta, speed, xi, s.eta, beta, s.rho,
-                                  9.81, PITCH, s.mu_s, s.mu_0, s.mu_2, s.I_0, s.n_band, True,
-                                  NODES, WEIGHTS)
+        fr, _ = ph.friction_force(p, h / sb, ph.LayerFlow(p_c, c_theta, speed), inputs(s),
+                                  MU_I)
         lhs = p * (h_i * s_o + h * s_i / sb)
         rhs = (h_i * (s.rho * s_o * (9.81 * h + v * u_s / sb) - fr)
                + (h / sb) * s.rho * s_i * (9.81 * h_i - v * v * u * (1.0 - u)))
         return (lhs - rhs) / max(abs(lhs), abs(rhs))
 
     def pressure(guess: float) -> float:
-        out = ph.model_state(h, u, x, v, omega, R_I, PITCH, s.rho, s.mu_s, s.mu_0, s.mu_2,
-                             s.eta, s.I_0, s.n_band, 9.81, PITCH, True, NODES, WEIGHTS, guess)
+        out = ph.model_state(h, u, x, inputs(s, v, omega), MU_I, guess)
         assert out[6]  # a state inside the model's domain
         return out[1]
 
@@ -354,12 +360,11 @@ def test_mu_i_pressure_solves_eq_pressure_from_any_warm_start(name, h, u, x_frac
 
 def test_mu_i_friction_reduces_to_constant_when_mu_2_equals_mu_s() -> None:
     s = SOIL_II
-    rbar, beta, xi, *_ = helix(s)
-    args = (5e3, 4.0, PITCH, 3.0, -0.9, 0.2, xi, s.eta, beta, s.rho, 9.81, PITCH, s.mu_s,
-            s.mu_0)
-    fr_const, _ = ph.friction_force(*args, s.mu_s, s.I_0, s.n_band, False, NODES, WEIGHTS)
-    fr_mu_i, _ = ph.friction_force(*args, s.mu_s, s.I_0, s.n_band, True, NODES, WEIGHTS)
-    fr_mu_2, _ = ph.friction_force(*args, s.mu_2, s.I_0, s.n_band, True, NODES, WEIGHTS)
+    flow = ph.LayerFlow(3.0, -0.9, 0.2)
+    mu_2_is_mu_s = inputs(s)._replace(mu_2=s.mu_s)
+    fr_const, _ = ph.friction_force(5e3, 4.0, flow, mu_2_is_mu_s, CONSTANT_MU)
+    fr_mu_i, _ = ph.friction_force(5e3, 4.0, flow, mu_2_is_mu_s, MU_I)
+    fr_mu_2, _ = ph.friction_force(5e3, 4.0, flow, inputs(s), MU_I)
     assert fr_mu_i == fr_const
     assert abs(fr_mu_2 - fr_const) > 1e-3 * abs(fr_const)  # mu(I) > mu_s changes Fr
 
@@ -379,9 +384,7 @@ def test_inner_start_ratio_is_the_attracting_fixed_point(name: str, gamma: float
     h = 1e-13  # gravity (g h / v^2) and friction (~ l) negligible
 
     def h_dudh(u: float) -> float:
-        out = ph.model_state(h, u, u * h, v, omega, R_I, PITCH, s.rho, s.mu_s, s.mu_0, s.mu_2,
-                             s.eta, s.I_0, s.n_band, 9.81, PITCH, False, NODES, WEIGHTS,
-                             math.nan)
+        out = ph.model_state(h, u, u * h, inputs(s, v, omega), CONSTANT_MU, math.nan)
         return h * out[0]
 
     assert abs(h_dudh(u_star)) < 1e-6 * u_star
@@ -399,19 +402,17 @@ def test_core_on_hoisted_constants_and_its_x_derivative(name, use_mu_i, h, u, x_
     gamma, omega = 8.0, 4.0 * math.pi
     v = omega * PITCH / (2.0 * math.pi * gamma)
     x = x_frac * h
-    full = (v, omega, R_I, PITCH, s.rho, s.mu_s, s.mu_0, s.mu_2, s.eta, s.I_0, s.n_band, 9.81,
-            PITCH, use_mu_i, NODES, WEIGHTS)
-    consts = ph.model_constants(v, omega, R_I, PITCH, s.rho, s.mu_0, s.eta, s.I_0, s.n_band,
-                                9.81)
-    core = (s.rho, s.mu_s, s.mu_2, 9.81, PITCH, use_mu_i, NODES, WEIGHTS)
-    ref = ph.model_state(h, u, x, *full, math.nan)
-    out = ph.model_state_core(h, u, x, consts, *core, math.nan, True)
+    sample = inputs(s, v, omega)
+    friction = MU_I if use_mu_i else CONSTANT_MU
+    consts = ph.model_constants(sample)
+    ref = ph.model_state(h, u, x, sample, friction, math.nan)
+    out = ph.model_state_core(h, u, x, consts, friction, math.nan, True)
     assert ref[6] and out[5]
     assert out[:5] == ref[:5]  # dudh, P, Fr, Phi, u_s: identical floats
-    assert math.isnan(ph.model_state_core(h, u, x, consts, *core, math.nan, False)[6])
+    assert math.isnan(ph.model_state_core(h, u, x, consts, friction, math.nan, False)[6])
 
     def dudh(xx: float) -> float:
-        return ph.model_state_core(h, u, xx, consts, *core, ref[1], False)[0]
+        return ph.model_state_core(h, u, xx, consts, friction, ref[1], False)[0]
 
     step = 1e-5 * h
     coarse = (dudh(x + 2 * step) - dudh(x - 2 * step)) / (4 * step)

@@ -15,7 +15,7 @@ from conftest import SOILS, cached_solve
 
 from auger_uq import physics as ph
 from auger_uq.params import G_EARTH, G_MARS, G_MOON, SOIL_II, Drive
-from auger_uq.solver import SolverOptions, solve, steady_state
+from auger_uq.solver import SolverOptions, model_inputs, solve, steady_state
 from auger_uq.status import Status
 
 LOOSE = SolverOptions(rtol=1e-8, atol=1e-11)
@@ -142,11 +142,8 @@ def test_column_is_empty_at_the_start_above_the_critical_gamma(name: str, gravit
         if gamma < gamma_c:
             assert sol.empty_depth == 0.0 and np.all(h_i > 0.0)
             continue
-        drive = Drive.from_gamma(gamma)
-        consts = ph.model_constants(drive.penetration_speed, drive.rotation_rate, 0.0155, 0.012,
-                                    soil.rho, soil.mu_0, soil.eta, soil.I_0, soil.n_band,
-                                    gravity)
-        a_f, b_f = ph.empty_column_force(consts, soil.rho, soil.mu_s, soil.mu_2, gravity, False)
+        consts = ph.model_constants(model_inputs(soil, Drive.from_gamma(gamma), gravity))
+        a_f, b_f = ph.empty_column_force(consts, ph.friction_model("constant", 24))
         assert sol.empty_depth == -a_f / b_f
         held = sol.depth <= sol.empty_depth
         assert np.all(h_i[held] == 0.0) and np.all(sol.profiles["u_i_over_v"][held] == 1.0)
@@ -167,17 +164,14 @@ def test_empty_column_force_is_the_flight_balance_at_zero_pressure(name, use_mu_
     from scipy.optimize import brentq
 
     soil = SOILS[name]
-    drive = Drive.from_gamma(100.0)
-    consts = ph.model_constants(drive.penetration_speed, drive.rotation_rate, 0.0155, 0.012,
-                                soil.rho, soil.mu_0, soil.eta, soil.I_0, soil.n_band, gravity)
-    nodes, weights = np.polynomial.legendre.leggauss(24)
-    args = (soil.rho, soil.mu_s, soil.mu_2, gravity, 0.012, use_mu_i, nodes, weights)
-    a_f, b_f = ph.empty_column_force(consts, soil.rho, soil.mu_s, soil.mu_2, gravity, use_mu_i)
+    consts = ph.model_constants(model_inputs(soil, Drive.from_gamma(100.0), gravity))
+    friction = ph.friction_model("mu_i" if use_mu_i else "constant", 24)
+    a_f, b_f = ph.empty_column_force(consts, friction)
     assert a_f < 0.0  # gamma 100 > gamma_c
     for h in (1e-6, 1e-3, 0.1, 1.0):
-        f0 = ph.empty_column_state(0.0, h, consts, *args)[0]
+        f0 = ph.empty_column_state(0.0, h, consts, friction)[0]
         assert f0 == pytest.approx(a_f + b_f * h, rel=1e-12, abs=1e-12 * abs(a_f))
-        p_held = brentq(lambda p, h=h: ph.empty_column_state(p, h, consts, *args)[0],
+        p_held = brentq(lambda p, h=h: ph.empty_column_state(p, h, consts, friction)[0],
                         -1e4, 1e4, xtol=1e-14)
         assert (p_held < 0.0) == (a_f + b_f * h < 0.0)
 
