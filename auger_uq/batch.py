@@ -877,11 +877,6 @@ def _refresh_stale_cache() -> None:
         pass  # read-only install: numba then caches elsewhere or not at all
 
 
-PER_SAMPLE_FIELDS: tuple[str, ...] = (
-    "gamma", "rpm", "mu_s", "mu_0", "mu_2", "eta", "I_0", "rho", "gravity", "depth",
-)
-
-
 @dataclass(frozen=True)
 class SampleColumns:
     """Per-sample inputs of :func:`solve_batch`, each a scalar or an array of length N.

@@ -556,18 +556,15 @@ def model_state_core(
         the pressure equation (exact for the quadrature formula); NaN where the
         quadrature's slope in P is not formed (P < 0 early on).
     """
-    v = consts.v
-    s_o = consts.s_o
-    s_i = consts.s_i
-    sb = consts.sb
-    xi = consts.xi
-    rho = consts.rho
-    mu_s = consts.mu_s
-    gravity = consts.gravity
-    lam = consts.janssen_length
-    vv = consts.vv
-    u_s = consts.k_ui * (u * v) + consts.k_v - consts.k_w
-    p_c, c_theta, speed = layer_flow(u_s, consts)
+    # one unpacking (not 25 attribute lookups): the reference solver runs this in Python
+    (v, rbar, xi, s_o, s_i, sb, cb, u_xi, k_ui, k_v, k_w, mu0_uxi, uxi_sb, rho_eta, k_wall,
+     k_grav, a_num, sqrt_rho, vv, g_vv, rho, mu_s, mu_2, gravity, lam) = consts
+    u_s = k_ui * (u * v) + k_v - k_w
+    # the flow of the layer, as layer_flow forms it (inline: no call per right-hand side)
+    speed = math.sqrt(u_s * u_s + u_xi * u_xi)
+    c_theta = (u_s + mu0_uxi) / speed
+    u_h = uxi_sb - u_s * cb
+    p_c = rho_eta * u_h * u_h / rbar
     length = h / sb
     h_i = h - x
     # R(P) = P a0 - h_i [rho S_o (h g + v u_s / sin b) - Fr(P)] - (h / sin b) C2'
@@ -577,23 +574,23 @@ def model_state_core(
 
     # Linear part (exact for constant mu): -Fr = k_lin P + f0 [+ xi c_theta * excess(P)]
     jj = janssen_integral_factor(length, lam)
-    k_lin = xi * c_theta * mu_s * jj + consts.k_wall * jj
-    f0 = xi * c_theta * mu_s * length * p_c + consts.k_grav * length
+    k_lin = xi * c_theta * mu_s * jj + k_wall * jj
+    f0 = xi * c_theta * mu_s * length * p_c + k_grav * length
     slope = a0 - h_i * k_lin
     ok = slope > 0.0
     rhs0 = b0 + h_i * f0 + c2
     pressure = rhs0 / slope
     excess = 0.0
     dr_dp = slope  # dR/dP, R(P) = P slope - rhs0 - coef E(P); NaN where not formed
-    if friction.use_mu_i and consts.mu_2 > mu_s and ok:
+    if friction.use_mu_i and mu_2 > mu_s and ok:
         # mu(I): P slope = rhs0 + coef E(P), E the excess friction (concave, small).
         # Newton steps on r(P) = P slope - rhs0 - coef E(P) from the warm start, with
         # the exact slope of the quadrature; secant steps where that slope is not
         # formed (P < 0 early on). Each step costs one quadrature. The iteration
         # stops once a Newton step is below 1e-7 P (the next one would be ~1e-14 P:
         # E is smooth and coef E'/slope < 1); E is then carried along its slope.
-        a_coef = consts.a_num / (speed * consts.sqrt_rho)
-        d_mu = consts.mu_2 - mu_s
+        a_coef = a_num / (speed * sqrt_rho)
+        d_mu = mu_2 - mu_s
         coef = h_i * xi * c_theta
         nodes = friction.nodes
         weights = friction.weights
@@ -625,7 +622,7 @@ def model_state_core(
     fr = -(k_lin * pressure + f0 + xi * c_theta * excess)
     phi = mu_s * (jj * pressure + length * p_c) + excess
     if h_i > 0.0:
-        dudh = consts.g_vv - (pressure / rho + vv * u * (1.0 - u)) / (vv * h_i)
+        dudh = g_vv - (pressure / rho + vv * u * (1.0 - u)) / (vv * h_i)
     else:
         # Empty column (h_i = 0 to rounding, only next to a held empty tube): the form above
         # is 0/0 there. Substituting eq. pressure gives the same du/dh from the flight

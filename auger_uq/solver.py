@@ -196,8 +196,9 @@ def solve(
     run = _Integration(_model(soil, drive, geometry, gravity, friction, options), options,
                        depth)
     h_eval = _depth_grid(options.start_depth, depth) if profiles else None
+    segments, y_free = run.start(gamma)
     try:
-        segments = run.segments(gamma, h_eval)
+        run.integrate(segments, y_free, h_eval)
     except _Budget:
         return Solution(nan, zeta_s, theta_s, nan, nan, Status.STEP_BUDGET, run.n_rhs)
     except _Runaway:
@@ -304,6 +305,10 @@ class _Integration:
         self.last_p = math.nan
         self.n_rhs = 0
         self._t_start = time.perf_counter()
+        # what rhs() reads at every call, looked up once (it runs in Python)
+        c = model.consts
+        self._rhs_args = (c, model.friction, options.max_steps, options.max_seconds)
+        self._m_rem_factors = (c.u_xi * c.cb, c.sb, c.rho * c.s_o, c.sb * c.v)
 
     def closure(self, h: float, y: np.ndarray) -> tuple:
         """:func:`physics.model_state` at (h, u, x), warm-started from ``last_p``."""
@@ -312,21 +317,20 @@ class _Integration:
 
     def rhs(self, h: float, y: np.ndarray) -> list[float]:
         """d(u, x, m_rem)/dh [1/m, -, kg/m]; raises _Budget or _Runaway."""
+        consts, friction, max_steps, max_seconds = self._rhs_args
         self.n_rhs += 1
-        if self.n_rhs > self.options.max_steps or (
-            self.n_rhs % 1000 == 0
-            and time.perf_counter() - self._t_start > self.options.max_seconds
+        if self.n_rhs > max_steps or (
+            self.n_rhs % 1000 == 0 and time.perf_counter() - self._t_start > max_seconds
         ):
             raise _Budget
-        c = self.model.consts
-        dudh, pressure, _, _, u_s, ok, _ = ph.model_state_core(h, y[0], y[1], c,
-                                                               self.model.friction,
+        dudh, pressure, _, _, u_s, ok, _ = ph.model_state_core(h, y[0], y[1], consts, friction,
                                                                self.last_p, False)
         if not ok or not math.isfinite(dudh) or abs(pressure) > RUNAWAY_PRESSURE:
             raise _Runaway
         self.last_p = pressure
-        u_up = c.u_xi * c.cb + u_s * c.sb
-        return [dudh, y[0], c.rho * c.s_o * u_up / (c.sb * c.v)]
+        # dm_rem/dh = rho S_o u_up / (sin(beta) v), u_up = u_xi cos(beta) + u_s sin(beta)
+        uxi_cb, sb, rho_s_o, sb_v = self._m_rem_factors
+        return [dudh, y[0], rho_s_o * (uxi_cb + u_s * sb) / sb_v]
 
     def start(self, gamma: float) -> tuple[list[tuple], tuple | None]:
         """The held stretch before the first free one (if any), and where that one starts.
@@ -350,14 +354,16 @@ class _Integration:
         u_start = min(ph.inner_start_ratio(gamma, self.model.beta, c.s_o, c.s_i), 1.0)
         return [], (h0, [u_start, u_start * h0, c.rho * c.s_i * u_start * h0], None)
 
-    def segments(self, gamma: float, h_eval: np.ndarray | None) -> list[tuple]:
-        """The path as segments ("free", solve_ivp result) or ("empty", h_from, h_to).
+    def integrate(self, segments: list[tuple], y_free: tuple | None,
+                  h_eval: np.ndarray | None) -> None:
+        """Append the rest of the path to ``segments``, from the free stretch ``y_free``.
 
+        Segments are ("free", solve_ivp result) or ("empty", h_from, h_to); the
+        solutions are evaluated at the depths of ``h_eval`` (profiles) if given.
         Raises _Failed (solve_ivp failed, or the column emptied too often), _Budget or
         _Runaway.
         """
         opts, depth, c = self.options, self.depth, self.model.consts
-        segments, y_free = self.start(gamma)
         atol = [opts.atol, opts.atol, opts.atol * c.rho * c.s_i]
         n_switch = 0
         while y_free is not None:
@@ -385,7 +391,6 @@ class _Integration:
                 segments.append(("empty", h_hit, min(h_rel, depth)))
                 if h_rel < depth:
                     y_free = self.empty.restart(h_rel, depth)
-        return segments
 
 
 def _solution(run: _Integration, segments: list[tuple], zeta_s: float, theta_s: float,
