@@ -255,22 +255,33 @@ def _restart(h_s: float, depth: float, a_f: float, b_f: float,
     return h, u, x, d
 
 
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _collocation(z: np.ndarray, comp: int, tau: float) -> float:
+    """Component ``comp`` (0: u, 1: x) at tau (in steps) of a step's collocation polynomial.
+
+    P(tau) = sum_i Z_i l_i(tau) with l_i(0) = 0 and l_i(c_j) = delta_ij, so that
+    P(0) = 0 and P(c_i) = Z_i (``z``: the step's increments, ordered u_1, x_1, ...).
+    """
+    val = 0.0
+    for i in range(3):
+        li = tau / _C[i]
+        for kk in range(3):
+            if kk != i:
+                li *= (tau - _C[kk]) / (_C[i] - _C[kk])
+        val += z[2 * i + comp] * li
+    return val
+
+
 @numba.njit(cache=True, error_model="numpy")
-def _empty_depth(t: float, x: float, step: float, c: np.ndarray, z: np.ndarray) -> float:
-    """Depth in (t, t + step] where h_i = h - x(h) reaches 0, on the step's collocation
-    polynomial x(t + tau step) = x + sum_i z_x,i l_i(tau) (l_i(0) = 0, l_i(c_j) = delta_ij),
-    by bisection on h_i + tol h (> 0 at tau = 0, < 0 at tau = 1; tol = _EMPTY_TOLERANCE)."""
+def _empty_depth(t: float, x: float, step: float, z: np.ndarray) -> float:
+    """Depth in (t, t + step] [m] where h_i = h - x(h) reaches 0, on the step's collocation
+    polynomial x(t + tau step) = x + P_x(tau) (:func:`_collocation`), by bisection on
+    h_i + tol h (> 0 at tau = 0, < 0 at tau = 1; tol = _EMPTY_TOLERANCE)."""
     lo = 0.0
     hi = 1.0
     for _ in range(80):
         mid = 0.5 * (lo + hi)
-        val = 0.0
-        for i in range(3):
-            li = mid / c[i]
-            for kk in range(3):
-                if kk != i:
-                    li *= (mid - c[kk]) / (c[i] - c[kk])
-            val += z[2 * i + 1] * li
+        val = _collocation(z, 1, mid)
         if (t + mid * step) * (1.0 + _EMPTY_TOLERANCE) - (x + val) >= 0.0:
             lo = mid
         else:
@@ -481,14 +492,7 @@ def _predict_stages(z: np.ndarray, z_prev: np.ndarray, step: float, prev_step: f
     for j in range(3):
         tau = 1.0 + _C[j] * step / prev_step
         for comp in range(2):
-            val = 0.0
-            for i in range(3):
-                li = tau / _C[i]
-                for kk in range(3):
-                    if kk != i:
-                        li *= (tau - _C[kk]) / (_C[i] - _C[kk])
-                val += z_prev[2 * i + comp] * li
-            z[2 * j + comp] = val - z_prev[4 + comp]
+            z[2 * j + comp] = _collocation(z_prev, comp, tau) - z_prev[4 + comp]
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
@@ -640,7 +644,7 @@ def _refill(point: _Point, step: float, sample: _Sample, friction: ph.FrictionMo
     where it refills. Returns (_GO, restart point, first step, right-hand sides
     used), or (the status that ends the sample, _HELD or _RUNAWAY, ...).
     """
-    t_hit = _empty_depth(point.h, point.x, step, _C, z)
+    t_hit = _empty_depth(point.h, point.x, step, z)
     h_rel = _release_depth(sample.a_f, sample.b_f, t_hit)
     if not h_rel < sample.depth:
         return _HELD, point, step, 0
