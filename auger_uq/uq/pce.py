@@ -407,7 +407,7 @@ class PCEResult:
     basis: OrthonormalBasis
 
     def predict(self, x: ArrayLike, outputs: Sequence[int] | None = None) -> NDArray[np.float64]:
-        """Evaluate the surrogates (compiled, parallel over rows).
+        """Evaluate the surrogates (BLAS, in blocks of rows).
 
         Parameters
         ----------
@@ -424,27 +424,69 @@ class PCEResult:
         b = self.basis
         if x.ndim != 2 or x.shape[1] != b.alpha.shape[1]:
             raise ValueError(f"x: expected shape (sample, {b.alpha.shape[1]}), got {x.shape}")
-        t = (x - b.centre) / b.scale
-        phi = np.stack([chebyshev.chebvander(t[:, d], c.shape[1] - 1) @ c.T
-                        for d, c in enumerate(b.chebyshev)])  # (k, sample, degree+1)
         coef = self.coefficients if outputs is None else self.coefficients[list(outputs)]
         used = np.flatnonzero(np.any(coef != 0.0, axis=0))  # terms beyond every chosen degree
-        return _predict_kernel(phi, np.ascontiguousarray(b.alpha[used]),
-                               np.ascontiguousarray(coef[:, used]))
+        return _bilinear_sum(x, b, b.alpha[used], coef[:, used])
 
 
-@numba.njit(parallel=True, cache=True)
-def _predict_kernel(phi, alpha, coef):  # pragma: no cover - compiled
-    """sum_alpha c_alpha prod_d phi[d, row, alpha_d] per row and output."""
-    k, n, _ = phi.shape
-    out = np.zeros((n, coef.shape[0]))
-    for i in numba.prange(n):
-        for a in range(alpha.shape[0]):
-            psi = 1.0
-            for d in range(k):
-                psi *= phi[d, i, alpha[a, d]]
-            for o in range(coef.shape[0]):
-                out[i, o] += coef[o, a] * psi
+PREDICT_CHUNK_ROWS = 1 << 12
+"""Rows per block of :func:`_bilinear_sum` (its work arrays stay in cache, ~1 MB)."""
+
+
+@numba.njit(cache=True)
+def _half_products(phi, index, first):  # pragma: no cover - compiled
+    """``prod_j phi[first + j, row, index[m, j]]``, shape (rows, len(index))."""
+    n = phi.shape[1]
+    m, kh = index.shape
+    out = np.ones((n, m))
+    for i in range(n):
+        for a in range(m):
+            v = 1.0
+            for j in range(kh):
+                v *= phi[first + j, i, index[a, j]]
+            out[i, a] = v
+    return out
+
+
+def _split(alpha: NDArray[np.int64], k1: int) -> tuple[tuple[NDArray[np.int64], ...], ...]:
+    """Distinct left/right multi-indices (first ``k1`` inputs / the rest) and each term's."""
+    halves = []
+    for cols in (alpha[:, :k1], alpha[:, k1:]):
+        if cols.shape[1] == 0:
+            halves.append((np.zeros((1, 0), dtype=np.int64), np.zeros(alpha.shape[0], int)))
+        else:
+            uniq, inv = np.unique(cols, axis=0, return_inverse=True)
+            halves.append((uniq, inv.reshape(-1)))
+    return tuple(halves)
+
+
+def _bilinear_sum(x: NDArray[np.float64], basis: OrthonormalBasis, alpha: NDArray[np.int64],
+                  coef: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``sum_a coef[o, a] prod_d phi_d(x[row, d])_{alpha[a, d]}`` per row and output.
+
+    The inputs are split in two halves; every term is a product of a left
+    factor (its multi-index on the first half) and a right one, so the sum is
+    the bilinear form ``L C_o R^T`` per row with ``L`` (rows, distinct left
+    multi-indices), ``R`` likewise and ``C_o`` the coefficients arranged by
+    (left, right). Matrix products (BLAS) do the work, block by block of
+    rows: for 4 inputs at degree 10, 2 x 66 x 66 flops per row instead of
+    5 x 1001 term by term (benchmarks/bench_pce_predict.py).
+    """
+    n, k = x.shape
+    k1 = k // 2
+    (left, l_of), (right, r_of) = _split(alpha, k1)
+    c = np.zeros((coef.shape[0], left.shape[0], right.shape[0]))
+    c[:, l_of, r_of] = coef
+    out = np.empty((n, coef.shape[0]))
+    for start in range(0, n, PREDICT_CHUNK_ROWS):
+        rows = slice(start, min(n, start + PREDICT_CHUNK_ROWS))
+        t = (x[rows] - basis.centre) / basis.scale
+        phi = np.stack([chebyshev.chebvander(t[:, d], cf.shape[1] - 1) @ cf.T
+                        for d, cf in enumerate(basis.chebyshev)])  # (k, rows, degree + 1)
+        lq = _half_products(phi, left, 0)
+        rq = _half_products(phi, right, k1)
+        for o in range(coef.shape[0]):
+            out[rows, o] = np.einsum("ij,ij->i", lq @ c[o], rq)
     return out
 
 
@@ -610,65 +652,14 @@ def fit_pce(
     with at least as many terms as valid points, or a singular Gram matrix,
     is skipped (LOO error ``inf``).
     """
-    x = np.asarray(x, dtype=float)
-    y = np.asarray(y, dtype=float)
-    y = y[:, None] if y.ndim == 1 else y
-    if x.ndim != 2 or x.shape[1] != len(inputs) or y.ndim != 2 or y.shape[0] != x.shape[0]:
-        raise ValueError(
-            f"x, y: expected shapes (n, {len(inputs)}) and (n, output), got {x.shape} and {y.shape}"
-        )
-    n, k = x.shape
-    n_out = y.shape[1]
-    valid_arr = np.ones(y.shape, bool) if valid is None else np.asarray(valid, dtype=bool)
-    valid_arr = np.broadcast_to(valid_arr[:, None] if valid_arr.ndim == 1 else valid_arr, y.shape)
-    if not np.all(np.isfinite(y[valid_arr])):
-        raise ValueError("y: entries marked valid must be finite; mark failed points in `valid`")
-    projection = settings.method == "projection"
-    if projection and weights is None:
-        raise ValueError("weights: quadrature weights are required for method='projection'")
-    w_all = np.full(n, 1.0 / n) if weights is None else np.asarray(weights, dtype=float)
-    if w_all.shape != (n,) or not np.all(w_all > 0.0):
-        raise ValueError(f"weights: expected {n} positive values, got shape {w_all.shape}")
+    x, y, valid_arr, w_all = _checked_design(x, y, inputs, settings, weights, valid)
     rng_boot, rng_quant = np.random.default_rng(seed).spawn(2)
     degrees = settings.degrees
     basis = orthonormal_basis(inputs, max(degrees))
     alpha = basis.alpha
     total = alpha.sum(axis=1)
-    psi_all = basis(x)
-
-    coefs = np.full((n_out, alpha.shape[0]), np.nan)
-    loo = np.full((n_out, len(degrees)), np.inf)
-    chosen = np.full(n_out, -1, dtype=np.int64)
-    conf = {name: np.full((n_out, k), np.nan) for name in ("S1", "ST")}
-    conf["S2"] = np.full((n_out, k, k), np.nan)
-    groups: dict[bytes, list[int]] = {}
-    for j in range(n_out):  # outputs sharing a validity mask share their linear algebra
-        groups.setdefault(np.packbits(valid_arr[:, j]).tobytes(), []).append(j)
-    z = float(stats.norm.ppf(0.5 + settings.conf_level / 2.0))
-    for cols in groups.values():
-        rows = valid_arr[:, cols[0]]
-        if projection and not rows.all():
-            continue
-        psi_g, yg = psi_all[rows], y[np.ix_(rows, cols)]
-        w = w_all[rows] / w_all[rows].sum()
-        fits, loo[cols] = _candidate_fits(psi_g, yg, w, total, degrees, projection)
-        for pos, j in enumerate(cols):
-            chosen[j] = _select_degree(loo[j], degrees)
-            if chosen[j] >= 0:
-                coefs[j] = 0.0
-                coefs[j, total <= chosen[j]] = fits[int(chosen[j])][:, pos]
-        if projection or settings.n_bootstrap == 0:
-            continue
-        for degree in sorted({int(chosen[j]) for j in cols if chosen[j] >= 0}):
-            sub = [pos for pos, j in enumerate(cols) if chosen[j] == degree]
-            terms = total <= degree
-            half = _bootstrap_conf(
-                psi_g[:, terms], yg[:, sub], alpha[terms], settings.n_bootstrap, z, rng_boot
-            )
-            if half is not None:
-                out = [cols[pos] for pos in sub]
-                conf["S1"][out], conf["ST"][out], conf["S2"][out] = half
-
+    coefs, loo, chosen, conf = _fit_groups(basis(x), y, valid_arr, w_all, total, alpha,
+                                           settings, rng_boot)
     fitted = chosen >= 0
     safe = np.where(fitted[:, None], coefs, 0.0)
     s1, st, s2 = sobol_from_coefficients(safe.T, alpha)
@@ -703,6 +694,78 @@ def fit_pce(
         alpha=alpha,
         basis=basis,
     )
+
+
+def _checked_design(
+    x: ArrayLike, y: ArrayLike, inputs: Sequence[UncertainInput], settings: PCESettings,
+    weights: ArrayLike | None, valid: ArrayLike | None,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_], NDArray[np.float64]]:
+    """x (n, k), y (n, output), the validity mask (n, output) and the weights (n,), checked."""
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(y, dtype=float)
+    y = y[:, None] if y.ndim == 1 else y
+    if x.ndim != 2 or x.shape[1] != len(inputs) or y.ndim != 2 or y.shape[0] != x.shape[0]:
+        raise ValueError(
+            f"x, y: expected shapes (n, {len(inputs)}) and (n, output), got {x.shape} and {y.shape}"
+        )
+    n = x.shape[0]
+    valid_arr = np.ones(y.shape, bool) if valid is None else np.asarray(valid, dtype=bool)
+    valid_arr = np.broadcast_to(valid_arr[:, None] if valid_arr.ndim == 1 else valid_arr, y.shape)
+    if not np.all(np.isfinite(y[valid_arr])):
+        raise ValueError("y: entries marked valid must be finite; mark failed points in `valid`")
+    if settings.method == "projection" and weights is None:
+        raise ValueError("weights: quadrature weights are required for method='projection'")
+    w_all = np.full(n, 1.0 / n) if weights is None else np.asarray(weights, dtype=float)
+    if w_all.shape != (n,) or not np.all(w_all > 0.0):
+        raise ValueError(f"weights: expected {n} positive values, got shape {w_all.shape}")
+    return x, y, valid_arr, w_all
+
+
+def _fit_groups(
+    psi_all: NDArray[np.float64], y: NDArray[np.float64], valid_arr: NDArray[np.bool_],
+    w_all: NDArray[np.float64], total: NDArray[np.int64], alpha: NDArray[np.int64],
+    settings: PCESettings, rng_boot: np.random.Generator,
+) -> tuple[NDArray, NDArray, NDArray, dict[str, NDArray]]:
+    """Coefficients, LOO errors per degree, chosen degrees and bootstrap half-widths.
+
+    Outputs sharing a validity mask share their linear algebra.
+    """
+    n_out, k = y.shape[1], alpha.shape[1]
+    degrees, projection = settings.degrees, settings.method == "projection"
+    coefs = np.full((n_out, alpha.shape[0]), np.nan)
+    loo = np.full((n_out, len(degrees)), np.inf)
+    chosen = np.full(n_out, -1, dtype=np.int64)
+    conf = {name: np.full((n_out, k), np.nan) for name in ("S1", "ST")}
+    conf["S2"] = np.full((n_out, k, k), np.nan)
+    groups: dict[bytes, list[int]] = {}
+    for j in range(n_out):
+        groups.setdefault(np.packbits(valid_arr[:, j]).tobytes(), []).append(j)
+    z = float(stats.norm.ppf(0.5 + settings.conf_level / 2.0))
+    for cols in groups.values():
+        rows = valid_arr[:, cols[0]]
+        if projection and not rows.all():
+            continue
+        psi_g, yg = psi_all[rows], y[np.ix_(rows, cols)]
+        w = w_all[rows] / w_all[rows].sum()
+        fits, loo[cols] = _candidate_fits(psi_g, yg, w, total, degrees, projection)
+        for pos, j in enumerate(cols):
+            chosen[j] = _select_degree(loo[j], degrees)
+            if chosen[j] >= 0:
+                coefs[j] = 0.0
+                coefs[j, total <= chosen[j]] = fits[int(chosen[j])][:, pos]
+        if projection or settings.n_bootstrap == 0:
+            continue
+        for degree in sorted({int(chosen[j]) for j in cols if chosen[j] >= 0}):
+            sub = [pos for pos, j in enumerate(cols) if chosen[j] == degree]
+            terms = total <= degree
+            half = _bootstrap_conf(
+                psi_g[:, terms], yg[:, sub], alpha[terms], settings.n_bootstrap, z, rng_boot
+            )
+            if half is not None:
+                out = [cols[pos] for pos in sub]
+                conf["S1"][out], conf["S2"][out] = half[0], half[2]
+                conf["ST"][out] = half[1]
+    return coefs, loo, chosen, conf
 
 
 def _surrogate_quantiles(
