@@ -16,7 +16,8 @@ ROOT = Path(__file__).resolve().parents[1]
 
 MAX_LINES = 80
 MAX_PARAMETERS = 8
-CHECKED = ("auger_uq/tradeoffs.py", "auger_uq/ladder.py")
+CHECKED = ("auger_uq/tradeoffs.py", "auger_uq/ladder.py", "auger_uq/batch.py",
+           "auger_uq/solver.py", "auger_uq/physics.py")
 
 
 def code_lines(node: ast.FunctionDef | ast.AsyncFunctionDef, source: list[str]) -> int:
