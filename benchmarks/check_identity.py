@@ -7,12 +7,12 @@ Run::
 
 A fixed design of samples (seeded, no wall-clock budgets) is solved by
 
-- the batch solver (:func:`auger_uq.batch.solve_batch`): 3000 rows under both friction
+- the batch solver (:func:`auger_uq.model.batch.solve_batch`): 3000 rows under both friction
   laws with the default options and 600 of them with a second set of options; both soils,
   Earth and Moon gravity, three rotation rates, three depths, perturbed soil parameters,
   drills other than the paper's, rows outside the model's domain (no steady root, rising
   line), bad rows (choking, invalid) and extreme gamma (1.0001 up to 1e300);
-- the reference solver (:func:`auger_uq.solver.solve`) at loose tolerances: 300 rows under
+- the reference solver (:func:`auger_uq.model.solver.solve`) at loose tolerances: 300 rows under
   both friction laws, every fourth with the depth profiles.
 
 Every output (zeta, zeta_steady, status, step and right-hand-side counts, u_i/v at the end,
@@ -32,9 +32,10 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
-from auger_uq.batch import BatchOptions, solve_batch
-from auger_uq.params import G_MOON, SOILS, Drive, Geometry, InputError
-from auger_uq.solver import SolverOptions, solve
+from auger_uq._base.errors import InputError
+from auger_uq.model.batch import BatchOptions, solve_batch
+from auger_uq.model.params import G_MOON, SOILS, Drive, Geometry
+from auger_uq.model.solver import SolverOptions, solve
 
 N_BATCH = 3000
 N_OPTIONS = 600
