@@ -1,4 +1,4 @@
-"""Layer 1, the physics: parameters and presets, the model equations, the reference and batch solvers.
+"""Layer 1, the physics: parameters and presets, the equations, the reference and batch solvers.
 
 See ``tests/test_architecture.py`` for the layers and the rule that imports go one way.
 """
