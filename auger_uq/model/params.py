@@ -13,7 +13,7 @@ J. Fluid Mech. 935, A26 (2022), Table 1 and section 2.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, replace
 from typing import Literal
 
 import numpy as np
@@ -234,8 +234,3 @@ def _positive(name: str, value: float, units: str) -> None:
     if not (isinstance(value, int | float) and math.isfinite(value) and value > 0.0):
         unit = f" {units}" if units else ""
         raise InputError(f"{name} must be > 0{unit}, got {value!r}")
-
-
-def soil_field_names() -> tuple[str, ...]:
-    """Names of the :class:`Soil` fields."""
-    return tuple(f.name for f in fields(Soil))
