@@ -87,7 +87,23 @@ def netcdf_groups(path: str | Path) -> list[str | None]:
     return groups
 
 
+def wall_clock_variables(ds: xr.Dataset) -> list[str]:
+    """Variables that measure this machine, not the model: wall times and what is made of them.
+
+    Recognised by their metadata: units of seconds with "wall" in the long name, or a
+    long name that says it is computed from wall times (``... wall times ...``).
+    """
+    out = []
+    for name, var in ds.variables.items():
+        long_name = str(var.attrs.get("long_name", "")).lower()
+        if "wall" in long_name and (var.attrs.get("units") == "s" or "time" in long_name):
+            out.append(str(name))
+    return out
+
+
 def _assert_same(a: xr.Dataset, b: xr.Dataset, rtol: float) -> None:
+    timed = wall_clock_variables(b)
+    a, b = a.drop_vars(timed, errors="ignore"), b.drop_vars(timed, errors="ignore")
     if rtol == 0.0:
         xr.testing.assert_identical(a, b)
         return
@@ -111,7 +127,8 @@ def assert_same_datasets(new: str | Path, committed: str | Path, *, rtol: float 
     ----------
     new, committed : path
     rtol : float
-        0 (default): ``xarray.testing.assert_identical``, bit for bit. Above 0,
+        0 (default): ``xarray.testing.assert_identical``, bit for bit (wall-clock
+        measurements, :func:`wall_clock_variables`, are left out). Above 0,
         everything is identical except floating-point data, which must agree
         to this relative tolerance: for comparing with results made on another
         CPU, where BLAS and the numba kernels are compiled for other

@@ -36,7 +36,7 @@ def main(argv: list[str]) -> int:
                 verdict = "identical"
             except AssertionError as err:
                 failed += 1
-                verdict = "DIFFERS: " + str(err).splitlines()[0][:300]
+                verdict = "DIFFERS: " + " | ".join(str(err).splitlines()[:8])[:800]
         print(f"{study.stem}: {verdict} ({time.perf_counter() - t0:.0f} s)", flush=True)
     return 1 if failed else 0
 
