@@ -88,17 +88,11 @@ def netcdf_groups(path: str | Path) -> list[str | None]:
 
 
 def wall_clock_variables(ds: xr.Dataset) -> list[str]:
-    """Variables that measure this machine, not the model: wall times and what is made of them.
-
-    Recognised by their metadata: units of seconds with "wall" in the long name, or a
-    long name that says it is computed from wall times (``... wall times ...``).
-    """
-    out = []
-    for name, var in ds.variables.items():
-        long_name = str(var.attrs.get("long_name", "")).lower()
-        if "wall" in long_name and (var.attrs.get("units") == "s" or "time" in long_name):
-            out.append(str(name))
-    return out
+    """Variables that measure this machine, not the model: wall times, what is computed
+    from them, and results a wall-clock budget can change. Recognised by "wall" in
+    their long name."""
+    return [str(name) for name, var in ds.variables.items()
+            if "wall" in str(var.attrs.get("long_name", "")).lower()]
 
 
 def _assert_same(a: xr.Dataset, b: xr.Dataset, rtol: float) -> None:

@@ -8,7 +8,13 @@ solutions are memoised for the session by their arguments.
 from __future__ import annotations
 
 import os
+import signal
 
+# A runner may start the suite as a background job of a non-interactive shell, where
+# SIGINT is ignored and the ignore is inherited by every child process; the Ctrl-C tests
+# need it deliverable (a Python handler, unlike SIG_IGN, is reset to the default on exec).
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 # OpenBLAS's own threads fight for the two cores when the tests run beside other
 # work, making the PCE's small solves ~100x slower; one thread is plenty here.
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")

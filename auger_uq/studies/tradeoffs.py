@@ -69,7 +69,6 @@ import time
 import warnings
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
-from datetime import UTC, datetime
 from typing import Any
 
 import numba
@@ -193,8 +192,7 @@ def _one(long_name: str, units: str = "1", **extra: Any) -> dict[str, Any]:
 def _part_attrs(part: str, seed: int, quick: bool, solver: str, **extra: Any) -> dict[str, Any]:
     """Attributes of one dataset: what it is, the solver used, where it was measured."""
     return {"title": f"auger_uq tradeoffs: {part}", "seed": int(seed), "quick": int(quick),
-            "solver": solver, "created": datetime.now(UTC).isoformat(timespec="seconds"),
-            "machine_cpus": int(os.cpu_count() or 0),
+            "solver": solver, "machine_cpus": int(os.cpu_count() or 0),
             "numba_threads": int(numba.get_num_threads()), **extra}
 
 
@@ -364,9 +362,12 @@ _WP_VARIABLES: dict[str, tuple[tuple[str, ...], dict[str, Any]]] = {
     "error": (("case", "run"), _one("|zeta - zeta_reference| (NaN: the run did not finish)")),
     "seconds_per_sample": (("case", "run"), _one(
         "wall time per sample (median of repeats; batch: one thread)", "s")),
-    "status": (("case", "run"), flag_attrs()),
-    "reason": (("case", "run"), _one("why the run did not finish ('' if ok)")),
-    "n_rhs": (("case", "run"), _one("right-hand-side evaluations per sample")),
+    "status": (("case", "run"), {**flag_attrs(), "long_name": flag_attrs()["long_name"]
+                                 + " (the wall-clock budget can end a run)"}),
+    "reason": (("case", "run"), _one("why the run did not finish ('' if ok; the wall-clock "
+                                     "budget can end a run)")),
+    "n_rhs": (("case", "run"), _one("right-hand-side evaluations per sample (the wall-clock "
+                                    "budget can end a run)")),
     "time_budget": (("case", "run"), _one("wall-clock budget of the solve", "s")),
     "rhs_budget": (("case", "run"), _one(
         "budget of right-hand-side evaluations of the solve (-1: batch solver)")),
@@ -909,7 +910,8 @@ _LADDER_VARIABLES: dict[str, tuple[tuple[str, ...], dict[str, Any]]] = {
     "sweep_fraction": (("soil", "accuracy", "rung_index"), _one(
         "share of validation points per rung at the swept accuracy")),
     "sweep_time_saved_estimate": (("soil", "accuracy"), _one(
-        "1 - cost(ladder) / cost(top rung everywhere) from the calibration costs")),
+        "1 - cost(ladder) / cost(top rung everywhere) from the calibration costs (wall "
+        "times)")),
 }
 
 
