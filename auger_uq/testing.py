@@ -98,6 +98,9 @@ def wall_clock_variables(ds: xr.Dataset) -> list[str]:
 def _assert_same(a: xr.Dataset, b: xr.Dataset, rtol: float) -> None:
     timed = wall_clock_variables(b)
     a, b = a.drop_vars(timed, errors="ignore"), b.drop_vars(timed, errors="ignore")
+    for ds in (a, b):  # durations measured on this machine, stored as attributes
+        for key in [k for k in ds.attrs if "seconds" in k]:
+            del ds.attrs[key]
     if rtol == 0.0:
         xr.testing.assert_identical(a, b)
         return
@@ -122,7 +125,8 @@ def assert_same_datasets(new: str | Path, committed: str | Path, *, rtol: float 
     new, committed : path
     rtol : float
         0 (default): ``xarray.testing.assert_identical``, bit for bit (wall-clock
-        measurements, :func:`wall_clock_variables`, are left out). Above 0,
+        measurements are left out: :func:`wall_clock_variables` and attributes
+        named ``*seconds*``). Above 0,
         everything is identical except floating-point data, which must agree
         to this relative tolerance: for comparing with results made on another
         CPU, where BLAS and the numba kernels are compiled for other
