@@ -255,3 +255,24 @@ def test_results_readme_states_the_committed_findings_in_sentences(tmp_path) -> 
     assert f"- {key}: gamma_break median {v['median']} (90 % {v['q05']}-{v['q95']})" in text
     assert "depth [m] to stay within tol at gamma 2: " in text
     assert "fastest run with |zeta error| <= 1e-6: batch " in text
+
+
+def test_the_unify_figure_clips_no_point() -> None:
+    """Every finite (zeta_s, zeta) point of fig. unify, and the fixed point (1, 1), lies within
+    its axes (the fixed limits hid the points with zeta_s < -0.6 before)."""
+    import xarray as xr
+
+    from auger_uq.outputs.plots import unify_limits, unify_points
+
+    ds = xr.load_dataset(ROOT / "results" / "paper_zeta_gamma.nc")
+    points = unify_points(ds)
+    (x_lo, x_hi), (y_lo, y_hi) = unify_limits(points)
+    n = 0
+    for x, y in points.values():
+        ok = np.isfinite(x) & np.isfinite(y)
+        n += int(ok.sum())
+        assert np.all((x_lo <= x[ok]) & (x[ok] <= x_hi) & (y_lo <= y[ok]) & (y[ok] <= y_hi))
+    assert n == sum(x.size for x, _ in points.values()) > 0
+    assert x_lo < float(min(x.min() for x, _ in points.values())) and x_hi >= 1.0 and y_hi >= 1.0
+    old_hidden = sum(int((x < -0.6).sum()) for x, _ in points.values())
+    assert old_hidden > 0  # the case the fixed limits got wrong is in the data

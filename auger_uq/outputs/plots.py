@@ -71,20 +71,44 @@ def plot_profiles(ds: xr.Dataset, out_dir: Path) -> list[Path]:
     return [_save(fig, out_dir / "profiles.png")]
 
 
-def plot_unify(ds: xr.Dataset, out_dir: Path) -> list[Path]:
-    """Transient zeta against the steady prediction Gamma (fig. unify)."""
-    plt = _plt()
-    fig, ax = plt.subplots(figsize=(4.8, 4.4))
+def unify_points(ds: xr.Dataset) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Per soil, (zeta_s, zeta at H) of fig. unify: mu(I) friction, the middle rpm."""
+    out = {}
     for soil in ds.soil.values:
         z = ds.zeta.sel(soil=soil, friction="mu_i").isel(rpm=ds.sizes["rpm"] // 2)
-        ax.plot(ds.zeta_steady.sel(soil=soil), z, "o", ms=3, label=soil_title(str(soil)))
-    lim = np.array([-0.6, 1.05])
-    ax.plot(lim, lim, "k--", lw=1, label="zeta = Gamma")
-    ax.set_xlim(*lim)
-    ax.set_ylim(-0.05, 1.05)
-    ax.set_xlabel("steady prediction Gamma = zeta_s")
-    ax.set_ylabel("transient zeta at H")
-    ax.legend(fontsize=8)
+        out[str(soil)] = (np.asarray(ds.zeta_steady.sel(soil=soil), float), np.asarray(z, float))
+    return out
+
+
+def unify_limits(points: dict[str, tuple[np.ndarray, np.ndarray]]) -> tuple[tuple[float, float],
+                                                                             tuple[float, float]]:
+    """Axis limits of fig. unify that hold every finite point and the fixed point (1, 1)."""
+    xs = np.concatenate([x for x, _ in points.values()])
+    ys = np.concatenate([y for _, y in points.values()])
+    ok = np.isfinite(xs) & np.isfinite(ys)
+    x_lo = min(-0.05, float(xs[ok].min()) - 0.05) if ok.any() else -0.05
+    y_lo = min(-0.05, float(ys[ok].min()) - 0.05) if ok.any() else -0.05
+    x_hi = max(1.05, float(xs[ok].max()) + 0.05) if ok.any() else 1.05
+    y_hi = max(1.05, float(ys[ok].max()) + 0.05) if ok.any() else 1.05
+    return (x_lo, x_hi), (y_lo, y_hi)
+
+
+def plot_unify(ds: xr.Dataset, out_dir: Path) -> list[Path]:
+    """Transient zeta against the steady prediction Gamma (fig. unify); no point clipped."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(4.8, 4.8))
+    points = unify_points(ds)
+    for soil, (x, y) in points.items():
+        ax.plot(x, y, "o", ms=3, label=soil_title(soil))
+    (x_lo, x_hi), (y_lo, y_hi) = unify_limits(points)
+    lim = np.array([min(x_lo, y_lo), max(x_hi, y_hi)])
+    ax.plot(lim, lim, "k--", lw=1, label=r"$\zeta = \Gamma$")
+    ax.plot([1.0], [1.0], "k*", ms=7, label="fixed point (1, 1)")
+    ax.set_xlim(x_lo, x_hi)
+    ax.set_ylim(y_lo, y_hi)
+    ax.set_xlabel(r"steady prediction $\Gamma = \zeta_s$ [-]")
+    ax.set_ylabel(r"transient $\zeta$ at $H$ [-]")
+    ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2)
     return [_save(fig, out_dir / "unify.png")]
 
 
