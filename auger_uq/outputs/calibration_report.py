@@ -2,32 +2,36 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 from auger_uq.calibration.posterior import IDENTIFIED_RATIO, UNIDENTIFIED_RATIO
-from auger_uq.calibration.sampler import SamplerSettings
-from auger_uq.outputs.report import figures_section
-from auger_uq.spec.study_file import StudyConfig
+from auger_uq.outputs.report import StudyHeader, figures_section
 
 
 def _g(x: float, name: str = "") -> str:
     return f"{1e3 * x:.4g} mm" if name == "eta" else f"{x:.4g}"
 
 
-def calibration_report(config: StudyConfig, s: dict[str, Any], settings: SamplerSettings
-                       ) -> str:
-    """Markdown report: convergence, identification, predictions, domain counts."""
-    from auger_uq.spec.derived import scene_attrs
+def calibration_report(attrs: Mapping[str, Any], s: dict[str, Any]) -> str:
+    """Markdown report: convergence, identification, predictions, domain counts.
 
-    scene = scene_attrs(config, config.model.soil)
-    soil = "the [soil] table" if config.user_soil is not None else \
-        f"the Soil-{config.model.soil} preset"
-    lines = [f"# {config.title}", "",
-             f"Study `{config.name}` (kind `calibration`, seed {config.seed}): posterior of "
+    Parameters
+    ----------
+    attrs : mapping
+        The global attributes of the study's InferenceData (its provenance).
+    s : dict
+        The study's summary (``summary.json``).
+    """
+    head = StudyHeader.of(attrs)
+    m, t = head.settings, s["targets"]
+    soil = ("the [soil] table" if m["soil"] == "user" else f"the Soil-{m['soil']} preset")
+    lines = [f"# {head.title}", "",
+             f"Study `{head.name}` (kind `calibration`, seed {head.seed}): posterior of "
              f"{', '.join(s['parameters'])} given {s['n_points']} measured zeta(gamma) "
              f"points from `{s['data_file']}` ({soil} for everything "
-             f"else, {config.model.friction} friction).", "",
-             f"Soil: {scene['soil']}.", f"Drill: {scene['drill']}.", ""]
+             f"else, {m['friction']} friction).", "",
+             f"Soil: {attrs['soil']}.", f"Drill: {attrs['drill']}.", ""]
     noise = s["noise"]
     if noise["estimate"]:
         lines.append(f"Noise: {noise['form']}, sigma inferred (log-uniform prior on "
@@ -40,15 +44,15 @@ def calibration_report(config: StudyConfig, s: dict[str, Any], settings: Sampler
     lines += ["", "## Convergence", ""]
     if s["converged"]:
         lines.append(f"Converged after {s['n_steps']} steps of {s['walkers']} walkers "
-                     f"({s['sampling_seconds']} s): every R-hat <= {settings.r_hat_max} "
+                     f"({s['sampling_seconds']} s): every R-hat <= {t['r_hat_max']} "
                      f"(largest {s['r_hat_max']:.4f}) and every bulk ESS >= "
-                     f"{settings.ess_bulk_min:g} (smallest {s['ess_bulk_min']:.0f}; tail ESS "
+                     f"{t['ess_bulk_min']:g} (smallest {s['ess_bulk_min']:.0f}; tail ESS "
                      f"smallest {s['ess_tail_min']:.0f}), on the second half of the run.")
     else:
         lines.append(f"**Not converged: the step budget of {s['n_steps']} steps was reached** "
                      f"({s['sampling_seconds']} s) with largest R-hat {s['r_hat_max']:.4f} "
-                     f"(target <= {settings.r_hat_max}) and smallest bulk ESS "
-                     f"{s['ess_bulk_min']:.0f} (target >= {settings.ess_bulk_min:g}). The "
+                     f"(target <= {t['r_hat_max']}) and smallest bulk ESS "
+                     f"{s['ess_bulk_min']:.0f} (target >= {t['ess_bulk_min']:g}). The "
                      "numbers below are provisional; raise [mcmc] max_steps.")
     lines += ["", f"Mean acceptance fraction {s['acceptance_mean']:.2f}; "
               f"{s['n_posterior_draws']} posterior draws (the second half of the run) "
@@ -68,8 +72,7 @@ def calibration_report(config: StudyConfig, s: dict[str, Any], settings: Sampler
     pr = s["predict"]
     lines += ["", "## Predicted zeta", ""]
     if pr["gamma"]:
-        m = config.model
-        lines += [f"At {m.rpm:g} rpm, g = {m.gravity:g} m/s^2, H = {m.depth:g} m "
+        lines += [f"At {m['rpm']:g} rpm, g = {m['gravity']:g} m/s^2, H = {m['depth']:g} m "
                   "([model] table): posterior median and 90 % band of the model, and the 90 % "
                   "band of a new measurement (model and noise).", "",
                   "| gamma | median zeta | 90 % band (model) | 90 % band (measurement) |",
@@ -91,7 +94,7 @@ def calibration_report(config: StudyConfig, s: dict[str, Any], settings: Sampler
               "had a failed solve (log-likelihood -inf). Posterior-predictive draws with a "
               "failed solve: " + ", ".join(f"{k} {v}" for k, v in failed.items()) + ".", "",
               "## Files", "",
-              f"- `{config.name}.nc`: arviz InferenceData (groups posterior, "
+              f"- `{head.name}.nc`: arviz InferenceData (groups posterior, "
               "posterior_predictive, observed_data, sample_stats, prior; "
               "`arviz.from_netcdf`).", "", *figures_section(s.get("figures", []))]
     return "\n".join(lines)

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -17,7 +19,47 @@ import xarray as xr
 
 from auger_uq._base.status import STATUS_MEANINGS, Status, valid_result
 from auger_uq.scenario.scene import soil_title
-from auger_uq.spec.study_file import StudyConfig
+
+
+@dataclass(frozen=True)
+class StudyHeader:
+    """What a report says of its study, read from the dataset's global attributes.
+
+    Parameters
+    ----------
+    name, kind, title : str
+        The study's ``[study]`` name, kind and title.
+    seed : int
+        Its seed.
+    settings : dict
+        The model settings the dataset records (soil label, friction, gravity
+        [m/s^2], rpm [rev/min], depth [m], solver; per kind, more).
+    """
+
+    name: str
+    kind: str
+    title: str
+    seed: int
+    settings: dict[str, Any]
+
+    @classmethod
+    def of(cls, attrs: Mapping[str, Any]) -> StudyHeader:
+        """The header of a dataset's attributes (``study_name``, ``study_kind``, ...).
+
+        Raises
+        ------
+        KeyError
+            A dataset not written by a study (no ``study_name`` attribute).
+        """
+        return cls(name=str(attrs["study_name"]), kind=str(attrs["study_kind"]),
+                   title=str(attrs["title"]), seed=int(attrs["seed"]),
+                   settings=json.loads(str(attrs["study_settings"])))
+
+    def model_line(self) -> str:
+        """``soil II, friction mu_i, g = 9.81 m/s^2, 120 rpm, H = 1.0 m``."""
+        m = self.settings
+        return (f"soil {m['soil']}, friction {m['friction']}, g = {m['gravity']} m/s^2, "
+                f"{m['rpm']:g} rpm, H = {m['depth']} m")
 
 
 def _fmt(x: float | None, spec: str = ".3g") -> str:
@@ -196,20 +238,17 @@ def figures_section(figures: list[str]) -> list[str]:
     return ["## Figures", "", *(figure_lines(figures) or ["(none)"]), ""]
 
 
-def uq_report(config: StudyConfig, ds: xr.Dataset, s: dict[str, Any],
-              soil: str | None = None, figures: list[str] | None = None) -> str:
+def uq_report(ds: xr.Dataset, s: dict[str, Any], figures: list[str] | None = None) -> str:
     """Markdown report of a UQ study (of one soil), from its dataset and summary.
 
     ``figures`` (default ``s["figures"]``) are the figure files of this soil.
     """
+    head = StudyHeader.of(ds.attrs)
     gamma = ds.gamma.values
     params = [str(p) for p in ds.parameter.values]
     model_params = [p for p in params if p != "noise"]
-    lines = [f"# {config.title}", "",
-             f"Study `{config.name}` (kind `uq`), soil "
-             f"{'user' if config.user_soil is not None else soil or config.model.soil}, "
-             f"friction {config.model.friction}, g = {config.model.gravity} m/s^2, "
-             f"{config.model.rpm:g} rpm, H = {config.model.depth} m, seed {config.seed}.", "",
+    lines = [f"# {head.title}", "",
+             f"Study `{head.name}` (kind `uq`), {head.model_line()}, seed {head.seed}.", "",
              *scene_lines(ds),
              f"Every number is an estimate over {s['target']}. Intervals: {s['interval']}.",
              "", "## The model's domain", "",
@@ -351,13 +390,16 @@ def scene_lines(ds: xr.Dataset) -> list[str]:
             f"Drill: {ds.attrs.get('drill', 'not recorded')}.", ""]
 
 
-def sweep_report(config: StudyConfig, ds: xr.Dataset, s: dict[str, Any]) -> str:
+def sweep_report(ds: xr.Dataset, s: dict[str, Any]) -> str:
+    """Markdown report of a sweep study, from its dataset and summary."""
+    head = StudyHeader.of(ds.attrs)
     soils = ", ".join(soil_title(str(x)) for x in ds.soil.values)
-    lines = [f"# {config.title}", "",
-             f"zeta(gamma) of the transient model at H = {config.model.depth} m for "
-             f"{soils} at {', '.join(f'{r:g}' for r in config.rpms)} rpm, "
+    lines = [f"# {head.title}", "",
+             f"zeta(gamma) of the transient model at H = {head.settings['depth']} m for "
+             f"{soils} at {', '.join(f'{r:g}' for r in ds.rpm.values)} rpm, "
              "both friction laws, with the steady line zeta_s (eq. prediction14) and the "
-             f"{100 * config.noise.sigma:g} % measurement band (figs. expsample, expcomparison).",
+             f"{100 * float(ds.attrs['noise_sigma']):g} % measurement band (figs. expsample, "
+             "expcomparison).",
              "", *scene_lines(ds),
              "| soil | gamma | zeta (mu(I), middle rpm) | zeta_s |", "|---|---|---|---|"]
     for soil, row in s["zeta_at"].items():
@@ -397,11 +439,13 @@ def summarize_transients(ds: xr.Dataset) -> dict[str, Any]:
     return out
 
 
-def transients_report(config: StudyConfig, ds: xr.Dataset, s: dict[str, Any]) -> str:
-    label = "user" if config.user_soil is not None else config.model.soil
-    lines = [f"# {config.title}", "",
-             f"{soil_title(label)}, {config.model.rpm:g} rpm, friction "
-             f"{config.model.friction}: profiles against depth (figs. IOvel, liu-2, liu-3).", "",
+def transients_report(ds: xr.Dataset, s: dict[str, Any]) -> str:
+    """Markdown report of a transients study, from its dataset and summary."""
+    head = StudyHeader.of(ds.attrs)
+    m = head.settings
+    lines = [f"# {head.title}", "",
+             f"{soil_title(m['soil'])}, {m['rpm']:g} rpm, friction "
+             f"{m['friction']}: profiles against depth (figs. IOvel, liu-2, liu-3).", "",
              *scene_lines(ds),
              "| v [mm/min] | gamma | zeta(H) | u_i/v at H | tan(theta) at H | dP/dh [Pa/m] "
              "(R^2, h > H/2) | min Fr [N] | Fr(H) [N] | T(H) [N m] |",
@@ -450,8 +494,9 @@ def summarize_breakdown(ds: xr.Dataset) -> dict[str, Any]:
     return out
 
 
-def breakdown_report(config: StudyConfig, ds: xr.Dataset, s: dict[str, Any]) -> str:
-    lines = [f"# {config.title}", "",
+def breakdown_report(ds: xr.Dataset, s: dict[str, Any]) -> str:
+    """Markdown report of a breakdown study, from its dataset and summary."""
+    lines = [f"# {StudyHeader.of(ds.attrs).title}", "",
              "gamma_break(tol) is the smallest gamma at which |zeta - zeta_s| exceeds tol "
              "(interpolated on the gamma grid); over the prior conditioned on the model's "
              "domain, its median and 90 % interval, its value at the nominal inputs, and what "
@@ -890,14 +935,14 @@ def _ladder_section(s: dict[str, Any]) -> list[str]:
     return lines + [""]
 
 
-def tradeoffs_report(config: StudyConfig, parts: dict[str, xr.Dataset],
-                     s: dict[str, Any]) -> str:
+def tradeoffs_report(parts: dict[str, xr.Dataset], s: dict[str, Any]) -> str:
     """Markdown report of a tradeoffs study, from its datasets and their summary."""
-    lines = [f"# {config.title}", "",
-             f"Study `{config.name}` (kind `tradeoffs`), seed {config.seed}, "
+    head = StudyHeader.of(parts["work_precision"].attrs)
+    lines = [f"# {head.title}", "",
+             f"Study `{head.name}` (kind `tradeoffs`), seed {head.seed}, "
              + ("quick (small) designs" if s["quick"] else "full designs")
              + f". Datasets: the groups {', '.join(f'`{p}`' for p in parts)} of "
-             f"`{config.name}.nc`. Times are wall-clock measurements of this run, on "
+             f"`{head.name}.nc`. Times are wall-clock measurements of this run, on "
              f"{parts['work_precision'].attrs['machine_cpus']} cores.", ""]
     lines += _wp_section(s["work_precision"])
     lines += _uq_cost_section(s["uq_accuracy_cost"], parts["uq_accuracy_cost"])

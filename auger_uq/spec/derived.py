@@ -15,12 +15,23 @@ from auger_uq.scenario.zeta_model import ZetaModel
 from auger_uq.spec.study_file import StudyConfig
 
 
+def study_attrs(config: StudyConfig, settings: dict[str, Any]) -> dict[str, Any]:
+    """What a report needs of the study: its name, kind and model settings (as JSON).
+
+    Reports read these attributes (:func:`auger_uq.outputs.report.StudyHeader.of`), never
+    the study file: a dataset is self-describing.
+    """
+    return {"study_name": config.name, "study_kind": config.kind,
+            "study_settings": json.dumps(settings, sort_keys=True)}
+
+
 def provenance_attrs(config: StudyConfig, settings: dict[str, Any]) -> dict[str, Any]:
     """CF global attributes with the study file, its hash, seed and versions."""
     from importlib.metadata import version
 
     attrs: dict[str, Any] = {
         "Conventions": "CF-1.10",
+        **study_attrs(config, settings),
         "title": config.title,
         "source": f"auger_uq {__version__}; settings: {json.dumps(settings, sort_keys=True)}",
         "history": f"created by auger_uq {__version__} from {Path(config.path).name}",

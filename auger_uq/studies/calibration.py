@@ -372,6 +372,7 @@ def run_calibration_kind(config: StudyConfig, out_dir: Path, mapper: Callable
     summary = summarize(post, res, flat_all[inside], prior, pred, predict, n_outside)
     figs = figures.plot_calibration(post, flat, prior, pred, grid, out_dir / config.name)
     summary["figures"] = [str(p.relative_to(out_dir)) for p in figs]
+    summary["targets"] = {"r_hat_max": settings.r_hat_max, "ess_bulk_min": settings.ess_bulk_min}
     write_text_atomic(out_dir / config.name / "report.md",
-                      report.calibration_report(config, summary, settings))
+                      report.calibration_report(attrs, summary))
     return summary

@@ -35,6 +35,7 @@ from auger_uq.spec.derived import (
     scene_attrs,
     soil_label,
     soil_values,
+    study_attrs,
     zeta_model,
 )
 from auger_uq.spec.study_file import StudyConfig
@@ -46,11 +47,15 @@ BATCH_SOLVER = "auger_uq.model.batch (Radau IIA, per-sample error control)"
 REFERENCE_SOLVER = "auger_uq.model.solver (scipy solve_ivp, LSODA)"
 
 
-def _settings(config: StudyConfig, solver: str = BATCH_SOLVER) -> dict[str, Any]:
-    """The model settings a dataset records, with the solver that made its numbers."""
+def _settings(config: StudyConfig, solver: str = BATCH_SOLVER, soil: str | None = None
+              ) -> dict[str, Any]:
+    """The model settings a dataset records, with the solver that made its numbers.
+
+    ``soil`` is the soil's label: ``"user"`` for a [soil] table, else the preset.
+    """
     m = config.model
-    return {"soil": m.soil, "friction": m.friction, "gravity": m.gravity, "rpm": m.rpm,
-            "depth": m.depth, "solver": solver}
+    return {"soil": soil_label(config, soil), "friction": m.friction, "gravity": m.gravity,
+            "rpm": m.rpm, "depth": m.depth, "solver": solver}
 
 
 SALTELLI_SAMPLE_VARIABLES: tuple[str, ...] = ("sobol_design", "sobol_zeta", "sobol_status")
@@ -144,12 +149,12 @@ def _uq_one_soil(config: StudyConfig, soil: str, mapper: Callable, seed: int) ->
         domain=domain_of(config, soil), map=mapper,
         chunk_size=config.chunk_size,
         provenance=Provenance(title=config.title, study_text=config.text,
-                              solver_settings={**_settings(config),
-                                               "soil": soil_label(config, soil)},
+                              solver_settings=_settings(config, soil=soil),
                               history=f"auger_uq {__version__}: study {config.name}"),
         restrict=functools.partial(_at_gamma_columns, model),
     )
     ds.attrs["domain_rule"] = DOMAIN_RULE
+    ds.attrs.update(study_attrs(config, _settings(config, soil=soil)))
     ds.attrs.update(scene_attrs(config, soil))
     if not config.sobol.keep_samples:
         ds = ds.drop_vars(list(SALTELLI_SAMPLE_VARIABLES))
@@ -181,7 +186,7 @@ def run_uq_kind(config: StudyConfig, out_dir: Path, mapper: Callable) -> dict[st
         save_netcdf(ds, out_dir / f"{config.name}.nc")
         figs = plots.plot_uq(ds, out_dir / config.name)
         return _finish(config, out_dir, report.summarize_uq(ds), figs,
-                       lambda s: report.uq_report(config, ds, s))
+                       lambda s: report.uq_report(ds, s))
     seeds = np.random.SeedSequence(config.seed).generate_state(len(soils))
     parts = [_uq_one_soil(config, s, mapper, int(sd)) for s, sd in zip(soils, seeds, strict=True)]
     figs, summary, soil_figs = [], {"by_soil": {}}, {}
@@ -189,14 +194,42 @@ def run_uq_kind(config: StudyConfig, out_dir: Path, mapper: Callable) -> dict[st
         soil_figs[soil] = plots.plot_uq(part, out_dir / config.name, suffix=f"_soil_{soil}")
         figs += soil_figs[soil]
         summary["by_soil"][soil] = report.summarize_uq(part)
-    ds = xr.concat(parts, dim=xr.DataArray(list(soils), dims="soil", name="soil",
-                                           attrs={"long_name": "soil preset"}),
-                   combine_attrs="drop_conflicts", data_vars="all")
+    ds = concat_soils(parts, soils)
     save_netcdf(ds, out_dir / f"{config.name}.nc")
     return _finish(config, out_dir, summary, figs, lambda s: "\n\n".join(
-        report.uq_report(config, part, s["by_soil"][soil], soil=soil,
-                         figures=[str(p) for p in soil_figs[soil]])
-        for soil, part in zip(soils, parts, strict=True)))
+        report.uq_report(soil_part(ds, soil), s["by_soil"][soil],
+                         figures=[str(p) for p in soil_figs[soil]]) for soil in soils))
+
+
+def concat_soils(parts: list[xr.Dataset], soils: tuple[str, ...]) -> xr.Dataset:
+    """One dataset of the per-soil datasets of a uq study, along a ``soil`` dimension.
+
+    Attributes the parts share are kept; one that differs (the seed, the scene, the
+    target) is kept per soil as ``NAME_soil_SOIL``, so that :func:`soil_part` gives
+    back each part's attributes and nothing of the provenance is lost.
+    """
+    ds = xr.concat(parts, dim=xr.DataArray(list(soils), dims="soil", name="soil",
+                                           attrs={"long_name": "soil preset"}),
+                   combine_attrs="drop", data_vars="all")
+    first = parts[0].attrs
+    common = {k: v for k, v in first.items()
+              if all(k in p.attrs and _same(p.attrs[k], v) for p in parts[1:])}
+    ds.attrs = {**common, **{f"{k}_soil_{soil}": v for soil, p in zip(soils, parts, strict=True)
+                             for k, v in p.attrs.items() if k not in common}}
+    return ds
+
+
+def _same(a: Any, b: Any) -> bool:
+    return bool(np.array_equal(a, b)) if isinstance(a, np.ndarray | list) else a == b
+
+
+def soil_part(ds: xr.Dataset, soil: str) -> xr.Dataset:
+    """The dataset of one soil of :func:`concat_soils`' result, with that soil's attributes."""
+    part = ds.sel(soil=soil)
+    tail = f"_soil_{soil}"
+    own = {k.removesuffix(tail): v for k, v in ds.attrs.items() if k.endswith(tail)}
+    part.attrs = {**{k: v for k, v in ds.attrs.items() if "_soil_" not in k}, **own}
+    return part
 
 
 def run_sweep_kind(config: StudyConfig, out_dir: Path, mapper: Callable) -> dict[str, Any]:
@@ -212,7 +245,7 @@ def run_sweep_kind(config: StudyConfig, out_dir: Path, mapper: Callable) -> dict
     figs += plots.plot_unify(ds, out_dir / config.name)
     summary = report.summarize_sweep(ds)
     return _finish(config, out_dir, summary, figs,
-                   lambda s: report.sweep_report(config, ds, s))
+                   lambda s: report.sweep_report(ds, s))
 
 
 def run_transients_kind(config: StudyConfig, out_dir: Path, mapper: Callable) -> dict[str, Any]:
@@ -237,7 +270,7 @@ def run_transients_kind(config: StudyConfig, out_dir: Path, mapper: Callable) ->
     figs += plots.plot_unify(sweep, out_dir / config.name)
     summary = report.summarize_transients(ds)
     return _finish(config, out_dir, summary, figs,
-                   lambda s: report.transients_report(config, ds, s))
+                   lambda s: report.transients_report(ds, s))
 
 
 def gamma_break(gamma: np.ndarray, gap: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray]:
@@ -369,7 +402,7 @@ def run_breakdown_kind(config: StudyConfig, out_dir: Path, mapper: Callable) -> 
     figs = plots.plot_breakdown(ds, out_dir / config.name)
     summary = report.summarize_breakdown(ds)
     return _finish(config, out_dir, summary, figs,
-                   lambda s: report.breakdown_report(config, ds, s))
+                   lambda s: report.breakdown_report(ds, s))
 
 
 BREAKDOWN_QUANTILES = (0.05, 0.5, 0.95)
@@ -534,7 +567,7 @@ def run_tradeoffs_kind(config: StudyConfig, out_dir: Path, mapper: Callable) -> 
     save_groups(root, parts, out_dir / f"{config.name}.nc")
     figs = plots.plot_tradeoffs(parts, out_dir / config.name)
     return _finish(config, out_dir, report.summarize_tradeoffs(parts), figs,
-                   lambda s: report.tradeoffs_report(config, parts, s))
+                   lambda s: report.tradeoffs_report(parts, s))
 
 
 def run_calibration_kind(config: StudyConfig, out_dir: Path, mapper: Callable
