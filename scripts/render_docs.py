@@ -116,8 +116,9 @@ def format_value(value: Any, opts: dict[str, str]) -> str:
         return sep.join(format_value(v, opts) for v in value)
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise TypeError(f"not a number: {value!r}")
-    scaled = value * float(opts.get("scale", "1"))
-    return format(scaled, opts.get("fmt", "g"))
+    if "scale" in opts:
+        value = value * float(opts["scale"])
+    return format(value, opts.get("fmt", "g"))
 
 
 def render_span(match: re.Match[str], root: Path, cache: dict[Path, Any]) -> str:
@@ -136,12 +137,20 @@ def render_span(match: re.Match[str], root: Path, cache: dict[Path, Any]) -> str
     -------
     str
         The formatted value.
+
+    Raises
+    ------
+    ValueError
+        If the path is missing from the file or its value is not a number.
     """
     path = root / match["src"]
     if path not in cache:
         cache[path] = json.loads(path.read_text())
     opts = dict(o.split("=", 1) for o in match["opts"].split())
-    return format_value(lookup(cache[path], match["key"]), opts)
+    try:
+        return format_value(lookup(cache[path], match["key"]), opts)
+    except (KeyError, IndexError, TypeError, ValueError) as exc:
+        raise ValueError(f"{match.group(0)}: {exc}") from exc
 
 
 def render(text: str, root: Path = ROOT) -> tuple[str, list[tuple[int, str, str, str]]]:
