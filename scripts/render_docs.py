@@ -153,15 +153,15 @@ def render_span(match: re.Match[str], root: Path, cache: dict[Path, Any]) -> str
         raise ValueError(f"{match.group(0)}: {exc}") from exc
 
 
-def render(text: str, root: Path = ROOT) -> tuple[str, list[tuple[int, str, str, str]]]:
+def render(text: str, root: Path | None = None) -> tuple[str, list[tuple[int, str, str, str]]]:
     """Fill every marked span of a markdown text from the results.
 
     Parameters
     ----------
     text : str
         The markdown.
-    root : Path
-        Repository root holding the results.
+    root : Path, optional
+        Repository root holding the results (default `ROOT`).
 
     Returns
     -------
@@ -170,6 +170,7 @@ def render(text: str, root: Path = ROOT) -> tuple[str, list[tuple[int, str, str,
     list of (int, str, str, str)
         Per span whose text changed: line, marker, old text, new text.
     """
+    root = ROOT if root is None else root
     cache: dict[Path, Any] = {}
     changed: list[tuple[int, str, str, str]] = []
 
@@ -183,21 +184,22 @@ def render(text: str, root: Path = ROOT) -> tuple[str, list[tuple[int, str, str,
     return SPAN.sub(fill, text), changed
 
 
-def check(docs: tuple[str, ...] = DOCS, root: Path = ROOT) -> list[Mismatch]:
+def check(docs: tuple[str, ...] = DOCS, root: Path | None = None) -> list[Mismatch]:
     """Every marked span of `docs` whose text differs from the results.
 
     Parameters
     ----------
     docs : tuple of str
         Markdown files relative to `root`.
-    root : Path
-        Repository root.
+    root : Path, optional
+        Repository root (default `ROOT`).
 
     Returns
     -------
     list of Mismatch
         Empty when the docs quote the results exactly.
     """
+    root = ROOT if root is None else root
     out = []
     for doc in docs:
         _, changed = render((root / doc).read_text(), root)
@@ -229,7 +231,7 @@ def main(argv: list[str] | None = None) -> int:
         return 1 if bad else 0
     for doc in DOCS:
         path = ROOT / doc
-        new, changed = render(path.read_text())
+        new, changed = render(path.read_text(), ROOT)
         path.write_text(new)
         for line, marker, old, value in changed:
             print(f"{doc}:{line}: {old!r} -> {value!r}  {marker}")
