@@ -1,12 +1,38 @@
-"""Writing datasets: one netCDF file, or a root and one group per dataset (atomic)."""
+"""Datasets on disk: one netCDF file, or a root and one group per dataset (atomic), and
+the per-soil layout of a multi-soil uq dataset."""
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
+from typing import Any
 
+import numpy as np
 import xarray as xr
 
 from auger_uq._base.atomic import atomic_write
+
+
+def summary_json(summary: dict[str, Any]) -> str:
+    """The text of ``summary.json``: sorted keys, numpy scalars and arrays as plain JSON.
+
+    Reports are made from ``json.loads(summary_json(summary))``, the summary as a
+    reader of the file sees it (:mod:`auger_uq.outputs.rebuild`).
+    """
+    return json.dumps(summary, indent=1, sort_keys=True, default=_json_default)
+
+
+def as_read_back(summary: dict[str, Any]) -> dict[str, Any]:
+    """``summary`` as ``summary.json`` gives it back (key order, lists, plain numbers)."""
+    return json.loads(summary_json(summary))
+
+
+def _json_default(obj: Any) -> Any:
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    return str(obj)
 
 
 def save_netcdf(ds: xr.Dataset, path: Path) -> Path:
@@ -41,3 +67,34 @@ def load_groups(path: str | Path) -> tuple[xr.Dataset, dict[str, xr.Dataset]]:
         names = list(nc.groups)
     return (xr.load_dataset(path, engine="netcdf4"),
             {name: xr.load_dataset(path, group=name, engine="netcdf4") for name in names})
+
+
+def concat_soils(parts: list[xr.Dataset], soils: tuple[str, ...]) -> xr.Dataset:
+    """One dataset of the per-soil datasets of a uq study, along a ``soil`` dimension.
+
+    Attributes the parts share are kept; one that differs (the seed, the scene, the
+    target) is kept per soil as ``NAME_soil_SOIL``, so that :func:`soil_part` gives
+    back each part's attributes and nothing of the provenance is lost.
+    """
+    ds = xr.concat(parts, dim=xr.DataArray(list(soils), dims="soil", name="soil",
+                                           attrs={"long_name": "soil preset"}),
+                   combine_attrs="drop", data_vars="all")
+    first = parts[0].attrs
+    common = {k: v for k, v in first.items()
+              if all(k in p.attrs and _same(p.attrs[k], v) for p in parts[1:])}
+    ds.attrs = {**common, **{f"{k}_soil_{soil}": v for soil, p in zip(soils, parts, strict=True)
+                             for k, v in p.attrs.items() if k not in common}}
+    return ds
+
+
+def _same(a: Any, b: Any) -> bool:
+    return bool(np.array_equal(a, b)) if isinstance(a, np.ndarray | list) else a == b
+
+
+def soil_part(ds: xr.Dataset, soil: str) -> xr.Dataset:
+    """The dataset of one soil of :func:`concat_soils`' result, with that soil's attributes."""
+    part = ds.sel(soil=soil)
+    tail = f"_soil_{soil}"
+    own = {k.removesuffix(tail): v for k, v in ds.attrs.items() if k.endswith(tail)}
+    part.attrs = {**{k: v for k, v in ds.attrs.items() if "_soil_" not in k}, **own}
+    return part

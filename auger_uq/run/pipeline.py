@@ -20,10 +20,9 @@ from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from auger_uq._base.atomic import write_text_atomic
 from auger_uq.model.params import InputError
+from auger_uq.outputs.files import summary_json
 from auger_uq.spec.derived import (
     inputs_of,
     soil_of,
@@ -469,7 +468,7 @@ def run_study(
             summary["chunks_evaluated"] = checkpoint.evaluated
             summary["chunks_from_checkpoint"] = checkpoint.reused
         write_text_atomic(staging / config.name / "summary.json",
-                          json.dumps(summary, indent=1, sort_keys=True, default=_json_default))
+                          summary_json(summary))
         from auger_uq.outputs.report import write_results_readme
 
         with deferred_interrupt(raise_at_exit=False) as interrupts:
@@ -609,13 +608,5 @@ def check_study(config: StudyConfig) -> None:
         from auger_uq.studies.kinds import check_domain_mass
 
         check_domain_mass(config, soil, inputs)
-
-
-def _json_default(obj: Any) -> Any:
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    return str(obj)
 
 

@@ -312,6 +312,7 @@ def run_calibration_kind(config: StudyConfig, out_dir: Path, mapper: Callable
     from auger_uq._base.atomic import write_text_atomic
     from auger_uq.outputs import calibration_figures as figures
     from auger_uq.outputs import calibration_report as report
+    from auger_uq.outputs.files import as_read_back
     from auger_uq.spec.derived import provenance_attrs
 
     data = check_calibration(config)
@@ -374,5 +375,5 @@ def run_calibration_kind(config: StudyConfig, out_dir: Path, mapper: Callable
     summary["figures"] = [str(p.relative_to(out_dir)) for p in figs]
     summary["targets"] = {"r_hat_max": settings.r_hat_max, "ess_bulk_min": settings.ess_bulk_min}
     write_text_atomic(out_dir / config.name / "report.md",
-                      report.calibration_report(attrs, summary))
+                      report.calibration_report(attrs, as_read_back(summary)))
     return summary

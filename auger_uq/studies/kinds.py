@@ -26,7 +26,7 @@ from auger_uq.model.batch import solve_batch
 from auger_uq.model.params import G_EARTH, Drive, Geometry, Soil, soil_preset
 from auger_uq.model.solver import solve
 from auger_uq.outputs import plots, report
-from auger_uq.outputs.files import save_groups, save_netcdf
+from auger_uq.outputs.files import as_read_back, concat_soils, save_groups, save_netcdf, soil_part
 from auger_uq.scenario.scene import USER_SOIL
 from auger_uq.scenario.zeta_model import DomainPredicate, ZetaModel
 from auger_uq.spec.derived import (
@@ -68,7 +68,7 @@ def _finish(config: StudyConfig, out_dir: Path, summary: dict[str, Any], figs: l
             make_report: Callable[[dict[str, Any]], str]) -> dict[str, Any]:
     """Record the figures in the summary and write ``NAME/report.md``; return the summary."""
     summary["figures"] = [str(p.relative_to(out_dir)) for p in figs]
-    write_text_atomic(out_dir / config.name / "report.md", make_report(summary))
+    write_text_atomic(out_dir / config.name / "report.md", make_report(as_read_back(summary)))
     return summary
 
 
@@ -199,37 +199,6 @@ def run_uq_kind(config: StudyConfig, out_dir: Path, mapper: Callable) -> dict[st
     return _finish(config, out_dir, summary, figs, lambda s: "\n\n".join(
         report.uq_report(soil_part(ds, soil), s["by_soil"][soil],
                          figures=[str(p) for p in soil_figs[soil]]) for soil in soils))
-
-
-def concat_soils(parts: list[xr.Dataset], soils: tuple[str, ...]) -> xr.Dataset:
-    """One dataset of the per-soil datasets of a uq study, along a ``soil`` dimension.
-
-    Attributes the parts share are kept; one that differs (the seed, the scene, the
-    target) is kept per soil as ``NAME_soil_SOIL``, so that :func:`soil_part` gives
-    back each part's attributes and nothing of the provenance is lost.
-    """
-    ds = xr.concat(parts, dim=xr.DataArray(list(soils), dims="soil", name="soil",
-                                           attrs={"long_name": "soil preset"}),
-                   combine_attrs="drop", data_vars="all")
-    first = parts[0].attrs
-    common = {k: v for k, v in first.items()
-              if all(k in p.attrs and _same(p.attrs[k], v) for p in parts[1:])}
-    ds.attrs = {**common, **{f"{k}_soil_{soil}": v for soil, p in zip(soils, parts, strict=True)
-                             for k, v in p.attrs.items() if k not in common}}
-    return ds
-
-
-def _same(a: Any, b: Any) -> bool:
-    return bool(np.array_equal(a, b)) if isinstance(a, np.ndarray | list) else a == b
-
-
-def soil_part(ds: xr.Dataset, soil: str) -> xr.Dataset:
-    """The dataset of one soil of :func:`concat_soils`' result, with that soil's attributes."""
-    part = ds.sel(soil=soil)
-    tail = f"_soil_{soil}"
-    own = {k.removesuffix(tail): v for k, v in ds.attrs.items() if k.endswith(tail)}
-    part.attrs = {**{k: v for k, v in ds.attrs.items() if "_soil_" not in k}, **own}
-    return part
 
 
 def run_sweep_kind(config: StudyConfig, out_dir: Path, mapper: Callable) -> dict[str, Any]:
