@@ -10,6 +10,7 @@ the model's domain completes and reports the counts.
 
 from __future__ import annotations
 
+import ast
 import contextlib
 import io
 import json
@@ -481,3 +482,22 @@ def test_prior_box_partly_outside_the_domain_completes_and_reports_counts(tmp_pa
     assert str(v.idxmax("parameter").values) == "eta"
     assert np.isfinite(ds.shapley.sel(uq_method="sobol").values).all()
     assert "flag_meanings" in ds.sobol_status.attrs
+
+
+@pytest.mark.parametrize(("line", "needle"), [
+    ("method = 'lars'", "[pce] method: must be one of ('regression', 'projection'), got 'lars'"),
+    ("max_loo_error = 1.5", "[pce] max_loo_error: must be in (0, 1), got 1.5"),
+    ("max_loo_error = 0.0", "[pce] max_loo_error: must be in (0, 1), got 0.0"),
+    ("n_samples = 96", "[pce] n_samples: must be 0 (automatic: twice the number of terms) or "
+                       "a power of two >= 2, got 96"),
+    ("n_samples = -4", "[pce] n_samples: must be 0"),
+])
+def test_pce_table_is_checked_by_the_engines_own_rules(line, needle) -> None:
+    """[pce] values are refused by PCESettings' checks at load time, one line naming the key."""
+    assert_bad(f"[study]\nname='x'\nkind='uq'\n[pce]\n{line}\n", needle)
+    # the engine refuses the same values through its own API
+    from auger_uq.spec.study_file import PCEConfig
+
+    key, value = (p.strip() for p in line.split("="))
+    with pytest.raises(ValueError, match=key if key != "n_samples" else "n_samples"):
+        PCEConfig(**{key: ast.literal_eval(value)}).settings()

@@ -542,24 +542,6 @@ def study_soils(config: StudyConfig) -> tuple[str, ...]:
     return ()
 
 
-def _check_pce(config: StudyConfig) -> None:
-    """[pce] as the UQ engine will take it (``n_samples`` 0 is automatic, else a power of two)."""
-    from auger_uq.spec.study_file import StudyError
-    from auger_uq.uq import PCESettings
-
-    pce = config.pce
-    n = pce.n_samples
-    if n != 0 and (n < 2 or n & (n - 1)):
-        raise StudyError(f"{config.path}: [pce] n_samples: must be 0 (automatic: twice the "
-                         f"number of terms) or a power of two >= 2, got {n}")
-    try:
-        PCESettings(method=pce.method, degrees=tuple(range(1, pce.max_degree + 1)),
-                    n_samples=n or None, max_loo_error=pce.max_loo_error)
-    except ValueError as err:
-        message = str(err).splitlines()[0].removeprefix("PCESettings.")
-        raise StudyError(f"{config.path}: [pce] {message}") from None
-
-
 def check_study(config: StudyConfig) -> None:
     """Checks of a study that need the model: the [priors] tables, before anything runs.
 
@@ -577,8 +559,6 @@ def check_study(config: StudyConfig) -> None:
     from auger_uq.spec.study_file import StudyError
 
     where = config.path
-    if config.kind == "uq":
-        _check_pce(config)
     if config.kind == "calibration":  # the measurements file, [mcmc], [noise]
         from auger_uq.studies.calibration import check_calibration
 

@@ -33,6 +33,7 @@ from auger_uq.scenario.scene import (
     resolve_drill,
     resolve_soil,
 )
+from auger_uq.uq.pce import PCESettings
 from auger_uq.uq.study import IndexSettings
 
 StudyKind = Literal["uq", "sweep", "transients", "breakdown", "tradeoffs", "calibration"]
@@ -148,14 +149,25 @@ class SobolConfig:
 
 @dataclass(frozen=True)
 class PCEConfig:
-    """[pce]: polynomial chaos settings."""
+    """[pce]: polynomial chaos settings, as the study file writes them.
 
-    method: str = "regression"
+    :meth:`settings` is the one conversion to the engine's
+    :class:`~auger_uq.uq.pce.PCESettings`, whose checks are the rules (the study file
+    adds only its own cap on ``max_degree``).
+    """
+
+    method: str = PCESettings.method
     max_degree: int = 5
+    """Candidate total degrees 1..max_degree; the LOO error picks one per output."""
     n_samples: int = 0
     """Regression points (0: twice the number of terms at max_degree, a power of two)."""
-    max_loo_error: float = 0.01
+    max_loo_error: float = PCESettings.max_loo_error
     """Indices of a PCE whose relative LOO error exceeds this are flagged unreliable."""
+
+    def settings(self) -> PCESettings:
+        """The engine's settings (raises ValueError naming the field it refuses)."""
+        return PCESettings(method=self.method, degrees=tuple(range(1, self.max_degree + 1)),
+                           n_samples=self.n_samples or None, max_loo_error=self.max_loo_error)
 
 
 @dataclass(frozen=True)
@@ -262,12 +274,11 @@ _TABLES: dict[str, dict[str, tuple]] = {
         "max_surrogate_replicates": (int, lambda v: 10 <= v <= 10000,
                                      "an integer in [10, 10000]"),
     },
-    "pce": {
-        "method": (str, lambda v: v in ("regression", "projection"),
-                   "one of ['regression', 'projection']"),
+    "pce": {  # types here; the ranges are PCESettings' (see _pce_config)
+        "method": (str, lambda v: True, "a string"),
         "max_degree": (int, lambda v: 1 <= v <= 12, "an integer in [1, 12]"),
-        "n_samples": (int, lambda v: v >= 0, "an integer >= 0"),
-        "max_loo_error": (float, lambda v: 0 < v < 1, "in (0, 1)"),
+        "n_samples": (int, lambda v: True, "an integer"),
+        "max_loo_error": (float, lambda v: True, "a number"),
     },
     "domain": {
         "treatment": (str, lambda v: v in DOMAIN_TREATMENTS,
@@ -406,7 +417,7 @@ def parse_study(data: Mapping[str, Any], *, path: str = "<study>", text: str = "
                                 for k, v in t["model"].items()}),
         "noise": _make(NoiseConfig, split_noise(t["noise"])[0]),
         "sobol": _sobol_config(path, t["sobol"]),
-        "pce": _make(PCEConfig, t["pce"]),
+        "pce": _pce_config(path, t["pce"]),
         "priors": dict(t["priors"]),
     }
     kw["gamma"] = _gamma_grid(path, t["gamma"])
@@ -510,6 +521,22 @@ def _sobol_config(path: str, table: Mapping[str, Any]) -> SobolConfig:
                          f"surrogate_replicates = {sobol.surrogate_replicates}, got "
                          f"{sobol.max_surrogate_replicates}")
     return sobol
+
+
+def _pce_config(path: str, table: Mapping[str, Any]) -> PCEConfig:
+    """[pce] checked by the engine's own rules (:class:`~auger_uq.uq.pce.PCESettings`)."""
+    pce = PCEConfig(**table)
+    try:
+        pce.settings()
+    except ValueError as err:
+        field_, _, problem = str(err).splitlines()[0].removeprefix("PCESettings.").partition(
+            ": ")
+        key = {"degrees": "max_degree", "n_samples": "n_samples"}.get(field_, field_)
+        if key == "n_samples":
+            problem = ("must be 0 (automatic: twice the number of terms) or a power of two "
+                       f">= 2, got {pce.n_samples}")
+        raise StudyError(f"{path}: [pce] {key}: {problem}") from None
+    return pce
 
 
 def _gamma_grid(path: str, table: Mapping[str, Any]) -> tuple[float, ...]:

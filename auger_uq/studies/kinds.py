@@ -139,11 +139,9 @@ def _at_gamma_columns(model: ZetaModel, columns: tuple[int, ...]) -> ZetaModel:
 def _uq_one_soil(config: StudyConfig, soil: str, mapper: Callable, seed: int) -> xr.Dataset:
     inputs = inputs_of(config, soil)
     model = zeta_model(config, soil=soil)
-    pce = config.pce
     ds = run_uq(
         model, inputs, config.gamma, seed=seed, indices=config.sobol.settings(),
-        pce=PCESettings(method=pce.method, degrees=tuple(range(1, pce.max_degree + 1)),
-                        n_samples=pce.n_samples or None, max_loo_error=pce.max_loo_error),
+        pce=config.pce.settings(),
         noise=NoiseModel(sigma=config.noise.sigma, form=config.noise.form)
         if config.noise.sigma > 0 else None,
         domain=domain_of(config, soil), map=mapper,

@@ -171,8 +171,9 @@ class PCESettings:
                 "PCESettings.n_surrogate_samples: must be an int >= 2, "
                 f"got {self.n_surrogate_samples!r}"
             )
-        if not self.max_loo_error > 0.0:
-            raise ValueError(f"PCESettings.max_loo_error: must be > 0, got {self.max_loo_error!r}")
+        if not 0.0 < self.max_loo_error < 1.0:  # a relative error
+            raise ValueError(
+                f"PCESettings.max_loo_error: must be in (0, 1), got {self.max_loo_error!r}")
 
 
 def n_terms(n_inputs: int, degree: int) -> int:
