@@ -501,3 +501,23 @@ def test_pce_table_is_checked_by_the_engines_own_rules(line, needle) -> None:
     key, value = (p.strip() for p in line.split("="))
     with pytest.raises(ValueError, match=key if key != "n_samples" else "n_samples"):
         PCEConfig(**{key: ast.literal_eval(value)}).settings()
+
+
+@pytest.mark.parametrize(("kind", "table"), [
+    ("sweep", "sobol"), ("sweep", "pce"), ("transients", "inputs"), ("tradeoffs", "model"),
+    ("calibration", "sobol"), ("breakdown", "pce"), ("uq", "mcmc"),
+])
+def test_a_table_the_kind_does_not_read_is_refused(kind, table) -> None:
+    """A table the kind would ignore is an error naming it and the kind's tables."""
+    from auger_uq.spec.study_file import KIND_TABLES
+
+    line = assert_bad(f"[study]\nname='x'\nkind='{kind}'\n[{table}]\n",
+                      f"[{table}]: not read by kind '{kind}', it would be ignored "
+                      f"(valid tables of '{kind}': {', '.join(KIND_TABLES[kind])})")
+    assert table not in KIND_TABLES[kind] and "Traceback" not in line
+
+
+def test_every_table_is_read_by_some_kind() -> None:
+    from auger_uq.spec.study_file import KIND_TABLES
+
+    assert set().union(*KIND_TABLES.values()) == set(_TABLES)

@@ -43,6 +43,20 @@ UQ_INPUTS: tuple[str, ...] = DEFAULT_PRIOR_INPUTS
 """The default [inputs] names: the inputs with a default prior."""
 INPUT_NAMES: tuple[str, ...] = (*UQ_INPUTS, "rho", "mu_2", "n_band", "r_i", "r_o", "pitch")
 """Every model parameter [inputs] names may hold (the others need a [priors.NAME] table)."""
+_SCENE_TABLES = ("soil", "drill")
+KIND_TABLES: dict[str, tuple[str, ...]] = {
+    "uq": ("study", "model", "gamma", "inputs", "priors", "noise", "sobol", "pce", "domain",
+           *_SCENE_TABLES, "run"),
+    "sweep": ("study", "model", "gamma", "noise", "sweep", *_SCENE_TABLES, "run"),
+    "transients": ("study", "model", "gamma", "noise", "sweep", "transients", *_SCENE_TABLES,
+                   "run"),
+    "breakdown": ("study", "model", "gamma", "inputs", "priors", "sobol", "domain", "sweep",
+                  *_SCENE_TABLES, "run"),
+    "tradeoffs": ("study", "tradeoffs", "run"),
+    "calibration": ("study", "model", "inputs", "priors", "noise", "data", "predict", "mcmc",
+                    *_SCENE_TABLES, "run"),
+}
+"""The tables each study kind reads; any other table is refused (it would be ignored)."""
 SCENE_REFUSED: dict[str, str] = {
     "tradeoffs": "it measures the solvers' speed and accuracy on the paper's two soils and "
                  "drill (a benchmark of the solvers, not a study of a scene)",
@@ -409,6 +423,7 @@ def parse_study(data: Mapping[str, Any], *, path: str = "<study>", text: str = "
     for key in ("name", "kind"):
         if key not in study:
             raise StudyError(f"{path}: [study] {key}: missing (required: name, kind)")
+    _check_kind_tables(path, study["kind"], data)
     kw: dict[str, Any] = {
         "name": study["name"], "kind": study["kind"], "title": study.get("title", study["name"]),
         "seed": study.get("seed", 0), "path": path, "text": text,
@@ -449,6 +464,17 @@ def parse_study(data: Mapping[str, Any], *, path: str = "<study>", text: str = "
         raise StudyError(str(err)) from None
     kw.update(_scene(path, data, t["soil"], t["drill"], kw))
     return StudyConfig(**kw)
+
+
+def _check_kind_tables(path: str, kind: str, data: Mapping[str, Any]) -> None:
+    """Refuse a table the study's kind does not read (:data:`KIND_TABLES`)."""
+    read = KIND_TABLES[kind]
+    if kind in SCENE_REFUSED and any(t in data for t in _SCENE_TABLES):
+        return  # refused with its reason by _scene
+    for table in data:
+        if table not in read:
+            raise StudyError(f"{path}: [{table}]: not read by kind {kind!r}, it would be "
+                             f"ignored (valid tables of {kind!r}: {', '.join(read)})")
 
 
 def _kind_soils(kind: str, kw: Mapping[str, Any]) -> tuple[str, ...]:
