@@ -30,44 +30,231 @@ def _save(fig, path: Path) -> Path:
         _plt().close(fig)
 
 
+RIG_SPEED_MM_PER_MIN: tuple[float, float] = (10.0, 360.0)
+"""Penetration speeds v the rig ran [mm/min]: "For each omega, penetration speed ranges from
+10 to 360 mm/min" (paper, section 2, Experiment)."""
+RIG_RPM: tuple[float, float] = (80.0, 160.0)
+"""Rotation rates the rig ran [rev/min]: omega = 80, 120, 160 rpm (section 2); Soil-II was
+measured at 120 rpm only (caption of fig. expsample)."""
+
+
+def rig_reachable(speed_mm_per_min: np.ndarray, rpm: np.ndarray | float) -> np.ndarray:
+    """True where (rpm, v) is in the rig's ranges (:data:`RIG_RPM`, :data:`RIG_SPEED_MM_PER_MIN`).
+
+    Parameters
+    ----------
+    speed_mm_per_min : ndarray
+        Penetration speeds v [mm/min].
+    rpm : ndarray or float
+        Rotation rates [rev/min], broadcast against ``speed_mm_per_min``.
+
+    Returns
+    -------
+    ndarray of bool
+    """
+    v, rpm = np.asarray(speed_mm_per_min, float), np.asarray(rpm, float)
+    rel = 1e-9  # v = rpm b / gamma is rounded; keep the range's ends inside
+    return ((v >= RIG_SPEED_MM_PER_MIN[0] * (1 - rel)) & (v <= RIG_SPEED_MM_PER_MIN[1] * (1 + rel))
+            & (rpm >= RIG_RPM[0]) & (rpm <= RIG_RPM[1]))
+
+
+def truncate_at_exit(x: np.ndarray, y: np.ndarray, lo: float, hi: float
+                     ) -> tuple[np.ndarray, np.ndarray, bool]:
+    """A curve's finite points up to where it first leaves ``lo <= y <= hi``, and whether it did.
+
+    The cut curve ends on the bound it crosses, at x from linear interpolation: exact for a
+    straight line such as the steady line zeta_s(gamma) (eq. prediction14).
+
+    Parameters
+    ----------
+    x, y : ndarray
+        The curve.
+    lo, hi : float
+        The y-limits of the axes.
+
+    Returns
+    -------
+    x, y : ndarray
+        The part drawn inside the limits.
+    cut : bool
+        True if the curve left the limits (the caller says so in the figure).
+    """
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    ok = np.isfinite(x) & np.isfinite(y)
+    x, y = x[ok], y[ok]
+    outside = (y < lo) | (y > hi)
+    if not outside.any():
+        return x, y, False
+    k = int(np.argmax(outside))
+    if k == 0:
+        return x[:0], y[:0], True
+    bound = lo if y[k] < lo else hi
+    t = (bound - y[k - 1]) / (y[k] - y[k - 1])
+    return np.append(x[:k], x[k - 1] + t * (x[k] - x[k - 1])), np.append(y[:k], bound), True
+
+
+def _steady_line(ax, gamma: np.ndarray, zeta_s: np.ndarray, ylim: tuple[float, float],
+                 style: dict) -> str:
+    """Draw the steady line zeta_s(gamma) up to where it leaves ``ylim``; say where it does."""
+    x, y, cut = truncate_at_exit(gamma, zeta_s, *ylim)
+    ax.plot(x, y, label=r"steady line $\zeta_s$ (eq. prediction14)", **style)
+    if not cut:
+        return ""
+    last = np.flatnonzero(np.isfinite(zeta_s))[-1]
+    where = f"leaves the axes at $\\gamma$ = {x[-1]:.3g}" if x.size else "is off the axes"
+    return (f"$\\zeta_s$ {where} (it is {zeta_s[last]:.2g} at "
+            f"$\\gamma$ = {gamma[last]:.3g})")
+
+
+def _rig_curve(ax, gamma: np.ndarray, zeta: np.ndarray, reachable: np.ndarray,
+               **style) -> None:
+    """A zeta(gamma) curve: solid where the rig could run it, dashed elsewhere, one colour."""
+    zeta = np.asarray(zeta, float)
+    dashed = ~reachable
+    joined = dashed.copy()  # the dashed parts also take their solid neighbours: no gaps
+    joined[:-1] |= dashed[1:]
+    joined[1:] |= dashed[:-1]
+    (line,) = ax.plot(gamma, np.where(reachable, zeta, np.nan), ls="-", **style)
+    ax.plot(gamma, np.where(joined, zeta, np.nan), ls="--", color=line.get_color(),
+            lw=line.get_linewidth())
+
+
+def _zeta_gamma_panel(ax, ds: xr.Dataset, soil: str) -> None:
+    """One soil of fig. zeta_gamma on a linear gamma axis from 1, every point inside."""
+    gamma = ds.gamma.values
+    sub = ds.sel(soil=soil, friction="mu_i")
+    i_mid = len(sub.rpm) // 2
+    mid = sub.isel(rpm=i_mid)
+    constant = ds.zeta.sel(soil=soil, friction="constant").isel(rpm=i_mid)
+    drawn = np.concatenate([sub.zeta.values.ravel(), mid.zeta_band_lower.values,
+                            mid.zeta_band_upper.values, constant.values, [1.0]])
+    drawn = drawn[np.isfinite(drawn)]
+    ylim = (min(-0.05, float(drawn.min()) - 0.03), max(1.05, float(drawn.max()) + 0.03))
+    ax.fill_between(gamma, mid.zeta_band_lower, mid.zeta_band_upper, color="0.85",
+                    label=f"10 % measurement band ({float(mid.rpm):.0f} rpm)")
+    for rpm in sub.rpm.values:
+        _rig_curve(ax, gamma, sub.zeta.sel(rpm=rpm),
+                   rig_reachable(ds.penetration_speed.sel(rpm=rpm).values, rpm),
+                   label=rf"$\mu(I)$, {rpm:.0f} rpm")
+    ax.plot(gamma, constant, ":", color="0.3", label=rf"constant $\mu$, {float(mid.rpm):.0f} rpm")
+    # zeta_s(1) = 1 exactly (eq. prediction14): the line is drawn from its fixed point
+    exit_note = _steady_line(ax, np.append(1.0, gamma),
+                             np.append(1.0, ds.zeta_steady.sel(soil=soil)), ylim,
+                             {"color": "k", "lw": 1.2})
+    ax.plot([1.0], [1.0], "k*", ms=9, clip_on=False,
+            label=r"fixed point $(\gamma, \zeta) = (1, 1)$")
+    ax.axhline(0, color="0.5", lw=0.5)
+    x_hi = 1.0 + 1.02 * (float(gamma.max()) - 1.0)
+    ax.set_xlim(1.0, x_hi)
+    ax.set_xticks([1.0] + [t for t in ax.get_xticks() if 0.05 * x_hi < t <= x_hi])
+    ax.set_ylim(*ylim)
+    ax.set_xlabel(r"speed ratio $\gamma = \omega b / (2 \pi v)$ [-]")
+    ax.set_ylabel(r"sampling efficiency $\zeta$ at $H$ [-]")
+    ax.set_title(soil_title(soil) + (f"\n{exit_note}" if exit_note else ""), fontsize=10)
+
+
 def plot_zeta_gamma(ds: xr.Dataset, out_dir: Path) -> list[Path]:
-    """zeta(gamma) per soil: rpm curves, steady line and the measurement band."""
+    """zeta(gamma) per soil (figs. expsample, expcomparison) on a linear gamma axis from 1.
+
+    The rpm curves are solid where the rig could drill them (:func:`rig_reachable`, from the
+    dataset's ``penetration_speed``) and dashed elsewhere; the steady line runs from its fixed
+    point (1, 1) to where it leaves the axes, which the panel's title states.
+    """
+    from matplotlib.lines import Line2D
+
     plt = _plt()
-    fig, axes = plt.subplots(1, ds.sizes["soil"], figsize=(5.5 * ds.sizes["soil"], 4.2),
-                             squeeze=False)
+    fig, axes = plt.subplots(1, ds.sizes["soil"], figsize=(6.0 * ds.sizes["soil"], 5.6),
+                             squeeze=False, layout="constrained")
     for ax, soil in zip(axes[0], ds.soil.values, strict=True):
-        sub = ds.sel(soil=soil, friction="mu_i")
-        mid = sub.sel(rpm=sub.rpm.values[len(sub.rpm) // 2])
-        ax.fill_between(ds.gamma, mid.zeta_band_lower, mid.zeta_band_upper, color="0.85",
-                        label="10 % measurement band")
-        for rpm in sub.rpm.values:
-            ax.plot(ds.gamma, sub.zeta.sel(rpm=rpm), label=f"mu(I), {rpm:.0f} rpm")
-        ax.plot(ds.gamma, ds.zeta.sel(soil=soil, friction="constant").isel(rpm=len(sub.rpm) // 2),
-                "k:", label="constant mu")
-        ax.plot(ds.gamma, ds.zeta_steady.sel(soil=soil), "k--", label="steady line zeta_s")
-        ax.set_xscale("log")
-        ax.set_ylim(-0.2, 1.1)
-        ax.axhline(0, color="0.5", lw=0.5)
-        ax.set_xlabel("speed ratio gamma")
-        ax.set_ylabel("sampling efficiency zeta")
-        ax.set_title(soil_title(str(soil)))
-        ax.legend(fontsize=7)
+        _zeta_gamma_panel(ax, ds, str(soil))
+    lo, hi = RIG_SPEED_MM_PER_MIN
+    handles, _ = axes[0, 0].get_legend_handles_labels()
+    handles += [Line2D([], [], color="0.4", ls="-", label=rf"solid: on the rig, ${lo:.0f} \leq v"
+                       rf" \leq {hi:.0f}$ mm/min (paper, section 2)"),
+                Line2D([], [], color="0.4", ls="--", label="dashed: beyond the rig's speeds")]
+    fig.legend(handles=handles, loc="outside lower center", ncol=3, fontsize=8)
     return [_save(fig, out_dir / "zeta_gamma.png")]
 
 
+_PROFILE_PANELS: tuple[tuple[str, str, str | None], ...] = (
+    ("u_i_over_v", r"$u_i/v$", "u_i_over_v_steady"),
+    ("u_s_over_v", r"$u_s/v$", "u_s_over_v_steady"),
+    ("tan_theta", r"$\tan\theta$", "tan_theta_steady"),
+    ("zeta", r"$\zeta(h) = h_i/h$", "zeta_steady"),
+    ("pressure", r"$P$", None),
+    ("friction_force", r"$F_r$", None),
+    ("torque", r"$T$", None),
+)
+"""Profile variable, its symbol, the variable of its analytic steady value (if any)."""
+_UNITS: dict[str, tuple[str, float]] = {"1": ("-", 1.0), "Pa": ("kPa", 1e-3)}
+"""Dataset units -> (axis units, factor); others are shown as they are."""
+EARLY_DEPTH_MM = 50.0
+"""The log-depth panels show the first 50 mm, where the transients are (fig. IOvel b inset)."""
+
+
+def _profile_pair(ax_log, ax_lin, ds: xr.Dataset, panel: tuple[str, str, str | None]) -> None:
+    """One quantity against log depth (first 50 mm) and linear depth (0 to H), same y-axis."""
+    key, symbol, ref = panel
+    unit, factor = _UNITS.get(ds[key].attrs["units"], (ds[key].attrs["units"], 1.0))
+    h = ds.depth.values * 1e3
+    early = h <= EARLY_DEPTH_MM
+    for j in range(ds.sizes["speed"]):
+        y = ds[key].isel(speed=j).values * factor
+        ax_log.plot(h[early], y[early], color=f"C{j}")
+        ax_lin.plot(h, y, color=f"C{j}")
+    if ref is not None and ref in ds:
+        values = ds[ref].values * factor
+        same = bool(np.allclose(values, values[0], rtol=1e-12))
+        for j, value in enumerate(values[:1] if same else values):
+            for ax in (ax_log, ax_lin):
+                if np.isfinite(value):
+                    ax.axhline(value, color="k" if same else f"C{j}", ls="--", lw=1)
+    ax_lin.sharey(ax_log)
+    ax_log.set_xscale("log")
+    ax_log.set_xlim(float(h[0]), EARLY_DEPTH_MM)
+    ax_lin.set_xlim(0.0, float(h[-1]))
+    ax_lin.tick_params(labelleft=False)
+    ax_log.set_ylabel(f"{symbol} [{unit}]")
+    ax_log.set_xlabel(rf"$h$ [mm], first {EARLY_DEPTH_MM:.0f} mm (log)")
+    ax_lin.set_xlabel(r"$h$ [mm]")
+    ax_log.set_title(ds[key].attrs["long_name"], fontsize=8, loc="left")
+
+
+def _profile_legend(ax, ds: xr.Dataset) -> None:
+    """The speeds and what the dashed reference lines are, in an axes of their own."""
+    from matplotlib.lines import Line2D
+
+    handles = [Line2D([], [], color=f"C{j}", label=rf"$v$ = {v:g} mm/min ($\gamma$ = "
+                      rf"{float(ds.gamma.isel(speed=j)):.3g})")
+               for j, v in enumerate(ds.speed.values)]
+    handles += [Line2D([], [], color="k", ls="--", lw=1, label="analytic steady value, the same "
+                       "at every $v$:\n" r"$\tan\theta_s$ (eq. prediction11)"),
+                Line2D([], [], color="0.5", ls="--", lw=1, label="analytic steady value of each "
+                       "$v$, in its colour:\n" r"$u_i^s/v = 1 - \zeta_s$, $u_s^s/v$, $\zeta_s$ "
+                       "(eqs. samplingrate2,\nprediction12, prediction14)")]
+    ax.axis("off")
+    soil = str(ds.attrs.get("soil", ""))
+    soil = soil.split(":")[0] if ":" in soil else soil_title(soil)
+    friction = {"mu_i": r"$\mu(I)$", "constant": r"constant $\mu$"}.get(
+        str(ds.attrs.get("friction")), str(ds.attrs.get("friction")))
+    ax.legend(handles=handles, loc="center", fontsize=9, title_fontsize=9,
+              title=f"{soil}, {float(ds.attrs['rpm']):g} rpm, friction {friction}")
+
+
 def plot_profiles(ds: xr.Dataset, out_dir: Path) -> list[Path]:
-    """Six panels against depth: u_i/v, u_s/v, tan(theta), P, Fr, T."""
+    """u_i/v, u_s/v, tan(theta), zeta(h), P, Fr, T against depth (figs. IOvel, liu-2, liu-3).
+
+    Each quantity has a log-depth panel of the first 50 mm beside the whole drill on a linear
+    depth axis, with the analytic steady values where they apply.
+    """
     plt = _plt()
-    keys = ("u_i_over_v", "u_s_over_v", "tan_theta", "pressure", "friction_force", "torque")
-    fig, axes = plt.subplots(2, 3, figsize=(13, 7))
-    for ax, k in zip(axes.ravel(), keys, strict=True):
-        for v in ds.speed.values:
-            ax.plot(ds.depth * 1e3, ds[k].sel(speed=v), label=f"v = {v:.0f} mm/min")
-        ax.set_xlabel("depth h [mm]")
-        ax.set_ylabel(f"{k} [{ds[k].attrs['units']}]")
-        ax.set_title(ds[k].attrs["long_name"], fontsize=8)
-    axes[0, 0].legend(fontsize=7)
-    fig.tight_layout()
+    keys = [p[0] for p in _PROFILE_PANELS] + ["legend"]
+    mosaic = [[f"{k}:{s}" if k != "legend" else k for k in keys[r:r + 2] for s in ("log", "lin")]
+              for r in range(0, len(keys), 2)]
+    fig, axd = plt.subplot_mosaic(mosaic, figsize=(15, 13), layout="constrained")
+    for panel in _PROFILE_PANELS:
+        _profile_pair(axd[f"{panel[0]}:log"], axd[f"{panel[0]}:lin"], ds, panel)
+    _profile_legend(axd["legend"], ds)
     return [_save(fig, out_dir / "profiles.png")]
 
 
@@ -101,8 +288,8 @@ def plot_unify(ds: xr.Dataset, out_dir: Path) -> list[Path]:
     for soil, (x, y) in points.items():
         ax.plot(x, y, "o", ms=3, label=soil_title(soil))
     (x_lo, x_hi), (y_lo, y_hi) = unify_limits(points)
-    lim = np.array([min(x_lo, y_lo), max(x_hi, y_hi)])
-    ax.plot(lim, lim, "k--", lw=1, label=r"$\zeta = \Gamma$")
+    diagonal = np.array([max(x_lo, y_lo), min(x_hi, y_hi)])  # the part inside the axes
+    ax.plot(diagonal, diagonal, "k--", lw=1, label=r"$\zeta = \Gamma$")
     ax.plot([1.0], [1.0], "k*", ms=7, label="fixed point (1, 1)")
     ax.set_xlim(x_lo, x_hi)
     ax.set_ylim(y_lo, y_hi)

@@ -146,13 +146,16 @@ FIGURE_CAPTIONS: dict[str, str] = {
                   "inputs that drive leaving it most.",
     "pce_loo_error": "Leave-one-out error of the PCE per gamma against the flag threshold.",
     # sweep, transients
-    "zeta_gamma": "zeta against gamma per soil at H: mu(I) at each rotation rate, constant mu "
-                  "(dotted), the steady line zeta_s (dashed) and the 10 % measurement band "
-                  "(grey) (figs. expsample, expcomparison).",
+    "zeta_gamma": "zeta against gamma (linear, from 1) per soil at H: mu(I) at each rotation "
+                  "rate, solid where the rig's v = 10-360 mm/min reaches and dashed beyond, "
+                  "constant mu (dotted), the steady line zeta_s from its fixed point (1, 1) "
+                  "and the 10 % measurement band (grey) (figs. expsample, expcomparison).",
     "unify": "Transient zeta at H against the steady prediction Gamma = zeta_s, both soils, "
              "with the line zeta = Gamma (fig. unify).",
-    "profiles": "Profiles against depth at each penetration speed: u_i/v, u_s/v, tan(theta), "
-                "pressure P, friction force Fr and torque T (figs. IOvel, liu-2, liu-3).",
+    "profiles": "Profiles against depth at each penetration speed, the first 50 mm on a log "
+                "axis beside 0 to H: u_i/v, u_s/v, tan(theta), zeta(h), pressure P, friction "
+                "force Fr and torque T, with the analytic steady values (dashed) "
+                "(figs. IOvel, liu-2, liu-3).",
     # breakdown
     "breakdown": "|zeta - zeta_s| against gamma (median and 5-95 % over the inputs) per soil "
                  "and gravity, with the tolerances (dotted).",
