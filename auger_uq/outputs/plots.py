@@ -97,7 +97,7 @@ def _steady_line(ax, gamma: np.ndarray, zeta_s: np.ndarray, ylim: tuple[float, f
                  style: dict) -> str:
     """Draw the steady line zeta_s(gamma) up to where it leaves ``ylim``; say where it does."""
     x, y, cut = truncate_at_exit(gamma, zeta_s, *ylim)
-    ax.plot(x, y, label=r"steady line $\zeta_s$ (eq. prediction14)", **style)
+    ax.plot(x, y, **{"label": r"steady line $\zeta_s$ (eq. prediction14)", **style})
     if not cut:
         return ""
     last = np.flatnonzero(np.isfinite(zeta_s))[-1]
@@ -301,14 +301,14 @@ def plot_unify(ds: xr.Dataset, out_dir: Path) -> list[Path]:
 
 def _gamma_axis(ax, gamma: np.ndarray) -> None:
     """Log gamma axis with plain-number ticks (no overlapping minor labels)."""
-    from matplotlib.ticker import FixedLocator, NullFormatter, ScalarFormatter
+    from matplotlib.ticker import FixedLocator, FuncFormatter, NullFormatter
 
     ax.set_xscale("log")
     lo, hi = float(np.min(gamma)), float(np.max(gamma))
     ax.set_xlim(lo / 1.05, hi * 1.05)  # also when every value drawn is NaN (no fit)
     ticks = [t for t in (1, 1.5, 2, 3, 5, 10, 20, 30, 50, 100, 200, 300) if lo <= t <= hi]
     ax.xaxis.set_major_locator(FixedLocator(ticks or [lo, hi]))
-    ax.xaxis.set_major_formatter(ScalarFormatter())
+    ax.xaxis.set_major_formatter(FuncFormatter(lambda x, _: f"{x:g}"))  # 1.5, 2, ..., 200
     ax.xaxis.set_minor_formatter(NullFormatter())
 
 
@@ -405,16 +405,23 @@ def _zeta_bands(ds: xr.Dataset, out_dir: Path, suffix: str) -> Path:
                         q.sel(with_noise=noise, quantile=0.95), alpha=0.35,
                         color=band_colors[noise], label=f"5-95 %: {lab}")
     ax.plot(gamma, direct.zeta_mean.sel(with_noise=False), "k:", lw=1.2, label="mean")
+    drawn = [q.values.ravel(), direct.zeta_mean.sel(with_noise=False).values]
     if "zeta_nominal" in ds:
         ax.plot(gamma, ds.zeta_nominal, "k-", lw=1.2, label="nominal inputs")
-        ax.plot(gamma, ds.zeta_steady_nominal, "k--", lw=1,
-                label=r"steady line $\zeta_s$ (nominal)")
+        drawn.append(ds.zeta_nominal.values)
+    drawn = np.concatenate(drawn)
+    drawn = drawn[np.isfinite(drawn)]
+    lo, hi = (float(drawn.min()), float(drawn.max())) if drawn.size else (0.0, 1.0)
+    ylim = (min(-0.05, lo - 0.05), max(1.05, hi + 0.05))
+    if "zeta_steady_nominal" in ds:
+        note = _steady_line(ax, gamma, ds.zeta_steady_nominal.values, ylim,
+                            {"color": "k", "ls": "--", "lw": 1,
+                             "label": r"steady line $\zeta_s$ (nominal)"})
+        ax.set_title(note, fontsize=9)
     _gamma_axis(ax, gamma)
-    lo = float(np.nanmin(q.values)) if np.isfinite(q.values).any() else 0.0
-    hi = float(np.nanmax(q.values)) if np.isfinite(q.values).any() else 1.0
-    ax.set_ylim(min(-0.05, lo - 0.05), max(1.05, hi + 0.05))
-    ax.set_xlabel(r"speed ratio $\gamma$")
-    ax.set_ylabel(r"sampling efficiency $\zeta$")
+    ax.set_ylim(*ylim)
+    ax.set_xlabel(r"speed ratio $\gamma$ [-]")
+    ax.set_ylabel(r"sampling efficiency $\zeta$ [-]")
     ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=3)
     return _save(fig, out_dir / f"zeta_bands{suffix}.png")
 
@@ -464,32 +471,50 @@ def _pce_loo_figure(ds: xr.Dataset, out_dir: Path, suffix: str) -> Path:
     return _save(fig, out_dir / f"pce_loo_error{suffix}.png")
 
 
+def _log_limits(*arrays: np.ndarray, pad: float = 2.0) -> tuple[float, float]:
+    """Log-axis limits holding every finite positive value, a factor ``pad`` beyond them."""
+    vals = np.concatenate([np.asarray(a, float).ravel() for a in arrays])
+    vals = vals[np.isfinite(vals) & (vals > 0)]
+    return (float(vals.min()) / pad, float(vals.max()) * pad) if vals.size else (1e-5, 2.0)
+
+
 def plot_breakdown(ds: xr.Dataset, out_dir: Path) -> list[Path]:
-    """|zeta - zeta_s| bands against gamma per soil and gravity, and gamma_break's spread."""
+    """|zeta - zeta_s| bands against gamma per soil and gravity, with the tolerances."""
     plt = _plt()
-    fig, axes = plt.subplots(1, ds.sizes["soil"], figsize=(5.8 * ds.sizes["soil"], 4.2),
-                             squeeze=False)
+    fig, axes = plt.subplots(1, ds.sizes["soil"], figsize=(5.8 * ds.sizes["soil"], 4.8),
+                             squeeze=False, layout="constrained")
+    ylim = _log_limits(ds.gap_quantile.values, ds.tol.values)
     for ax, soil in zip(axes[0], ds.soil.values, strict=True):
         for g in ds.gravity.values:
             q = ds.gap_quantile.sel(soil=soil, gravity=g)
-            (line,) = ax.plot(ds.gamma, q.sel(quantile=0.5), label=f"g = {g:g} m/s^2")
+            (line,) = ax.plot(ds.gamma, q.sel(quantile=0.5), label=f"$g$ = {g:g} m/s$^2$")
             ax.fill_between(ds.gamma, q.sel(quantile=0.05), q.sel(quantile=0.95), alpha=0.2,
                             color=line.get_color())
-        for tol in ds.tol.values:
-            ax.axhline(tol, color="k", ls=":", lw=0.8)
-        ax.set_xscale("log")
+        for k, tol in enumerate(ds.tol.values):
+            ax.axhline(tol, color="k", ls=":", lw=0.8,
+                       label="tolerances " + ", ".join(f"{t:g}" for t in ds.tol.values)
+                       if k == 0 else None)
+        _gamma_axis(ax, ds.gamma.values)
         ax.set_yscale("log")
-        ax.set_ylim(1e-5, 2)
-        ax.set_xlabel("speed ratio gamma")
-        ax.set_ylabel("|zeta - zeta_s| (median, 5-95 %)")
+        ax.set_ylim(*ylim)
+        ax.set_xlabel(r"speed ratio $\gamma$ [-]")
+        ax.set_ylabel(r"$|\zeta - \zeta_s|$ at $H$ [-] (median, 5-95 %)")
         ax.set_title(f"{soil_title(str(soil))}: departure from the steady line")
-        ax.legend(fontsize=7)
-    fig.tight_layout()
+        ax.legend(fontsize=7.5, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2)
     return [_save(fig, out_dir / "breakdown.png")]
 
 
 # ---------------------------------------------------------------------------
 # The tradeoffs study (datasets of auger_uq.studies.tradeoffs)
+
+
+def _legend_of(axes, fontsize: float = 7.5) -> tuple[list, dict]:
+    """Every labelled artist of ``axes`` once (first seen wins), and the legend's font size."""
+    seen: dict = {}
+    for ax in axes:
+        for handle, label in zip(*ax.get_legend_handles_labels(), strict=True):
+            seen.setdefault(label, handle)
+    return list(seen.values()), {"labels": list(seen), "fontsize": fontsize}
 
 
 def plot_tradeoffs(parts: dict[str, xr.Dataset], out_dir: Path) -> list[Path]:
@@ -537,7 +562,8 @@ def _plot_work_precision(ds: xr.Dataset, path: Path) -> Path:
         ax.set_title(f"{case}: Soil-{d.soil.item()}, gamma {float(d.gamma):g}, "
                      f"{d.friction.item()}")
         ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize=7, loc="lower left")
+    handles, kw = _legend_of(axes[0])
+    fig.legend(handles=handles, loc="outside lower center", ncol=4, **kw)
     return _save(fig, path)
 
 
@@ -578,7 +604,8 @@ def _plot_uq_accuracy_cost(ds: xr.Dataset, path: Path) -> Path:
                      + (f"\n{100 * n_bad / n_all:.0f} % of reference points excluded "
                         "(status not ok)" if n_bad else ""), fontsize=9)
         ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize=6.5, loc="lower left")
+    handles, kw = _legend_of(axes[0])
+    fig.legend(handles=handles, loc="outside lower center", ncol=4, **kw)
     return _save(fig, path)
 
 
@@ -599,8 +626,7 @@ def _ladder_errors(ax, ds: xr.Dataset, soil: str) -> None:
     ax.axhline(float(ds.attrs["top_error"]), color="tab:blue", ls="-.", lw=0.8,
                label="top rung numerical error (assumed bound)")
     ax.set_ylabel(r"$|\zeta_\mathrm{rung} - \zeta_{\mu(I)}|$")
-    ax.set_title(f"Soil-{soil}: error of the lower rungs against mu(I)")
-    ax.legend(fontsize=6.5)
+    ax.set_title(f"Soil-{soil}: error of the lower rungs against $\\mu(I)$")
 
 
 def _ladder_shares(ax, ds: xr.Dataset, soil: str) -> None:
@@ -621,14 +647,13 @@ def _ladder_shares(ax, ds: xr.Dataset, soil: str) -> None:
     saved = 1.0 - float(d.seconds_ladder) / float(d.seconds_top_everywhere)
     ax.set_title(f"Soil-{soil}: rung per point, accuracy {float(ds.attrs['accuracy']):g} "
                  f"(time saved {100 * saved:.0f} %)", fontsize=10)
-    ax.legend(fontsize=7, loc="lower left")
 
 
 def _plot_ladder(ds: xr.Dataset, path: Path) -> Path:
     """Per soil: the rungs' errors, their cost per point, the rung per validation point."""
     soils = ds.soil.values
-    fig, axes = _plt().subplots(3, len(soils), figsize=(5.2 * len(soils), 10.5), squeeze=False,
-                                layout="constrained")
+    fig, axes = _plt().subplots(3, len(soils), figsize=(5.2 * len(soils) + 3.0, 10.5),
+                                squeeze=False, layout="constrained")
     for col, soil in enumerate(soils):
         _ladder_errors(axes[0][col], ds, soil)
         ax = axes[1][col]
@@ -637,8 +662,10 @@ def _plot_ladder(ds: xr.Dataset, path: Path) -> Path:
                       color=_RUNG_COLOURS[str(name)], label=str(name))
         ax.set_ylabel("wall time per point [s]")
         ax.set_title(f"Soil-{soil}: cost per point (calibration)")
-        ax.legend(fontsize=7)
         _ladder_shares(axes[2][col], ds, soil)
         for ax in axes[:, col]:
             ax.grid(True, which="both", alpha=0.3)
+    for row in axes:  # one legend per row, right of the panels (the soils share the labels)
+        handles, kw = _legend_of(row, fontsize=7.5)
+        row[-1].legend(handles=handles, loc="center left", bbox_to_anchor=(1.02, 0.5), **kw)
     return _save(fig, path)
