@@ -204,3 +204,116 @@ def test_the_tradeoffs_figures_clip_nothing_and_cover_nothing(drawn, tmp_path: P
     _, parts = load_groups(RESULTS / "tradeoffs.nc")
     plots.plot_tradeoffs(parts, tmp_path)
     _assert_clean(drawn, {"work_precision.png", "uq_accuracy_cost.png", "ladder.png"})
+
+
+# ---------------------------------------------------------------------------
+# What a reader of the paper expects of figs. zeta_gamma and profiles
+
+PITCH_MM = 12.0  # b of Table 1
+
+
+def test_the_rig_reaches_10_to_360_mm_per_min_at_80_to_160_rpm() -> None:
+    """Section 2: omega = 80, 120, 160 rpm and v from 10 to 360 mm/min."""
+    v = np.array([9.99, 10.0, 100.0, 360.0, 360.1])
+    assert plots.rig_reachable(v, 120.0).tolist() == [False, True, True, True, False]
+    assert plots.rig_reachable(np.full(3, 100.0), np.array([79.0, 80.0, 161.0])).tolist() == [
+        False, True, False]
+
+
+def test_a_straight_line_is_cut_exactly_where_it_leaves_the_axes() -> None:
+    x = np.array([1.0, 5.0, 10.0, 20.0])
+    y = 1.0 - 0.1 * (x - 1.0)  # crosses y = -0.2 at x = 13
+    cx, cy, cut = plots.truncate_at_exit(x, y, -0.2, 1.05)
+    assert cut and cx.tolist() == pytest.approx([1.0, 5.0, 10.0, 13.0]) and cy[-1] == -0.2
+    assert plots.truncate_at_exit(x, y, -5.0, 5.0)[2] is False
+    assert plots.truncate_at_exit(x, y + 10.0, -5.0, 5.0)[0].size == 0
+
+
+def test_the_sweep_dataset_holds_v_of_eq_l3() -> None:
+    ds = xr.load_dataset(RESULTS / "paper_zeta_gamma.nc")
+    v = ds.penetration_speed
+    assert v.attrs["units"] == "mm/min"
+    expected = ds.rpm.values[:, None] * PITCH_MM / ds.gamma.values[None, :]  # v = omega b/(2 pi g)
+    np.testing.assert_allclose(v.transpose("rpm", "gamma").values, expected, rtol=1e-12)
+    assert float(v.sel(rpm=80.0).isel(gamma=0)) == pytest.approx(640.0)  # gamma 1.5
+
+
+def _curves(ax) -> dict[str, tuple[np.ndarray, np.ndarray, str]]:
+    return {line.get_label(): (np.asarray(line.get_xdata(), float),
+                               np.asarray(line.get_ydata(), float), line.get_linestyle())
+            for line in ax.lines}
+
+
+def test_zeta_gamma_is_linear_from_gamma_1_solid_only_where_the_rig_drills(drawn,
+                                                                           tmp_path: Path) -> None:
+    ds = xr.load_dataset(RESULTS / "paper_zeta_gamma.nc")
+    plots.plot_zeta_gamma(ds, tmp_path)
+    axes = drawn["zeta_gamma.png"].axes
+    assert len(axes) == 2
+    gamma = ds.gamma.values
+    for ax, soil in zip(axes, ds.soil.values, strict=True):
+        assert ax.get_xscale() == "linear" and ax.get_xlim()[0] == 1.0
+        (y_lo, y_hi) = ax.get_ylim()
+        assert y_lo < 0.0 and y_hi > 1.0  # the fixed point and zeta = 0 are inside
+        curves = _curves(ax)
+        fixed = next(v for k, v in curves.items() if k.startswith("fixed point"))
+        assert fixed[0].tolist() == [1.0] and fixed[1].tolist() == [1.0]
+        for rpm in ds.rpm.values:
+            x, y, style = curves[rf"$\mu(I)$, {rpm:.0f} rpm"]
+            assert style == "-"
+            inside = (gamma >= rpm * PITCH_MM / 360.0) & (gamma <= rpm * PITCH_MM / 10.0)
+            assert np.isfinite(y).tolist() == inside.tolist()
+            assert inside.any() and not inside.all()
+        steady_x, steady_y, _ = next(v for k, v in curves.items() if k.startswith("steady line"))
+        assert (steady_x[0], steady_y[0]) == (1.0, 1.0)
+        zs = ds.zeta_steady.sel(soil=soil).values  # a line through (1, 1): where it meets y_lo
+        slope = (zs[-1] - 1.0) / (gamma[-1] - 1.0)
+        assert steady_y[-1] == pytest.approx(y_lo)
+        assert steady_x[-1] == pytest.approx(1.0 + (y_lo - 1.0) / slope, rel=1e-9)
+        assert str(round(zs[-1], 1)) in ax.get_title()  # where the line went is said
+    assert len(drawn["zeta_gamma.png"].legends) == 1
+
+
+def test_the_steady_values_of_the_profiles_are_the_papers_closed_forms() -> None:
+    """zeta_s (eq. prediction14), u_i^s/v = 1 - zeta_s, u_s^s/v (eq. prediction12), tan(theta_s),
+    against an independent evaluation and against the profiles' values at H."""
+    ds = xr.load_dataset(RESULTS / "paper_transients.nc")
+    r_i, eta, b = 0.0155, 0.00105, 0.0120  # Soil-II on the paper's drill
+    rbar = r_i + eta / 2
+    beta = np.arctan(b / (2 * np.pi * rbar))
+    s_o, s_i = b * np.cos(beta) * eta, np.pi * r_i**2
+    gamma = ds.gamma.values
+    np.testing.assert_allclose(gamma, [20.0, 10.0, 5.0], rtol=1e-12)  # 120 rpm, 72/144/288
+    zs = ds.zeta_steady.values
+    assert zs[1] == pytest.approx(0.858 + (0.289 - 0.858) * (10 - 4) / (16 - 4), abs=1e-3)
+    np.testing.assert_allclose(ds.u_i_over_v_steady.values, 1.0 - zs, rtol=1e-12)
+    us = (s_i / s_o) * (1 - zs) - (gamma - 1) * np.cos(beta) ** 2 / np.sin(beta)
+    np.testing.assert_allclose(ds.u_s_over_v_steady.values, us, rtol=1e-10)
+    tan_s = ds.tan_theta_steady.values
+    assert np.ptp(tan_s) == 0.0 and -0.19 < tan_s[0] < -0.17
+    fast = ds.isel(speed=-1, depth=-1)  # 288 mm/min relaxes fastest (fig. IOvel)
+    assert float(fast.tan_theta) == pytest.approx(tan_s[0], rel=2e-3)
+    assert float(fast.u_s_over_v) == pytest.approx(us[-1], rel=2e-3)
+    assert float(fast.u_i_over_v) == pytest.approx(1 - zs[-1], rel=2e-3)
+
+
+def test_the_profiles_show_the_first_50_mm_on_log_depth_and_the_steady_values(
+        drawn, tmp_path: Path) -> None:
+    ds = xr.load_dataset(RESULTS / "paper_transients.nc")
+    plots.plot_profiles(ds, tmp_path)
+    fig = drawn["profiles.png"]
+    labelled = {ax.get_ylabel(): ax for ax in fig.axes if ax.get_ylabel()}
+    assert set(labelled) == {r"$u_i/v$ [-]", r"$u_s/v$ [-]", r"$\tan\theta$ [-]",
+                             r"$\zeta(h) = h_i/h$ [-]", r"$P$ [kPa]", r"$F_r$ [N]",
+                             r"$T$ [N m]"}
+    for ax in labelled.values():
+        assert ax.get_xscale() == "log" and ax.get_xlim()[1] == plots.EARLY_DEPTH_MM
+        assert "$h$ [mm]" in ax.get_xlabel()
+        (lin,) = [a for a in ax.get_shared_y_axes().get_siblings(ax) if a is not ax]
+        assert lin.get_xscale() == "linear" and lin.get_xlim() == (0.0, 1000.0)
+    flat = {k: {round(float(line.get_ydata()[0]), 9) for line in ax.lines
+                if line.get_linestyle() == "--"} for k, ax in labelled.items()}
+    assert flat[r"$\tan\theta$ [-]"] == {round(float(ds.tan_theta_steady[0]), 9)}
+    assert flat[r"$\zeta(h) = h_i/h$ [-]"] == {round(float(z), 9) for z in ds.zeta_steady}
+    assert flat[r"$u_s/v$ [-]"] == {round(float(u), 9) for u in ds.u_s_over_v_steady}
+    assert flat[r"$P$ [kPa]"] == set()  # no steady value: P grows with h
