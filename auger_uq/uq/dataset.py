@@ -88,6 +88,7 @@ VARIABLES: dict[str, tuple[tuple[str, ...], str, str]] = {
     "pce_degree": (("with_noise", "gamma"), "1", "total degree of the PCE chosen by LOO error"),
     "pce_loo_error": (("with_noise", "gamma"), "1", "relative validation error of the PCE"),
     "pce_log_transform": (("gamma",), "1", "the surrogate is exp of a PCE of log zeta"),
+    "pce_transform": (("gamma",), "1", "scale of zeta the PCE surrogate was fitted on"),
     "methods_disagree": (
         ("with_noise", "gamma", "parameter"),
         "1",

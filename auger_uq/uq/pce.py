@@ -68,6 +68,7 @@ __all__ = [
     "PCEResult",
     "PCESampling",
     "PCESettings",
+    "PCETransform",
     "QUANTILES",
     "fit_pce",
     "pce_design",
@@ -78,6 +79,8 @@ PCEMethod = Literal["regression", "projection"]
 PCE_METHODS: tuple[str, ...] = get_args(PCEMethod)
 PCESampling = Literal["sobol", "random"]
 PCE_SAMPLINGS: tuple[str, ...] = get_args(PCESampling)
+PCETransform = Literal["identity", "sqrt", "log"]
+PCE_TRANSFORMS: tuple[str, ...] = get_args(PCETransform)
 
 QUANTILES: tuple[float, ...] = (0.05, 0.5, 0.95)
 """Probability levels of the reported quantiles [-]."""
@@ -115,6 +118,11 @@ class PCESettings:
         Surrogate evaluations for the quantiles.
     max_loo_error : float
         Indices of a fit whose LOO error exceeds this are flagged unreliable.
+    transforms : tuple of {"identity", "sqrt", "log"}
+        Output scales a study's surrogate may be fitted on (``y``, ``sqrt y``,
+        ``log y``; the last two only where every valid ``y`` is >= 0, > 0); per
+        output the one with the smallest LOO error on the scale of ``y`` is
+        used (:func:`fit_pce` itself fits the ``y`` it is given).
     """
 
     method: PCEMethod = "regression"
@@ -125,6 +133,7 @@ class PCESettings:
     conf_level: float = 0.95
     n_surrogate_samples: int = 2**14
     max_loo_error: float = 0.01
+    transforms: tuple[PCETransform, ...] = ("identity", "sqrt", "log")
 
     def __post_init__(self) -> None:
         if self.method not in PCE_METHODS:
@@ -173,6 +182,12 @@ class PCESettings:
             )
         if not self.max_loo_error > 0.0:
             raise ValueError(f"PCESettings.max_loo_error: must be > 0, got {self.max_loo_error!r}")
+        transforms = tuple(self.transforms)
+        if (not transforms or len(set(transforms)) != len(transforms)
+                or any(t not in PCE_TRANSFORMS for t in transforms)):
+            raise ValueError(f"PCESettings.transforms: must be distinct values of "
+                             f"{PCE_TRANSFORMS}, got {self.transforms!r}")
+        object.__setattr__(self, "transforms", transforms)
 
 
 def n_terms(n_inputs: int, degree: int) -> int:
@@ -385,6 +400,10 @@ class PCEResult:
         Multi-indices of ``basis``.
     basis : OrthonormalBasis
         Orthonormal basis of degree ``max(degrees)``.
+    loo_residual : ndarray, shape (sample, output)
+        Leave-one-out residuals ``y_i - y_hat_(-i)(x_i)`` of the chosen degree,
+        ``r_i / (1 - h_ii)`` (NaN: point not used, or output not fitted) [units
+        of the output]; ``y - loo_residual`` are the LOO predictions.
     """
 
     S1: NDArray[np.float64]
@@ -405,6 +424,7 @@ class PCEResult:
     coefficients: NDArray[np.float64]
     alpha: NDArray[np.int64]
     basis: OrthonormalBasis
+    loo_residual: NDArray[np.float64]
 
     def predict(self, x: ArrayLike, outputs: Sequence[int] | None = None) -> NDArray[np.float64]:
         """Evaluate the surrogates (BLAS, in blocks of rows).
@@ -517,22 +537,27 @@ def _hat_diagonal(
     return w * np.einsum("ij,ij->j", b, b)
 
 
-def _loo_error(
-    psi: NDArray[np.float64],
-    y: NDArray[np.float64],
-    coef: NDArray[np.float64],
+def _loo_residuals(
+    psi: NDArray[np.float64], y: NDArray[np.float64], coef: NDArray[np.float64],
     h: NDArray[np.float64],
-    w: NDArray[np.float64],
+) -> NDArray[np.float64]:
+    """LOO residuals ``r_i / (1 - h_ii)`` (Blatman & Sudret 2010, eq. 30); inf where some
+    ``h_ii`` is 1 (a point the fit interpolates: LOO undefined)."""
+    if np.any(h >= 1.0 - 1e-10):
+        return np.full(y.shape, np.inf)
+    return (y - psi @ coef) / (1.0 - h)[:, None]
+
+
+def _loo_error(
+    resid: NDArray[np.float64], y: NDArray[np.float64], w: NDArray[np.float64]
 ) -> NDArray[np.float64]:
     """Relative LOO error per output (Blatman & Sudret 2010, eq. 31); ``w`` sums to 1.
 
-    ``sum_i w_i (r_i / (1 - h_ii))^2 / Var_w[y]``; ``inf`` where some
-    ``h_ii`` is 1 (a point the fit interpolates: LOO undefined) or where the
-    output is constant but not fitted exactly.
+    ``sum_i w_i resid_i^2 / Var_w[y]`` of the LOO residuals; ``inf`` where
+    they are or where the output is constant but not fitted exactly.
     """
-    if np.any(h >= 1.0 - 1e-10):
+    if not np.all(np.isfinite(resid)):
         return np.full(y.shape[1], np.inf)
-    resid = (y - psi @ coef) / (1.0 - h)[:, None]
     err = w @ resid**2
     var = w @ (y - w @ y) ** 2
     return np.divide(err, var, out=np.where(err > LOO_ATOL, np.inf, 0.0), where=var > 0.0)
@@ -567,8 +592,9 @@ def _candidate_fits(
     total: NDArray[np.int64],
     degrees: tuple[int, ...],
     projection: bool,
-) -> tuple[dict[int, NDArray[np.float64]], NDArray[np.float64]]:
-    """Coefficients (terms, output) per fittable degree and LOO errors (output, degree).
+) -> tuple[dict[int, tuple[NDArray[np.float64], NDArray[np.float64]]], NDArray[np.float64]]:
+    """Coefficients (terms, output) and LOO residuals (point, output) per fittable degree,
+    and LOO errors (output, degree).
 
     One Gram matrix ``Psi^T W Psi`` of the largest basis serves every degree
     (its leading blocks); ``w`` are the point weights normalised to sum 1.
@@ -587,9 +613,9 @@ def _candidate_fits(
         chol, coef = sol
         if projection:  # spectral projection: c_alpha = sum_i w_i y_i psi_alpha(x_i)
             coef = rhs[terms]
-        fits[degree] = coef
-        h = _hat_diagonal(chol, psi[:, terms], w)
-        loo[:, d_idx] = _loo_error(psi[:, terms], y, coef, h, w)
+        resid = _loo_residuals(psi[:, terms], y, coef, _hat_diagonal(chol, psi[:, terms], w))
+        fits[degree] = coef, resid
+        loo[:, d_idx] = _loo_error(resid, y, w)
     return fits, loo
 
 
@@ -658,8 +684,8 @@ def fit_pce(
     basis = orthonormal_basis(inputs, max(degrees))
     alpha = basis.alpha
     total = alpha.sum(axis=1)
-    coefs, loo, chosen, conf = _fit_groups(basis(x), y, valid_arr, w_all, total, alpha,
-                                           settings, rng_boot)
+    coefs, loo, chosen, conf, resid = _fit_groups(basis(x), y, valid_arr, w_all, total, alpha,
+                                                  settings, rng_boot)
     fitted = chosen >= 0
     safe = np.where(fitted[:, None], coefs, 0.0)
     s1, st, s2 = sobol_from_coefficients(safe.T, alpha)
@@ -693,6 +719,7 @@ def fit_pce(
         coefficients=coefs,
         alpha=alpha,
         basis=basis,
+        loo_residual=resid,
     )
 
 
@@ -725,8 +752,9 @@ def _fit_groups(
     psi_all: NDArray[np.float64], y: NDArray[np.float64], valid_arr: NDArray[np.bool_],
     w_all: NDArray[np.float64], total: NDArray[np.int64], alpha: NDArray[np.int64],
     settings: PCESettings, rng_boot: np.random.Generator,
-) -> tuple[NDArray, NDArray, NDArray, dict[str, NDArray]]:
-    """Coefficients, LOO errors per degree, chosen degrees and bootstrap half-widths.
+) -> tuple[NDArray, NDArray, NDArray, dict[str, NDArray], NDArray]:
+    """Coefficients, LOO errors per degree, chosen degrees, bootstrap half-widths and the
+    chosen degrees' LOO residuals.
 
     Outputs sharing a validity mask share their linear algebra.
     """
@@ -737,6 +765,7 @@ def _fit_groups(
     chosen = np.full(n_out, -1, dtype=np.int64)
     conf = {name: np.full((n_out, k), np.nan) for name in ("S1", "ST")}
     conf["S2"] = np.full((n_out, k, k), np.nan)
+    resid = np.full(y.shape, np.nan)
     groups: dict[bytes, list[int]] = {}
     for j in range(n_out):
         groups.setdefault(np.packbits(valid_arr[:, j]).tobytes(), []).append(j)
@@ -752,7 +781,8 @@ def _fit_groups(
             chosen[j] = _select_degree(loo[j], degrees)
             if chosen[j] >= 0:
                 coefs[j] = 0.0
-                coefs[j, total <= chosen[j]] = fits[int(chosen[j])][:, pos]
+                coefs[j, total <= chosen[j]] = fits[int(chosen[j])][0][:, pos]
+                resid[rows, j] = fits[int(chosen[j])][1][:, pos]
         if projection or settings.n_bootstrap == 0:
             continue
         for degree in sorted({int(chosen[j]) for j in cols if chosen[j] >= 0}):
@@ -765,7 +795,7 @@ def _fit_groups(
                 out = [cols[pos] for pos in sub]
                 conf["S1"][out], conf["S2"][out] = half[0], half[2]
                 conf["ST"][out] = half[1]
-    return coefs, loo, chosen, conf
+    return coefs, loo, chosen, conf, resid
 
 
 def _surrogate_quantiles(

@@ -195,37 +195,43 @@ def _settings_json(obj: Any) -> str:
     return json.dumps(dataclasses.asdict(obj), sort_keys=True)
 
 
+_FORWARD: dict[str, Callable[[NDArray[np.float64]], NDArray[np.float64]]] = {
+    "identity": lambda z: z, "sqrt": np.sqrt, "log": np.log}
+_INVERSE: dict[str, Callable[[NDArray[np.float64]], NDArray[np.float64]]] = {
+    "identity": lambda y: y, "sqrt": np.square, "log": np.exp}
+TRANSFORM_CODES: dict[str, int] = {"identity": 0, "sqrt": 1, "log": 2}
+"""Codes of the variable ``pce_transform``: the surrogate is ``inverse(PCE of forward(zeta))``."""
+
+
 @dataclass(frozen=True)
 class _Surrogate:
-    """A fitted PCE as a model: ``x -> (prediction, status 0)``.
+    """Fitted PCEs as a model: ``x -> (prediction, status 0)``.
 
-    Columns in ``log_columns`` are ``exp`` of a PCE of ``log zeta`` (``log_fit``).
+    Output ``g`` is ``inverse(fits[transform[g]].predict(x)[:, g])``: a PCE of
+    zeta, the square of one of sqrt zeta, or exp of one of log zeta.
     """
 
-    fit: Any
-    log_fit: Any = None
-    log_columns: tuple[int, ...] = ()
+    fits: Mapping[str, Any]
+    transform: tuple[str, ...]  # per output
     columns: tuple[int, ...] | None = None  # evaluate only these outputs (None: all)
+
+    @property
+    def log_columns(self) -> tuple[int, ...]:
+        """Outputs that are exp of a PCE of log zeta."""
+        return tuple(g for g, t in enumerate(self.transform) if t == "log")
 
     def restricted(self, columns: Sequence[int]) -> _Surrogate:
         """The same surrogate evaluated only at the outputs ``columns`` (in that order)."""
         return dataclasses.replace(self, columns=tuple(int(c) for c in columns))
 
     def __call__(self, x: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
-        cols = (range(self.fit.coefficients.shape[0]) if self.columns is None
-                else self.columns)
-        logs = [j for j, g in enumerate(cols) if g in self.log_columns]
-        plain = [j for j, g in enumerate(cols) if g not in self.log_columns]
+        cols = range(len(self.transform)) if self.columns is None else self.columns
         y = np.empty((x.shape[0], len(cols)))
-        if plain:
-            y[:, plain] = self.fit.predict(x, [cols[j] for j in plain])
-        if logs:
-            y[:, logs] = np.exp(self.log_fit.predict(x, [cols[j] for j in logs]))
+        for name, fit in self.fits.items():
+            mine = [j for j, g in enumerate(cols) if self.transform[g] == name]
+            if mine:
+                y[:, mine] = _INVERSE[name](fit.predict(x, [cols[j] for j in mine]))
         return y, np.zeros(y.shape, dtype=np.int64)
-
-
-HOLDOUT_SHARE = 0.25
-"""Share of the PCE design held out to choose between a PCE of zeta and of log zeta."""
 
 
 def _zeroed(fit: Any) -> Any:
@@ -234,60 +240,68 @@ def _zeroed(fit: Any) -> Any:
     return dataclasses.replace(fit, coefficients=np.where(ok[:, None], fit.coefficients, 0.0))
 
 
+def _zeta_scale_loo(fit: Any, y: NDArray[np.float64], zeta: NDArray[np.float64],
+                    used: NDArray[np.bool_], valid: NDArray[np.bool_],
+                    transform: str) -> NDArray[np.float64]:
+    """Relative LOO error in zeta of ``inverse(PCE of forward(zeta))``, per output.
+
+    The LOO prediction of point ``i`` on the fitted scale is ``y_i - r_i /
+    (1 - h_ii)`` (exact: the fit without point ``i``); mapped back by the
+    inverse it is the LOO prediction of zeta. Mean-square error over the
+    valid points relative to Var(zeta); inf where an output could not be
+    fitted on this scale (``used`` short of ``valid``).
+    """
+    pred = _INVERSE[transform](y - fit.loo_residual)
+    out = np.full(zeta.shape[1], np.inf)
+    for g in range(zeta.shape[1]):
+        ok = valid[:, g]
+        z = zeta[ok, g]
+        if (fit.degree[g] >= 0 and np.array_equal(used[:, g], ok) and z.size >= 2
+                and np.var(z) > 0 and np.all(np.isfinite(pred[ok, g]))):
+            out[g] = np.mean((pred[ok, g] - z) ** 2) / np.var(z)
+    return out
+
+
 def _fit_surrogate(
     x: NDArray[np.float64], zeta: NDArray[np.float64], valid: NDArray[np.bool_],
     inputs: Sequence[UncertainInput], pce: PCESettings, weights: NDArray[np.float64],
     rng: np.random.Generator,
 ) -> tuple[_Surrogate, NDArray[np.float64], NDArray[np.int64]]:
-    """The surrogate per gamma: a PCE of zeta, or of log zeta where that predicts zeta better.
+    """The surrogate per gamma: a PCE of zeta, sqrt zeta or log zeta, whichever predicts
+    zeta best.
 
     zeta is positive with a heavy right tail at large gamma (most of the prior
     collects little, the edge of the domain much), which a polynomial in zeta
-    fits poorly and one in log zeta well. Both are fitted (degree by LOO error)
-    on a random ``1 - HOLDOUT_SHARE`` of the design and compared by their
-    relative mean-square error in zeta on the rest; the better one is refitted
-    on every point (projection: zeta on every node, judged by its LOO error).
-    Returned: the surrogate, its validation error per gamma (relative to
-    Var(zeta)) and the chosen degrees.
+    fits poorly. A PCE is fitted (degree by LOO error on its own scale) on
+    every scale of ``pce.transforms`` that applies (sqrt: every valid zeta >=
+    0; log: > 0), and per gamma the one with the smallest exact LOO error in
+    zeta is kept (:func:`_zeta_scale_loo`). Projection fits zeta itself
+    (quadrature needs every node). Returned: the surrogate, its LOO error per
+    gamma (relative to Var(zeta)) and the chosen degrees.
     """
     settings = dataclasses.replace(pce, n_bootstrap=0)
-    if pce.method == "projection":  # quadrature needs every node: zeta itself, LOO error
+    if pce.method == "projection":
         fit = _zeroed(fit_pce(x, np.where(valid, zeta, 0.0), list(inputs), settings,
                               weights=weights, valid=valid, seed=rng))
-        return _Surrogate(fit), fit.loo_error, fit.degree
-    n = x.shape[0]
-    hold = np.zeros(n, dtype=bool)
-    hold[rng.permutation(n)[: max(2, int(HOLDOUT_SHARE * n))]] = True
-    positive = valid & (zeta > 0.0)
-    can_log = positive.sum(axis=0) == valid.sum(axis=0)  # every valid zeta > 0
-
-    def fitted(rows: NDArray[np.bool_], log: bool) -> Any:
-        y = np.where(positive, np.log(np.where(positive, zeta, 1.0)), 0.0) if log else np.where(
-            valid, zeta, 0.0)
-        use = (positive if log else valid) & rows[:, None]
-        return _zeroed(fit_pce(x[rows], y[rows], list(inputs), settings, valid=use[rows],
-                               weights=weights[rows] / weights[rows].sum(), seed=rng))
-
-    def error(fit: Any, log: bool) -> NDArray[np.float64]:
-        pred = fit.predict(x[hold])
-        pred = np.exp(pred) if log else pred
-        ok = valid[hold]
-        out = np.full(zeta.shape[1], np.inf)
-        for g in range(zeta.shape[1]):
-            z = zeta[hold][ok[:, g], g]
-            if z.size >= 2 and np.var(z) > 0 and fit.degree[g] >= 0:
-                out[g] = np.mean((pred[ok[:, g], g] - z) ** 2) / np.var(z)
-        return out
-
-    err_id = error(fitted(~hold, False), False)
-    err_log = error(fitted(~hold, True), True) if can_log.any() else np.full_like(err_id, np.inf)
-    use_log = can_log & (err_log < err_id)
-    everything = np.ones(n, dtype=bool)
-    fit_id = fitted(everything, False)
-    fit_log = fitted(everything, True) if use_log.any() else None
-    degree = np.where(use_log, fit_log.degree if fit_log is not None else -1, fit_id.degree)
-    surrogate = _Surrogate(fit_id, fit_log, tuple(int(g) for g in np.flatnonzero(use_log)))
-    return surrogate, np.where(use_log, err_log, err_id), degree.astype(np.int64)
+        return (_Surrogate({"identity": fit}, ("identity",) * zeta.shape[1]), fit.loo_error,
+                fit.degree)
+    floor = {"identity": -np.inf, "sqrt": 0.0, "log": np.nextafter(0.0, 1.0)}
+    fits, errors = {}, []
+    for name in pce.transforms:
+        used = valid & (zeta >= floor[name])
+        if not used.any():
+            continue
+        y = np.where(used, _FORWARD[name](np.where(used, zeta, 1.0)), 0.0)
+        fits[name] = _zeroed(fit_pce(x, y, list(inputs), settings, valid=used,
+                                     weights=weights, seed=rng))
+        errors.append(_zeta_scale_loo(fits[name], y, zeta, used, valid, name))
+    names = list(fits)
+    err = np.stack(errors)  # (transform, gamma)
+    best = np.argmin(err, axis=0)  # first listed wins ties (inf everywhere: the first)
+    transform = tuple(names[int(b)] for b in best)
+    degree = np.array([fits[t].degree[g] for g, t in enumerate(transform)], dtype=np.int64)
+    surrogate = _Surrogate({t: fits[t] for t in names if t in transform}, transform)
+    return surrogate, err[best, np.arange(err.shape[1])], degree
 
 
 @dataclass
@@ -940,6 +954,8 @@ def _data_vars(problem: _Problem, lay: _Layout, target: _Target, sur: _Surrogate
         "zeta_quantile": _grid(quant_d, sur.moments[2]),
         "pce_degree": np.tile(sur.degree, (lay.n_w, 1)), "pce_loo_error": sur.loo,
         "pce_log_transform": np.isin(np.arange(n_gamma), sur.surrogate.log_columns),
+        "pce_transform": np.array([TRANSFORM_CODES[t] for t in sur.surrogate.transform],
+                                  dtype=np.int8),
         "methods_disagree": disagree,
         "n_evaluations": np.array([sum(x.shape[0] for x in dp.reps.designs), sur.xp.shape[0]],
                                   dtype=np.int64),
@@ -1013,10 +1029,15 @@ def _variable_attrs(truncated: bool, conf_level: float) -> dict[str, dict[str, A
         "zeta_std": {"comment": "as zeta_mean (ddof=1)"},
         "zeta_quantile": {"comment": "as zeta_mean; with_noise uses the same draws with the "
                           "noise applied"},
-        "pce_loo_error": {"comment": f"held-out error: mean-square error in zeta on "
-                          f"{HOLDOUT_SHARE:.0%} of the PCE design left out of the fit, "
+        "pce_loo_error": {"comment": "leave-one-out error in zeta of the surrogate (exact "
+                          "LOO predictions of the PCE on its scale, mapped back to zeta), "
                           "relative to Var(zeta); with_noise: relative to Var(zeta_obs) (the "
                           "noise part of the surrogate is exact)"},
+        "pce_transform": {"flag_values": np.array(list(TRANSFORM_CODES.values()), np.int8),
+                          "flag_meanings": " ".join(f"{t}_of_zeta" for t in TRANSFORM_CODES),
+                          "comment": "the scale the PCE was fitted on: the surrogate is zeta's "
+                          "PCE, the square of sqrt zeta's or exp of log zeta's, the one with "
+                          "the smallest pce_loo_error (pce_settings transforms)"},
         "pce_degree": {"comment": "-1: no PCE could be fitted (all PCE results NaN)"},
         "methods_disagree": {"comment": "|sobol - pce| > hypot(conf_sobol, conf_pce) + "
                              f"{DISAGREE_ATOL} for S1, ST or shapley"},
