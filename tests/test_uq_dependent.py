@@ -89,10 +89,16 @@ def toy_prior() -> TruncatedPrior:
     return TruncatedPrior(inputs, lambda x: x[:, 0] + x[:, 1] <= LIMIT, (0, 1))
 
 
-def toy_truth() -> dict[str, np.ndarray]:
-    """Indices of the truncated toy by quadrature of its conditional moments."""
+def tail_toy(x: np.ndarray) -> np.ndarray:
+    """A positive model with a right tail on the toy's domain: no polynomial of degree 3 in
+    y, sqrt y or log y fits it exactly; sqrt y fits it best."""
+    return (0.2 + x[:, 0] + 2.0 * x[:, 1] + x[:, 0] * x[:, 1]) ** 2 * (1.0 + 0.5 * x[:, 0])
+
+
+def toy_truth(model=toy) -> dict[str, np.ndarray]:
+    """Indices of ``model`` on the truncated toy by quadrature of its conditional moments."""
     def f(a: float, b: float) -> float:
-        return a + 2.0 * b + a * b
+        return float(model(np.array([[a, b]]))[0])
 
     def upper(a: float) -> float:
         return min(1.0, LIMIT - a)
@@ -307,7 +313,7 @@ def _engine(model, inputs, seed, domain=None, degree=3):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("case", ["ishigami", "truncated_toy"])
+@pytest.mark.parametrize("case", ["ishigami", "truncated_toy", "tail_toy"])
 def test_engine_interval_coverage_with_the_control_variate(case):
     """run_uq's intervals (direct with an imperfect PCE as control variate, and the PCE's own)
     cover the exact indices in 90-99 % of 100 repetitions."""
@@ -315,11 +321,14 @@ def test_engine_interval_coverage_with_the_control_variate(case):
         inputs, model, truth, domain = (list(ishigami_prior().inputs), ishigami,
                                         ishigami_truth(), None)
     else:
-        inputs, model, truth, domain = (list(toy_prior().inputs), toy, toy_truth(),
-                                        _ToyDomain())
+        model = toy if case == "truncated_toy" else tail_toy
+        inputs, truth, domain = list(toy_prior().inputs), toy_truth(model), _ToyDomain()
     hits = {k: [] for k in truth}
     for rep in range(100):
-        ds = _engine(model, inputs, 1000 + rep, domain).sel(uq_method="sobol", with_noise=False)
+        full = _engine(model, inputs, 1000 + rep, domain)
+        if case == "tail_toy":  # the control variate is the square of a PCE of sqrt y
+            assert int(full.pce_transform[0]) == 1
+        ds = full.sel(uq_method="sobol", with_noise=False)
         assert bool(ds.control_variate.all())
         for k in truth:
             value = ds[k].values[0]

@@ -267,3 +267,37 @@ def test_predict_equals_the_basis_matrix_times_the_coefficients(k: int) -> None:
     np.testing.assert_allclose(res.predict(x_new), expected, rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(res.predict(x_new, [2, 0]), expected[:, [2, 0]], rtol=1e-12,
                                atol=1e-12)
+
+
+def test_loo_residuals_are_those_of_refits_without_the_point() -> None:
+    """``y - loo_residual`` is the prediction of the fit on every other point (the hat-matrix
+    identity, Blatman & Sudret 2010 eq. 30), checked by refitting without each of 6 points."""
+    rng = np.random.default_rng(3)
+    x = rng.uniform(-1.0, 1.0, (40, 2))
+    y = np.column_stack([np.exp(x[:, 0]) * (1.0 + x[:, 1] ** 2), np.sin(2 * x[:, 1])])
+    inputs = [UncertainInput(f"x{i}", "1", 0.0, Uniform(-1.0, 1.0)) for i in range(2)]
+    settings = PCESettings(method="regression", degrees=(3,), n_samples=40, sampling="random",
+                           n_bootstrap=0)
+    w = np.full(40, 1 / 40)
+    full = fit_pce(x, y, inputs, settings, weights=w)
+    assert full.loo_residual.shape == (40, 2) and np.all(np.isfinite(full.loo_residual))
+    for i in range(0, 40, 7):
+        keep = np.arange(40) != i
+        alone = fit_pce(x[keep], y[keep], inputs, settings, weights=np.full(39, 1 / 39))
+        loo_prediction = alone.predict(x[i : i + 1])[0]
+        np.testing.assert_allclose(y[i] - full.loo_residual[i], loo_prediction, rtol=1e-9,
+                                   atol=1e-12)
+    # the relative LOO error is their mean square over the output's variance
+    np.testing.assert_allclose(full.loo_error, np.mean(full.loo_residual**2, axis=0)
+                               / np.var(y, axis=0), rtol=1e-12)
+    invalid = np.ones((40, 2), bool)
+    invalid[5, 1] = False
+    masked = fit_pce(x, y, inputs, settings, weights=w, valid=invalid)
+    assert np.isnan(masked.loo_residual[5, 1]) and np.isfinite(masked.loo_residual[5, 0])
+
+
+def test_transforms_are_validated() -> None:
+    assert PCESettings(transforms=["sqrt"]).transforms == ("sqrt",)
+    for bad in ((), ("sqrt", "sqrt"), ("square",)):
+        with pytest.raises(ValueError, match="PCESettings.transforms"):
+            PCESettings(transforms=bad)

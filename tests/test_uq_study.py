@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -253,3 +254,38 @@ def test_the_memory_plan_bounds_the_traced_peak_of_the_arrays() -> None:
     plan = estimate_peak_bytes(len(INPUTS), gamma.size, settings, True, 256)
     assert peak > 2e8  # the arrays dominate
     assert 0.9 * peak <= plan <= 2.0 * peak, (peak / 1e9, plan / 1e9)
+
+
+def test_surrogate_scale_is_chosen_by_the_exact_loo_error_in_zeta():
+    """Per output, the PCE of zeta, sqrt zeta or log zeta with the smallest LOO error in zeta:
+    sqrt for the square of a cubic, log for an exponential, zeta for a sign-changing cubic;
+    the reported error is the mean-square error of refits without each point (checked on 5)."""
+    from auger_uq.uq import UncertainInput, Uniform
+    from auger_uq.uq.pce import PCESettings, fit_pce
+    from auger_uq.uq.study import _fit_surrogate
+
+    rng = np.random.default_rng(8)
+    x = rng.uniform(0.0, 1.0, (60, 2))
+    cubic = 0.3 + x[:, 0] + 0.5 * x[:, 1] ** 3 + x[:, 0] * x[:, 1]
+    zeta = np.column_stack([cubic**2, np.exp(2 * x[:, 0] - x[:, 1]), cubic - 1.2])
+    valid = np.ones(zeta.shape, bool)
+    inputs = [UncertainInput(f"x{i}", "1", 0.5, Uniform(0.0, 1.0)) for i in range(2)]
+    pce = PCESettings(degrees=(1, 2, 3), n_samples=64, sampling="random")
+    w = np.full(60, 1 / 60)
+    sur, err, degree = _fit_surrogate(x, zeta, valid, inputs, pce, w, rng)
+    assert sur.transform == ("sqrt", "log", "identity")
+    assert err[0] < 1e-20 and err[2] < 1e-20 and 0 < err[1] < 1e-3
+    fit = dataclasses.replace(pce, degrees=(int(degree[1]),), n_bootstrap=0)
+    pred = []
+    for i in range(0, 60, 12):  # log zeta's LOO predictions, mapped back by exp
+        keep = np.arange(60) != i
+        alone = fit_pce(x[keep], np.log(zeta[keep, 1]), inputs, fit,
+                        weights=np.full(59, 1 / 59))
+        pred.append(np.exp(alone.predict(x[i : i + 1])[0, 0]))
+    loo = np.exp(np.log(zeta[:, 1]) - sur.fits["log"].loo_residual[:, 1])
+    np.testing.assert_allclose(loo[::12], pred, rtol=1e-9)
+    assert err[1] == pytest.approx(np.mean((loo - zeta[:, 1]) ** 2) / np.var(zeta[:, 1]),
+                                   rel=1e-12)
+    y, status = sur(x)
+    np.testing.assert_allclose(y, zeta, rtol=1e-3, atol=1e-9)
+    assert not status.any()
