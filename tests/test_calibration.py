@@ -214,7 +214,7 @@ def test_calibration_tables_only_for_the_calibration_kind(tmp_path):
     err = io.StringIO()
     with contextlib.redirect_stderr(err):
         assert main(["run", str(study), "--out", str(tmp_path / "o")]) == 2
-    assert "[data]: only for kind = 'calibration'" in err.getvalue()
+    assert "[data]: not read by kind 'uq', it would be ignored" in err.getvalue()
     err = io.StringIO()
     with contextlib.redirect_stderr(err):
         code = main(["run", str(_study(tmp_path, "gamma,zeta\n2,0.9\n4,0.8\n",
