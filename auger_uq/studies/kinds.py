@@ -39,7 +39,8 @@ from auger_uq.spec.derived import (
     zeta_model,
 )
 from auger_uq.spec.study_file import StudyConfig
-from auger_uq.studies.sweeps import depth_profiles, sweep_zeta_gamma
+from auger_uq.studies.profiles import depth_profiles
+from auger_uq.studies.sweeps import sweep_zeta_gamma
 from auger_uq.uq import NoiseModel, PCESettings, Provenance, TruncatedPrior, run_uq
 from auger_uq.uq.evaluation import evaluate
 
