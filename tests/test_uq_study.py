@@ -282,7 +282,7 @@ def test_surrogate_scale_is_chosen_by_the_exact_loo_error_in_zeta():
         alone = fit_pce(x[keep], np.log(zeta[keep, 1]), inputs, fit,
                         weights=np.full(59, 1 / 59))
         pred.append(np.exp(alone.predict(x[i : i + 1])[0, 0]))
-    loo = np.exp(np.log(zeta[:, 1]) - sur.fits["log"].loo_residual[:, 1])
+    loo = np.exp(np.log(zeta[:, 1]) - sur.fit.loo_residual[:, sur.column[1]])
     np.testing.assert_allclose(loo[::12], pred, rtol=1e-9)
     assert err[1] == pytest.approx(np.mean((loo - zeta[:, 1]) ** 2) / np.var(zeta[:, 1]),
                                    rel=1e-12)

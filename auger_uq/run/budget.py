@@ -155,14 +155,15 @@ def _uq(config: StudyConfig) -> MemoryEstimate:
     sobol = uq_sobol_bytes(config, noise=noise, n_gamma=n_gamma)
     pce = uq_pce_bytes(config.pce.method, config.pce.max_degree, config.pce.n_samples,
                        len(config.inputs), n_gamma, noise=False)
-    # The direct design is alive while the PCE runs; other soils' datasets are kept.
+    # The PCE is fitted before the index designs exist (auger_uq.uq.study._run_uq: the
+    # fit, then the surrogate's replicates, then the direct replicates; the fit's basis
+    # matrices are freed when it returns): two phases. Other soils' datasets are kept.
     n_soils = len(config.model.soils) or 1
     kept = sobol.total_bytes - BASELINE_BYTES
-    return _phase({
-        **{k: (v, pce.key) for k, v in pce.terms.items()},
-        "index_design": (kept, sobol.key),
-        "other_soils_datasets": ((n_soils - 1) * kept // 2, "[model] soils"),
-    })
+    others = ((n_soils - 1) * kept // 2, "[model] soils")
+    return _peak(_phase({**{k: (v, pce.key) for k, v in pce.terms.items()},
+                         "other_soils_datasets": others}),
+                 _phase({"index_design": (kept, sobol.key), "other_soils_datasets": others}))
 
 
 def _breakdown(config: StudyConfig) -> MemoryEstimate:

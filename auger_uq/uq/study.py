@@ -70,6 +70,10 @@ VALIDITY_RULE = ("a design row is inside the domain when the analytic domain pre
 
 SURROGATE_TARGET_SHARE = 0.7
 """The surrogate's Monte Carlo half-width is grown to this share of the study's target."""
+MOMENT_REPLICATES = 64
+"""The surrogate's moments and quantiles use the base rows of its first replicates only
+(64 x surrogate_n_base rows, 2^20 at surrogate_n_base 16384), so
+that their memory does not grow with ``max_surrogate_replicates``."""
 
 
 def _check_power_of_two(name: str, n: int) -> None:
@@ -185,8 +189,9 @@ def estimate_peak_bytes(n_inputs: int, n_gamma: int, settings: IndexSettings,
     per_row = 8 * (2 * d + n_gamma * (2 * (3 if noise else 2) + 2))
     surrogate_rows = settings.surrogate_n_base * (1 << d)
     per_surrogate_row = 8 * (d + 3 * n_gamma) + 8 * n_gamma * 4
-    base_rows = 8 * settings.max_surrogate_replicates * settings.surrogate_n_base * n_gamma * (
-        2 if noise else 1) * 2  # kept base rows, and their copy when joined for the moments
+    base_rows = 8 * min(settings.max_surrogate_replicates, MOMENT_REPLICATES) * (
+        settings.surrogate_n_base * n_gamma * (2 if noise else 1) * 2)  # kept base rows,
+    # and their copy when joined for the moments
     pce = pce_samples * 8 * (n_inputs + 2 * n_gamma + 200)
     return int(1.25 * (rows * per_row + surrogate_rows * per_surrogate_row + base_rows + pce))
 
@@ -205,14 +210,17 @@ TRANSFORM_CODES: dict[str, int] = {"identity": 0, "sqrt": 1, "log": 2}
 
 @dataclass(frozen=True)
 class _Surrogate:
-    """Fitted PCEs as a model: ``x -> (prediction, status 0)``.
+    """A fitted PCE as a model: ``x -> (prediction, status 0)``.
 
-    Output ``g`` is ``inverse(fits[transform[g]].predict(x)[:, g])``: a PCE of
-    zeta, the square of one of sqrt zeta, or exp of one of log zeta.
+    ``fit`` holds one PCE per (scale, gamma) column, all on one design (they share
+    its basis and linear algebra); output ``g`` is ``inverse(fit.predict(x)[:,
+    column[g]])`` with the inverse of ``transform[g]``: a PCE of zeta, the square of
+    one of sqrt zeta, or exp of one of log zeta.
     """
 
-    fits: Mapping[str, Any]
+    fit: Any
     transform: tuple[str, ...]  # per output
+    column: tuple[int, ...]  # per output: its column of ``fit``
     columns: tuple[int, ...] | None = None  # evaluate only these outputs (None: all)
 
     @property
@@ -226,11 +234,9 @@ class _Surrogate:
 
     def __call__(self, x: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
         cols = range(len(self.transform)) if self.columns is None else self.columns
-        y = np.empty((x.shape[0], len(cols)))
-        for name, fit in self.fits.items():
-            mine = [j for j, g in enumerate(cols) if self.transform[g] == name]
-            if mine:
-                y[:, mine] = _INVERSE[name](fit.predict(x, [cols[j] for j in mine]))
+        y = self.fit.predict(x, [self.column[g] for g in cols])
+        for j, g in enumerate(cols):
+            y[:, j] = _INVERSE[self.transform[g]](y[:, j])
         return y, np.zeros(y.shape, dtype=np.int64)
 
 
@@ -240,23 +246,24 @@ def _zeroed(fit: Any) -> Any:
     return dataclasses.replace(fit, coefficients=np.where(ok[:, None], fit.coefficients, 0.0))
 
 
-def _zeta_scale_loo(fit: Any, y: NDArray[np.float64], zeta: NDArray[np.float64],
+def _zeta_scale_loo(loo_residual: NDArray[np.float64], degree: NDArray[np.int64],
+                    y: NDArray[np.float64], zeta: NDArray[np.float64],
                     used: NDArray[np.bool_], valid: NDArray[np.bool_],
                     transform: str) -> NDArray[np.float64]:
     """Relative LOO error in zeta of ``inverse(PCE of forward(zeta))``, per output.
 
     The LOO prediction of point ``i`` on the fitted scale is ``y_i - r_i /
-    (1 - h_ii)`` (exact: the fit without point ``i``); mapped back by the
-    inverse it is the LOO prediction of zeta. Mean-square error over the
-    valid points relative to Var(zeta); inf where an output could not be
-    fitted on this scale (``used`` short of ``valid``).
+    (1 - h_ii)`` (exact: the fit without point ``i``; ``loo_residual`` holds
+    ``r_i / (1 - h_ii)``); mapped back by the inverse it is the LOO prediction of
+    zeta. Mean-square error over the valid points relative to Var(zeta); inf where
+    an output could not be fitted on this scale (``used`` short of ``valid``).
     """
-    pred = _INVERSE[transform](y - fit.loo_residual)
+    pred = _INVERSE[transform](y - loo_residual)
     out = np.full(zeta.shape[1], np.inf)
     for g in range(zeta.shape[1]):
         ok = valid[:, g]
         z = zeta[ok, g]
-        if (fit.degree[g] >= 0 and np.array_equal(used[:, g], ok) and z.size >= 2
+        if (degree[g] >= 0 and np.array_equal(used[:, g], ok) and z.size >= 2
                 and np.var(z) > 0 and np.all(np.isfinite(pred[ok, g]))):
             out[g] = np.mean((pred[ok, g] - z) ** 2) / np.var(z)
     return out
@@ -274,34 +281,38 @@ def _fit_surrogate(
     collects little, the edge of the domain much), which a polynomial in zeta
     fits poorly. A PCE is fitted (degree by LOO error on its own scale) on
     every scale of ``pce.transforms`` that applies (sqrt: every valid zeta >=
-    0; log: > 0), and per gamma the one with the smallest exact LOO error in
-    zeta is kept (:func:`_zeta_scale_loo`). Projection fits zeta itself
-    (quadrature needs every node). Returned: the surrogate, its LOO error per
-    gamma (relative to Var(zeta)) and the chosen degrees.
+    0; log: > 0), all in one :func:`fit_pce` call (one column per scale and
+    gamma: they share the basis, the Gram matrix and the LOO leverages), and per
+    gamma the scale with the smallest exact LOO error in zeta is kept
+    (:func:`_zeta_scale_loo`). Projection fits zeta itself (quadrature needs
+    every node). Returned: the surrogate, its LOO error per gamma (relative to
+    Var(zeta)) and the chosen degrees.
     """
     settings = dataclasses.replace(pce, n_bootstrap=0)
+    n_g = zeta.shape[1]
     if pce.method == "projection":
         fit = _zeroed(fit_pce(x, np.where(valid, zeta, 0.0), list(inputs), settings,
                               weights=weights, valid=valid, seed=rng))
-        return (_Surrogate({"identity": fit}, ("identity",) * zeta.shape[1]), fit.loo_error,
+        return (_Surrogate(fit, ("identity",) * n_g, tuple(range(n_g))), fit.loo_error,
                 fit.degree)
     floor = {"identity": -np.inf, "sqrt": 0.0, "log": np.nextafter(0.0, 1.0)}
-    fits, errors = {}, []
+    names, ys, useds = [], [], []
     for name in pce.transforms:
         used = valid & (zeta >= floor[name])
-        if not used.any():
-            continue
-        y = np.where(used, _FORWARD[name](np.where(used, zeta, 1.0)), 0.0)
-        fits[name] = _zeroed(fit_pce(x, y, list(inputs), settings, valid=used,
-                                     weights=weights, seed=rng))
-        errors.append(_zeta_scale_loo(fits[name], y, zeta, used, valid, name))
-    names = list(fits)
-    err = np.stack(errors)  # (transform, gamma)
+        if used.any():
+            names.append(name)
+            useds.append(used)
+            ys.append(np.where(used, _FORWARD[name](np.where(used, zeta, 1.0)), 0.0))
+    fit = _zeroed(fit_pce(x, np.concatenate(ys, axis=1), list(inputs), settings,
+                          valid=np.concatenate(useds, axis=1), weights=weights, seed=rng))
+    err = np.stack([_zeta_scale_loo(fit.loo_residual[:, t * n_g:(t + 1) * n_g],
+                                    fit.degree[t * n_g:(t + 1) * n_g], y, zeta, used, valid,
+                                    name)
+                    for t, (name, y, used) in enumerate(zip(names, ys, useds, strict=True))])
     best = np.argmin(err, axis=0)  # first listed wins ties (inf everywhere: the first)
-    transform = tuple(names[int(b)] for b in best)
-    degree = np.array([fits[t].degree[g] for g, t in enumerate(transform)], dtype=np.int64)
-    surrogate = _Surrogate({t: fits[t] for t in names if t in transform}, transform)
-    return surrogate, err[best, np.arange(err.shape[1])], degree
+    column = tuple(int(b) * n_g + g for g, b in enumerate(best))
+    surrogate = _Surrogate(fit, tuple(names[int(b)] for b in best), column)
+    return surrogate, err[best, np.arange(n_g)], fit.degree[list(column)].astype(np.int64)
 
 
 @dataclass
@@ -619,7 +630,8 @@ def _surrogate_estimates(
 
     Replicates are added, gamma by gamma (up to ``max_surrogate_replicates``),
     until every half-width at that gamma is at most ``target``; only the
-    per-replicate parts and the base rows are kept, so memory does not grow
+    per-replicate parts and the base rows of the first :data:`MOMENT_REPLICATES` (for the
+    moments) are kept, so memory does not grow
     with the design.
     """
     target = (None if indices.target_half_width is None
@@ -644,8 +656,9 @@ def _surrogate_estimates(
                               noise, builtins.map, 1 << 16)
             parts.append([_per_replicate(one, g, 1, lay, float(centre[g])) if g in cols
                           else None for g in range(n_gamma)])
-            base.append(np.stack([one.zeta[0][a_rows]] + ([] if noise is None else
-                                                          [one.zeta_obs[0][a_rows]])))
+            if len(base) < MOMENT_REPLICATES:
+                base.append(np.stack([one.zeta[0][a_rows]] + ([] if noise is None else
+                                                              [one.zeta_obs[0][a_rows]])))
             n_rep[cols] += 1
         for g in range(n_gamma):
             mine = [p[g] for p in parts if p[g] is not None]
