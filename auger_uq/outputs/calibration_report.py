@@ -1,4 +1,4 @@
-"""``report.md`` of a calibration study, from its summary."""
+"""``report.md`` of a calibration study, from its dataset's attributes and its summary."""
 
 from __future__ import annotations
 
