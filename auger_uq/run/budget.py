@@ -25,7 +25,14 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from auger_uq.spec.study_file import StudyConfig, StudyError
+from auger_uq.spec.study_file import (
+    BreakdownSpec,
+    StudyConfig,
+    StudyError,
+    SweepSpec,
+    TransientsSpec,
+    UQSpec,
+)
 
 __all__ = [
     "BASELINE_BYTES",
@@ -81,7 +88,7 @@ def _peak(*phases: MemoryEstimate) -> MemoryEstimate:
     return max(phases, key=lambda e: e.total_bytes)
 
 
-def uq_sobol_bytes(config: StudyConfig, *, noise: bool, n_gamma: int) -> MemoryEstimate:
+def uq_sobol_bytes(config: UQSpec | BreakdownSpec, *, noise: bool, n_gamma: int) -> MemoryEstimate:
     """Peak of the index estimators of the ``uq`` kind (and of ``breakdown``).
 
     The engine states its own plan: :func:`auger_uq.uq.study.estimate_peak_bytes` (the
@@ -90,7 +97,7 @@ def uq_sobol_bytes(config: StudyConfig, *, noise: bool, n_gamma: int) -> MemoryE
 
     Parameters
     ----------
-    config : StudyConfig
+    config : UQSpec or BreakdownSpec
     noise : bool
         Whether the noise is an input.
     n_gamma : int
@@ -149,7 +156,7 @@ def uq_pce_bytes(method: str, max_degree: int, n_samples: int, n_inputs: int, n_
     })
 
 
-def _uq(config: StudyConfig) -> MemoryEstimate:
+def _uq(config: UQSpec) -> MemoryEstimate:
     noise = config.noise.sigma > 0
     n_gamma = len(config.gamma)
     sobol = uq_sobol_bytes(config, noise=noise, n_gamma=n_gamma)
@@ -165,14 +172,19 @@ def _uq(config: StudyConfig) -> MemoryEstimate:
     })
 
 
-def _breakdown(config: StudyConfig) -> MemoryEstimate:
+def _breakdown(config: BreakdownSpec) -> MemoryEstimate:
     return uq_sobol_bytes(config, noise=False, n_gamma=len(config.tolerances))
 
 
 def _small(config: StudyConfig) -> MemoryEstimate:
     """sweep, transients, tradeoffs, calibration: fixed-size work (profiles, sweeps of the
     gamma grid, one walker ensemble over the data points)."""
-    cells = len(config.gamma) * max(1, len(config.soils) * len(config.rpms)) * F8
+    points = 0  # tradeoffs, calibration: no [gamma] grid of the study file
+    if isinstance(config, SweepSpec):
+        points = len(config.gamma) * len(config.soils) * len(config.rpms)
+    elif isinstance(config, TransientsSpec):  # one rotation rate, [model] rpm
+        points = len(config.gamma) * len(config.soils)
+    cells = points * F8
     return _phase({"sweep_grid": (64 * cells + 100 * 2**20, "[gamma] values")})
 
 

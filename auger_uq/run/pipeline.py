@@ -27,7 +27,7 @@ from auger_uq.spec.derived import (
     inputs_of,
     soil_of,
 )
-from auger_uq.spec.study_file import StudyConfig
+from auger_uq.spec.study_file import CalibrationSpec, InputsSpec, StudyConfig
 
 
 def _progress_map(inner: Callable[..., Iterable], desc: str, enabled: bool | None):
@@ -523,7 +523,7 @@ def _publish(staging: Path, out_dir: Path) -> None:
             raise OutputError(f"cannot write {target}: {err.strerror or err}") from None
 
 
-def _input_ranges(config: StudyConfig, soil: str, inputs):
+def _input_ranges(config: InputsSpec, soil: str, inputs):
     """Valid range of each input's prior support (``scenario.priors.support_ranges``)."""
     from auger_uq.scenario.priors import support_ranges
 
@@ -532,14 +532,12 @@ def _input_ranges(config: StudyConfig, soil: str, inputs):
 
 
 def study_soils(config: StudyConfig) -> tuple[str, ...]:
-    """The soils whose priors a study samples (uq: [model] soils or soil; breakdown: [sweep])."""
-    if config.kind == "uq":
-        return config.model.soils or (config.model.soil,)
-    if config.kind == "calibration":
-        return (config.model.soil,)
-    if config.kind == "breakdown":
-        return tuple(dict.fromkeys(config.soils))
-    return ()
+    """The soils whose priors a study samples (uq: [model] soils or soil; breakdown: [sweep]).
+
+    Only the kinds with uncertain inputs (:class:`~auger_uq.spec.study_file.InputsSpec`)
+    sample priors; the others sample none (``()``).
+    """
+    return config.preset_soils() if isinstance(config, InputsSpec) else ()
 
 
 def check_study(config: StudyConfig) -> None:
@@ -559,10 +557,12 @@ def check_study(config: StudyConfig) -> None:
     from auger_uq.spec.study_file import StudyError
 
     where = config.path
-    if config.kind == "calibration":  # the measurements file, [mcmc], [noise]
+    if isinstance(config, CalibrationSpec):  # the measurements file, [mcmc], [noise]
         from auger_uq.studies.calibration import check_calibration
 
         check_calibration(config)
+    if not isinstance(config, InputsSpec):  # no [priors]: nothing sampled
+        return
     for name, table in config.priors.items():
         if not isinstance(table, dict):
             raise StudyError(f"{where}: [priors] {name}: must be a table such as "

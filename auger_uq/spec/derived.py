@@ -12,7 +12,7 @@ from auger_uq.model.params import Geometry, Soil, soil_preset
 from auger_uq.scenario.priors import study_inputs
 from auger_uq.scenario.scene import USER_SOIL
 from auger_uq.scenario.zeta_model import ZetaModel
-from auger_uq.spec.study_file import StudyConfig
+from auger_uq.spec.study_file import BreakdownSpec, InputsSpec, SceneSpec, StudyConfig, UQSpec
 
 
 def study_attrs(config: StudyConfig, settings: dict[str, Any]) -> dict[str, Any]:
@@ -45,17 +45,17 @@ def provenance_attrs(config: StudyConfig, settings: dict[str, Any]) -> dict[str,
     return attrs
 
 
-def soil_label(config: StudyConfig, soil: str | None = None) -> str:
+def soil_label(config: SceneSpec, soil: str | None = None) -> str:
     """``"user"`` for a [soil] table, else the preset name."""
     return USER_SOIL if config.user_soil is not None else (soil or config.model.soil)
 
 
-def soil_of(config: StudyConfig, soil: str | None = None) -> Soil:
+def soil_of(config: SceneSpec, soil: str | None = None) -> Soil:
     """The nominal soil of a study: its [soil] table, else the preset ``soil``."""
     return config.user_soil or soil_preset(soil or config.model.soil)
 
 
-def soil_values(config: StudyConfig) -> tuple[tuple[str, float], ...]:
+def soil_values(config: SceneSpec) -> tuple[tuple[str, float], ...]:
     """(field, value) of the user soil for :class:`ZetaModel` (``()`` for a preset)."""
     if config.user_soil is None:
         return ()
@@ -63,7 +63,8 @@ def soil_values(config: StudyConfig) -> tuple[tuple[str, float], ...]:
                  for f in ("rho", "mu_s", "mu_0", "mu_2", "eta", "I_0", "n_band"))
 
 
-def zeta_model(config: StudyConfig, *, soil: str | None = None, gravity: float | None = None,
+def zeta_model(config: UQSpec | BreakdownSpec, *, soil: str | None = None,
+               gravity: float | None = None,
                output: str = "zeta", gamma: tuple[float, ...] | None = None) -> ZetaModel:
     """The :class:`ZetaModel` of a study's [model], [soil] and [drill] tables and inputs."""
     m = config.model
@@ -75,7 +76,7 @@ def zeta_model(config: StudyConfig, *, soil: str | None = None, gravity: float |
                      soil_values=soil_values(config))
 
 
-def inputs_of(config: StudyConfig, soil: str | None = None):
+def inputs_of(config: InputsSpec, soil: str | None = None):
     """The study's uncertain inputs (defaults of the soil, overridden by [priors]).
 
     A [soil] table's defaults (or a preset's on a [drill] that is not the paper's)
@@ -98,7 +99,7 @@ def inputs_of(config: StudyConfig, soil: str | None = None):
     return study_inputs(defaults, config.inputs, config.priors, scene_nominals(user, geo))
 
 
-def scene_attrs(config: StudyConfig, soil: str) -> dict[str, str]:
+def scene_attrs(config: SceneSpec, soil: str) -> dict[str, str]:
     """Dataset attributes naming the soil and the drill a study ran on."""
     s, geo = soil_of(config, soil), config.geometry
     values = ", ".join(f"{f} = {getattr(s, f):g}" for f in
@@ -109,10 +110,11 @@ def scene_attrs(config: StudyConfig, soil: str) -> dict[str, str]:
     else:
         name = f"Soil-{soil} (Table 1)"
     drill = "the paper's drill" if geo == Geometry() else "user drill ([drill] table)"
-    uncertain = {part: [p for p in config.inputs if (p in ("r_i", "r_o", "pitch")) == is_drill]
+    inputs = config.inputs if isinstance(config, InputsSpec) else ()
+    uncertain = {part: [p for p in inputs if (p in ("r_i", "r_o", "pitch")) == is_drill]
                  for part, is_drill in (("soil", False), ("drill", True))}
     note = {part: (f"; uncertain: {', '.join(names)} (the values given are nominal)"
-                   if names and config.kind in ("uq", "breakdown", "calibration") else "")
+                   if names else "")
             for part, names in uncertain.items()}
     return {"soil": f"{name}: {values} (SI){note['soil']}",
             "drill": f"{drill}"

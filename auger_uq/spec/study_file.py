@@ -1,7 +1,10 @@
 """Study files: TOML in, frozen dataclasses out, every bad key named.
 
 A study file has a ``[study]`` table (name, kind, title, seed) and the tables
-its kind needs; see the README for the full schema. Unknown keys, wrong types
+its kind needs; see the README for the full schema. :func:`load_study` returns the
+kind's spec type (:data:`SPEC_TYPES`: :class:`UQSpec`, :class:`SweepSpec`, ...), which
+holds only what its kind reads; the tables a kind reads (:data:`KIND_TABLES`) are those
+its spec type's fields come from. Unknown keys, wrong types
 and out-of-range values raise :class:`StudyError` with a one-line message
 ``FILE: [table] key: problem (valid: ...)``.
 """
@@ -13,7 +16,7 @@ import math
 import re
 import tomllib
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any, Literal
 
@@ -44,19 +47,6 @@ UQ_INPUTS: tuple[str, ...] = DEFAULT_PRIOR_INPUTS
 INPUT_NAMES: tuple[str, ...] = (*UQ_INPUTS, "rho", "mu_2", "n_band", "r_i", "r_o", "pitch")
 """Every model parameter [inputs] names may hold (the others need a [priors.NAME] table)."""
 _SCENE_TABLES = ("soil", "drill")
-KIND_TABLES: dict[str, tuple[str, ...]] = {
-    "uq": ("study", "model", "gamma", "inputs", "priors", "noise", "sobol", "pce", "domain",
-           *_SCENE_TABLES, "run"),
-    "sweep": ("study", "model", "gamma", "noise", "sweep", *_SCENE_TABLES, "run"),
-    "transients": ("study", "model", "gamma", "noise", "sweep", "transients", *_SCENE_TABLES,
-                   "run"),
-    "breakdown": ("study", "model", "gamma", "inputs", "priors", "sobol", "domain", "sweep",
-                  *_SCENE_TABLES, "run"),
-    "tradeoffs": ("study", "tradeoffs", "run"),
-    "calibration": ("study", "model", "inputs", "priors", "noise", "data", "predict", "mcmc",
-                    *_SCENE_TABLES, "run"),
-}
-"""The tables each study kind reads; any other table is refused (it would be ignored)."""
 SCENE_REFUSED: dict[str, str] = {
     "tradeoffs": "it measures the solvers' speed and accuracy on the paper's two soils and "
                  "drill (a benchmark of the solvers, not a study of a scene)",
@@ -192,46 +182,193 @@ class NoiseConfig:
     form: str = "multiplicative"
 
 
-@dataclass(frozen=True)
-class StudyConfig:
-    """A validated study file."""
+DEFAULT_GAMMA: tuple[float, ...] = (2.0, 4.0, 8.0, 16.0, 32.0)
+"""The [gamma] grid of a study file without one."""
 
-    name: str
-    kind: str
-    title: str
-    seed: int
+
+def _from(*tables: str) -> dict[str, tuple[str, ...]]:
+    """Field metadata: the study-file tables a spec field is read from."""
+    return {"tables": tables}
+
+
+@dataclass(frozen=True)
+class StudySpec:
+    """What every study has: its [study] table, the file it came from and its [run] table.
+
+    :func:`parse_study` returns the subclass of the study's kind (:data:`SPEC_TYPES`),
+    which holds only what that kind reads; each field's ``metadata["tables"]`` names the
+    tables it comes from (:func:`spec_tables`, the source of :data:`KIND_TABLES`).
+    """
+
+    name: str = field(metadata=_from("study"))
+    kind: str = field(metadata=_from("study"))
+    title: str = field(metadata=_from("study"))
+    seed: int = field(metadata=_from("study"))
     path: str
     text: str
     sha256: str
-    model: ModelConfig = field(default_factory=ModelConfig)
-    gamma: tuple[float, ...] = (2.0, 4.0, 8.0, 16.0, 32.0)
-    inputs: tuple[str, ...] = UQ_INPUTS
-    priors: Mapping[str, Any] = field(default_factory=dict)
-    noise: NoiseConfig = field(default_factory=NoiseConfig)
-    sobol: SobolConfig = field(default_factory=SobolConfig)
-    pce: PCEConfig = field(default_factory=PCEConfig)
-    domain_treatment: str = "truncate"
-    soils: tuple[str, ...] = ("I", "II")
-    rpms: tuple[float, ...] = (80.0, 120.0, 160.0)
-    gravities: tuple[float, ...] = (9.81, 3.71, 1.62)
-    speeds_mm_per_min: tuple[float, ...] = (72.0, 144.0, 288.0)
-    tolerances: tuple[float, ...] = (0.01, 0.10)
-    accuracy: float = 1e-3
-    quick: bool = False
-    workers: int = 0
-    scheduler: str = ""
-    chunk_size: int = 64
-    calibration: Mapping[str, Any] = field(default_factory=dict)
-    """calibration kind: [data], [predict], [mcmc] and the [noise] estimate keys
-    (:func:`auger_uq.calibration.schema.check_calibration_tables`)."""
-    user_soil: Soil | None = None
+    workers: int = field(default=0, metadata=_from("run"))
+    scheduler: str = field(default="", metadata=_from("run"))
+    chunk_size: int = field(default=64, metadata=_from("run"))
+
+
+StudyConfig = StudySpec
+"""A validated study of any kind (the base of the kinds' spec types)."""
+
+
+@dataclass(frozen=True)
+class SceneSpec(StudySpec):
+    """A study that runs the model on a scene: [model], [soil] and [drill].
+
+    Every kind but ``tradeoffs``, which benchmarks the solvers on the paper's fixed
+    soils and drill and reads none of these tables (:data:`SCENE_REFUSED`).
+    """
+
+    model: ModelConfig = field(default_factory=ModelConfig, metadata=_from("model"))
+    user_soil: Soil | None = field(default=None, metadata=_from("soil"))
     """The [soil] table resolved and validated (None: the [model] soil preset)."""
-    repose_deg: float = math.nan
+    repose_deg: float = field(default=math.nan, metadata=_from("soil"))
     """Angle of repose of the user soil [deg] (its mu_s prior), NaN without [soil]."""
-    soil_base: str = ""
+    soil_base: str = field(default="", metadata=_from("soil"))
     """The preset the [soil] table starts from ("" for none)."""
-    geometry: Geometry = field(default_factory=Geometry)
+    geometry: Geometry = field(default_factory=Geometry, metadata=_from("drill"))
     """The [drill] table (default: the paper's drill)."""
+
+    def preset_soils(self) -> tuple[str, ...]:
+        """The preset soils the study solves when it has no [soil] table.
+
+        Returns
+        -------
+        tuple of str
+            Here the [model] soil; the kinds that read other soils override this.
+        """
+        return (self.model.soil,)
+
+
+@dataclass(frozen=True)
+class InputsSpec(SceneSpec):
+    """A study with uncertain inputs: [inputs] and [priors] (uq, breakdown, calibration)."""
+
+    inputs: tuple[str, ...] = field(default=UQ_INPUTS, metadata=_from("inputs"))
+    priors: Mapping[str, Any] = field(default_factory=dict, metadata=_from("priors"))
+
+
+@dataclass(frozen=True)
+class UQSpec(InputsSpec):
+    """A ``uq`` study: Sobol' indices and PCE per gamma (and per [model] soils)."""
+
+    gamma: tuple[float, ...] = field(default=DEFAULT_GAMMA, metadata=_from("gamma"))
+    noise: NoiseConfig = field(default_factory=NoiseConfig, metadata=_from("noise"))
+    sobol: SobolConfig = field(default_factory=SobolConfig, metadata=_from("sobol"))
+    pce: PCEConfig = field(default_factory=PCEConfig, metadata=_from("pce"))
+    domain_treatment: str = field(default="truncate", metadata=_from("domain"))
+
+    def preset_soils(self) -> tuple[str, ...]:
+        """[model] soils, else the [model] soil."""
+        return self.model.soils or (self.model.soil,)
+
+
+DEFAULT_SWEEP_SOILS: tuple[str, ...] = ("I", "II")
+"""[sweep] soils of a study file without it."""
+
+
+@dataclass(frozen=True)
+class SweepSpec(SceneSpec):
+    """A ``sweep`` study: zeta(gamma) for soils x rotation rates."""
+
+    gamma: tuple[float, ...] = field(default=DEFAULT_GAMMA, metadata=_from("gamma"))
+    noise: NoiseConfig = field(default_factory=NoiseConfig, metadata=_from("noise"))
+    soils: tuple[str, ...] = field(default=DEFAULT_SWEEP_SOILS, metadata=_from("sweep"))
+    rpms: tuple[float, ...] = field(default=(80.0, 120.0, 160.0), metadata=_from("sweep"))
+
+    def preset_soils(self) -> tuple[str, ...]:
+        """The [sweep] soils."""
+        return self.soils
+
+
+@dataclass(frozen=True)
+class TransientsSpec(SceneSpec):
+    """A ``transients`` study: depth profiles at several speeds and zeta against gamma."""
+
+    gamma: tuple[float, ...] = field(default=DEFAULT_GAMMA, metadata=_from("gamma"))
+    noise: NoiseConfig = field(default_factory=NoiseConfig, metadata=_from("noise"))
+    soils: tuple[str, ...] = field(default=DEFAULT_SWEEP_SOILS, metadata=_from("sweep"))
+    speeds_mm_per_min: tuple[float, ...] = field(default=(72.0, 144.0, 288.0),
+                                                 metadata=_from("transients"))
+
+    def preset_soils(self) -> tuple[str, ...]:
+        """The [model] soil (the profiles) and the [sweep] soils (zeta against gamma)."""
+        return tuple(dict.fromkeys((self.model.soil, *self.soils)))
+
+
+@dataclass(frozen=True)
+class BreakdownSpec(InputsSpec):
+    """A ``breakdown`` study: where the steady line stops describing the drill."""
+
+    gamma: tuple[float, ...] = field(default=DEFAULT_GAMMA, metadata=_from("gamma"))
+    sobol: SobolConfig = field(default_factory=SobolConfig, metadata=_from("sobol"))
+    domain_treatment: str = field(default="truncate", metadata=_from("domain"))
+    soils: tuple[str, ...] = field(default=DEFAULT_SWEEP_SOILS, metadata=_from("sweep"))
+    gravities: tuple[float, ...] = field(default=(9.81, 3.71, 1.62), metadata=_from("sweep"))
+    tolerances: tuple[float, ...] = field(default=(0.01, 0.10), metadata=_from("sweep"))
+
+    def preset_soils(self) -> tuple[str, ...]:
+        """The [sweep] soils."""
+        return self.soils
+
+
+@dataclass(frozen=True)
+class TradeoffsSpec(StudySpec):
+    """A ``tradeoffs`` study: the solvers' speed and accuracy (no scene, no [model])."""
+
+    accuracy: float = field(default=1e-3, metadata=_from("tradeoffs"))
+    quick: bool = field(default=False, metadata=_from("tradeoffs"))
+
+
+@dataclass(frozen=True)
+class CalibrationSpec(InputsSpec):
+    """A ``calibration`` study: the posterior of the inputs from measured zeta."""
+
+    noise: NoiseConfig = field(default_factory=NoiseConfig, metadata=_from("noise"))
+    calibration: Mapping[str, Any] = field(default_factory=dict,
+                                           metadata=_from("data", "predict", "mcmc", "noise"))
+    """[data], [predict], [mcmc] and the [noise] estimate keys
+    (:func:`auger_uq.calibration.schema.check_calibration_tables`)."""
+
+
+SPEC_TYPES: dict[str, type[StudySpec]] = {
+    "uq": UQSpec, "sweep": SweepSpec, "transients": TransientsSpec,
+    "breakdown": BreakdownSpec, "tradeoffs": TradeoffsSpec, "calibration": CalibrationSpec,
+}
+"""The spec type :func:`parse_study` returns for each study kind."""
+
+TABLE_ORDER: tuple[str, ...] = (
+    "study", "model", "gamma", "inputs", "priors", "noise", "sobol", "pce", "domain", "sweep",
+    "transients", "tradeoffs", "data", "predict", "mcmc", *_SCENE_TABLES, "run")
+"""Every study-file table, in the order the messages list a kind's tables."""
+
+
+def spec_tables(spec_type: type[StudySpec]) -> tuple[str, ...]:
+    """The study-file tables a spec type's fields are read from.
+
+    Parameters
+    ----------
+    spec_type : type
+        :class:`StudySpec` or a subclass.
+
+    Returns
+    -------
+    tuple of str
+        The tables named by the fields' ``metadata["tables"]``, in :data:`TABLE_ORDER`.
+    """
+    read = {t for f in fields(spec_type) for t in f.metadata.get("tables", ())}
+    return tuple(t for t in TABLE_ORDER if t in read)
+
+
+KIND_TABLES: dict[str, tuple[str, ...]] = {kind: spec_tables(cls)
+                                           for kind, cls in SPEC_TYPES.items()}
+"""The tables each study kind reads (its spec type's); any other table is refused (it would
+be ignored)."""
 
 
 _TABLES: dict[str, dict[str, tuple]] = {
@@ -388,7 +525,8 @@ def load_study(path: str | Path) -> StudyConfig:
 
     Returns
     -------
-    StudyConfig
+    StudySpec
+        An instance of the kind's spec type (:data:`SPEC_TYPES`).
 
     Raises
     ------
@@ -414,7 +552,13 @@ def load_study(path: str | Path) -> StudyConfig:
 
 
 def parse_study(data: Mapping[str, Any], *, path: str = "<study>", text: str = "") -> StudyConfig:
-    """Validate a parsed study mapping (see :func:`load_study`)."""
+    """Validate a parsed study mapping (see :func:`load_study`).
+
+    Returns
+    -------
+    StudySpec
+        An instance of the kind's spec type (:data:`SPEC_TYPES`), e.g. :class:`UQSpec`.
+    """
     for table in data:
         if table not in _TABLES:
             raise StudyError(f"{path}: [{table}]: unknown table (valid: {', '.join(_TABLES)})")
@@ -423,6 +567,7 @@ def parse_study(data: Mapping[str, Any], *, path: str = "<study>", text: str = "
     for key in ("name", "kind"):
         if key not in study:
             raise StudyError(f"{path}: [study] {key}: missing (required: name, kind)")
+    spec_type = SPEC_TYPES[study["kind"]]
     _check_kind_tables(path, study["kind"], data)
     kw: dict[str, Any] = {
         "name": study["name"], "kind": study["kind"], "title": study.get("title", study["name"]),
@@ -462,12 +607,17 @@ def parse_study(data: Mapping[str, Any], *, path: str = "<study>", text: str = "
             **{k: t[k] for k in ("data", "predict", "mcmc")}, "noise": split_noise(t["noise"])[1]})
     except ValueError as err:
         raise StudyError(str(err)) from None
-    kw.update(_scene(path, data, t["soil"], t["drill"], kw))
-    return StudyConfig(**kw)
+    names = {f.name for f in fields(spec_type)}
+    spec = spec_type(**{k: v for k, v in kw.items() if k in names})
+    return replace(spec, **_scene(path, data, t["soil"], t["drill"], spec))
 
 
 def _check_kind_tables(path: str, kind: str, data: Mapping[str, Any]) -> None:
-    """Refuse a table the study's kind does not read (:data:`KIND_TABLES`)."""
+    """Refuse a table the study's kind does not read (:data:`KIND_TABLES`), and a [sweep] key.
+
+    [sweep] is shared: its keys are fields of the spec types (``soils``, ``rpms``,
+    ``gravities``, ``tolerances``) and a kind reads only those of its type.
+    """
     read = KIND_TABLES[kind]
     if kind in SCENE_REFUSED and any(t in data for t in _SCENE_TABLES):
         return  # refused with its reason by _scene
@@ -475,30 +625,27 @@ def _check_kind_tables(path: str, kind: str, data: Mapping[str, Any]) -> None:
         if table not in read:
             raise StudyError(f"{path}: [{table}]: not read by kind {kind!r}, it would be "
                              f"ignored (valid tables of {kind!r}: {', '.join(read)})")
-
-
-def _kind_soils(kind: str, kw: Mapping[str, Any]) -> tuple[str, ...]:
-    """The preset soils a study of ``kind`` solves (without a [soil] table)."""
-    model = kw["model"]
-    swept = kw.get("soils", StudyConfig.__dataclass_fields__["soils"].default)
-    return {"uq": model.soils or (model.soil,), "calibration": (model.soil,),
-            "sweep": swept, "breakdown": swept,
-            "transients": tuple(dict.fromkeys((model.soil, *swept)))}.get(kind, ())
+    keys = [f.name for f in fields(SPEC_TYPES[kind]) if "sweep" in f.metadata.get("tables", ())]
+    for key in data.get("sweep", {}):
+        if key not in keys:
+            raise StudyError(f"{path}: [sweep] {key}: not read by kind {kind!r}, it would be "
+                             f"ignored (valid keys of [sweep] for {kind!r}: {', '.join(keys)})")
 
 
 def _scene(path: str, data: Mapping[str, Any], soil_t: Mapping[str, Any],
-           drill_t: Mapping[str, Any], kw: Mapping[str, Any]) -> dict[str, Any]:
+           drill_t: Mapping[str, Any], spec: StudySpec) -> dict[str, Any]:
     """The [soil] and [drill] tables resolved and validated once, with the solvers' rule.
 
     :func:`~auger_uq.scenario.scene.resolve_soil` and
     :func:`~auger_uq.scenario.scene.resolve_drill` (the rule
     ``auger-uq solve`` applies too); a kind in :data:`SCENE_REFUSED` refuses both tables.
+    Returns the :class:`SceneSpec` fields to set on ``spec``.
     """
     out: dict[str, Any] = {}
     if not soil_t and not drill_t:
         return out
-    kind = kw["kind"]
-    if kind in SCENE_REFUSED:
+    kind = spec.kind
+    if not isinstance(spec, SceneSpec):  # the kinds of SCENE_REFUSED
         table = "soil" if soil_t else "drill"
         raise StudyError(f"{path}: [{table}]: kind {kind!r} takes no user soil or drill: "
                          f"{SCENE_REFUSED[kind]} (valid: remove [{table}])")
@@ -522,7 +669,7 @@ def _scene(path: str, data: Mapping[str, Any], soil_t: Mapping[str, Any],
         out.update(user_soil=user.soil, repose_deg=user.repose_deg, soil_base=user.base)
         return out
     # the preset soil(s) of the study on the user's drill: their eta must fit its groove
-    for name in _kind_soils(kind, kw):
+    for name in spec.preset_soils():
         try:
             soil_preset(name).validate(geometry)
         except InputError as err:
@@ -567,7 +714,7 @@ def _pce_config(path: str, table: Mapping[str, Any]) -> PCEConfig:
 
 def _gamma_grid(path: str, table: Mapping[str, Any]) -> tuple[float, ...]:
     if not table:
-        return StudyConfig.__dataclass_fields__["gamma"].default
+        return DEFAULT_GAMMA
     if "values" in table:
         extra = set(table) - {"values"}
         if extra:

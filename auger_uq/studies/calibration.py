@@ -32,7 +32,7 @@ from auger_uq.calibration.posterior import (
     sample_truncated_prior,
 )
 from auger_uq.calibration.sampler import SamplerResult, SamplerSettings, sample_posterior, thin
-from auger_uq.spec.study_file import StudyConfig, StudyError
+from auger_uq.spec.study_file import CalibrationSpec, StudyError
 
 MCMC_DEFAULTS: dict[str, Any] = {"walkers": 32, "max_steps": 20_000, "check_every": 250,
                                  "r_hat_max": 1.01, "ess_bulk_min": 400.0, "draws": 2000,
@@ -42,25 +42,25 @@ MCMC_DEFAULTS: dict[str, Any] = {"walkers": 32, "max_steps": 20_000, "check_ever
 N_PRIOR_DRAWS = 4000
 
 
-def mcmc_settings(config: StudyConfig) -> dict[str, Any]:
+def mcmc_settings(config: CalibrationSpec) -> dict[str, Any]:
     """The ``[mcmc]`` table with its defaults."""
     return {**MCMC_DEFAULTS, **config.calibration.get("mcmc", {})}
 
 
-def data_path(config: StudyConfig) -> Path:
+def data_path(config: CalibrationSpec) -> Path:
     """The measurements file, relative to the study file unless absolute."""
     p = Path(config.calibration["data"]["path"])
     return p if p.is_absolute() else Path(config.path).parent / p
 
 
-def load_data(config: StudyConfig) -> Measurements:
+def load_data(config: CalibrationSpec) -> Measurements:
     """Read the study's measurements (``[data] path``); blank drive cells take ``[model]``."""
     m = config.model
     return read_measurements(data_path(config), rpm=m.rpm, gravity=m.gravity, depth=m.depth,
                              where=f"{config.path}: [data] path")
 
 
-def noise_spec(config: StudyConfig) -> NoiseSpec:
+def noise_spec(config: CalibrationSpec) -> NoiseSpec:
     """The likelihood's noise model from ``[noise]``."""
     extra = config.calibration.get("noise", {})
     return NoiseSpec(form=config.noise.form, sigma=config.noise.sigma,
@@ -69,7 +69,7 @@ def noise_spec(config: StudyConfig) -> NoiseSpec:
                      sigma_max=float(extra.get("sigma_max", 0.5)))
 
 
-def check_calibration(config: StudyConfig) -> Measurements:
+def check_calibration(config: CalibrationSpec) -> Measurements:
     """Checks of a calibration study before anything runs; returns the measurements.
 
     Raises
@@ -94,7 +94,7 @@ def check_calibration(config: StudyConfig) -> Measurements:
     return data
 
 
-def make_posterior(config: StudyConfig, data: Measurements) -> LogPosterior:
+def make_posterior(config: CalibrationSpec, data: Measurements) -> LogPosterior:
     """The log-posterior of a study for ``data`` (batch solver at the data's conditions)."""
     from auger_uq.spec.derived import inputs_of, soil_values
     from auger_uq.studies.kinds import domain_of
@@ -108,7 +108,7 @@ def make_posterior(config: StudyConfig, data: Measurements) -> LogPosterior:
                         domain_of(config, m.soil))
 
 
-def predictive_gammas(config: StudyConfig, data: Measurements) -> tuple[NDArray, NDArray]:
+def predictive_gammas(config: CalibrationSpec, data: Measurements) -> tuple[NDArray, NDArray]:
     """The band's gamma grid (log-spaced over the data and predictions) and the predict list."""
     predict = np.asarray(sorted(config.calibration.get("predict", {}).get("gamma", [])),
                          dtype=float)
@@ -128,7 +128,7 @@ class Predictive:
     status: dict[str, NDArray[np.int64]]
 
 
-def posterior_predictive(post: LogPosterior, draws: NDArray[np.float64], config: StudyConfig,
+def posterior_predictive(post: LogPosterior, draws: NDArray[np.float64], config: CalibrationSpec,
                          grid: NDArray, predict: NDArray, rng: np.random.Generator
                          ) -> Predictive:
     """zeta at the data points, the grid and the predict list for every posterior draw.
@@ -172,7 +172,7 @@ def _attrs(name: str, post: LogPosterior) -> dict[str, str]:
     return {"units": UNITS.get(name, "1"), "long_name": LONG_NAMES.get(name, name)}
 
 
-def inference_data(config: StudyConfig, post: LogPosterior, res: SamplerResult,
+def inference_data(config: CalibrationSpec, post: LogPosterior, res: SamplerResult,
                    kept: NDArray[np.float64], lp_kept: NDArray[np.float64],
                    pred: Predictive, grid: NDArray, predict: NDArray,
                    prior: NDArray[np.float64], attrs: dict[str, Any]):
@@ -301,7 +301,7 @@ def _verdict(ratio: float) -> str:
     return "not identified"
 
 
-def run_calibration_kind(config: StudyConfig, out_dir: Path, mapper: Callable
+def run_calibration_kind(config: CalibrationSpec, out_dir: Path, mapper: Callable
                          ) -> dict[str, Any]:
     """Posterior, posterior predictive, figures and report of a calibration study.
 

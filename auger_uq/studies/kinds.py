@@ -1,7 +1,8 @@
 """The study kinds: what each ``kind`` of study file computes, saves and reports.
 
-Each function takes the validated :class:`~auger_uq.spec.study_file.StudyConfig`, the
-output directory and the map-like callable of the run, writes
+Each function takes the validated spec of its kind (its type in
+:data:`~auger_uq.spec.study_file.SPEC_TYPES`), the output directory and the map-like
+callable of the run, writes
 ``out_dir/NAME.nc``, figures and ``report.md`` under ``out_dir/NAME/``, and
 returns the summary (numbers only) that ``results/README.md`` quotes.
 """
@@ -38,7 +39,17 @@ from auger_uq.spec.derived import (
     study_attrs,
     zeta_model,
 )
-from auger_uq.spec.study_file import StudyConfig
+from auger_uq.spec.study_file import (
+    BreakdownSpec,
+    CalibrationSpec,
+    InputsSpec,
+    SceneSpec,
+    StudyConfig,
+    SweepSpec,
+    TradeoffsSpec,
+    TransientsSpec,
+    UQSpec,
+)
 from auger_uq.studies.profiles import depth_profiles
 from auger_uq.studies.sweeps import sweep_zeta_gamma
 from auger_uq.uq import NoiseModel, PCESettings, Provenance, TruncatedPrior, run_uq
@@ -48,7 +59,7 @@ BATCH_SOLVER = "auger_uq.model.batch (Radau IIA, per-sample error control)"
 REFERENCE_SOLVER = "auger_uq.model.solver (scipy solve_ivp, LSODA)"
 
 
-def _settings(config: StudyConfig, solver: str = BATCH_SOLVER, soil: str | None = None
+def _settings(config: SceneSpec, solver: str = BATCH_SOLVER, soil: str | None = None
               ) -> dict[str, Any]:
     """The model settings a dataset records, with the solver that made its numbers.
 
@@ -73,7 +84,8 @@ def _finish(config: StudyConfig, out_dir: Path, summary: dict[str, Any], figs: l
     return summary
 
 
-def _nominal_lines(config: StudyConfig, soil: str, gravity: float) -> tuple[np.ndarray, ...]:
+def _nominal_lines(config: UQSpec | BreakdownSpec, soil: str, gravity: float
+                   ) -> tuple[np.ndarray, ...]:
     g = np.asarray(config.gamma, dtype=float)
     geo = config.geometry
     res = solve_batch(g, soil=soil if config.user_soil is None else (config.soil_base or "II"),
@@ -83,7 +95,7 @@ def _nominal_lines(config: StudyConfig, soil: str, gravity: float) -> tuple[np.n
     return res.zeta, res.zeta_steady
 
 
-def scene_soils(config: StudyConfig, names: tuple[str, ...]) -> dict[str, Soil]:
+def scene_soils(config: SceneSpec, names: tuple[str, ...]) -> dict[str, Soil]:
     """The soils a study solves, by label: its [soil] table alone (label ``"user"``), else the
     presets ``names``."""
     if config.user_soil is not None:
@@ -91,7 +103,7 @@ def scene_soils(config: StudyConfig, names: tuple[str, ...]) -> dict[str, Soil]:
     return {name: soil_preset(name) for name in names}
 
 
-def domain_of(config: StudyConfig, soil: str) -> DomainPredicate:
+def domain_of(config: InputsSpec, soil: str) -> DomainPredicate:
     """The domain rule of a study's inputs on its scene (``soil``: a preset or ``"user"``)."""
     base = (config.soil_base or "II") if config.user_soil is not None else soil
     return DomainPredicate(tuple(config.inputs), base, geometry=config.geometry,
@@ -103,7 +115,7 @@ DOMAIN_PROBE_DRAWS = 4096
 below 1e-3 with probability 0.98)."""
 
 
-def check_domain_mass(config: StudyConfig, soil: str, inputs) -> None:
+def check_domain_mass(config: InputsSpec, soil: str, inputs) -> None:
     """Refuse, before any work, a prior box of which no draw lies in the model's domain.
 
     A deterministic probe (its own seed, not the study's streams) of
@@ -137,7 +149,7 @@ def _at_gamma_columns(model: ZetaModel, columns: tuple[int, ...]) -> ZetaModel:
     return dataclasses.replace(model, gamma=tuple(model.gamma[c] for c in columns))
 
 
-def _uq_one_soil(config: StudyConfig, soil: str, mapper: Callable, seed: int) -> xr.Dataset:
+def _uq_one_soil(config: UQSpec, soil: str, mapper: Callable, seed: int) -> xr.Dataset:
     inputs = inputs_of(config, soil)
     model = zeta_model(config, soil=soil)
     ds = run_uq(
@@ -171,13 +183,13 @@ def _uq_one_soil(config: StudyConfig, soil: str, mapper: Callable, seed: int) ->
 SOIL_COORD_LONG_NAME = "soil: a Table 1 preset, or user (the study's [soil] table)"
 
 
-def _scenes_attrs(config: StudyConfig, soils: tuple[str, ...]) -> dict[str, str]:
+def _scenes_attrs(config: SceneSpec, soils: tuple[str, ...]) -> dict[str, str]:
     """:func:`scene_attrs` of several soils: one ``soil`` attribute, lines joined by "; "."""
     parts = [scene_attrs(config, s) for s in soils]
     return {"soil": "; ".join(p["soil"] for p in parts), "drill": parts[0]["drill"]}
 
 
-def run_uq_kind(config: StudyConfig, out_dir: Path, mapper: Callable) -> dict[str, Any]:
+def run_uq_kind(config: UQSpec, out_dir: Path, mapper: Callable) -> dict[str, Any]:
     """Sobol' and PCE over the uncertain inputs and the noise, per gamma (and per soil)."""
     soils = config.model.soils or (config.model.soil,)
     if len(soils) == 1:
@@ -200,7 +212,7 @@ def run_uq_kind(config: StudyConfig, out_dir: Path, mapper: Callable) -> dict[st
                          figures=[str(p) for p in soil_figs[soil]]) for soil in soils))
 
 
-def run_sweep_kind(config: StudyConfig, out_dir: Path, mapper: Callable) -> dict[str, Any]:
+def run_sweep_kind(config: SweepSpec, out_dir: Path, mapper: Callable) -> dict[str, Any]:
     """zeta(gamma) for soils x rotation rates, both friction laws, steady line, noise band."""
     soils = scene_soils(config, config.soils)
     ds = sweep_zeta_gamma(np.asarray(config.gamma), soils=soils, rpms=config.rpms,
@@ -216,7 +228,7 @@ def run_sweep_kind(config: StudyConfig, out_dir: Path, mapper: Callable) -> dict
                    lambda s: report.sweep_report(ds, s))
 
 
-def run_transients_kind(config: StudyConfig, out_dir: Path, mapper: Callable) -> dict[str, Any]:
+def run_transients_kind(config: TransientsSpec, out_dir: Path, mapper: Callable) -> dict[str, Any]:
     """Depth profiles at several speeds (figs. IOvel, liu-2, liu-3) and zeta against Gamma."""
     m = config.model
     label, soil = next(iter(scene_soils(config, (m.soil,)).items()))
@@ -346,7 +358,7 @@ class BreakModel:
         return out, np.repeat(row_status[:, None], len(self.tols), axis=1).astype(np.int64)
 
 
-def run_breakdown_kind(config: StudyConfig, out_dir: Path, mapper: Callable) -> dict[str, Any]:
+def run_breakdown_kind(config: BreakdownSpec, out_dir: Path, mapper: Callable) -> dict[str, Any]:
     """Where the steady line stops describing the drill: gamma_break(tol) and what drives it.
 
     Per soil and gravity: the gap |zeta - zeta_s| on a sample of the prior
@@ -405,7 +417,7 @@ class _BreakdownArrays:
                    np.full((*shape, len(DEPTH_GAMMAS)), np.nan))
 
 
-def _breakdown_cell(config: StudyConfig, soil_at: tuple[int, str, Soil],
+def _breakdown_cell(config: BreakdownSpec, soil_at: tuple[int, str, Soil],
                     gravity_at: tuple[int, float], seq: np.random.SeedSequence,
                     out: _BreakdownArrays, mapper: Callable) -> None:
     """One soil at one gravity: the gap sample, gamma_break, depths and the indices."""
@@ -443,7 +455,7 @@ def _breakdown_cell(config: StudyConfig, soil_at: tuple[int, str, Soil],
         out.idx[k][a, b] = res[k].sel(uq_method="sobol", with_noise=False).values
 
 
-def _breakdown_dataset(config: StudyConfig, out: _BreakdownArrays,
+def _breakdown_dataset(config: BreakdownSpec, out: _BreakdownArrays,
                        soils: tuple[str, ...]) -> xr.Dataset:
     """The breakdown study's dataset with its provenance."""
     gamma = np.asarray(config.gamma, dtype=float)
@@ -511,7 +523,7 @@ INDEX_LONG_NAMES = {
 }
 
 
-def run_tradeoffs_kind(config: StudyConfig, out_dir: Path, mapper: Callable) -> dict[str, Any]:
+def run_tradeoffs_kind(config: TradeoffsSpec, out_dir: Path, mapper: Callable) -> dict[str, Any]:
     """Speed against accuracy charts and the ladder of models (:mod:`~auger_uq.studies.tradeoffs`).
 
     ``NAME.nc`` holds one netCDF group per dataset (:data:`auger_uq.studies.tradeoffs.PARTS` and
@@ -538,7 +550,7 @@ def run_tradeoffs_kind(config: StudyConfig, out_dir: Path, mapper: Callable) -> 
                    lambda s: report.tradeoffs_report(parts, s))
 
 
-def run_calibration_kind(config: StudyConfig, out_dir: Path, mapper: Callable
+def run_calibration_kind(config: CalibrationSpec, out_dir: Path, mapper: Callable
                          ) -> dict[str, Any]:
     """Posterior of the soil inputs from measured zeta (see :mod:`auger_uq.calibration`)."""
     from auger_uq.studies.calibration import run_calibration_kind as run
@@ -546,7 +558,7 @@ def run_calibration_kind(config: StudyConfig, out_dir: Path, mapper: Callable
     return run(config, out_dir, mapper)
 
 
-KINDS: dict[str, Callable[[StudyConfig, Path, Callable], dict[str, Any]]] = {
+KINDS: dict[str, Callable[..., dict[str, Any]]] = {  # each takes its kind's spec type
     "uq": run_uq_kind,
     "sweep": run_sweep_kind,
     "transients": run_transients_kind,
