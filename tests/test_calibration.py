@@ -401,3 +401,20 @@ def test_study_with_estimated_sigma_and_per_point_sigma(tmp_path):
     assert np.isnan(idata.observed_data.sigma.values[1:]).all()
     summary = json.loads((out / "cal" / "summary.json").read_text())
     assert set(summary["parameters"]) == {*NAMES, "sigma"}
+
+
+def test_the_recorded_data_file_does_not_depend_on_where_the_study_is_run(tmp_path,
+                                                                        monkeypatch):
+    """The dataset and report record ``[data] path`` as written; the resolved path (which
+    depends on the working directory and on how the study file was named) made
+    ``calibrate_demo.nc`` differ between a run from the repository and the regeneration
+    check."""
+    from auger_uq.studies.calibration import _data_file_as_written, data_path
+
+    path = _study(tmp_path, "gamma,zeta\n2,0.9\n4,0.8\n")
+    absolute = load_study(path)
+    monkeypatch.chdir(tmp_path.parent)
+    relative = load_study(Path(tmp_path.name) / path.name)
+    assert str(data_path(absolute)) != str(data_path(relative))  # the same file, two names
+    assert data_path(absolute).resolve() == data_path(relative).resolve()
+    assert _data_file_as_written(absolute) == _data_file_as_written(relative) == "m.csv"

@@ -53,6 +53,13 @@ def data_path(config: CalibrationSpec) -> Path:
     return p if p.is_absolute() else Path(config.path).parent / p
 
 
+def _data_file_as_written(config: CalibrationSpec) -> str:
+    """``[data] path`` as the study file gives it (relative to the study file unless
+    absolute): what the dataset and the report record, the same however the study is run
+    (the resolved path depends on the directory it is run from)."""
+    return str(config.calibration["data"]["path"])
+
+
 def load_data(config: CalibrationSpec) -> Measurements:
     """Read the study's measurements (``[data] path``); blank drive cells take ``[model]``."""
     m = config.model
@@ -349,7 +356,7 @@ def run_calibration_kind(config: CalibrationSpec, out_dir: Path, mapper: Callabl
                      "rpm": m.rpm, "depth": m.depth,
                      "solver": "auger_uq.model.batch (Radau IIA, per-sample error control)",
                      "sampler": "emcee EnsembleSampler, DEMove 0.8 + DESnookerMove 0.2",
-                     "walkers": settings.walkers, "data_file": str(data_path(config))}
+                     "walkers": settings.walkers, "data_file": _data_file_as_written(config)}
     attrs = provenance_attrs(config, settings_attr)
     attrs.update({
         "history": f"auger_uq {__version__}: calibration study {config.name}",
@@ -371,6 +378,7 @@ def run_calibration_kind(config: CalibrationSpec, out_dir: Path, mapper: Callabl
     idata = inference_data(config, post, res, kept, lp_kept, pred, grid, predict, prior, attrs)
     save_inference_data(idata, out_dir / f"{config.name}.nc")
     summary = summarize(post, res, flat_all[inside], prior, pred, predict, n_outside)
+    summary["data_file"] = _data_file_as_written(config)
     figs = figures.plot_calibration(post, flat, prior, pred, grid, out_dir / config.name)
     summary["figures"] = [str(p.relative_to(out_dir)) for p in figs]
     summary["targets"] = {"r_hat_max": settings.r_hat_max, "ess_bulk_min": settings.ess_bulk_min}
