@@ -280,6 +280,8 @@ PEAK_STUDIES = {
     # over the 4 model inputs; the index design's own plan is measured against traced
     # allocations in test_uq_study)
     "projection": ("max_degree = 2", "max_degree = 11\nmethod = \"projection\"", ""),
+    # regression on 32768 points at degree 10 (sobol_soil_II's PCE): the fit is the peak
+    "regression": ("max_degree = 2", "max_degree = 10\nn_samples = 32768", ""),
 }
 
 

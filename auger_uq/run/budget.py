@@ -135,11 +135,16 @@ def uq_pce_bytes(method: str, max_degree: int, n_samples: int, n_inputs: int, n_
 
     Notes
     -----
-    The basis evaluated on every point (Psi, points x terms), its weighted copy and the
-    rows of one validity group: 3 arrays of (points, terms) (measured: projection at
-    degree 11 on 4 inputs, 0.91 GB peak against 1.17 GB estimated); the evaluation holds
-    about 12 arrays of (points, gamma). The surrogate's Monte Carlo evaluates no basis
-    matrix (univariate values only) and is part of the index design's plan.
+    The basis evaluated on every point (Psi, points x terms) and, per candidate degree,
+    its columns, the triangular solve of the LOO leverages and LAPACK's copy of its
+    right-hand side: 5 arrays of (points, terms) for regression (measured 2026-12-15: a
+    fit on 32768 points at degree 10 grows the RSS by 4.4 arrays; the weighted copy of Psi
+    is freed before the degrees' fits, and a group of all rows uses Psi itself), 3 for
+    projection (a uq study at degree 11 on 12^4 nodes peaks at 0.91 GB against 1.17 GB
+    planned; both are checked by ``test_memory_estimate_against_the_measured_peak``); the
+    evaluation holds about 12 arrays of (points, gamma). The surrogate's Monte Carlo
+    evaluates no basis matrix (univariate values only) and is part of the index design's
+    plan.
     """
     terms = _n_terms(n_inputs, max_degree)
     if method == "projection":
@@ -152,7 +157,7 @@ def uq_pce_bytes(method: str, max_degree: int, n_samples: int, n_inputs: int, n_
     return _phase({
         "pce_design": (points * n_inputs * F8 * 4, key),
         "pce_outputs": (12 * cells + 2 * n_w * cells, key),
-        "pce_basis": (3 * points * terms * F8, key),
+        "pce_basis": ((3 if method == "projection" else 5) * points * terms * F8, key),
     })
 
 

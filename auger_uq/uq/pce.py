@@ -602,6 +602,7 @@ def _candidate_fits(
     """
     psi_w = psi * w[:, None]
     gram, rhs = psi.T @ psi_w, psi_w.T @ y
+    del psi_w  # (points, terms): not held through the loop over degrees (memory plan)
     fits: dict[int, NDArray[np.float64]] = {}
     loo = np.full((y.shape[1], len(degrees)), np.inf)
     for d_idx, degree in enumerate(degrees):
@@ -775,7 +776,9 @@ def _fit_groups(
         rows = valid_arr[:, cols[0]]
         if projection and not rows.all():
             continue
-        psi_g, yg = psi_all[rows], y[np.ix_(rows, cols)]
+        # every row valid (the usual case): the basis itself, not a copy of it
+        psi_g = psi_all if rows.all() else psi_all[rows]
+        yg = y[np.ix_(rows, cols)]
         w = w_all[rows] / w_all[rows].sum()
         fits, loo[cols] = _candidate_fits(psi_g, yg, w, total, degrees, projection)
         for pos, j in enumerate(cols):
