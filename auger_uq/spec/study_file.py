@@ -704,7 +704,7 @@ def _pce_config(path: str, table: Mapping[str, Any]) -> PCEConfig:
     except ValueError as err:
         field_, _, problem = str(err).splitlines()[0].removeprefix("PCESettings.").partition(
             ": ")
-        key = {"degrees": "max_degree", "n_samples": "n_samples"}.get(field_, field_)
+        key = {"degrees": "max_degree"}.get(field_, field_)
         if key == "n_samples":
             problem = ("must be 0 (automatic: twice the number of terms) or a power of two "
                        f">= 2, got {pce.n_samples}")

@@ -61,10 +61,14 @@ def _data_file_as_written(config: CalibrationSpec) -> str:
 
 
 def load_data(config: CalibrationSpec) -> Measurements:
-    """Read the study's measurements (``[data] path``); blank drive cells take ``[model]``."""
+    """Read the study's measurements (``[data] path``); blank drive cells take ``[model]``.
+
+    Their ``source`` is ``[data] path`` as written (:func:`_data_file_as_written`).
+    """
     m = config.model
-    return read_measurements(data_path(config), rpm=m.rpm, gravity=m.gravity, depth=m.depth,
+    data = read_measurements(data_path(config), rpm=m.rpm, gravity=m.gravity, depth=m.depth,
                              where=f"{config.path}: [data] path")
+    return dataclasses.replace(data, source=_data_file_as_written(config))
 
 
 def noise_spec(config: CalibrationSpec) -> NoiseSpec:
@@ -378,7 +382,6 @@ def run_calibration_kind(config: CalibrationSpec, out_dir: Path, mapper: Callabl
     idata = inference_data(config, post, res, kept, lp_kept, pred, grid, predict, prior, attrs)
     save_inference_data(idata, out_dir / f"{config.name}.nc")
     summary = summarize(post, res, flat_all[inside], prior, pred, predict, n_outside)
-    summary["data_file"] = _data_file_as_written(config)
     figs = figures.plot_calibration(post, flat, prior, pred, grid, out_dir / config.name)
     summary["figures"] = [str(p.relative_to(out_dir)) for p in figs]
     summary["targets"] = {"r_hat_max": settings.r_hat_max, "ess_bulk_min": settings.ess_bulk_min}

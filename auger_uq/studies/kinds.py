@@ -152,6 +152,7 @@ def _at_gamma_columns(model: ZetaModel, columns: tuple[int, ...]) -> ZetaModel:
 def _uq_one_soil(config: UQSpec, soil: str, mapper: Callable, seed: int) -> xr.Dataset:
     inputs = inputs_of(config, soil)
     model = zeta_model(config, soil=soil)
+    settings = _settings(config, soil=soil)
     ds = run_uq(
         model, inputs, config.gamma, seed=seed, indices=config.sobol.settings(),
         pce=config.pce.settings(),
@@ -160,12 +161,12 @@ def _uq_one_soil(config: UQSpec, soil: str, mapper: Callable, seed: int) -> xr.D
         domain=domain_of(config, soil), map=mapper,
         chunk_size=config.chunk_size,
         provenance=Provenance(title=config.title, study_text=config.text,
-                              solver_settings=_settings(config, soil=soil),
+                              solver_settings=settings,
                               history=f"auger_uq {__version__}: study {config.name}"),
         restrict=functools.partial(_at_gamma_columns, model),
     )
     ds.attrs["domain_rule"] = DOMAIN_RULE
-    ds.attrs.update(study_attrs(config, _settings(config, soil=soil)))
+    ds.attrs.update(study_attrs(config, settings))
     ds.attrs.update(scene_attrs(config, soil))
     if not config.sobol.keep_samples:
         ds = ds.drop_vars(list(SALTELLI_SAMPLE_VARIABLES))
@@ -191,7 +192,7 @@ def _scenes_attrs(config: SceneSpec, soils: tuple[str, ...]) -> dict[str, str]:
 
 def run_uq_kind(config: UQSpec, out_dir: Path, mapper: Callable) -> dict[str, Any]:
     """Sobol' and PCE over the uncertain inputs and the noise, per gamma (and per soil)."""
-    soils = config.model.soils or (config.model.soil,)
+    soils = config.preset_soils()
     if len(soils) == 1:
         ds = _uq_one_soil(config, soils[0], mapper, config.seed)
         save_netcdf(ds, out_dir / f"{config.name}.nc")
