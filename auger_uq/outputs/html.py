@@ -234,21 +234,25 @@ def _nest(items: list[list], figures: list[str | None], image_dir: Path) -> str:
     """``<ul>``/``<ol>`` markup of list items, a deeper indentation opening a nested list."""
     out: list[str] = []
     stack: list[tuple[int, str]] = []  # (indent, tag) of the open lists
+
+    def close() -> None:
+        out[-1] += "</li>"
+        out.append(f"</{stack.pop()[1]}>")
+
     for (indent, ordered, text), figure in zip(items, figures, strict=True):
         tag = "ol" if ordered else "ul"
         while stack and indent < stack[-1][0]:
-            out.append(f"</li>\n</{stack.pop()[1]}>")
-        if stack and indent == stack[-1][0]:
-            out.append("</li>")
-            if tag != stack[-1][1]:
-                out.append(f"</{stack.pop()[1]}>\n<{tag}>")
-                stack.append((indent, tag))
+            close()
+        if stack and indent == stack[-1][0] and tag == stack[-1][1]:
+            out[-1] += "</li>"
         else:
+            if stack and indent == stack[-1][0]:
+                close()  # a list of the other kind at the same depth
             out.append(f"<{tag}>")
             stack.append((indent, tag))
         out.append("<li>" + (figure if figure is not None else _inline(text, image_dir)))
     while stack:
-        out.append(f"</li>\n</{stack.pop()[1]}>")
+        close()
     return "\n".join(out)
 
 
