@@ -57,7 +57,8 @@ code { font-family: ui-monospace, "DejaVu Sans Mono", Menlo, Consolas, monospace
   font-size: .9em; background: #f2f2f2; padding: .05em .25em; border-radius: 3px; }
 pre { overflow-x: auto; background: #f6f6f6; padding: .75em; border-radius: 3px; }
 pre code { background: none; padding: 0; }
-.table-wrap { overflow-x: auto; margin: 1em 0; }
+.table-wrap { overflow-x: auto; margin: 1em 0; width: max-content; min-width: 100%;
+  max-width: calc(100vw - 3em); position: relative; left: 50%; transform: translateX(-50%); }
 table { border-collapse: collapse; font-size: .92em; font-variant-numeric: tabular-nums; }
 th, td { border: 1px solid #ccc; padding: .25em .55em; text-align: left; vertical-align: top; }
 th { background: #f2f2f2; }
