@@ -297,6 +297,12 @@ def test_index_links_every_study_with_its_finding(tmp_path: Path) -> None:
     assert [a.attrs["href"] for a in main.find_all("p")[0].find_all("a")] == ["README.md"]
 
 
+def test_an_index_of_no_study(tmp_path: Path) -> None:
+    main = main_of(index_html(tmp_path))
+    assert main.find_all("h1")[0].text() == "Results: 0 studies"
+    assert not main.find_all("table") and "No study has a report here yet." in main.text()
+
+
 def test_a_long_first_paragraph_is_cut_at_a_word(tmp_path: Path) -> None:
     _study(tmp_path, "s", "# S\n\n" + "abcdefghij " * 40 + "\n")
     (row,) = main_of(index_html(tmp_path)).find_all("tbody")[0].find_all("tr")

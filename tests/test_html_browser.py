@@ -23,6 +23,7 @@ import os
 import re
 import select
 import shutil
+import signal
 import subprocess
 import time
 from pathlib import Path
@@ -72,7 +73,8 @@ class Browser:
             self.proc = subprocess.Popen(
                 ["sh", "-c", PIPE_SHELL, executable, *FLAGS,
                  f"--user-data-dir={profile / 'profile'}", "about:blank"],
-                stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=err)
+                stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=err,
+                start_new_session=True)  # its own process group: see close()
         self.buffer = b""
         self.next_id = 0
         self.events: list[dict[str, Any]] = []
@@ -114,8 +116,10 @@ class Browser:
     def wait_for(self, method: str, session: str) -> None:
         """Wait until the event ``method`` of ``session`` has arrived."""
         deadline = time.monotonic() + TIMEOUT
-        seen = lambda: any(e.get("method") == method and e.get("sessionId") == session  # noqa: E731
-                           for e in self.events)
+
+        def seen() -> bool:
+            return any(e.get("method") == method and e.get("sessionId") == session
+                       for e in self.events)
         while not seen():
             self.events.append(self._message(deadline))
 
@@ -123,6 +127,7 @@ class Browser:
         return "\n".join(self.log.read_text(errors="replace").splitlines()[-20:])
 
     def close(self) -> None:
+        """Ask the browser to quit; if it does not within 20 s, kill its process group."""
         try:
             self.send("Browser.close")
         except (RuntimeError, TimeoutError, OSError):
@@ -130,7 +135,7 @@ class Browser:
         try:
             self.proc.wait(timeout=20)
         except subprocess.TimeoutExpired:
-            self.proc.kill()
+            os.killpg(self.proc.pid, signal.SIGKILL)  # the group this test started, by its id
             self.proc.wait()
         for pipe in (self.proc.stdin, self.proc.stdout):
             try:
