@@ -249,13 +249,13 @@ def _add_solve_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParse
         "solve",
         help="solve the transient model for one drive and soil",
         description="Integrate the transient model to the target depth and print zeta, "
-        "the steady-state prediction zeta_s (eq. prediction14) and the status.",
+        "the steady-state prediction zeta_s (eq. (5.14)) and the status.",
     )
     one = p.add_argument_group("single solve")
     one.add_argument("--soil", choices=SOIL_NAMES,
                      help="Table 1 soil preset; without it every soil value below is required")
     one.add_argument("--gamma", type=_number("> 1"),
-                     help="speed ratio omega b / (2 pi v) (eq. L3), > 1 (required)")
+                     help="speed ratio omega b / (2 pi v) (eq. (2.3)), > 1 (required)")
     one.add_argument("--rpm", type=_number("> 0"), default=120.0,
                      help="rotation rate [rev/min] (default 120)")
     p.add_argument("--friction", choices=FRICTION_LAWS, default="mu_i",

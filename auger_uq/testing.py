@@ -95,12 +95,30 @@ def wall_clock_variables(ds: xr.Dataset) -> list[str]:
             if "wall" in str(var.attrs.get("long_name", "")).lower()]
 
 
+ZETA_SOLVER_ERROR = 5e-7
+"""Largest error in zeta [-] of the batch solver against the reference solver at rtol 1e-10
+(``benchmarks/bench_solver.py``, 1000 samples of the study box)."""
+
+CROSS_MACHINE_TOL = 2e-5
+"""How far [-, relative to a variable's largest magnitude, at least 1] a result made on
+another CPU may lie from a committed one.
+
+The same CPU and package versions give the same bits. Another CPU (other SIMD code paths in
+numpy's math, another instruction set for the numba kernels and BLAS) changes last bits, and
+an adaptive step that lands one ulp differently changes a solve by up to its error: two
+machines' values of zeta each lie within :data:`ZETA_SOLVER_ERROR` of the model's, so they
+differ by at most 1e-6. An index is a ratio of variance estimates; a change delta of every
+zeta moves it by at most about 2 delta / sigma_zeta, and sigma_zeta >= 0.1 in the committed
+studies: 2e-5. Measured between an AVX-512 machine and an AVX2 one (quick, user_scene,
+paper_transients): 1.2e-7 at most."""
+
+
 def _assert_same(a: xr.Dataset, b: xr.Dataset, rtol: float) -> None:
     timed = wall_clock_variables(b)
     a, b = a.drop_vars(timed, errors="ignore"), b.drop_vars(timed, errors="ignore")
     for ds in (a, b):  # durations measured on this machine, stored as attributes
-        for key in [k for k in ds.attrs if "seconds" in k]:
-            del ds.attrs[key]
+        for key in [k for k in ds.attrs if "seconds" in k or (rtol and k.endswith("_version"))]:
+            del ds.attrs[key]  # and, across machines, the versions installed there
     if rtol == 0.0:
         xr.testing.assert_identical(a, b)
         return
@@ -113,7 +131,9 @@ def _assert_same(a: xr.Dataset, b: xr.Dataset, rtol: float) -> None:
             raise AssertionError(f"variable {v} missing")
         if a[v].attrs != b[v].attrs or a[v].dims != b[v].dims:
             raise AssertionError(f"variable {v}: attributes or dimensions differ")
-        np.testing.assert_allclose(a[v].values, b[v].values, rtol=rtol, atol=rtol * 1e-3,
+        finite = np.abs(b[v].values[np.isfinite(b[v].values)])
+        scale = max(1.0, float(finite.max())) if finite.size else 1.0
+        np.testing.assert_allclose(a[v].values, b[v].values, rtol=0.0, atol=rtol * scale,
                                    equal_nan=True, err_msg=f"variable {v}")
 
 
@@ -126,11 +146,10 @@ def assert_same_datasets(new: str | Path, committed: str | Path, *, rtol: float 
     rtol : float
         0 (default): ``xarray.testing.assert_identical``, bit for bit (wall-clock
         measurements are left out: :func:`wall_clock_variables` and attributes
-        named ``*seconds*``). Above 0,
-        everything is identical except floating-point data, which must agree
-        to this relative tolerance: for comparing with results made on another
-        CPU, where BLAS and the numba kernels are compiled for other
-        instructions and the last bits differ.
+        named ``*seconds*``). Above 0 (:data:`CROSS_MACHINE_TOL` for results made on
+        another machine): everything is identical except the ``*_version``
+        attributes, which are not compared, and floating-point data, which must agree
+        within ``rtol`` times each variable's largest magnitude (at least 1).
     """
     new_groups, old_groups = netcdf_groups(new), netcdf_groups(committed)
     if sorted(map(str, new_groups)) != sorted(map(str, old_groups)):

@@ -11,9 +11,13 @@ The marker names a JSON file (relative to the repository root), a path into it
 (the separator of a list value, default ``", "``; spell a space as ``_``). The text
 between the markers is the formatted value; a list is formatted element by element.
 
-``python scripts/render_docs.py`` rewrites the spans of every file in `DOCS`;
-``--check`` only compares and exits 1, naming every span whose text differs from
-the results. `tests/test_docs_numbers.py` runs the check.
+The marked files are the sources under ``docs/src/`` (`DOCS`); what a reader opens,
+``README.md`` and ``docs/model.md`` (`PUBLISHED`), is the same text with the markers
+removed, so that no marker stands in a sentence read in a terminal or an editor.
+``python scripts/render_docs.py`` rewrites the spans of every source and writes the
+published copies; ``--check`` only compares and exits 1, naming every span whose text
+differs from the results and every published copy that is not its source's.
+`tests/test_docs_numbers.py` runs the check.
 """
 from __future__ import annotations
 
@@ -26,7 +30,9 @@ from pathlib import Path
 from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]
-DOCS = ("README.md", "docs/model.md")
+PUBLISHED = {"docs/src/README.md": "README.md", "docs/src/model.md": "docs/model.md"}
+"""Each marked source and the unmarked copy a reader opens."""
+DOCS = tuple(PUBLISHED)
 SPAN = re.compile(
     r"<!-- value: (?P<src>[^\s:]+):(?P<key>\S+)(?P<opts>(?: \w+=\S+)*) -->"
     r"(?P<text>[^<\n]*)<!-- /value -->")
@@ -184,6 +190,24 @@ def render(text: str, root: Path | None = None) -> tuple[str, list[tuple[int, st
     return SPAN.sub(fill, text), changed
 
 
+def strip(text: str) -> str:
+    """The text with every marked span replaced by its value (no markers)."""
+    return SPAN.sub(lambda m: m["text"], text)
+
+
+def _published_mismatch(doc: str, root: Path) -> Mismatch | None:
+    """The first line where the published copy of ``doc`` is not its stripped source."""
+    target = PUBLISHED[doc]
+    want = strip(render((root / doc).read_text(), root)[0]).splitlines()
+    path = root / target
+    have = path.read_text().splitlines() if path.exists() else []
+    for i, (a, b) in enumerate(zip(have + [""] * len(want), want + [""] * len(have),
+                                   strict=True)):
+        if a != b:
+            return Mismatch(target, i + 1, f"copy of {doc}", a, b)
+    return None
+
+
 def check(docs: tuple[str, ...] = DOCS, root: Path | None = None) -> list[Mismatch]:
     """Every marked span of `docs` whose text differs from the results.
 
@@ -204,6 +228,8 @@ def check(docs: tuple[str, ...] = DOCS, root: Path | None = None) -> list[Mismat
     for doc in docs:
         _, changed = render((root / doc).read_text(), root)
         out += [Mismatch(doc, *c) for c in changed]
+        if doc in PUBLISHED and (bad := _published_mismatch(doc, root)) is not None:
+            out.append(bad)
     return out
 
 
@@ -233,6 +259,7 @@ def main(argv: list[str] | None = None) -> int:
         path = ROOT / doc
         new, changed = render(path.read_text(), ROOT)
         path.write_text(new)
+        (ROOT / PUBLISHED[doc]).write_text(strip(new))
         for line, marker, old, value in changed:
             print(f"{doc}:{line}: {old!r} -> {value!r}  {marker}")
     return 0

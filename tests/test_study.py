@@ -229,8 +229,11 @@ def test_grown_replicates_are_reported_per_gamma(tmp_path) -> None:
     assert np.all((half <= 0.05) | (reps == 40)) and np.all(reps >= 10)
     assert summary["replicates"] == reps.tolist() and summary["target_half_width"] == 0.05
     report = (tmp_path / "out" / "tiny" / "report.md").read_text()
-    assert (f"16 base samples per replicate; replicates per gamma: 2: {reps[0]}, 8: {reps[1]} "
-            "(grown until every half-width <= 0.05)") in report
+    assert ("16 base samples per replicate; replicates are added per gamma until every "
+            "half-width is at most 0.05") in report
+    cost = report.split("## Cost")[1]
+    for g, r in zip(ds.gamma.values, reps, strict=True):  # the row of each gamma, by label
+        assert f"\n| {g:.3g} | {r} |" in cost, (g, r)
 
 
 def test_results_readme_states_the_committed_findings_in_sentences(tmp_path) -> None:

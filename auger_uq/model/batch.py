@@ -57,6 +57,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import NamedTuple
@@ -871,14 +872,18 @@ def _refresh_stale_cache() -> None:
     ).hexdigest()
     stamp = cache / "batch_physics.sha256"
     try:
-        if stamp.exists() and stamp.read_text() == digest:
-            return
-        for f in list(cache.glob("batch.*.nbi")) + list(cache.glob("batch.*.nbc")):
-            f.unlink()
-        cache.mkdir(exist_ok=True)
-        stamp.write_text(digest)
+        if not (stamp.exists() and stamp.read_text() == digest):
+            for f in list(cache.glob("batch.*.nbi")) + list(cache.glob("batch.*.nbc")):
+                f.unlink()
+            cache.mkdir(exist_ok=True)
+            stamp.write_text(digest)
     except OSError:
         pass  # read-only install: numba then caches elsewhere or not at all
+    if any(cache.glob("batch._solve_many-*.nbi")):
+        return
+    # nothing compiled on disk yet: say why the first call takes a minute
+    print("auger_uq: compiling the batch solver (once per installation, about a minute on "
+          f"2 cores; cached in {cache})", file=sys.stderr, flush=True)
 
 
 @dataclass(frozen=True)

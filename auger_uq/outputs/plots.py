@@ -35,7 +35,7 @@ RIG_SPEED_MM_PER_MIN: tuple[float, float] = (10.0, 360.0)
 10 to 360 mm/min" (paper, section 2, Experiment)."""
 RIG_RPM: tuple[float, float] = (80.0, 160.0)
 """Rotation rates the rig ran [rev/min]: omega = 80, 120, 160 rpm (section 2); Soil-II was
-measured at 120 rpm only (caption of fig. expsample)."""
+measured at 120 rpm only (caption of fig. 3)."""
 
 
 def rig_reachable(speed_mm_per_min: np.ndarray, rpm: np.ndarray | float) -> np.ndarray:
@@ -63,7 +63,7 @@ def truncate_at_exit(x: np.ndarray, y: np.ndarray, lo: float, hi: float
     """A curve's finite points up to where it first leaves ``lo <= y <= hi``, and whether it did.
 
     The cut curve ends on the bound it crosses, at x from linear interpolation: exact for a
-    straight line such as the steady line zeta_s(gamma) (eq. prediction14).
+    straight line such as the steady line zeta_s(gamma) (eq. (5.14)).
 
     Parameters
     ----------
@@ -97,7 +97,7 @@ def _steady_line(ax, gamma: np.ndarray, zeta_s: np.ndarray, ylim: tuple[float, f
                  style: dict) -> str:
     """Draw the steady line zeta_s(gamma) up to where it leaves ``ylim``; say where it does."""
     x, y, cut = truncate_at_exit(gamma, zeta_s, *ylim)
-    ax.plot(x, y, **{"label": r"steady line $\zeta_s$ (eq. prediction14)", **style})
+    ax.plot(x, y, **{"label": r"steady line $\zeta_s$ (eq. (5.14))", **style})
     if not cut:
         return ""
     last = np.flatnonzero(np.isfinite(zeta_s))[-1]
@@ -137,7 +137,7 @@ def _zeta_gamma_panel(ax, ds: xr.Dataset, soil: str) -> None:
                    rig_reachable(ds.penetration_speed.sel(rpm=rpm).values, rpm),
                    label=rf"$\mu(I)$, {rpm:.0f} rpm")
     ax.plot(gamma, constant, ":", color="0.3", label=rf"constant $\mu$, {float(mid.rpm):.0f} rpm")
-    # zeta_s(1) = 1 exactly (eq. prediction14): the line is drawn from its fixed point
+    # zeta_s(1) = 1 exactly (eq. (5.14)): the line is drawn from its fixed point
     exit_note = _steady_line(ax, np.append(1.0, gamma),
                              np.append(1.0, ds.zeta_steady.sel(soil=soil)), ylim,
                              {"color": "k", "lw": 1.2})
@@ -154,7 +154,7 @@ def _zeta_gamma_panel(ax, ds: xr.Dataset, soil: str) -> None:
 
 
 def plot_zeta_gamma(ds: xr.Dataset, out_dir: Path) -> list[Path]:
-    """zeta(gamma) per soil (figs. expsample, expcomparison) on a linear gamma axis from 1.
+    """zeta(gamma) per soil (figs. 3 and 6 of the paper) on a linear gamma axis from 1.
 
     The rpm curves are solid where the rig could drill them (:func:`rig_reachable`, from the
     dataset's ``penetration_speed``) and dashed elsewhere; the steady line runs from its fixed
@@ -189,7 +189,7 @@ _PROFILE_PANELS: tuple[tuple[str, str, str | None], ...] = (
 _UNITS: dict[str, tuple[str, float]] = {"1": ("-", 1.0), "Pa": ("kPa", 1e-3)}
 """Dataset units -> (axis units, factor); others are shown as they are."""
 EARLY_DEPTH_MM = 50.0
-"""The log-depth panels show the first 50 mm, where the transients are (fig. IOvel b inset)."""
+"""The log-depth panels show the first 50 mm, where the transients are (fig. 7b inset)."""
 
 
 def _profile_pair(ax_log, ax_lin, ds: xr.Dataset, panel: tuple[str, str, str | None]) -> None:
@@ -228,10 +228,10 @@ def _profile_legend(ax, ds: xr.Dataset) -> None:
                       rf"{float(ds.gamma.isel(speed=j)):.3g})")
                for j, v in enumerate(ds.speed.values)]
     handles += [Line2D([], [], color="k", ls="--", lw=1, label="analytic steady value, the same "
-                       "at every $v$:\n" r"$\tan\theta_s$ (eq. prediction11)"),
+                       "at every $v$:\n" r"$\tan\theta_s$ (eq. (5.9))"),
                 Line2D([], [], color="0.5", ls="--", lw=1, label="analytic steady value of each "
                        "$v$, in its colour:\n" r"$u_i^s/v = 1 - \zeta_s$, $u_s^s/v$, $\zeta_s$ "
-                       "(eqs. samplingrate2,\nprediction12, prediction14)")]
+                       "(eqs. (5.13),\n(5.10), (5.14))")]
     ax.axis("off")
     soil = str(ds.attrs.get("soil", ""))
     soil = soil.split(":")[0] if ":" in soil else soil_title(soil)
@@ -242,7 +242,7 @@ def _profile_legend(ax, ds: xr.Dataset) -> None:
 
 
 def plot_profiles(ds: xr.Dataset, out_dir: Path) -> list[Path]:
-    """u_i/v, u_s/v, tan(theta), zeta(h), P, Fr, T against depth (figs. IOvel, liu-2, liu-3).
+    """u_i/v, u_s/v, tan(theta), zeta(h), P, Fr, T against depth (figs. 7-9 of the paper).
 
     Each quantity has a log-depth panel of the first 50 mm beside the whole drill on a linear
     depth axis, with the analytic steady values where they apply.
@@ -259,7 +259,7 @@ def plot_profiles(ds: xr.Dataset, out_dir: Path) -> list[Path]:
 
 
 def unify_points(ds: xr.Dataset) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """Per soil, (zeta_s, zeta at H) of fig. unify: mu(I) friction, the middle rpm."""
+    """Per soil, (zeta_s, zeta at H) of fig. 10 of the paper: mu(I) friction, the middle rpm."""
     out = {}
     for soil in ds.soil.values:
         z = ds.zeta.sel(soil=soil, friction="mu_i").isel(rpm=ds.sizes["rpm"] // 2)
@@ -269,7 +269,7 @@ def unify_points(ds: xr.Dataset) -> dict[str, tuple[np.ndarray, np.ndarray]]:
 
 def unify_limits(points: dict[str, tuple[np.ndarray, np.ndarray]]) -> tuple[tuple[float, float],
                                                                              tuple[float, float]]:
-    """Axis limits of fig. unify that hold every finite point and the fixed point (1, 1)."""
+    """Axis limits of fig. 10 of the paper that hold every finite point and the point (1, 1)."""
     xs = np.concatenate([x for x, _ in points.values()])
     ys = np.concatenate([y for _, y in points.values()])
     ok = np.isfinite(xs) & np.isfinite(ys)
@@ -281,7 +281,7 @@ def unify_limits(points: dict[str, tuple[np.ndarray, np.ndarray]]) -> tuple[tupl
 
 
 def plot_unify(ds: xr.Dataset, out_dir: Path) -> list[Path]:
-    """Transient zeta against the steady prediction Gamma (fig. unify); no point clipped."""
+    """Transient zeta against the steady prediction Gamma (fig. 10 of the paper), none clipped."""
     plt = _plt()
     fig, ax = plt.subplots(figsize=(4.8, 4.8))
     points = unify_points(ds)
@@ -305,7 +305,8 @@ def _gamma_axis(ax, gamma: np.ndarray) -> None:
 
     ax.set_xscale("log")
     lo, hi = float(np.min(gamma)), float(np.max(gamma))
-    ax.set_xlim(lo / 1.05, hi * 1.05)  # also when every value drawn is NaN (no fit)
+    pad = 1.05 if hi > lo else 1.5  # one gamma: a visible axis around it
+    ax.set_xlim(lo / pad, hi * pad)  # also when every value drawn is NaN (no fit)
     ticks = [t for t in (1, 1.5, 2, 3, 5, 10, 20, 30, 50, 100, 200, 300) if lo <= t <= hi]
     ax.xaxis.set_major_locator(FixedLocator(ticks or [lo, hi]))
     ax.xaxis.set_major_formatter(FuncFormatter(lambda x, _: f"{x:g}"))  # 1.5, 2, ..., 200
@@ -343,11 +344,19 @@ def _shapley_stacked(ds: xr.Dataset, out_dir: Path, suffix: str) -> Path:
     for ax, noise in zip(axes[0], noises, strict=True):
         names = params if noise else [p for p in params if p != "noise"]
         sh = direct.shapley.sel(with_noise=noise, parameter=names).values.T
-        ax.stackplot(gamma, np.clip(sh, 0.0, None), labels=names,
-                     colors=[colors[p] for p in names], alpha=0.85)
-        _gamma_axis(ax, gamma)
-        ax.set_ylim(0.0, max(1.0, float(np.clip(sh, 0, None).sum(axis=0).max())))
-        ax.set_xlim(float(gamma.min()), float(gamma.max()))
+        if gamma.size > 1:
+            ax.stackplot(gamma, np.clip(sh, 0.0, None), labels=names,
+                         colors=[colors[p] for p in names], alpha=0.85)
+            _gamma_axis(ax, gamma)
+            ax.set_xlim(float(gamma.min()), float(gamma.max()))
+        else:  # one gamma: one stacked bar
+            g, bottom = float(gamma[0]), 0.0
+            for p, h in zip(names, np.clip(sh[:, 0], 0.0, None), strict=True):
+                ax.bar([g], [h], bottom=[bottom], width=0.3 * g, color=colors[p], label=p,
+                       alpha=0.85)
+                bottom += float(h) if np.isfinite(h) else 0.0
+            _gamma_axis(ax, gamma)
+        ax.set_ylim(0.0, max(1.0, float(np.nan_to_num(np.clip(sh, 0, None)).sum(axis=0).max())))
         ax.set_xlabel(r"speed ratio $\gamma$")
         ax.set_ylabel("Shapley effect (stacked)")
         ax.set_title(r"$\zeta_\mathrm{obs}$ (with noise)" if noise else
@@ -372,9 +381,15 @@ def _indices_figure(ds: xr.Dataset, out_dir: Path, suffix: str) -> Path:
             pce = ds[idx].sel(uq_method="pce", with_noise=noise).where(
                 ~flagged.sel(with_noise=noise))
             for p in names:
-                val, conf = sub[idx].sel(parameter=p), sub[f"{idx}_conf"].sel(parameter=p)
-                ax.plot(gamma, val, color=colors[p], label=p)
-                ax.fill_between(gamma, val - conf, val + conf, color=colors[p], alpha=0.2)
+                bad = sub[f"{idx}_unreliable"].sel(parameter=p).astype(bool)
+                val = sub[idx].sel(parameter=p).where(~bad)  # a flagged value is no result
+                conf = sub[f"{idx}_conf"].sel(parameter=p).where(~bad)
+                if gamma.size > 1:
+                    ax.plot(gamma, val, color=colors[p], label=p)
+                    ax.fill_between(gamma, val - conf, val + conf, color=colors[p], alpha=0.2)
+                else:  # one gamma: a point with its interval
+                    ax.errorbar(gamma, val, yerr=conf, fmt="o", color=colors[p], label=p,
+                                capsize=3)
                 ax.plot(gamma, pce.sel(parameter=p), ls=":", marker=".", color=colors[p])
             _gamma_axis(ax, gamma)
             ax.set_ylim(*_index_limits(sub[idx] - sub[f"{idx}_conf"],
@@ -385,7 +400,8 @@ def _indices_figure(ds: xr.Dataset, out_dir: Path, suffix: str) -> Path:
             if row == 0:
                 ax.set_title((r"$\zeta_\mathrm{obs}$ (with noise)" if noise else
                               r"$\zeta$ (model only)")
-                             + "\nlines: direct, 95 % band; dotted: PCE", fontsize=9)
+                             + "\nlines: direct, 95 % band; dotted: PCE; flagged values "
+                               "not drawn", fontsize=9)
         axes[-1, col].set_xlabel(r"speed ratio $\gamma$")
     axes[0, -1].legend(fontsize=8, loc="center left", bbox_to_anchor=(1.0, 0.5))
     fig.tight_layout()
@@ -401,10 +417,16 @@ def _zeta_bands(ds: xr.Dataset, out_dir: Path, suffix: str) -> Path:
     band_colors = {False: "tab:blue", True: "tab:orange"}
     for noise in sorted(noises, reverse=True):
         lab = "a measurement (with the noise)" if noise else "the model alone"
-        ax.fill_between(gamma, q.sel(with_noise=noise, quantile=0.05),
-                        q.sel(with_noise=noise, quantile=0.95), alpha=0.35,
-                        color=band_colors[noise], label=f"5-95 %: {lab}")
-    ax.plot(gamma, direct.zeta_mean.sel(with_noise=False), "k:", lw=1.2, label="mean")
+        lo_q, hi_q = q.sel(with_noise=noise, quantile=0.05), q.sel(with_noise=noise,
+                                                                    quantile=0.95)
+        if gamma.size > 1:
+            ax.fill_between(gamma, lo_q, hi_q, alpha=0.35, color=band_colors[noise],
+                            label=f"5-95 %: {lab}")
+        else:  # one gamma: the band as a thick vertical bar
+            ax.vlines(gamma, lo_q, hi_q, lw=8 if noise else 14, alpha=0.5,
+                      color=band_colors[noise], label=f"5-95 %: {lab}")
+    ax.plot(gamma, direct.zeta_mean.sel(with_noise=False), "k:" if gamma.size > 1 else "kD",
+            lw=1.2, label="mean")
     drawn = [q.values.ravel(), direct.zeta_mean.sel(with_noise=False).values]
     if "zeta_nominal" in ds:
         ax.plot(gamma, ds.zeta_nominal, "k-", lw=1.2, label="nominal inputs")

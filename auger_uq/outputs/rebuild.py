@@ -14,17 +14,17 @@ from pathlib import Path
 
 import xarray as xr
 
-from auger_uq.outputs import calibration_report, report
+from auger_uq.outputs import calibration_report, report, uq_report
 from auger_uq.outputs.files import load_groups, soil_part
 
 
 def _uq(ds: xr.Dataset, s: dict) -> str:
     if "soil" not in ds.dims:
-        return report.uq_report(ds, s)
-    return "\n\n".join(
-        report.uq_report(soil_part(ds, str(soil)), s["by_soil"][str(soil)],
-                         figures=[f for f in s["figures"] if f"_soil_{soil}." in f])
-        for soil in ds.soil.values)
+        return uq_report.uq_report(ds, s)
+    soils = [str(soil) for soil in ds.soil.values]
+    return uq_report.uq_soils_report(
+        {soil: soil_part(ds, soil) for soil in soils}, s,
+        {soil: [f for f in s["figures"] if f"_soil_{soil}." in f] for soil in soils})
 
 
 def rebuild_report(out_dir: str | Path, name: str) -> str:

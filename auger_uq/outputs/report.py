@@ -77,17 +77,6 @@ def _g(x: float | None) -> str:
     return _fmt(x, ".3g")
 
 
-_BAND_EDGES = ((1.0, 5.0, "gamma < 5"), (5.0, 20.0, "5 <= gamma < 20"),
-               (20.0, np.inf, "gamma >= 20"))
-"""The low / mid / high gamma bands of the rankings, in gamma order."""
-
-
-def _bands(gamma: np.ndarray) -> list[tuple[str, np.ndarray]]:
-    """Split a gamma grid into low / mid / high bands (by value)."""
-    return [(name, (gamma >= lo) & (gamma < hi)) for lo, hi, name in _BAND_EDGES
-            if np.any((gamma >= lo) & (gamma < hi))]
-
-
 def ranking_text(names: list[str], value: np.ndarray, half: np.ndarray) -> str:
     """Inputs in decreasing order, ``>`` between resolved neighbours, ``~`` for ties.
 
@@ -100,10 +89,6 @@ def ranking_text(names: list[str], value: np.ndarray, half: np.ndarray) -> str:
         tie = abs(float(value[prev]) - float(value[cur])) <= float(half[prev] + half[cur])
         text += (" ~ " if tie else " > ") + names[cur]
     return text
-
-
-def _pm(v: float, h: float, nd: int = 3) -> str:
-    return f"{_f(v, nd)} ± {_f(h, nd)}"
 
 
 def summarize_uq(ds: xr.Dataset) -> dict[str, Any]:
@@ -180,8 +165,8 @@ FIGURE_CAPTIONS: dict[str, str] = {
     "shapley_stacked": "Shapley effects of zeta (model only, left) and of zeta_obs (with the "
                        "noise, right) against gamma, stacked: they sum to 1.",
     "indices": "Full first-order S1, independent total ST and Shapley effects against gamma, "
-               "direct estimator (lines, 95 % bands) and PCE surrogate (dotted; flagged "
-               "gammas not drawn).",
+               "direct estimator (lines, 95 % bands) and PCE surrogate (dotted); a value its "
+               "dataset flags is not drawn.",
     "zeta_bands": "zeta(gamma): 5-95 % band of the model alone and of a measurement (with the "
                   "noise), the mean, the nominal curve and the steady line.",
     "domain_map": "Box draws inside (dots) and outside (crosses) the model's domain in the two "
@@ -191,13 +176,14 @@ FIGURE_CAPTIONS: dict[str, str] = {
     "zeta_gamma": "zeta against gamma (linear, from 1) per soil at H: mu(I) at each rotation "
                   "rate, solid where the rig's v = 10-360 mm/min reaches and dashed beyond, "
                   "constant mu (dotted), the steady line zeta_s from its fixed point (1, 1) "
-                  "and the 10 % measurement band (grey) (figs. expsample, expcomparison).",
+                  "and the measurement band of the study's noise (grey) (figs. 3 and 6 of the "
+                  "paper).",
     "unify": "Transient zeta at H against the steady prediction Gamma = zeta_s, both soils, "
-             "with the line zeta = Gamma (fig. unify).",
+             "with the line zeta = Gamma (fig. 10 of the paper).",
     "profiles": "Profiles against depth at each penetration speed, the first 50 mm on a log "
                 "axis beside 0 to H: u_i/v, u_s/v, tan(theta), zeta(h), pressure P, friction "
                 "force Fr and torque T, with the analytic steady values (dashed) "
-                "(figs. IOvel, liu-2, liu-3).",
+                "(figs. 7-9 of the paper).",
     # breakdown
     "breakdown": "|zeta - zeta_s| against gamma (median and 5-95 % over the inputs) per soil "
                  "and gravity, with the tolerances (dotted).",
@@ -241,108 +227,6 @@ def figures_section(figures: list[str]) -> list[str]:
     return ["## Figures", "", *(figure_lines(figures) or ["(none)"]), ""]
 
 
-def uq_report(ds: xr.Dataset, s: dict[str, Any], figures: list[str] | None = None) -> str:
-    """Markdown report of a UQ study (of one soil), from its dataset and summary.
-
-    ``figures`` (default ``s["figures"]``) are the figure files of this soil.
-    """
-    head = StudyHeader.of(ds.attrs)
-    gamma = ds.gamma.values
-    params = [str(p) for p in ds.parameter.values]
-    model_params = [p for p in params if p != "noise"]
-    lines = [f"# {head.title}", "",
-             f"Study `{head.name}` (kind `uq`), {head.model_line()}, seed {head.seed}.", "",
-             *scene_lines(ds),
-             f"Every number is an estimate over {s['target']}. Intervals: {s['interval']}.",
-             "", "## The model's domain", "",
-             f"Prior mass of the box outside the domain: {_pm(s['excluded_fraction'], s['excluded_fraction_conf'])}"  # noqa: E501
-             " (no steady root, or a rising steady line: zeta > 1). Those inputs are excluded: "
-             "the prior is conditioned on the domain (docs/model.md).",
-             "Which inputs push a sample out (total index of the domain indicator over the "
-             "box): " + ", ".join(f"{p} {v:.2f}" for p, v in sorted(
-                 s["validity_ST"].items(), key=lambda kv: -kv[1]) if p != "noise") + ".",
-             f"Failed solves inside the domain: {s['n_failed']['sobol']} design rows dropped "
-             f"(direct), {s['n_failed']['pce']} (PCE design).", ""]
-    lines += ["## What drives zeta (Shapley effects, model only)", "",
-              "Ranking per gamma (`~`: the intervals overlap, a tie). The interaction share "
-              "1 - sum S1 is negative where dependence makes the full first-order indices "
-              "overlap.", "",
-              "| gamma | ranking | " + " | ".join(model_params) + " | 1 - sum S1 |",
-              "|---|---|" + "---|" * len(model_params) + "---|"]
-    mo = s["model_only"]
-    for j, g in enumerate(gamma):
-        cells = [_pm(mo["shapley"][p][j], mo["shapley_conf"][p][j], 2) for p in model_params]
-        lines.append(f"| {g:.3g} | {mo['ranking'][j]} | " + " | ".join(cells)
-                     + f" | {_f(mo['interaction_share'][j], 2)} |")
-    lines += ["", "## Full first-order and independent total indices (model only)", "",
-              "| gamma | " + " | ".join(f"S1 {p}" for p in model_params) + " | "
-              + " | ".join(f"ST {p}" for p in model_params) + " |",
-              "|---|" + "---|" * (2 * len(model_params))]
-    for j, g in enumerate(gamma):
-        cells = [_pm(mo[i][p][j], mo[f"{i}_conf"][p][j], 2) for i in ("S1", "ST")
-                 for p in model_params]
-        lines.append(f"| {g:.3g} | " + " | ".join(cells) + " |")
-    if "with_noise" in s:
-        wn = s["with_noise"]
-        lines += ["", "## A measurement: zeta_obs with the 10 % noise", "",
-                  "| gamma | ranking | Shapley of the noise |", "|---|---|---|"]
-        for j, g in enumerate(gamma):
-            lines.append(f"| {g:.3g} | {wn['ranking'][j]} | "
-                         f"{_pm(wn['shapley']['noise'][j], wn['shapley_conf']['noise'][j], 2)} |")
-    lines += _bands_and_cross_check(s, gamma)
-    lines += _cost_lines(s, gamma) + figures_section(s.get("figures", []) if figures is None
-                                                     else figures)
-    return "\n".join(lines)
-
-
-def _bands_and_cross_check(s: dict[str, Any], gamma: np.ndarray) -> list[str]:
-    """The bands table and the direct-against-surrogate section of a uq report."""
-    lines: list[str] = []
-    pred = s["band_width_90"].get("prediction", [float("nan")] * len(gamma))
-    lines += ["", "## Bands on zeta(gamma) (5-95 %, direct sample of the target)", "",
-              "With the multiplicative noise a measurement's band lies a little lower than the "
-              "model's (each quantile moves by about -s^2 q (1 + q f'/(2 f))), so where zeta's "
-              "density decays slowly at its 95 % quantile it can be slightly narrower "
-              "(docs/notes.md).", "",
-              "| gamma | mean | model-only width | with-noise width | PCE degree | PCE error |",
-              "|---|---|---|---|---|---|"]
-    for j, g in enumerate(gamma):
-        lines.append(f"| {g:.3g} | {_f(s['zeta_mean'][j])} | "
-                     f"{_f(s['band_width_90']['confidence'][j])} | {_f(pred[j])} | "
-                     f"{s['pce_degree'][j]} | {_g(s['pce_loo_error'][j])} |")
-    unflagged_bad = s["methods_disagree_unflagged_gamma"]
-    lines += ["", "## Direct against surrogate", "",
-              "Gammas where the PCE's validation error is above the threshold (its own indices "
-              "are not results there and are not drawn; the direct estimator still uses it as "
-              "control variate, unbiased, only less precise): "
-              + (", ".join(f"{g:.3g}" for g in s["pce_flagged_gamma"]) or "none") + ".",
-              "Gammas where direct and surrogate indices differ beyond their joint interval "
-              "+ 0.01 at an unflagged gamma: "
-              + (", ".join(f"{g:.3g}" for g in unflagged_bad) or "none") + ".",
-              *(["", "There the surrogate is biased although its mean-square error is small: "
-                 "its error is concentrated where zeta is large (the heavy right tail at "
-                 "large gamma, near the edge of the domain), which is where the terms of the "
-                 "total and Shapley estimators are large. The published values are the "
-                 "direct estimates (the control variate keeps them consistent whatever the "
-                 "surrogate). Differences:", "",
-                 *(f"- {line}" for line in s.get("methods_disagree_detail", []))]
-                if unflagged_bad else [])]
-    return lines
-
-
-def _cost_lines(s: dict[str, Any], gamma: np.ndarray) -> list[str]:
-    """The cost section of a uq report."""
-    reps = s["replicates"]
-    return ["", "## Cost", "",
-              f"{s['n_base']} base samples per replicate; replicates per gamma: "
-              + ", ".join(f"{g:.3g}: {r}" for g, r in zip(gamma, reps, strict=True))
-              + (f" (grown until every half-width <= {s['target_half_width']})"
-                 if s.get("target_half_width") else "")
-              + f"; {s['n_solves']['sobol']} model solves (direct), "
-              f"{s['n_solves']['pce']} (PCE design). Largest half-width: "
-              f"{_f(s['half_width_max'])}.", ""]
-
-
 def _disagreements(ds: xr.Dataset, gammas: list[float]) -> list[str]:
     """Each index where direct and surrogate differ beyond their joint interval + 0.01."""
     out = []
@@ -376,14 +260,10 @@ def summarize_sweep(ds: xr.Dataset) -> dict[str, Any]:
     out["zeta_steady_at"] = {str(s): {f"{g:g}": round(float(ds.zeta_steady.sel(soil=s)
                                                              .interp(gamma=g)), 4)
                                       for g in picks} for s in ds.soil.values}
-    gap = np.abs(mid - ds.zeta_steady)
-    out["gamma_gap_exceeds"] = {}
-    for tol in (0.01, 0.10):
-        for s in ds.soil.values:
-            over = np.flatnonzero(gap.sel(soil=s).values > tol)
-            out["gamma_gap_exceeds"][f"{s}/{tol:g}"] = (float(ds.gamma[over[0]])
-                                                       if over.size else None)
+    out["departs_from_line"] = {f"{s}/{tol:g}": _departure_text(ds, str(s), tol)
+                                for tol in (0.01, 0.10) for s in ds.soil.values}
     out["n_not_ok"] = int((ds.status != 0).sum())
+    out["finding"] = " ".join(sweep_findings(ds))
     return out
 
 
@@ -397,29 +277,92 @@ def sweep_report(ds: xr.Dataset, s: dict[str, Any]) -> str:
     """Markdown report of a sweep study, from its dataset and summary."""
     head = StudyHeader.of(ds.attrs)
     soils = ", ".join(soil_title(str(x)) for x in ds.soil.values)
-    lines = [f"# {head.title}", "",
+    lines = [f"# {head.title}", "", "## Findings", "", *sweep_findings(ds), "",
              f"zeta(gamma) of the transient model at H = {head.settings['depth']} m for "
              f"{soils} at {', '.join(f'{r:g}' for r in ds.rpm.values)} rpm, "
-             "both friction laws, with the steady line zeta_s (eq. prediction14) and the "
-             f"{100 * float(ds.attrs['noise_sigma']):g} % measurement band (figs. expsample, "
-             "expcomparison).",
+             "both friction laws, with the steady line zeta_s (eq. (5.14)) and the "
+             f"{100 * float(ds.attrs['noise_sigma']):g} % measurement band (figs. 3 and 6 of "
+             "the paper).",
              "", *scene_lines(ds),
-             "| soil | gamma | zeta (mu(I), middle rpm) | zeta_s |", "|---|---|---|---|"]
-    for soil, row in s["zeta_at"].items():
-        for g, z in row.items():
-            lines.append(f"| {soil} | {g} | {_f(z)} | {_f(s['zeta_steady_at'][soil][g])} |")
+             *_sweep_table(ds)]
     lines += ["", "Largest spread of zeta over the rotation rates at equal gamma: " + ", ".join(
         f"{k}: {v:.4f}" for k, v in s["rpm_spread_max"].items()) + ".",
-        "Smallest grid gamma where the transient zeta (mu(I)) departs from the line by more "
-        "than tol: " + ", ".join(f"{k}: {_g(v) if v else '> grid'}"
-                                 for k, v in s["gamma_gap_exceeds"].items()) + ".",
+        "Smallest grid gamma where the transient zeta (mu(I), middle rpm) departs from the "
+        "line by more than tol: " + ", ".join(
+            f"{soil}/{tol:g}: {_departure_text(ds, str(soil), tol)}"
+            for tol in (0.01, 0.10) for soil in ds.soil.values) + ".",
         f"Points with a status other than ok: {s['n_not_ok']}.", "",
         *figures_section(s.get("figures", []))]
     return "\n".join(lines)
 
 
+def _departure_text(ds: xr.Dataset, soil: str, tol: float) -> str:
+    """Where the middle-rpm mu(I) zeta first leaves the steady line by more than ``tol``, in
+    words: a gamma, ``not on the grid (to gamma G)``, or ``not computed`` where no solve of
+    the soil succeeded."""
+    mid = ds.zeta.sel(friction="mu_i", soil=soil).isel(rpm=ds.sizes["rpm"] // 2)
+    gap = np.abs(mid - ds.zeta_steady.sel(soil=soil)).values
+    ok = ds.status.sel(friction="mu_i", soil=soil).isel(rpm=ds.sizes["rpm"] // 2).values == 0
+    if not (ok & np.isfinite(gap)).any():
+        return "not computed (no successful solve)"
+    over = np.flatnonzero(ok & (gap > tol))
+    if over.size:
+        return f"from gamma {float(ds.gamma[over[0]]):.3g}"
+    return f"not on the grid (it stays within tol to gamma {float(ds.gamma.max()):.3g})"
+
+
+def sweep_findings(ds: xr.Dataset) -> list[str]:
+    """Plain-language findings of a sweep dataset, every number read from it."""
+    out = []
+    rpm = float(ds.rpm.values[ds.sizes["rpm"] // 2])
+    for soil in ds.soil.values:
+        z = ds.zeta.sel(friction="mu_i", soil=soil, rpm=rpm)
+        ok = (ds.status.sel(friction="mu_i", soil=soil, rpm=rpm) == 0).values
+        if not ok.any():
+            out.append(f"{soil_title(str(soil))}: no solve succeeded.")
+            continue
+        g = ds.gamma.values[ok]
+        zeta_s = ds.zeta_steady.sel(soil=soil).values
+        slope = (1.0 - zeta_s) / (ds.gamma.values - 1.0)
+        k = float(np.nanmedian(slope))
+        zero = f"; zeta_s turns negative at gamma {1 + 1 / k:.3g}" if k > 0 else ""
+        spread = float(ds.rpm_spread.sel(friction="mu_i", soil=soil).max())
+        out.append(
+            f"{soil_title(str(soil))}: zeta at H falls from {float(z.values[ok][0]):.3f} at "
+            f"gamma {g[0]:.3g} to {float(z.values[ok][-1]):.3f} at gamma {g[-1]:.3g} "
+            f"(mu(I), {rpm:g} rpm); the rotation rates agree within {spread:.3f} at equal "
+            f"gamma; the transient leaves the steady line by more than 0.01: "
+            f"{_departure_text(ds, str(soil), 0.01)}{zero}.")
+    n_bad = int((ds.status != 0).sum())
+    if n_bad:
+        out.append(f"{n_bad} points did not solve (status other than ok).")
+    return out
+
+
+SWEEP_PICKS = (2.0, 4.0, 8.0, 16.0, 32.0, 64.0, 128.0)
+"""The gammas a sweep report tabulates (those inside its grid) [-]."""
+
+
+def _sweep_table(ds: xr.Dataset) -> list[str]:
+    """zeta (mu(I), the middle rpm) and zeta_s at a few gammas per soil, looked up by label."""
+    from auger_uq.outputs.table import Table
+
+    rpm = float(ds.rpm.values[ds.sizes["rpm"] // 2])
+    picks = [g for g in SWEEP_PICKS if ds.gamma.min() <= g <= ds.gamma.max()]
+    rows = [((str(soil), g), f"{soil} | {g:g}") for soil in ds.soil.values for g in picks]
+
+    def cell(row: Any, col: Any) -> str:
+        soil, g = row
+        if col == "zeta":
+            return _f(float(ds.zeta.sel(friction="mu_i", soil=soil, rpm=rpm).interp(gamma=g)))
+        return _f(float(ds.zeta_steady.sel(soil=soil).interp(gamma=g)))
+
+    return Table("soil | gamma", rows, [("zeta", f"zeta (mu(I), {rpm:g} rpm)"),
+                                         ("steady", "zeta_s")], cell).markdown()
+
+
 def summarize_transients(ds: xr.Dataset) -> dict[str, Any]:
-    """Claims of figs. IOvel, liu-2, liu-3 in numbers."""
+    """Claims of figs. 7-9 of the paper in numbers."""
     out: dict[str, Any] = {"speed_mm_per_min": ds.speed.values.tolist()}
     h = ds.depth.values
     deep = h >= 0.5 * h.max()
@@ -439,30 +382,75 @@ def summarize_transients(ds: xr.Dataset) -> dict[str, Any]:
     out["tan_theta_end"] = [round(float(x), 4) for x in ds.tan_theta.isel(depth=-1).values]
     out["zeta_end"] = [round(float(x), 4) for x in ds.zeta_end.values]
     out["gamma"] = [round(float(x), 3) for x in ds.gamma.values]
+    out["finding"] = transients_findings(ds)[0]
     return out
+
+
+def transients_findings(ds: xr.Dataset) -> list[str]:
+    """The paper's claims on the profiles, checked in this dataset's numbers."""
+    h = ds.depth.values
+    deep = h >= 0.5 * h.max()
+    slopes = {float(v): float(np.polyfit(h[deep], ds.pressure.sel(speed=v).values[deep], 1)[0])
+              for v in ds.speed.values}
+    speeds = sorted(slopes)
+    torque = {v: float(ds.torque.sel(speed=v).isel(depth=-1)) for v in speeds}
+    fr_min = {v: float(ds.friction_force.sel(speed=v).min("depth")) for v in speeds}
+    zeta = {v: float(ds.zeta_end.sel(speed=v)) for v in speeds}
+    out = [f"At v = {', '.join(f'{v:g}' for v in speeds)} mm/min the drill collects zeta(H) = "
+           + ", ".join(f"{zeta[v]:.3f}" for v in speeds) + "."]
+    rising = all(slopes[a] < slopes[b] for a, b in zip(speeds[:-1], speeds[1:], strict=True))
+    out.append("The bottom pressure P grows about linearly with depth in the lower half of the "
+               "hole, at " + ", ".join(f"{slopes[v]:.0f}" for v in speeds) + " Pa/m"
+               + (", faster at larger v" if rising else "") + ".")
+    dips = [v for v in speeds if fr_min[v] < 0]
+    out.append("The friction force on the flowing layer dips below zero near the start at "
+               + (", ".join(f"{v:g}" for v in dips) + " mm/min" if dips else "no speed")
+               + "; the torque at H is " + ", ".join(f"{torque[v]:.2f}" for v in speeds)
+               + " N m.")
+    return out
+
+
+def _transients_table(ds: xr.Dataset) -> list[str]:
+    """One row per penetration speed, every cell looked up by the speed's label."""
+    from auger_uq.outputs.table import Table
+
+    h = ds.depth.values
+    deep = h >= 0.5 * h.max()
+
+    def cell(v: Any, col: Any) -> str:
+        at = ds.sel(speed=v)
+        end = at.isel(depth=-1)
+        if col == "gamma":
+            return f"{float(at.gamma):.4g}"
+        if col == "slope":
+            p = at.pressure.values[deep]
+            coef = np.polyfit(h[deep], p, 1)
+            fit = np.polyval(coef, h[deep])
+            r2 = 1 - np.sum((p - fit) ** 2) / np.sum((p - p.mean()) ** 2)
+            return f"{coef[0]:.0f} ({r2:.6f})"
+        if col == "fr_min":
+            return f"{float(at.friction_force.min('depth')):.3g}"
+        value = {"zeta": at.zeta_end, "u_i": end.u_i_over_v, "tan": end.tan_theta,
+                 "fr": end.friction_force, "torque": end.torque}[col]
+        return f"{float(value):.4f}" if col != "torque" else f"{float(value):.3f}"
+
+    cols = [("gamma", "gamma"), ("zeta", "zeta(H)"), ("u_i", "u_i/v at H"),
+            ("tan", "tan(theta) at H"), ("slope", "dP/dh [Pa/m] (R^2, h > H/2)"),
+            ("fr_min", "min Fr [N]"), ("fr", "Fr(H) [N]"), ("torque", "T(H) [N m]")]
+    return Table("v [mm/min]", [(float(v), f"{v:g}") for v in ds.speed.values], cols,
+                 cell).markdown()
 
 
 def transients_report(ds: xr.Dataset, s: dict[str, Any]) -> str:
     """Markdown report of a transients study, from its dataset and summary."""
     head = StudyHeader.of(ds.attrs)
     m = head.settings
-    lines = [f"# {head.title}", "",
+    lines = [f"# {head.title}", "", "## Findings", "", *transients_findings(ds), "",
              f"{soil_title(m['soil'])}, {m['rpm']:g} rpm, friction "
-             f"{m['friction']}: profiles against depth (figs. IOvel, liu-2, liu-3).", "",
+             f"{m['friction']}: profiles against depth (figs. 7-9 of the paper).", "",
              *scene_lines(ds),
-             "| v [mm/min] | gamma | zeta(H) | u_i/v at H | tan(theta) at H | dP/dh [Pa/m] "
-             "(R^2, h > H/2) | min Fr [N] | Fr(H) [N] | T(H) [N m] |",
-             "|---|---|---|---|---|---|---|---|---|"]
-    for j, v in enumerate(s["speed_mm_per_min"]):
-        lines.append(f"| {v:g} | {s['gamma'][j]:g} | {s['zeta_end'][j]} | "
-                     f"{s['u_i_over_v_end'][j]} | {s['tan_theta_end'][j]} | "
-                     f"{s['pressure_slope_Pa_per_m'][j]:.0f} ({s['pressure_R2_deep_half'][j]}) | "
-                     f"{s['friction_min_N'][j]} | {s['friction_end_N'][j]} | "
-                     f"{s['torque_end_Nm'][j]} |")
-    lines += ["", "P grows linearly with depth once the flow is steady and faster at larger v; "
-              "Fr dips negative in the first centimetres and then grows, smaller at larger v; "
-              "T grows with depth and with v (the table gives the numbers).", "",
-              *figures_section(s.get("figures", []))]
+             *_transients_table(ds)]
+    lines += ["", *figures_section(s.get("figures", []))]
     return "\n".join(lines)
 
 
@@ -483,7 +471,9 @@ def summarize_breakdown(ds: xr.Dataset) -> dict[str, Any]:
                 sh = ds.shapley.sel(soil=soil, gravity=g, tol=tol)
                 shc = ds.shapley_conf.sel(soil=soil, gravity=g, tol=tol)
                 names = [str(p) for p in ds.parameter.values]
-                out["ranking"][key] = ranking_text(names, sh.values, shc.values)
+                out["ranking"][key] = (ranking_text(names, sh.values, shc.values)
+                                       if np.isfinite(sh.values).all() else
+                                       "not computed (a Shapley effect is missing)")
                 out.setdefault("shapley", {})[key] = {
                     p: [round(float(sh.sel(parameter=p)), 3), round(float(shc.sel(parameter=p)),
                                                                      3)] for p in names}
@@ -494,31 +484,89 @@ def summarize_breakdown(ds: xr.Dataset) -> dict[str, Any]:
                                                                 d.values, strict=True)}
     out["n_failed"] = int(ds.n_failed.sum())
     out["n_evaluations"] = int(ds.n_evaluations)
+    g, tol = ds.gravity.values[0], ds.tol.values[0]
+    medians = [f"{soil_title(str(soil))} "
+               f"{_fmt(float(ds.gamma_break_quantile.sel(soil=soil, gravity=g, tol=tol, quantile=0.5)), '.3g')}"  # noqa: E501
+               for soil in ds.soil.values]
+    out["finding"] = (f"The steady line zeta_s holds to within {tol:g} of the transient up to a "
+                      f"median gamma_break of " + ", ".join(medians) + f" (g = {g:g} m/s^2).")
+    return out
+
+
+def _breakdown_cases(ds: xr.Dataset) -> list[tuple[dict[str, Any], str]]:
+    """(labels, text) of every (soil, gravity, tol) case of a breakdown dataset."""
+    return [({"soil": soil, "gravity": g, "tol": tol},
+             f"{soil_title(str(soil))} g={g:g} tol={tol:g}")
+            for soil in ds.soil.values for g in ds.gravity.values for tol in ds.tol.values]
+
+
+def _breakdown_tables(ds: xr.Dataset) -> list[str]:
+    """The gamma_break table and the depth table, every cell looked up by its labels."""
+    from auger_uq.outputs.table import Table, index_cell
+
+    names = [str(p) for p in ds.parameter.values]
+
+    def cell(case: Any, col: Any) -> str:
+        at = dict(case)
+        if col in ("q05", "median", "q95"):
+            q = {"q05": 0.05, "median": 0.5, "q95": 0.95}[col]
+            return _fmt(float(ds.gamma_break_quantile.sel(at).sel(quantile=q)), ".4g")
+        if col == "nominal":
+            return _fmt(float(ds.gamma_break_nominal.sel(at)), ".4g")
+        if col == "censored":
+            return _fmt(float(ds.gamma_break_censored_fraction.sel(at)), ".3f")
+        sh = ds.shapley.sel(at)
+        ok = np.isfinite(sh.values).all()
+        rank = (ranking_text(names, sh.values, ds.shapley_conf.sel(at).values) if ok
+                else "not computed (a Shapley effect is missing)")
+        return rank + " (" + ", ".join(
+            f"{p} {index_cell(ds, 'shapley', **at, parameter=p)}" for p in names) + ")"
+
+    rows = [(tuple(lab.items()), text) for lab, text in _breakdown_cases(ds)]
+    main = Table("case", rows, [(c, c) for c in ("median", "q05", "q95", "nominal", "censored")]
+                 + [("ranking", "ranking (Shapley ± 95 %)")], cell)
+    depth = Table("case", rows, [(float(g), f"gamma {g:g}") for g in ds.depth_gamma.values],
+                  lambda case, g: _fmt(float(ds.depth_to_line.sel(dict(case)).sel(
+                      depth_gamma=g)), ".3g") if np.isfinite(float(ds.depth_to_line.sel(
+                          dict(case)).sel(depth_gamma=g))) else "not within H")
+    return [*main.markdown(), "", "Depth [m] beyond which the running zeta(h) stays within tol "
+            "of the line (nominal inputs; `not within H`: it does not within the drilled "
+            "depth):", "", *depth.markdown()]
+
+
+def breakdown_findings(ds: xr.Dataset) -> list[str]:
+    """gamma_break's median and 90 % interval and its driver, per soil, gravity and tol."""
+    out = []
+    names = [str(p) for p in ds.parameter.values]
+    for soil in ds.soil.values:
+        parts = []
+        for g in ds.gravity.values:
+            for tol in ds.tol.values:
+                at = {"soil": soil, "gravity": g, "tol": tol}
+                q = ds.gamma_break_quantile.sel(at)
+                sh = ds.shapley.sel(at)
+                ok = [p for p in names if np.isfinite(float(sh.sel(parameter=p)))]
+                top = max(ok, key=lambda p: float(sh.sel(parameter=p))) if ok else None
+                parts.append(f"g = {g:g} m/s^2, tol {tol:g}: median "
+                             f"{_fmt(float(q.sel(quantile=0.5)), '.3g')} (90 % "
+                             f"{_fmt(float(q.sel(quantile=0.05)), '.3g')}-"
+                             f"{_fmt(float(q.sel(quantile=0.95)), '.3g')}"
+                             + (f", driven most by {top})" if top else ", drivers not computed)"))
+        out.append(f"{soil_title(str(soil))}: the steady line holds up to gamma_break; "
+                   + "; ".join(parts) + ".")
     return out
 
 
 def breakdown_report(ds: xr.Dataset, s: dict[str, Any]) -> str:
     """Markdown report of a breakdown study, from its dataset and summary."""
-    lines = [f"# {StudyHeader.of(ds.attrs).title}", "",
+    lines = [f"# {StudyHeader.of(ds.attrs).title}", "", "## Findings", "",
+             *breakdown_findings(ds), "",
              "gamma_break(tol) is the smallest gamma at which |zeta - zeta_s| exceeds tol "
              "(interpolated on the gamma grid); over the prior conditioned on the model's "
              "domain, its median and 90 % interval, its value at the nominal inputs, and what "
              "drives it: the inputs ranked by the Shapley effects of log(gamma_break) (`~`: "
              "95 % intervals overlap).", "", *scene_lines(ds),
-             "| case | median | 5-95 % | nominal | censored | ranking (Shapley ± 95 %) |",
-             "|---|---|---|---|---|---|"]
-    for key, v in s["gamma_break"].items():
-        rank = s["ranking"][key] + " (" + ", ".join(
-            f"{p} {x[0]:.2f} ± {x[1]:.2f}" for p, x in s["shapley"][key].items()) + ")"
-        lines.append(f"| {key} | {v['median']} | {v['q05']}-{v['q95']} | {v['nominal']} | "
-                     f"{v['censored']} | {rank} |")
-    lines += ["", "Depth [m] beyond which the running zeta(h) stays within tol of the line "
-              "(nominal inputs; n/a: not within H):", "",
-              "| case | " + " | ".join(f"gamma {g:g}" for g in ds.depth_gamma.values) + " |",
-              "|---|" + "---|" * ds.sizes["depth_gamma"]]
-    for key, d in s["depth_to_line_m"].items():
-        lines.append(f"| {key} | " + " | ".join(_g(x) if x is not None else "n/a"
-                                                for x in d.values()) + " |")
+             *_breakdown_tables(ds)]
     lines += ["", "Prior mass outside the model's domain: " + ", ".join(
               f"{soil_title(str(soil))} {float(v):.3f}" for soil, v in zip(ds.soil.values,
                                                                ds.excluded_fraction.values,
@@ -557,22 +605,19 @@ def _findings(s: dict[str, Any]) -> list[str]:
         out.append("- (summary written by an older auger_uq: rerun the study)")
     elif kind == "uq":
         gamma = s["gamma"]
-        pick = sorted({0, len(gamma) // 2, len(gamma) - 1})
-        out.append(f"- target: {s['target']}; excluded prior mass "
-                   f"{s['excluded_fraction']:.3f} ± {s['excluded_fraction_conf']:.3f}")
-        out.append(f"- what drives zeta (Shapley effects, model only; largest half-width of "
-                   f"any index {s['half_width_max']:.3f}):")
-        for j in pick:
+        out.append(f"- {s.get('finding', 'no finding recorded: rerun the study')}")
+        out.append("- Shapley ranking (model only; `~`: a tie, `~0`: not resolved from 0):")
+        for j in sorted({0, len(gamma) // 2, len(gamma) - 1}):
             out.append(f"  - gamma {gamma[j]:.3g}: {s['model_only']['ranking'][j]}")
-        if "noise_shapley_by_gamma" in s:
-            ns = s["noise_shapley_by_gamma"]
-            out.append(f"- share of the variance of a measurement carried by the 10 % noise "
-                       f"(Shapley): {min(ns):.2f} to {max(ns):.2f} over gamma {gamma[0]:g}-"
-                       f"{gamma[-1]:g}")
-        w = s["band_width_90"]
-        out.append("- 90 % band widths (model only / with noise): " + "; ".join(
-            f"gamma {gamma[j]:.3g}: {w['confidence'][j]:.3f} / "
-            f"{w.get('prediction', [float('nan')] * len(gamma))[j]:.3f}" for j in pick))
+        q = s.get("zeta_quantiles", {}).get("model")
+        if q:
+            out.append("- zeta, 5 / 50 / 95 % (model only): " + "; ".join(
+                f"gamma {g:.3g}: {q['5'][j]:.3f} / {q['50'][j]:.3f} / {q['95'][j]:.3f}"
+                for j, g in enumerate(gamma) if j in (0, len(gamma) - 1)))
+        if s["excluded_fraction"] > 0:
+            out.append(f"- prior mass outside the model's domain: "
+                       f"{s['excluded_fraction']:.3f} ± {s['excluded_fraction_conf']:.3f}")
+        out.append(f"- largest 95 % half-width of any index: {s['half_width_max']:.2g}")
         flagged = ", ".join(f"{g:.3g}" for g in s["pce_flagged_gamma"]) or "none"
         disagree = ", ".join(f"{g:.3g}" for g in s["methods_disagree_unflagged_gamma"]) or "none"
         out.append(f"- PCE flagged (LOO above threshold) at gamma: {flagged}; direct and "
@@ -580,9 +625,8 @@ def _findings(s: dict[str, Any]) -> list[str]:
     elif kind == "sweep":
         out.append("- spread over 80/120/160 rpm at equal gamma: " + ", ".join(
             f"{k} {v:.4f}" for k, v in s["rpm_spread_max"].items()))
-        out.append("- first grid gamma where the transient leaves the line by more than tol: "
-                   + ", ".join(f"{k}: {v if v is not None else '> grid'}"
-                               for k, v in s["gamma_gap_exceeds"].items()))
+        out.append("- where the transient leaves the line by more than tol (soil/tol): "
+                   + ", ".join(f"{k}: {v}" for k, v in s.get("departs_from_line", {}).items()))
     elif kind == "transients":
         out.append(f"- v = {s['speed_mm_per_min']} mm/min: dP/dh = "
                    f"{s['pressure_slope_Pa_per_m']} Pa/m (R^2 {s['pressure_R2_deep_half']}), "
@@ -598,12 +642,29 @@ def _findings(s: dict[str, Any]) -> list[str]:
                        + (f"; depth [m] to stay within tol at gamma {reach}" if reach else ""))
     elif kind == "tradeoffs":
         out += _tradeoff_findings(s)
+    elif kind == "calibration":
+        out += _calibration_findings(s)
+    elif "finding" in s:
+        out.append(f"- {s['finding']}")
     return out
 
 
-def _band_order(name: str) -> int:
-    names = [band for _, _, band in _BAND_EDGES]
-    return names.index(name) if name in names else len(names)
+def _calibration_findings(s: dict[str, Any]) -> list[str]:
+    """A calibration's verdict per parameter, its convergence and its checks, as sentences."""
+    out = [f"- {s['finding']}"] if "finding" in s else []
+    conv = s.get("converged")
+    out.append(f"- sampling {'converged' if conv else 'did NOT converge'} after "
+               f"{s.get('n_steps', '?')} steps (largest R-hat {_fmt(s.get('r_hat_max'), '.3f')}, "
+               f"smallest bulk ESS {_fmt(s.get('ess_bulk_min'), '.0f')})")
+    params = s.get("parameters", {})
+    if params:
+        out.append("- what the data identify (90 % width against the prior's): " + ", ".join(
+            f"{name} {p.get('identified', '?')} ({_fmt(p.get('width_ratio'), '.2f')})"
+            for name, p in params.items()))
+    checks = s.get("checks")
+    if isinstance(checks, dict):
+        out.append("- checks: " + ", ".join(f"{k} {v}" for k, v in checks.items()))
+    return out
 
 
 def _ms(seconds: float | None) -> str:
@@ -947,6 +1008,8 @@ def tradeoffs_report(parts: dict[str, xr.Dataset], s: dict[str, Any]) -> str:
              + f". Datasets: the groups {', '.join(f'`{p}`' for p in parts)} of "
              f"`{head.name}.nc`. Times are wall-clock measurements of this run, on "
              f"{parts['work_precision'].attrs['machine_cpus']} cores.", ""]
+    found = [line.removeprefix("- ") for line in _tradeoff_findings(s)]
+    lines[2:2] = ["## Findings", "", *(f"{t[:1].upper()}{t[1:]}." for t in found), ""]
     lines += _wp_section(s["work_precision"])
     lines += _uq_cost_section(s["uq_accuracy_cost"], parts["uq_accuracy_cost"])
     lines += _ladder_section(s["ladder"])

@@ -14,6 +14,7 @@ import json
 import math
 import os
 import socket
+import sys
 import tempfile
 import time
 from collections.abc import Callable, Iterable
@@ -23,6 +24,7 @@ from typing import Any
 from auger_uq._base.atomic import write_text_atomic
 from auger_uq.model.params import InputError
 from auger_uq.outputs.files import summary_json
+from auger_uq.outputs.html import write_index_html, write_report_html
 from auger_uq.spec.derived import (
     inputs_of,
     soil_of,
@@ -31,13 +33,16 @@ from auger_uq.spec.study_file import CalibrationSpec, InputsSpec, StudyConfig
 
 
 def _progress_map(inner: Callable[..., Iterable], desc: str, enabled: bool | None):
-    """Wrap a map-like callable with a tqdm bar over chunks (quiet when not a terminal)."""
+    """Wrap a map-like callable with a tqdm bar over chunks on a terminal; elsewhere (a log,
+    a pipe) one line per stage on stderr, unless ``enabled`` is False."""
 
     def mapped(func, chunks):
         from tqdm.auto import tqdm
 
         chunks = list(chunks)
         disable = (not enabled) if enabled is not None else None
+        if enabled is None and not sys.stderr.isatty():
+            print(f"{desc}: evaluating {len(chunks)} chunks", file=sys.stderr, flush=True)
         bar = tqdm(total=len(chunks), desc=desc, unit="chunk", disable=disable, leave=False)
         try:
             for result in inner(func, chunks):
@@ -469,12 +474,14 @@ def run_study(
             summary["chunks_from_checkpoint"] = checkpoint.reused
         write_text_atomic(staging / config.name / "summary.json",
                           summary_json(summary))
+        write_report_html(staging / config.name)  # every kind's report.md, as one page
         from auger_uq.outputs.report import write_results_readme
 
         with deferred_interrupt(raise_at_exit=False) as interrupts:
             check_outputs(config, out_dir)  # still safe after the work
             _publish(staging, out_dir)
             write_results_readme(out_dir)
+            write_index_html(out_dir)
             checkpoint.remove()
         if interrupts.pending:
             raise StudyInterrupted(summary)

@@ -26,9 +26,9 @@ from auger_uq._base.status import Status, flag_attrs, status_counts
 from auger_uq.model.batch import solve_batch
 from auger_uq.model.params import G_EARTH, Drive, Geometry, Soil, soil_preset
 from auger_uq.model.solver import solve
-from auger_uq.outputs import plots, report
+from auger_uq.outputs import plots, report, uq_report
 from auger_uq.outputs.files import as_read_back, concat_soils, save_groups, save_netcdf, soil_part
-from auger_uq.scenario.scene import USER_SOIL
+from auger_uq.scenario.scene import USER_SOIL, soil_title
 from auger_uq.scenario.zeta_model import DomainPredicate, ZetaModel
 from auger_uq.spec.derived import (
     inputs_of,
@@ -164,6 +164,7 @@ def _uq_one_soil(config: UQSpec, soil: str, mapper: Callable, seed: int) -> xr.D
                               solver_settings=settings,
                               history=f"auger_uq {__version__}: study {config.name}"),
         restrict=functools.partial(_at_gamma_columns, model),
+        output_floor=0.0,  # zeta is a mass fraction: the surrogate never predicts below 0
     )
     ds.attrs["domain_rule"] = DOMAIN_RULE
     ds.attrs.update(study_attrs(config, settings))
@@ -177,7 +178,7 @@ def _uq_one_soil(config: UQSpec, soil: str, mapper: Callable, seed: int) -> xr.D
     ds["zeta_nominal"] = ("gamma", zeta_nom,
                           {"units": "1", "long_name": "zeta at the nominal inputs"})
     ds["zeta_steady_nominal"] = ("gamma", zeta_s, {"units": "1", "long_name":
-                                 "steady line zeta_s at the nominal inputs (eq. prediction14)"})
+                                 "steady line zeta_s at the nominal inputs (eq. (5.14))"})
     return ds
 
 
@@ -197,20 +198,24 @@ def run_uq_kind(config: UQSpec, out_dir: Path, mapper: Callable) -> dict[str, An
         ds = _uq_one_soil(config, soils[0], mapper, config.seed)
         save_netcdf(ds, out_dir / f"{config.name}.nc")
         figs = plots.plot_uq(ds, out_dir / config.name)
-        return _finish(config, out_dir, report.summarize_uq(ds), figs,
-                       lambda s: report.uq_report(ds, s))
+        uq_report.write_csvs({soil_label(config, soils[0]): ds}, out_dir / config.name)
+        return _finish(config, out_dir, uq_report.summarize(ds), figs,
+                       lambda s: uq_report.uq_report(ds, s))
     seeds = np.random.SeedSequence(config.seed).generate_state(len(soils))
     parts = [_uq_one_soil(config, s, mapper, int(sd)) for s, sd in zip(soils, seeds, strict=True)]
     figs, summary, soil_figs = [], {"by_soil": {}}, {}
     for soil, part in zip(soils, parts, strict=True):
         soil_figs[soil] = plots.plot_uq(part, out_dir / config.name, suffix=f"_soil_{soil}")
         figs += soil_figs[soil]
-        summary["by_soil"][soil] = report.summarize_uq(part)
+        summary["by_soil"][soil] = uq_report.summarize(part)
     ds = concat_soils(parts, soils)
     save_netcdf(ds, out_dir / f"{config.name}.nc")
-    return _finish(config, out_dir, summary, figs, lambda s: "\n\n".join(
-        report.uq_report(soil_part(ds, soil), s["by_soil"][soil],
-                         figures=[str(p) for p in soil_figs[soil]]) for soil in soils))
+    uq_report.write_csvs({soil: soil_part(ds, soil) for soil in soils}, out_dir / config.name)
+    summary["finding"] = "; ".join(f"{soil_title(soil)}: {summary['by_soil'][soil]['finding']}"
+                                   for soil in soils)
+    return _finish(config, out_dir, summary, figs, lambda s: uq_report.uq_soils_report(
+        {soil: soil_part(ds, soil) for soil in soils}, s,
+        {soil: [str(p) for p in soil_figs[soil]] for soil in soils}))
 
 
 def run_sweep_kind(config: SweepSpec, out_dir: Path, mapper: Callable) -> dict[str, Any]:
@@ -230,7 +235,7 @@ def run_sweep_kind(config: SweepSpec, out_dir: Path, mapper: Callable) -> dict[s
 
 
 def run_transients_kind(config: TransientsSpec, out_dir: Path, mapper: Callable) -> dict[str, Any]:
-    """Depth profiles at several speeds (figs. IOvel, liu-2, liu-3) and zeta against Gamma."""
+    """Depth profiles at several speeds (figs. 7-9 of the paper) and zeta against Gamma."""
     m = config.model
     label, soil = next(iter(scene_soils(config, (m.soil,)).items()))
     ds = depth_profiles(soil, rpm=m.rpm, speeds_mm_per_min=config.speeds_mm_per_min,
@@ -301,7 +306,7 @@ def depth_to_line(soil: str | Soil, gamma: float, tol: float, *, gravity: float,
     soil : {"I", "II"} or Soil
         A preset or the soil's values.
     gamma : float
-        Speed ratio [-] (eq. L3, with the drill's pitch).
+        Speed ratio [-] (eq. (2.3), with the drill's pitch).
     tol : float
         Tolerance on |zeta - zeta_s| [-].
     gravity : float

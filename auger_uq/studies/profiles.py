@@ -1,4 +1,4 @@
-"""Depth profiles of the transient model (figs. IOvel, liu-2, liu-3), as xarray Datasets.
+"""Depth profiles of the transient model (figs. 7-9 of the paper), as xarray Datasets.
 
 The reference solver's profiles of u_i/v, u_s/v, tan(theta), zeta(h), P, Fr and T
 along depth at several penetration speeds, with the analytic steady values they
@@ -18,22 +18,22 @@ from auger_uq.model.params import G_EARTH, Drive, Geometry, Soil, soil_preset
 from auger_uq.model.solver import solve, steady_state
 
 PROFILE_VARIABLES: dict[str, tuple[str, str]] = {
-    "u_i_over_v": ("1", "internal flow speed u_i/v (fig. IOvel a)"),
-    "u_s_over_v": ("1", "external streamwise speed u_s/v (fig. IOvel b)"),
-    "tan_theta": ("1", "flow direction tan(theta) = u_xi/u_s (fig. liu-2 a)"),
-    "pressure": ("Pa", "bottom pressure P (fig. liu-2 b)"),
-    "friction_force": ("N", "friction force Fr on the flowing layer (fig. liu-3 a)"),
-    "torque": ("N m", "resisting torque T of the flowing layer (fig. liu-3 b)"),
+    "u_i_over_v": ("1", "internal flow speed u_i/v (fig. 7a)"),
+    "u_s_over_v": ("1", "external streamwise speed u_s/v (fig. 7b)"),
+    "tan_theta": ("1", "flow direction tan(theta) = u_xi/u_s (fig. 8a)"),
+    "pressure": ("Pa", "bottom pressure P (fig. 8b)"),
+    "friction_force": ("N", "friction force Fr on the flowing layer (fig. 9a)"),
+    "torque": ("N m", "resisting torque T of the flowing layer (fig. 9b)"),
     "zeta": ("1", "running sampling efficiency zeta(h) = h_i/h"),
     "mass_balance_error": ("1", "relative error of m_i + m_o + m_rem = rho S_b v t"),
 }
 
 STEADY_PROFILE_VARIABLES: dict[str, tuple[str, str]] = {
-    "zeta_steady": ("1", "steady sampling efficiency zeta_s = Gamma (eq. prediction14)"),
+    "zeta_steady": ("1", "steady sampling efficiency zeta_s = Gamma (eq. (5.14))"),
     "u_i_over_v_steady": ("1", "steady internal flow speed u_i^s/v = 1 - zeta_s "
                           "(eq. samplingrate2)"),
-    "u_s_over_v_steady": ("1", "steady external streamwise speed u_s^s/v (eq. prediction12)"),
-    "tan_theta_steady": ("1", "steady flow direction tan(theta_s) (eq. prediction11)"),
+    "u_s_over_v_steady": ("1", "steady external streamwise speed u_s^s/v (eq. (5.10))"),
+    "tan_theta_steady": ("1", "steady flow direction tan(theta_s) (eq. (5.9))"),
 }
 """The analytic steady values the profiles tend to, per speed (NaN without a steady root)."""
 
@@ -53,7 +53,7 @@ def steady_profile_values(soil: Soil, drive: Drive, geometry: Geometry) -> dict[
     Returns
     -------
     dict
-        The keys of :data:`STEADY_PROFILE_VARIABLES`; NaN where eq. prediction11 has no root.
+        The keys of :data:`STEADY_PROFILE_VARIABLES`; NaN where eq. (5.9) has no root.
 
     References
     ----------
@@ -80,7 +80,7 @@ def depth_profiles(
     n_depth: int = 400,
     geometry: Geometry | None = None,
 ) -> xr.Dataset:
-    """Profiles along depth at several penetration speeds (figs. IOvel, liu-2, liu-3).
+    """Profiles along depth at several penetration speeds (figs. 7-9 of the paper).
 
     Parameters
     ----------

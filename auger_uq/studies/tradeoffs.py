@@ -67,7 +67,7 @@ import os
 import statistics
 import time
 import warnings
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -93,13 +93,12 @@ from auger_uq.scenario.priors import UNITS, default_priors
 from auger_uq.scenario.zeta_model import ZetaModel
 from auger_uq.uq import PCESettings, fit_pce, pce_design, saltelli_design, sobol_indices
 from auger_uq.uq.diagnostics import UNRELIABLE_RULE
-from auger_uq.uq.evaluation import evaluate
+from auger_uq.uq.evaluation import MapLike, evaluate
 
 __all__ = ["PARTS", "TIMING_VARIABLES", "UQ_CASES", "WP_CASES", "TradeoffSettings",
            "WorkPrecisionTimer", "compute_tradeoffs", "ladder_study", "uq_accuracy_cost",
            "work_precision", "work_precision_table"]
 
-MapLike = Callable[..., Iterable]
 """``map(function, chunks)`` returning results in order."""
 
 PARTS: tuple[str, ...] = ("work_precision", "uq_accuracy_cost", "ladder")

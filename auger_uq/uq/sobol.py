@@ -31,7 +31,6 @@ Owen, A. B. (2020). On dropping the first Sobol' point. arXiv:2008.08051
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -48,7 +47,6 @@ __all__ = [
     "SobolSettings",
     "block_size",
     "complete_blocks",
-    "grown_base_size",
     "saltelli_design",
     "sobol_indices",
 ]
@@ -76,42 +74,15 @@ class SobolSettings:
         Bootstrap resamples for the confidence intervals (>= 2).
     conf_level : float
         Confidence level of the intervals, in (0, 1).
-    target_st_conf : float or None
-        Grow the design, gamma by gamma, until every ST_conf at that gamma is
-        below this half-width [-] (or ``n_base_max`` is reached); see
-        :func:`grown_base_size`. None: one design of ``n_base`` everywhere.
-    n_base_max : int or None
-        Largest base sample size the growth may reach, a power of two >=
-        ``n_base``; required with ``target_st_conf``.
     """
 
     n_base: int = 1024
     second_order: bool = True
     n_bootstrap: int = 100
     conf_level: float = 0.95
-    target_st_conf: float | None = None
-    n_base_max: int | None = None
 
     def __post_init__(self) -> None:
         _check_power_of_two("SobolSettings.n_base", self.n_base)
-        if self.target_st_conf is not None:
-            t = self.target_st_conf
-            if isinstance(t, bool) or not isinstance(t, int | float) or not 0.0 < t < 1.0:
-                raise ValueError(
-                    f"SobolSettings.target_st_conf: must be in (0, 1) or None, got {t!r}"
-                )
-            if self.n_base_max is None:
-                raise ValueError(
-                    "SobolSettings.n_base_max: required with target_st_conf (a power of two "
-                    f">= n_base = {self.n_base})"
-                )
-        if self.n_base_max is not None:
-            _check_power_of_two("SobolSettings.n_base_max", self.n_base_max)
-            if self.n_base_max < self.n_base:
-                raise ValueError(
-                    f"SobolSettings.n_base_max: must be >= n_base = {self.n_base}, "
-                    f"got {self.n_base_max}"
-                )
         if not isinstance(self.second_order, bool):
             raise ValueError(
                 f"SobolSettings.second_order: must be True or False, got {self.second_order!r}"
@@ -124,45 +95,6 @@ class SobolSettings:
             raise ValueError(
                 f"SobolSettings.conf_level: must be in (0, 1), got {self.conf_level!r}"
             )
-
-
-GROWTH_SAFETY = 1.2
-"""Factor on the N^-1/2 prediction of the base size that meets a confidence target."""
-
-
-def grown_base_size(n_base: int, st_conf_max: float, target: float, n_base_max: int) -> int:
-    """Base sample size predicted to bring the largest ST_conf below ``target``.
-
-    Bootstrap half-widths of Saltelli estimators fall as N^-1/2 (measured on
-    the Soil-II studies: 0.233 at N = 2^13, 0.041 at 2^18 and 0.016 at 2^21
-    for gamma = 100), so the size that meets the target is predicted as
-    N (conf / target)^2, times :data:`GROWTH_SAFETY`, rounded up to a power of
-    two (the balance of Sobol' points needs one) and at least 2N; a NaN
-    half-width (fewer than two complete blocks) goes straight to the cap.
-
-    Parameters
-    ----------
-    n_base : int
-        Current base sample size N (a power of two).
-    st_conf_max : float
-        Largest ST_conf at the current size [-] (NaN if not estimable).
-    target : float
-        Wanted bound on every ST_conf [-].
-    n_base_max : int
-        Cap (a power of two >= n_base).
-
-    Returns
-    -------
-    int
-        The next size; ``n_base`` itself when the target is met or N is at the cap.
-    """
-    if n_base >= n_base_max or st_conf_max < target:
-        return int(n_base)
-    if not math.isfinite(st_conf_max):
-        return int(n_base_max)
-    want = n_base * (st_conf_max / target) ** 2 * GROWTH_SAFETY
-    grown = max(2 * n_base, 1 << max(0, math.ceil(math.log2(want))))
-    return int(min(grown, n_base_max))
 
 
 def block_size(n_params: int, second_order: bool) -> int:

@@ -215,13 +215,15 @@ class _Surrogate:
     ``fit`` holds one PCE per (scale, gamma) column, all on one design (they share
     its basis and linear algebra); output ``g`` is ``inverse(fit.predict(x)[:,
     column[g]])`` with the inverse of ``transform[g]``: a PCE of zeta, the square of
-    one of sqrt zeta, or exp of one of log zeta.
+    one of sqrt zeta, or exp of one of log zeta, raised to ``floor`` (the smallest value
+    the model takes: a prediction below it is never closer to the model than the floor).
     """
 
     fit: Any
     transform: tuple[str, ...]  # per output
     column: tuple[int, ...]  # per output: its column of ``fit``
     columns: tuple[int, ...] | None = None  # evaluate only these outputs (None: all)
+    floor: float = -np.inf
 
     @property
     def log_columns(self) -> tuple[int, ...]:
@@ -237,6 +239,7 @@ class _Surrogate:
         y = self.fit.predict(x, [self.column[g] for g in cols])
         for j, g in enumerate(cols):
             y[:, j] = _INVERSE[self.transform[g]](y[:, j])
+        np.maximum(y, self.floor, out=y)
         return y, np.zeros(y.shape, dtype=np.int64)
 
 
@@ -249,16 +252,17 @@ def _zeroed(fit: Any) -> Any:
 def _zeta_scale_loo(loo_residual: NDArray[np.float64], degree: NDArray[np.int64],
                     y: NDArray[np.float64], zeta: NDArray[np.float64],
                     used: NDArray[np.bool_], valid: NDArray[np.bool_],
-                    transform: str) -> NDArray[np.float64]:
+                    transform: str, floor: float = -np.inf) -> NDArray[np.float64]:
     """Relative LOO error in zeta of ``inverse(PCE of forward(zeta))``, per output.
 
     The LOO prediction of point ``i`` on the fitted scale is ``y_i - r_i /
     (1 - h_ii)`` (exact: the fit without point ``i``; ``loo_residual`` holds
     ``r_i / (1 - h_ii)``); mapped back by the inverse it is the LOO prediction of
-    zeta. Mean-square error over the valid points relative to Var(zeta); inf where
-    an output could not be fitted on this scale (``used`` short of ``valid``).
+    zeta (raised to ``floor``, as the surrogate's predictions are). Mean-square error over
+    the valid points relative to Var(zeta); inf where an output could not be fitted on this
+    scale (``used`` short of ``valid``).
     """
-    pred = _INVERSE[transform](y - loo_residual)
+    pred = np.maximum(_INVERSE[transform](y - loo_residual), floor)
     out = np.full(zeta.shape[1], np.inf)
     for g in range(zeta.shape[1]):
         ok = valid[:, g]
@@ -272,7 +276,7 @@ def _zeta_scale_loo(loo_residual: NDArray[np.float64], degree: NDArray[np.int64]
 def _fit_surrogate(
     x: NDArray[np.float64], zeta: NDArray[np.float64], valid: NDArray[np.bool_],
     inputs: Sequence[UncertainInput], pce: PCESettings, weights: NDArray[np.float64],
-    rng: np.random.Generator,
+    rng: np.random.Generator, floor: float = -np.inf,
 ) -> tuple[_Surrogate, NDArray[np.float64], NDArray[np.int64]]:
     """The surrogate per gamma: a PCE of zeta, sqrt zeta or log zeta, whichever predicts
     zeta best.
@@ -285,20 +289,21 @@ def _fit_surrogate(
     gamma: they share the basis, the Gram matrix and the LOO leverages), and per
     gamma the scale with the smallest exact LOO error in zeta is kept
     (:func:`_zeta_scale_loo`). Projection fits zeta itself (quadrature needs
-    every node). Returned: the surrogate, its LOO error per gamma (relative to
-    Var(zeta)) and the chosen degrees.
+    every node). The predictions are raised to ``floor``, the model's smallest value
+    (zeta >= 0), so that no band of the surrogate lies where the model cannot. Returned:
+    the surrogate, its LOO error per gamma (relative to Var(zeta)) and the chosen degrees.
     """
     settings = dataclasses.replace(pce, n_bootstrap=0)
     n_g = zeta.shape[1]
     if pce.method == "projection":
         fit = _zeroed(fit_pce(x, np.where(valid, zeta, 0.0), list(inputs), settings,
                               weights=weights, valid=valid, seed=rng))
-        return (_Surrogate(fit, ("identity",) * n_g, tuple(range(n_g))), fit.loo_error,
-                fit.degree)
-    floor = {"identity": -np.inf, "sqrt": 0.0, "log": np.nextafter(0.0, 1.0)}
+        return (_Surrogate(fit, ("identity",) * n_g, tuple(range(n_g)), floor=floor),
+                fit.loo_error, fit.degree)
+    domain_of_scale = {"identity": -np.inf, "sqrt": 0.0, "log": np.nextafter(0.0, 1.0)}
     names, ys, useds = [], [], []
     for name in pce.transforms:
-        used = valid & (zeta >= floor[name])
+        used = valid & (zeta >= domain_of_scale[name])
         if used.any():
             names.append(name)
             useds.append(used)
@@ -307,11 +312,11 @@ def _fit_surrogate(
                           valid=np.concatenate(useds, axis=1), weights=weights, seed=rng))
     err = np.stack([_zeta_scale_loo(fit.loo_residual[:, t * n_g:(t + 1) * n_g],
                                     fit.degree[t * n_g:(t + 1) * n_g], y, zeta, used, valid,
-                                    name)
+                                    name, floor)
                     for t, (name, y, used) in enumerate(zip(names, ys, useds, strict=True))])
     best = np.argmin(err, axis=0)  # first listed wins ties (inf everywhere: the first)
     column = tuple(int(b) * n_g + g for g, b in enumerate(best))
-    surrogate = _Surrogate(fit, tuple(names[int(b)] for b in best), column)
+    surrogate = _Surrogate(fit, tuple(names[int(b)] for b in best), column, floor=floor)
     return surrogate, err[best, np.arange(n_g)], fit.degree[list(column)].astype(np.int64)
 
 
@@ -696,6 +701,7 @@ def run_uq(
     chunk_size: int = 256,
     provenance: Provenance = Provenance(),  # noqa: B008
     restrict: Callable[[tuple[int, ...]], Model] | None = None,
+    output_floor: float = -np.inf,
 ) -> xr.Dataset:
     """Indices, moments and bands of ``model`` over ``inputs`` on the model's domain.
 
@@ -731,6 +737,10 @@ def run_uq(
     restrict : callable, optional
         ``restrict(columns) -> model`` evaluated only at ``gamma[columns]``,
         used when replicates are added at some gammas only.
+    output_floor : float
+        The smallest value the model's output takes [units of the output] (0 for zeta,
+        a mass fraction); the surrogate's predictions are raised to it, which only
+        brings them closer to the model. Default: no floor.
 
     Returns
     -------
@@ -747,7 +757,8 @@ def run_uq(
     gamma_arr = _validate(inputs, seed, noise, gamma)
     if not isinstance(indices, IndexSettings):
         raise ValueError(f"indices: must be an IndexSettings, got {indices!r}")
-    problem = _Problem(model, restrict, map, chunk_size, domain, indices, pce, int(seed))
+    problem = _Problem(model, restrict, map, chunk_size, domain, indices, pce, int(seed),
+                       float(output_floor))
     with threadpool_limits(limits=1, user_api="blas"):
         return _run_uq(problem, inputs, gamma_arr, noise, provenance)
 
@@ -764,6 +775,7 @@ class _Problem:
     indices: IndexSettings
     pce: PCESettings
     seed: int
+    output_floor: float = -np.inf
 
     def solve(self, reps: _Replicates, todo: dict[int, list[int]], lay: _Layout) -> None:
         """:func:`_solve_replicates` of the model (in place)."""
@@ -830,7 +842,7 @@ def _surrogate_part(problem: _Problem, inputs: Sequence[UncertainInput], lay: _L
         xp, wp = pce_design(list(inputs), pce, rng_pce)
     ev_p = evaluate(problem.model, xp, map=problem.map, chunk_size=problem.chunk_size)
     surrogate, fit_error, fit_degree = _fit_surrogate(xp, ev_p.zeta, ev_p.valid, inputs, pce,
-                                                      wp, rng_pce)
+                                                      wp, rng_pce, problem.output_floor)
     fitted = fit_degree >= 0
     centre = np.array([np.mean(ev_p.zeta[ev_p.valid[:, g], g]) if ev_p.valid[:, g].any()
                        else 0.0 for g in range(lay.n_gamma)])  # an independent pilot mean
