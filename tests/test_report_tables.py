@@ -287,3 +287,22 @@ def test_every_sweep_and_transients_cell_is_the_dataset_at_its_labels():
         assert close_to_printed(row[3], float(at.u_i_over_v.isel(depth=-1))), row
         assert close_to_printed(row[-1], float(at.torque.isel(depth=-1))), row
     assert len(rows) == ds.sizes["speed"]
+
+
+def test_the_results_readme_states_each_uq_datasets_findings():
+    """results/README.md's lines of a uq study are its dataset's findings and quantiles."""
+    from auger_uq.outputs import uq_report
+
+    text = (RESULTS / "README.md").read_text()
+    for name in UQ_STUDIES:
+        section = text.split(f"## {name} (uq")[1].split("\n## ")[0]
+        ds = xr.load_dataset(RESULTS / f"{name}.nc")
+        parts = ([soil_part(ds, str(s)) for s in ds.soil.values] if "soil" in ds.dims
+                 else [ds])
+        for part in parts:
+            assert uq_report.findings(part)[0] in section, name
+            q = part.zeta_quantile.sel(uq_method="sobol", with_noise=False)
+            for g in (float(part.gamma[0]), float(part.gamma[-1])):
+                at = q.sel(gamma=g)
+                cell = " / ".join(f"{float(at.sel(quantile=lv)):.3f}" for lv in (0.05, 0.5, 0.95))
+                assert f"gamma {g:.3g}: {cell}" in section, (name, g, cell)

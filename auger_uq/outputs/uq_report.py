@@ -467,8 +467,8 @@ def summarize(ds: xr.Dataset) -> dict[str, Any]:
         out[key]["ranking"] = [ranking(ds, g, with_noise=bool(noise)) for g in gammas]
     q = _direct(ds).zeta_quantile
     out["zeta_quantiles"] = {("measurement" if w else "model"): {
-        f"{100 * lv:g}": [round(float(q.sel(with_noise=w, gamma=g, quantile=lv)), 4)
-                          for g in gammas] for lv in QUANTILE_LEVELS}
+        f"{100 * lv:g}": [float(q.sel(with_noise=w, gamma=g, quantile=lv))  # unrounded: the
+                          for g in gammas] for lv in QUANTILE_LEVELS}  # readers round once
         for w in ds.with_noise.values}
     out["finding"] = one_line_finding(ds)
     first, zero = steady_departure(ds)
