@@ -19,6 +19,7 @@ import xarray as xr
 
 from auger_uq._base.status import STATUS_MEANINGS, Status, valid_result
 from auger_uq.scenario.scene import soil_title
+from auger_uq.uq.indices import INDEX_NAMES
 
 
 @dataclass(frozen=True)
@@ -115,7 +116,7 @@ def summarize_uq(ds: xr.Dataset) -> dict[str, Any]:
             **{f"{idx}{suffix}": {p: [round(float(v), 4) for v in
                                       sub[f"{idx}{suffix}"].sel(parameter=p).values]
                                   for p in names}
-               for idx in ("shapley", "S1", "ST") for suffix in ("", "_conf")},
+               for idx in INDEX_NAMES for suffix in ("", "_conf")},
             "interaction_share": [round(1.0 - float(v), 4) for v in
                                   sub.S1.sel(parameter=names).sum("parameter").values],
         }
@@ -234,7 +235,7 @@ def _disagreements(ds: xr.Dataset, gammas: list[float]) -> list[str]:
         at = ds.sel(gamma=g)
         for noise in at.with_noise.values:
             row = at.sel(with_noise=noise)
-            for k in ("S1", "ST", "shapley"):
+            for k in INDEX_NAMES:
                 for p in row.parameter.values:
                     d, s_ = (row[k].sel(uq_method=m, parameter=p) for m in ("sobol", "pce"))
                     hd, hs = (row[f"{k}_conf"].sel(uq_method=m, parameter=p)

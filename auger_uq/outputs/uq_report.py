@@ -20,6 +20,7 @@ import xarray as xr
 from auger_uq.outputs.report import StudyHeader, figures_section, scene_lines
 from auger_uq.outputs.table import Table, estimate_text, flag_reason, index_cell, number_text
 from auger_uq.scenario.scene import soil_title
+from auger_uq.uq.indices import INDEX_NAMES
 
 QUANTILE_LEVELS = (0.05, 0.5, 0.95)
 """The band quantiles a report prints [-]."""
@@ -491,7 +492,7 @@ def tidy_rows(parts: dict[str, xr.Dataset]) -> tuple[list[tuple], list[tuple]]:
             names = [str(p) for p in ds.parameter.values if w or str(p) != "noise"]
             for g, _ in _gamma_rows(ds):
                 at = direct.sel(with_noise=w, gamma=g)
-                for index in ("S1", "ST", "shapley"):
+                for index in INDEX_NAMES:
                     for p in names:
                         value = float(at[index].sel(parameter=p))
                         half = float(at[f"{index}_conf"].sel(parameter=p))

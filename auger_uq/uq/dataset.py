@@ -33,6 +33,7 @@ import xarray as xr
 from numpy.typing import ArrayLike
 
 from auger_uq._base.atomic import atomic_write
+from auger_uq.uq.indices import INDICES
 
 __all__ = [
     "COORDINATES",
@@ -59,29 +60,30 @@ COORDINATES: dict[str, tuple[str, str]] = {
 }
 """Coordinate name -> (units, long_name)."""
 
+def _index_variables() -> tuple[dict, dict, dict]:
+    """The variables of every index of :data:`auger_uq.uq.indices.INDICES`: estimates and
+    half-widths, flags, the estimates without the control variate, its coefficients."""
+    est, flags, plain, cv = {}, {}, {}, {}
+    for idx in INDICES:
+        n = idx.name
+        est[n] = (_IDX, "1", idx.long_name)
+        est[f"{n}_conf"] = (_IDX, "1", f"half-width of the confidence interval of {n}")
+        flags[f"{n}_unreliable"] = (_IDX, "1", f"{n} should not be quoted (see unreliable_rule)")
+        plain[f"{n}_plain"] = (_IDX[1:], "1",
+                               f"{n} of the direct estimator without the control variate")
+        plain[f"{n}_plain_conf"] = (_IDX[1:], "1",
+                                    f"half-width of the confidence interval of {n}_plain")
+        cv[f"{n}_cv_coefficient"] = (_IDX[1:], "1",
+                                     f"estimated control-variate coefficient alpha of {n}")
+    return est, {**flags, **plain}, cv
+
+
+_EST, _FLAGS_PLAIN, _CV = _index_variables()
+
 VARIABLES: dict[str, tuple[tuple[str, ...], str, str]] = {
-    "S1": (_IDX, "1", "full first-order Sobol' index of zeta on the study's target"),
-    "S1_conf": (_IDX, "1", "half-width of the confidence interval of S1"),
-    "ST": (_IDX, "1", "independent total Sobol' index of zeta on the study's target"),
-    "ST_conf": (_IDX, "1", "half-width of the confidence interval of ST"),
-    "shapley": (_IDX, "1", "Shapley effect of zeta on the study's target"),
-    "shapley_conf": (_IDX, "1", "half-width of the confidence interval of shapley"),
-    "S1_unreliable": (_IDX, "1", "S1 should not be quoted (see unreliable_rule)"),
-    "ST_unreliable": (_IDX, "1", "ST should not be quoted (see unreliable_rule)"),
-    "shapley_unreliable": (_IDX, "1", "shapley should not be quoted (see unreliable_rule)"),
-    "S1_plain": (_IDX[1:], "1", "S1 of the direct estimator without the control variate"),
-    "S1_plain_conf": (_IDX[1:], "1", "half-width of the confidence interval of S1_plain"),
-    "ST_plain": (_IDX[1:], "1", "ST of the direct estimator without the control variate"),
-    "ST_plain_conf": (_IDX[1:], "1", "half-width of the confidence interval of ST_plain"),
-    "shapley_plain": (_IDX[1:], "1", "shapley of the direct estimator without the control "
-                      "variate"),
-    "shapley_plain_conf": (_IDX[1:], "1", "half-width of the confidence interval of "
-                           "shapley_plain"),
+    **_EST, **_FLAGS_PLAIN,
     "control_variate": (("gamma",), "1", "the direct estimator used the PCE as control variate"),
-    "S1_cv_coefficient": (_IDX[1:], "1", "estimated control-variate coefficient alpha of S1"),
-    "ST_cv_coefficient": (_IDX[1:], "1", "estimated control-variate coefficient alpha of ST"),
-    "shapley_cv_coefficient": (_IDX[1:], "1", "estimated control-variate coefficient alpha "
-                               "of shapley"),
+    **_CV,
     "zeta_mean": (_IDX[:3], "1", "mean of the sampling efficiency"),
     "zeta_std": (_IDX[:3], "1", "standard deviation of the sampling efficiency"),
     "zeta_quantile": ((*_IDX[:3], "quantile"), "1", "quantiles of the sampling efficiency"),

@@ -82,6 +82,7 @@ from scipy import stats
 from scipy.stats import qmc
 
 from auger_uq.uq.distributions import UncertainInput, from_unit_hypercube, to_salib_problem
+from auger_uq.uq.indices import INDEX_NAMES
 
 __all__ = [
     "GaussianPrior",
@@ -566,7 +567,7 @@ def replicate_estimates(
     den = np.stack([e.variance for e in reps])[:, None, :, None]
     theta, z = pooled_ratio(num, den, np.array([e.n_blocks for e in reps]))
     half = z_half_width(z, conf_level)
-    return {name: (theta[i], half[i]) for i, name in enumerate(("S1", "ST", "shapley"))}
+    return {name: (theta[i], half[i]) for i, name in enumerate(INDEX_NAMES)}
 
 
 @dataclass(frozen=True)

@@ -47,6 +47,7 @@ from auger_uq.uq.dependent import (
 from auger_uq.uq.diagnostics import UNRELIABLE_RULE, flag_unreliable, methods_disagree
 from auger_uq.uq.distributions import UncertainInput, check_inputs
 from auger_uq.uq.evaluation import MapLike, Model, evaluate
+from auger_uq.uq.indices import INDEX_NAMES, INDICES, position
 from auger_uq.uq.noise import NOISE_NAME, NoiseModel, noise_input
 from auger_uq.uq.pce import QUANTILES, PCESettings, fit_pce, n_regression_samples, pce_design
 
@@ -335,7 +336,7 @@ def _indices_of_replicate(
     y: NDArray[np.float64], ok: NDArray[np.bool_], d: int, inputs: Sequence[UncertainInput],
     independent: bool, centre: float,
 ) -> tuple[NDArray[np.float64], float, int, int]:
-    """Numerators (3, d), denominator and blocks of one output of one replicate; dropped.
+    """Numerators (index, d), denominator and blocks of one output of one replicate; dropped.
 
     Blocks with an invalid row are dropped (recorded: inside the analytic
     domain a failed solve is rare, see ``n_failed``). With independent inputs
@@ -345,18 +346,18 @@ def _indices_of_replicate(
     good = ok.reshape(-1, 1 << d).all(axis=1)
     lost = int((~good).sum())
     if good.sum() < 2:
-        return np.full((3, d), np.nan), np.nan, 0, lost
+        return np.full((len(INDICES), d), np.nan), np.nan, 0, lost
     yb = blocks[good].reshape(-1)
     est = subset_indices(yb, d, centre)
     if not independent:
         return est.numerator[:, 0], float(est.variance[0]), est.n_blocks, lost
     s1, st = (a[0] for a in salib_indices(yb, inputs, d))
-    return np.stack([s1, st, est.shapley[0]]), 1.0, 1, lost
+    return np.stack([s1, st, est.shapley[0]]), 1.0, 1, lost  # in the order of INDICES
 
 
 @dataclass
 class _Parts:
-    """Per-replicate numerators (R, 3, with_noise, d), denominators and blocks (R, 1, w, 1)."""
+    """Per-replicate numerators (R, index, with_noise, d), denominators and blocks (R, 1, w, 1)."""
 
     num: NDArray[np.float64]
     den: NDArray[np.float64]
@@ -364,7 +365,7 @@ class _Parts:
     dropped: int
 
     def pooled(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """Estimate (3, with_noise, d) and the linearised terms (R, 3, with_noise, d)."""
+        """Estimate (index, with_noise, d) and the linearised terms (R, index, with_noise, d)."""
         return pooled_ratio(self.num, self.den, self.n)
 
 
@@ -436,7 +437,7 @@ def _per_replicate(
 class _Direct:
     """Direct estimates per gamma: with the surrogate as control variate, and plain."""
 
-    est: NDArray[np.float64]  # (3, with_noise, gamma, d)
+    est: NDArray[np.float64]  # (index, with_noise, gamma, d): INDICES order
     half: NDArray[np.float64]
     plain: NDArray[np.float64]
     plain_half: NDArray[np.float64]
@@ -460,7 +461,7 @@ def _direct(
     the model.
     """
     n_gamma, conf_level = n_rep.size, lay.conf_level
-    shape = (3, lay.n_w, n_gamma, lay.d)
+    shape = (len(INDICES), lay.n_w, n_gamma, lay.d)
     out = _Direct(np.full(shape, np.nan), np.full(shape, np.nan), np.full(shape, np.nan),
                   np.full(shape, np.nan), np.zeros(n_gamma, dtype=np.int64),
                   np.full(shape, np.nan))
@@ -474,7 +475,7 @@ def _direct(
             continue
         theta_s, z_s = _per_replicate(reps, g, int(n_rep[g]), lay, float(centre[g]),
                                       values=sur_on_reps).pooled()
-        for i in range(3):  # S1, ST, Shapley; Shapley's share one alpha: they sum to 1
+        for i in range(len(INDICES)):  # the Shapley effects share one alpha: they sum to 1
             alpha, out.half[i, :, g] = control_variate(
                 z_m[:, i], z_s[:, i], big[1][i, :, g], conf_level,
                 shared_axis=-1 if i == 2 else None)
@@ -648,7 +649,7 @@ def _surrogate_estimates(
     streams = iter(rng.spawn(cap))
     n_rep = np.zeros(n_gamma, dtype=np.int64)
     goal = np.full(n_gamma, indices.surrogate_replicates, dtype=np.int64)
-    est = np.full((3, 1 if noise is None else 2, n_gamma, d), np.nan)
+    est = np.full((len(INDICES), 1 if noise is None else 2, n_gamma, d), np.nan)
     half = np.full_like(est, np.nan)
     a_rows = slice((1 << d) - 1, None, 1 << d)
     while True:
@@ -935,11 +936,14 @@ def _run_uq(problem: _Problem, inputs: Sequence[UncertainInput], gamma_arr: NDAr
     return _assemble(problem, lay, target, sur, dp, validity, gamma_arr, provenance)
 
 
-def _flags(est: NDArray, half: NDArray, dependent: bool) -> tuple[NDArray, NDArray, NDArray]:
-    """Unreliable S1, ST and Shapley entries (see ``UNRELIABLE_RULE``)."""
-    s1_bad, st_bad = flag_unreliable(est[0], half[0], est[1], half[1], dependent=dependent)
-    sh_bad = flag_unreliable(est[2], half[2], est[2], half[2], dependent=True)[1]
-    return s1_bad, st_bad, sh_bad
+def _flags(est: NDArray, half: NDArray, dependent: bool) -> tuple[NDArray, ...]:
+    """Unreliable entries of each index, in the order of ``INDICES`` (see
+    ``UNRELIABLE_RULE``; S1's rule reads ST too)."""
+    s1, st, sh = (position(n) for n in ("S1", "ST", "shapley"))
+    s1_bad, st_bad = flag_unreliable(est[s1], half[s1], est[st], half[st], dependent=dependent)
+    sh_bad = flag_unreliable(est[sh], half[sh], est[sh], half[sh], dependent=True)[1]
+    bad = {s1: s1_bad, st: st_bad, sh: sh_bad}
+    return tuple(bad[i] for i in range(len(INDICES)))
 
 
 def _grid(direct: NDArray, surrogate: NDArray) -> NDArray:
@@ -958,23 +962,20 @@ def _data_vars(problem: _Problem, lay: _Layout, target: _Target, sur: _Surrogate
     bad_d = _flags(est, half, target.truncated)
     bad_s = [b | too_rough[:, :, None] for b in _flags(sur.est, sur.half, target.truncated)]
     disagree = np.zeros((lay.n_w, n_gamma, lay.d), dtype=bool)
-    for i in range(3):
+    for i in range(len(INDICES)):
         disagree |= methods_disagree(est[i], half[i], sur.est[i], sur.half[i], DISAGREE_ATOL)
     v_s1, v_s1c, v_st, v_stc = validity
     n_failed = np.stack([dropped, np.zeros(n_gamma, np.int64)]).astype(np.int64)
     n_failed[1] = (~sur.ev.valid).sum(axis=0)
+    names = list(enumerate(INDEX_NAMES))
     return {
-        "S1": _grid(est[0], sur.est[0]), "S1_conf": _grid(half[0], sur.half[0]),
-        "ST": _grid(est[1], sur.est[1]), "ST_conf": _grid(half[1], sur.half[1]),
-        "shapley": _grid(est[2], sur.est[2]), "shapley_conf": _grid(half[2], sur.half[2]),
-        "S1_unreliable": _grid(bad_d[0], bad_s[0]), "ST_unreliable": _grid(bad_d[1], bad_s[1]),
-        "shapley_unreliable": _grid(bad_d[2], bad_s[2]),
-        "S1_plain": dp.direct.plain[0], "S1_plain_conf": dp.direct.plain_half[0],
-        "ST_plain": dp.direct.plain[1], "ST_plain_conf": dp.direct.plain_half[1],
-        "shapley_plain": dp.direct.plain[2], "shapley_plain_conf": dp.direct.plain_half[2],
+        **{k: v for i, n in names for k, v in ((n, _grid(est[i], sur.est[i])),
+                                               (f"{n}_conf", _grid(half[i], sur.half[i])))},
+        **{f"{n}_unreliable": _grid(bad_d[i], bad_s[i]) for i, n in names},
+        **{k: v for i, n in names for k, v in ((f"{n}_plain", dp.direct.plain[i]),
+                                               (f"{n}_plain_conf", dp.direct.plain_half[i]))},
         "control_variate": sur.degree >= 0,
-        "S1_cv_coefficient": dp.direct.alpha[0], "ST_cv_coefficient": dp.direct.alpha[1],
-        "shapley_cv_coefficient": dp.direct.alpha[2],
+        **{f"{n}_cv_coefficient": dp.direct.alpha[i] for i, n in names},
         "zeta_mean": _grid(mean_d, sur.moments[0]), "zeta_std": _grid(std_d, sur.moments[1]),
         "zeta_quantile": _grid(quant_d, sur.moments[2]),
         "pce_degree": np.tile(sur.degree, (lay.n_w, 1)), "pce_loo_error": sur.loo,
@@ -1036,20 +1037,15 @@ def _variable_attrs(truncated: bool, conf_level: float) -> dict[str, dict[str, A
     target = target_text(truncated)
     status_attrs = {k_: v for k_, v in flag_attrs().items() if k_ not in ("long_name", "units")}
     t_note = interval_text(truncated, conf_level)
+    first = INDEX_NAMES[0]
     return {
-        "S1": {"comment": "full first-order index Var(E[zeta | X_i]) / Var(zeta) on " + target
-               + ("" if truncated else "; SALib (Saltelli 2010) on the Saltelli rows")},
-        "ST": {"comment": "independent total index E[Var(zeta | X_~i)] / Var(zeta) on " + target
-               + ("" if truncated else "; SALib (Jansen) on the Saltelli rows")},
-        "shapley": {"comment": "Shapley effect (Owen 2014; Song et al. 2016), all "
-                    "permutations; sums to 1 over parameter"},
-        "S1_conf": {"comment": f"sobol: {t_note}; pce: the same on the surrogate "
-                    "(Monte Carlo error only)"},
-        "ST_conf": {"comment": "as S1_conf"}, "shapley_conf": {"comment": "as S1_conf"},
-        "S1_unreliable": {"comment": "see the global attribute unreliable_rule; pce also when "
-                          "pce_loo_error > max_loo_error"},
-        "ST_unreliable": {"comment": "as S1_unreliable"},
-        "shapley_unreliable": {"comment": "as S1_unreliable"},
+        **{i.name: {"comment": i.comment(target, truncated)} for i in INDICES},
+        **{f"{n}_conf": {"comment": f"sobol: {t_note}; pce: the same on the surrogate "
+                         "(Monte Carlo error only)" if n == first else f"as {first}_conf"}
+           for n in INDEX_NAMES},
+        **{f"{n}_unreliable": {"comment": "see the global attribute unreliable_rule; pce also "
+                               "when pce_loo_error > max_loo_error" if n == first
+                               else f"as {first}_unreliable"} for n in INDEX_NAMES},
         "zeta_mean": {"comment": "over the base rows A of the design (a sample of the target)"},
         "zeta_std": {"comment": "as zeta_mean (ddof=1)"},
         "zeta_quantile": {"comment": "as zeta_mean; with_noise uses the same draws with the "
@@ -1065,7 +1061,8 @@ def _variable_attrs(truncated: bool, conf_level: float) -> dict[str, dict[str, A
                           "the smallest pce_loo_error (pce_settings transforms)"},
         "pce_degree": {"comment": "-1: no PCE could be fitted (all PCE results NaN)"},
         "methods_disagree": {"comment": "|sobol - pce| > hypot(conf_sobol, conf_pce) + "
-                             f"{DISAGREE_ATOL} for S1, ST or shapley"},
+                             f"{DISAGREE_ATOL} for " + ", ".join(INDEX_NAMES[:-1]) + " or "
+                             + INDEX_NAMES[-1]},
         "n_failed": {"comment": "sobol: design rows in blocks dropped for a failed solve "
                      "inside the domain; pce: failed solves of its design"},
         "n_solves": {"comment": "model solves (each at every gamma it was needed for); rows "
