@@ -163,14 +163,49 @@ class Soil:
         return replace(self, **{k: v for k, v in changes.items() if v is not None})
 
 
-SOIL_I = Soil(rho=2130.0, mu_s=0.72, mu_0=0.57, mu_2=0.80, eta=0.025e-2, I_0=0.42, psi=0.71)
-"""Soil-I of Table 1 (fine lunar simulant, grains 0.1-1 mm)."""
-SOIL_II = Soil(rho=1850.0, mu_s=0.60, mu_0=0.46, mu_2=0.70, eta=0.105e-2, I_0=0.58, psi=0.60)
-"""Soil-II of Table 1 (coarse lunar simulant, grains 1-2 mm)."""
-SOILS: dict[str, Soil] = {"I": SOIL_I, "II": SOIL_II}
+@dataclass(frozen=True)
+class SoilPreset:
+    """A soil of the paper's Table 1, with what the paper says of how it was measured.
 
-REPOSE_ANGLE_DEG: dict[str, float] = {"I": 35.7, "II": 31.0}
-"""Angles of repose phi [deg] of section 2; mu_s = tan(phi) in the paper."""
+    Parameters
+    ----------
+    name : str
+        ``"I"`` or ``"II"``.
+    description : str
+        What the soil is.
+    soil : Soil
+        Its Table 1 values.
+    repose_deg : float
+        Angle of repose phi [deg] of section 2 (mu_s = tan(phi) in the paper).
+    i_0_formula : float
+        I_0 = 0.206 / sqrt(psi cos(beta)) of section 4 [-], which is not the quoted I_0
+        (docs/model.md).
+    """
+
+    name: str
+    description: str
+    soil: Soil
+    repose_deg: float
+    i_0_formula: float
+
+
+SOIL_PRESETS: dict[str, SoilPreset] = {p.name: p for p in (
+    SoilPreset("I", "fine lunar simulant, grains 0.1-1 mm",
+               Soil(rho=2130.0, mu_s=0.72, mu_0=0.57, mu_2=0.80, eta=0.025e-2, I_0=0.42,
+                    psi=0.71), repose_deg=35.7, i_0_formula=0.245),
+    SoilPreset("II", "coarse lunar simulant, grains 1-2 mm",
+               Soil(rho=1850.0, mu_s=0.60, mu_0=0.46, mu_2=0.70, eta=0.105e-2, I_0=0.58,
+                    psi=0.60), repose_deg=31.0, i_0_formula=0.267),
+)}
+"""The soils of Table 1, one record each (a new preset is one more record)."""
+
+SOILS: dict[str, Soil] = {k: p.soil for k, p in SOIL_PRESETS.items()}
+"""Name -> Table 1 values (a view of :data:`SOIL_PRESETS`)."""
+SOIL_I, SOIL_II = SOILS["I"], SOILS["II"]
+"""Soil-I (fine lunar simulant) and Soil-II (coarse) of Table 1."""
+
+REPOSE_ANGLE_DEG: dict[str, float] = {k: p.repose_deg for k, p in SOIL_PRESETS.items()}
+"""Angles of repose phi [deg] of section 2 (a view of :data:`SOIL_PRESETS`)."""
 
 
 def soil_preset(name: str) -> Soil:

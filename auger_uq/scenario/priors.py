@@ -31,6 +31,7 @@ from typing import Any
 from auger_uq.model.params import (
     MODEL_PARAMETERS,
     REPOSE_ANGLE_DEG,
+    SOIL_PRESETS,
     Geometry,
     InputError,
     Soil,
@@ -39,8 +40,8 @@ from auger_uq.model.params import (
 )
 from auger_uq.uq.distributions import Distribution, LogUniform, TanUniform, UncertainInput, Uniform
 
-I_0_FORMULA: dict[str, float] = {"I": 0.245, "II": 0.267}
-"""I_0 = 0.206 / sqrt(psi cos(beta)) for the two soils [-] (section 4)."""
+I_0_FORMULA: dict[str, float] = {k: p.i_0_formula for k, p in SOIL_PRESETS.items()}
+"""I_0 = 0.206 / sqrt(psi cos(beta)) of each preset [-] (section 4; a view of the presets)."""
 
 DEFAULT_PRIOR_INPUTS: tuple[str, ...] = ("mu_s", "mu_0", "eta", "I_0")
 """The inputs with a default prior (:func:`soil_priors`); the default [inputs] of a study."""
