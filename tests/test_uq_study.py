@@ -262,7 +262,7 @@ def test_surrogate_scale_is_chosen_by_the_exact_loo_error_in_zeta():
     the reported error is the mean-square error of refits without each point (checked on 5)."""
     from auger_uq.uq import UncertainInput, Uniform
     from auger_uq.uq.pce import PCESettings, fit_pce
-    from auger_uq.uq.study import _fit_surrogate
+    from auger_uq.uq.surrogate import _fit_surrogate
 
     rng = np.random.default_rng(8)
     x = rng.uniform(0.0, 1.0, (60, 2))

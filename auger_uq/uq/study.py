@@ -8,20 +8,20 @@ then the Shapley effects, the full first-order and the independent total
 Sobol' indices (:mod:`.dependent`). Where it excludes nothing they are the
 classical indices and S1/ST are SALib's.
 
-Wiring only: the designs and estimators (:mod:`.dependent`), evaluation with
-noise reuse (:mod:`.evaluation`), the surrogate (:mod:`.pce`), the
-cross-check (:mod:`.diagnostics`) and the schema (:mod:`.dataset`).
+Wiring only: the settings (:mod:`.settings`), the direct estimator (:mod:`.direct`), the
+surrogate (:mod:`.surrogate`), the designs and estimators (:mod:`.dependent`), evaluation
+with noise reuse (:mod:`.evaluation`), the cross-check (:mod:`.diagnostics`) and the
+schema (:mod:`.dataset`).
 """
 
 from __future__ import annotations
 
 import builtins
-import dataclasses
 import hashlib
 import json
 import math
-from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from datetime import UTC, datetime
 from importlib.metadata import version
 from typing import Any
@@ -32,24 +32,44 @@ from numpy.typing import ArrayLike, NDArray
 from threadpoolctl import threadpool_limits
 
 from auger_uq import __version__
-from auger_uq._base.status import Status, flag_attrs
+from auger_uq._base.status import flag_attrs
 from auger_uq.uq.dataset import build_dataset
 from auger_uq.uq.dependent import (
     TruncatedPrior,
-    control_variate,
-    pooled_ratio,
     salib_indices,
     subset_design,
-    subset_indices,
     t_interval,
-    z_half_width,
 )
 from auger_uq.uq.diagnostics import UNRELIABLE_RULE, flag_unreliable, methods_disagree
+from auger_uq.uq.direct import (
+    _Direct,
+    _direct,
+    _Layout,
+    _moments,
+    _new_replicate,
+    _Replicates,
+    _solve_replicates,
+    _wanted_replicates,
+)
 from auger_uq.uq.distributions import UncertainInput, check_inputs
 from auger_uq.uq.evaluation import MapLike, Model, evaluate
 from auger_uq.uq.indices import INDEX_NAMES, INDICES, position
 from auger_uq.uq.noise import NOISE_NAME, NoiseModel, noise_input
-from auger_uq.uq.pce import QUANTILES, PCESettings, fit_pce, n_regression_samples, pce_design
+from auger_uq.uq.pce import QUANTILES, PCESettings, n_regression_samples, pce_design
+from auger_uq.uq.settings import (
+    MEMORY_LIMIT_BYTES,
+    IndexSettings,
+    Provenance,
+    _settings_json,
+    estimate_peak_bytes,
+)
+from auger_uq.uq.surrogate import (
+    TRANSFORM_CODES,
+    _fit_surrogate,
+    _Surrogate,
+    _surrogate_estimates,
+    _surrogate_loo,
+)
 
 __all__ = ["MEMORY_LIMIT_BYTES", "IndexSettings", "Provenance", "estimate_peak_bytes", "run_uq"]
 
@@ -68,500 +88,6 @@ VALIDITY_N_BASE = 2**11
 VALIDITY_RULE = ("a design row is inside the domain when the analytic domain predicate holds; "
                  "a solve is valid when status == 0 and zeta is finite")
 
-
-SURROGATE_TARGET_SHARE = 0.7
-"""The surrogate's Monte Carlo half-width is grown to this share of the study's target."""
-MOMENT_REPLICATES = 64
-"""The surrogate's moments and quantiles use the base rows of its first replicates only
-(64 x surrogate_n_base rows, 2^20 at surrogate_n_base 16384), so
-that their memory does not grow with ``max_surrogate_replicates``."""
-
-
-def _check_power_of_two(name: str, n: int) -> None:
-    if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 2 or (n & (n - 1)):
-        raise ValueError(f"{name}: must be a power of two >= 2 (e.g. 256, 1024), got {n!r}")
-
-
-@dataclass(frozen=True)
-class IndexSettings:
-    """Design sizes and intervals of the index estimators.
-
-    Parameters
-    ----------
-    n_base : int
-        Blocks (base samples) per replicate, a power of two; a block has
-        ``2^d`` rows for ``d`` inputs (the noise included), of which ``2^k``
-        need a model solve (``k`` model inputs).
-    replicates : int
-        Independent replicates R to start with (>= 10): scramblings of the
-        Sobol' design, or batches of the rejection sampler.
-    target_half_width : float or None
-        Add replicates, gamma by gamma, until every S1, ST and Shapley
-        half-width at that gamma (with and without noise) is at most this [-],
-        or ``max_replicates`` is reached. None: ``replicates`` everywhere.
-    max_replicates : int or None
-        Cap of the growth (>= replicates); None: ``replicates``.
-    conf_level : float
-        Level of the Student-t intervals over replicates, in (0, 1).
-    surrogate_n_base, surrogate_replicates : int
-        The same design on the PCE surrogate (cheap: Monte Carlo on it).
-    max_surrogate_replicates : int
-        Cap of the surrogate's replicates, gamma by gamma (>= surrogate_replicates),
-        grown until its half-widths are at most 0.7 x ``target_half_width``.
-    """
-
-    n_base: int = 256
-    replicates: int = 10
-    target_half_width: float | None = None
-    max_replicates: int | None = None
-    conf_level: float = 0.95
-    surrogate_n_base: int = 1024
-    surrogate_replicates: int = 10
-    max_surrogate_replicates: int = 100
-
-    def __post_init__(self) -> None:
-        _check_power_of_two("IndexSettings.n_base", self.n_base)
-        _check_power_of_two("IndexSettings.surrogate_n_base", self.surrogate_n_base)
-        for name in ("replicates", "surrogate_replicates"):
-            r = getattr(self, name)
-            if isinstance(r, bool) or not isinstance(r, int) or r < 10:
-                raise ValueError(f"IndexSettings.{name}: must be an int >= 10, got {r!r}")
-        cap = self.replicates if self.max_replicates is None else self.max_replicates
-        if isinstance(cap, bool) or not isinstance(cap, int) or cap < self.replicates:
-            raise ValueError(f"IndexSettings.max_replicates: must be an int >= replicates = "
-                             f"{self.replicates}, got {self.max_replicates!r}")
-        object.__setattr__(self, "max_replicates", cap)
-        cap_s = self.max_surrogate_replicates
-        if (isinstance(cap_s, bool) or not isinstance(cap_s, int)
-                or not self.surrogate_replicates <= cap_s <= 10_000):
-            raise ValueError("IndexSettings.max_surrogate_replicates: must be an int in "
-                             f"[surrogate_replicates = {self.surrogate_replicates}, 10000], "
-                             f"got {cap_s!r}")
-        t = self.target_half_width
-        if t is not None and (isinstance(t, bool) or not isinstance(t, int | float)
-                              or not 0.0 < t < 1.0):
-            raise ValueError(f"IndexSettings.target_half_width: must be in (0, 1) or None, "
-                             f"got {t!r}")
-        if not 0.0 < self.conf_level < 1.0:
-            raise ValueError(f"IndexSettings.conf_level: must be in (0, 1), "
-                             f"got {self.conf_level!r}")
-
-
-@dataclass(frozen=True)
-class Provenance:
-    """What the dataset records about where it came from.
-
-    Parameters
-    ----------
-    title : str
-        Global ``title``.
-    study_text : str
-        Full text of the study file (stored with its sha256).
-    solver_settings : mapping
-        Settings of the model/solver, stored as JSON in ``source``.
-    history : str, optional
-        Global ``history``; default: the UTC creation time. Pass a fixed
-        string for bit-identical reruns.
-    """
-
-    title: str = "auger_uq uncertainty-quantification study"
-    study_text: str = ""
-    solver_settings: Mapping[str, Any] = field(default_factory=dict)
-    history: str | None = None
-
-
-MEMORY_LIMIT_BYTES = 2 * 2**30
-"""Largest peak a study may plan for (2 GiB); larger designs are refused before any work."""
-
-
-def estimate_peak_bytes(n_inputs: int, n_gamma: int, settings: IndexSettings,
-                        noise: bool = True, pce_samples: int = 0) -> int:
-    """Planned peak of the arrays of :func:`run_uq` [bytes] (interpreter not included).
-
-    The direct design at its cap (``max_replicates * n_base * 2^d`` rows,
-    ``d`` counting the noise) holds per row the design, zeta, zeta_obs and the
-    status, twice (the model's and the surrogate's values on the same rows),
-    and once more when the dataset is assembled; the surrogate's replicates
-    are streamed (one at a time) and the PCE design is small. A factor 1.25
-    covers the temporaries of one evaluation.
-    """
-    d = n_inputs + (1 if noise else 0)
-    rows = int(settings.max_replicates) * settings.n_base * (1 << d)  # type: ignore[arg-type]
-    per_row = 8 * (2 * d + n_gamma * (2 * (3 if noise else 2) + 2))
-    surrogate_rows = settings.surrogate_n_base * (1 << d)
-    per_surrogate_row = 8 * (d + 3 * n_gamma) + 8 * n_gamma * 4
-    base_rows = 8 * min(settings.max_surrogate_replicates, MOMENT_REPLICATES) * (
-        settings.surrogate_n_base * n_gamma * (2 if noise else 1) * 2)  # kept base rows,
-    # and their copy when joined for the moments
-    pce = pce_samples * 8 * (n_inputs + 2 * n_gamma + 200)
-    return int(1.25 * (rows * per_row + surrogate_rows * per_surrogate_row + base_rows + pce))
-
-
-def _settings_json(obj: Any) -> str:
-    return json.dumps(dataclasses.asdict(obj), sort_keys=True)
-
-
-_FORWARD: dict[str, Callable[[NDArray[np.float64]], NDArray[np.float64]]] = {
-    "identity": lambda z: z, "sqrt": np.sqrt, "log": np.log}
-_INVERSE: dict[str, Callable[[NDArray[np.float64]], NDArray[np.float64]]] = {
-    "identity": lambda y: y, "sqrt": np.square, "log": np.exp}
-TRANSFORM_CODES: dict[str, int] = {"identity": 0, "sqrt": 1, "log": 2}
-"""Codes of the variable ``pce_transform``: the surrogate is ``inverse(PCE of forward(zeta))``."""
-
-
-@dataclass(frozen=True)
-class _Surrogate:
-    """A fitted PCE as a model: ``x -> (prediction, status 0)``.
-
-    ``fit`` holds one PCE per (scale, gamma) column, all on one design (they share
-    its basis and linear algebra); output ``g`` is ``inverse(fit.predict(x)[:,
-    column[g]])`` with the inverse of ``transform[g]``: a PCE of zeta, the square of
-    one of sqrt zeta, or exp of one of log zeta, raised to ``floor`` (the smallest value
-    the model takes: a prediction below it is never closer to the model than the floor).
-    """
-
-    fit: Any
-    transform: tuple[str, ...]  # per output
-    column: tuple[int, ...]  # per output: its column of ``fit``
-    columns: tuple[int, ...] | None = None  # evaluate only these outputs (None: all)
-    floor: float = -np.inf
-
-    @property
-    def log_columns(self) -> tuple[int, ...]:
-        """Outputs that are exp of a PCE of log zeta."""
-        return tuple(g for g, t in enumerate(self.transform) if t == "log")
-
-    def restricted(self, columns: Sequence[int]) -> _Surrogate:
-        """The same surrogate evaluated only at the outputs ``columns`` (in that order)."""
-        return dataclasses.replace(self, columns=tuple(int(c) for c in columns))
-
-    def __call__(self, x: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
-        cols = range(len(self.transform)) if self.columns is None else self.columns
-        y = self.fit.predict(x, [self.column[g] for g in cols])
-        for j, g in enumerate(cols):
-            y[:, j] = _INVERSE[self.transform[g]](y[:, j])
-        np.maximum(y, self.floor, out=y)
-        return y, np.zeros(y.shape, dtype=np.int64)
-
-
-def _zeroed(fit: Any) -> Any:
-    """The fit with unfitted outputs' coefficients set to 0 (they predict 0, flagged)."""
-    ok = fit.degree >= 0
-    return dataclasses.replace(fit, coefficients=np.where(ok[:, None], fit.coefficients, 0.0))
-
-
-def _zeta_scale_loo(loo_residual: NDArray[np.float64], degree: NDArray[np.int64],
-                    y: NDArray[np.float64], zeta: NDArray[np.float64],
-                    used: NDArray[np.bool_], valid: NDArray[np.bool_],
-                    transform: str, floor: float = -np.inf) -> NDArray[np.float64]:
-    """Relative LOO error in zeta of ``inverse(PCE of forward(zeta))``, per output.
-
-    The LOO prediction of point ``i`` on the fitted scale is ``y_i - r_i /
-    (1 - h_ii)`` (exact: the fit without point ``i``; ``loo_residual`` holds
-    ``r_i / (1 - h_ii)``); mapped back by the inverse it is the LOO prediction of
-    zeta (raised to ``floor``, as the surrogate's predictions are). Mean-square error over
-    the valid points relative to Var(zeta); inf where an output could not be fitted on this
-    scale (``used`` short of ``valid``).
-    """
-    pred = np.maximum(_INVERSE[transform](y - loo_residual), floor)
-    out = np.full(zeta.shape[1], np.inf)
-    for g in range(zeta.shape[1]):
-        ok = valid[:, g]
-        z = zeta[ok, g]
-        if (degree[g] >= 0 and np.array_equal(used[:, g], ok) and z.size >= 2
-                and np.var(z) > 0 and np.all(np.isfinite(pred[ok, g]))):
-            out[g] = np.mean((pred[ok, g] - z) ** 2) / np.var(z)
-    return out
-
-
-def _fit_surrogate(
-    x: NDArray[np.float64], zeta: NDArray[np.float64], valid: NDArray[np.bool_],
-    inputs: Sequence[UncertainInput], pce: PCESettings, weights: NDArray[np.float64],
-    rng: np.random.Generator, floor: float = -np.inf,
-) -> tuple[_Surrogate, NDArray[np.float64], NDArray[np.int64]]:
-    """The surrogate per gamma: a PCE of zeta, sqrt zeta or log zeta, whichever predicts
-    zeta best.
-
-    zeta is positive with a heavy right tail at large gamma (most of the prior
-    collects little, the edge of the domain much), which a polynomial in zeta
-    fits poorly. A PCE is fitted (degree by LOO error on its own scale) on
-    every scale of ``pce.transforms`` that applies (sqrt: every valid zeta >=
-    0; log: > 0), all in one :func:`fit_pce` call (one column per scale and
-    gamma: they share the basis, the Gram matrix and the LOO leverages), and per
-    gamma the scale with the smallest exact LOO error in zeta is kept
-    (:func:`_zeta_scale_loo`). Projection fits zeta itself (quadrature needs
-    every node). The predictions are raised to ``floor``, the model's smallest value
-    (zeta >= 0), so that no band of the surrogate lies where the model cannot. Returned:
-    the surrogate, its LOO error per gamma (relative to Var(zeta)) and the chosen degrees.
-    """
-    settings = dataclasses.replace(pce, n_bootstrap=0)
-    n_g = zeta.shape[1]
-    if pce.method == "projection":
-        fit = _zeroed(fit_pce(x, np.where(valid, zeta, 0.0), list(inputs), settings,
-                              weights=weights, valid=valid, seed=rng))
-        return (_Surrogate(fit, ("identity",) * n_g, tuple(range(n_g)), floor=floor),
-                fit.loo_error, fit.degree)
-    domain_of_scale = {"identity": -np.inf, "sqrt": 0.0, "log": np.nextafter(0.0, 1.0)}
-    names, ys, useds = [], [], []
-    for name in pce.transforms:
-        used = valid & (zeta >= domain_of_scale[name])
-        if used.any():
-            names.append(name)
-            useds.append(used)
-            ys.append(np.where(used, _FORWARD[name](np.where(used, zeta, 1.0)), 0.0))
-    fit = _zeroed(fit_pce(x, np.concatenate(ys, axis=1), list(inputs), settings,
-                          valid=np.concatenate(useds, axis=1), weights=weights, seed=rng))
-    err = np.stack([_zeta_scale_loo(fit.loo_residual[:, t * n_g:(t + 1) * n_g],
-                                    fit.degree[t * n_g:(t + 1) * n_g], y, zeta, used, valid,
-                                    name, floor)
-                    for t, (name, y, used) in enumerate(zip(names, ys, useds, strict=True))])
-    best = np.argmin(err, axis=0)  # first listed wins ties (inf everywhere: the first)
-    column = tuple(int(b) * n_g + g for g, b in enumerate(best))
-    surrogate = _Surrogate(fit, tuple(names[int(b)] for b in best), column, floor=floor)
-    return surrogate, err[best, np.arange(n_g)], fit.degree[list(column)].astype(np.int64)
-
-
-@dataclass
-class _Replicates:
-    """Designs and outputs of the replicates of one estimator (direct or surrogate)."""
-
-    designs: list[NDArray[np.float64]]
-    zeta: list[NDArray[np.float64]]  # (rows, gamma), NaN where not evaluated
-    zeta_obs: list[NDArray[np.float64] | None]
-    status: list[NDArray[np.int64]]
-    n_solves: int = 0
-
-
-def _indices_of_replicate(
-    y: NDArray[np.float64], ok: NDArray[np.bool_], d: int, inputs: Sequence[UncertainInput],
-    independent: bool, centre: float,
-) -> tuple[NDArray[np.float64], float, int, int]:
-    """Numerators (index, d), denominator and blocks of one output of one replicate; dropped.
-
-    Blocks with an invalid row are dropped (recorded: inside the analytic
-    domain a failed solve is rare, see ``n_failed``). With independent inputs
-    S1 and ST are SALib's ratios (numerator = ratio, denominator 1, weight 1).
-    """
-    blocks = y.reshape(-1, 1 << d)
-    good = ok.reshape(-1, 1 << d).all(axis=1)
-    lost = int((~good).sum())
-    if good.sum() < 2:
-        return np.full((len(INDICES), d), np.nan), np.nan, 0, lost
-    yb = blocks[good].reshape(-1)
-    est = subset_indices(yb, d, centre)
-    if not independent:
-        return est.numerator[:, 0], float(est.variance[0]), est.n_blocks, lost
-    s1, st = (a[0] for a in salib_indices(yb, inputs, d))
-    return np.stack([s1, st, est.shapley[0]]), 1.0, 1, lost  # in the order of INDICES
-
-
-@dataclass
-class _Parts:
-    """Per-replicate numerators (R, index, with_noise, d), denominators and blocks (R, 1, w, 1)."""
-
-    num: NDArray[np.float64]
-    den: NDArray[np.float64]
-    n: NDArray[np.float64]
-    dropped: int
-
-    def pooled(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """Estimate (index, with_noise, d) and the linearised terms (R, index, with_noise, d)."""
-        return pooled_ratio(self.num, self.den, self.n)
-
-
-@dataclass(frozen=True)
-class _Layout:
-    """The shape of one run: every input (the noise last), the gammas, what is estimated."""
-
-    inputs: tuple[UncertainInput, ...]
-    n_gamma: int
-    noise: NoiseModel | None
-    independent: bool  # nothing excluded: SALib's S1/ST on the Saltelli rows
-    conf_level: float
-
-    @property
-    def d(self) -> int:
-        """Inputs of a design row (the noise included)."""
-        return len(self.inputs)
-
-    @property
-    def noise_col(self) -> int | None:
-        """Column of the noise in a design row (None: no noise)."""
-        return None if self.noise is None else self.d - 1
-
-    @property
-    def n_w(self) -> int:
-        """Entries of the ``with_noise`` dimension."""
-        return 1 if self.noise is None else 2
-
-
-def _per_replicate(
-    reps: _Replicates, g: int, n_rep: int, lay: _Layout, centre: float,
-    values: _Replicates | None = None,
-) -> _Parts:
-    """The parts of every index of each replicate at gamma ``g``.
-
-    ``values`` (same designs) replaces the outputs of ``reps`` while the
-    validity still comes from ``reps`` (the surrogate on the direct design).
-    The noise-free indices use the half of each block that keeps the noise
-    (a subset design over the model inputs alone); the noise's own indices of
-    zeta are 0.
-    """
-    src = reps if values is None else values
-    d, noise_col, inputs, independent = lay.d, lay.noise_col, list(lay.inputs), lay.independent
-    k = d if noise_col is None else d - 1
-    model_inputs = [inp for j, inp in enumerate(inputs) if j != noise_col]
-    parts = _Parts(np.full((n_rep, 3, lay.n_w, d), np.nan), np.ones((n_rep, 1, lay.n_w, 1)),
-                   np.zeros((n_rep, 1, lay.n_w, 1)), 0)
-    for r in range(n_rep):
-        z = src.zeta[r][:, g]
-        ok = (reps.status[r][:, g] == 0) & np.isfinite(reps.zeta[r][:, g]) & np.isfinite(z)
-        if noise_col is None:
-            num, den, nb, lost = _indices_of_replicate(z, ok, d, inputs, independent, centre)
-            parts.num[r, :, 0], parts.den[r, 0, 0], parts.n[r, 0, 0] = num, den, nb
-            parts.dropped += lost
-            continue
-        keep = (np.arange(z.size) % (1 << d)) >= (1 << k)  # masks with the noise bit
-        num, den, nb, lost = _indices_of_replicate(z[keep], ok[keep], k, model_inputs,
-                                                   independent, centre)
-        parts.num[r, :, 0, :k], parts.den[r, 0, 0], parts.n[r, 0, 0] = num, den, nb
-        parts.num[r, :, 0, noise_col] = 0.0
-        num, den, nb, lost_obs = _indices_of_replicate(src.zeta_obs[r][:, g], ok, d, inputs,
-                                                       independent, centre)
-        parts.num[r, :, 1], parts.den[r, 0, 1], parts.n[r, 0, 1] = num, den, nb
-        parts.dropped += max(lost, lost_obs)
-    return parts
-
-
-@dataclass
-class _Direct:
-    """Direct estimates per gamma: with the surrogate as control variate, and plain."""
-
-    est: NDArray[np.float64]  # (index, with_noise, gamma, d): INDICES order
-    half: NDArray[np.float64]
-    plain: NDArray[np.float64]
-    plain_half: NDArray[np.float64]
-    dropped: NDArray[np.int64]
-    alpha: NDArray[np.float64]  # control-variate coefficients (NaN: none used)
-
-
-def _direct(
-    reps: _Replicates, sur_on_reps: _Replicates, n_rep: NDArray[np.int64], lay: _Layout,
-    big: tuple[NDArray[np.float64], NDArray[np.float64]], use_cv: NDArray[np.bool_],
-    centre: NDArray[np.float64],
-) -> _Direct:
-    """Per gamma: the plain pooled estimate, and the control-variate estimate where ``use_cv``.
-
-    Control variate: with the surrogate's index ``theta_big`` from its own
-    large design, ``theta = theta(model) - alpha (theta(surrogate) -
-    theta_big)`` on the same rows, ``alpha`` estimated to minimise the
-    variance (:func:`~auger_uq.uq.dependent.control_variate`); consistent for
-    the model's index whatever the surrogate, never less precise than the
-    plain estimate (to O(1/R)), and as precise as the surrogate is close to
-    the model.
-    """
-    n_gamma, conf_level = n_rep.size, lay.conf_level
-    shape = (len(INDICES), lay.n_w, n_gamma, lay.d)
-    out = _Direct(np.full(shape, np.nan), np.full(shape, np.nan), np.full(shape, np.nan),
-                  np.full(shape, np.nan), np.zeros(n_gamma, dtype=np.int64),
-                  np.full(shape, np.nan))
-    for g in range(n_gamma):
-        model_p = _per_replicate(reps, g, int(n_rep[g]), lay, float(centre[g]))
-        out.dropped[g] = model_p.dropped
-        theta_m, z_m = model_p.pooled()
-        out.plain[:, :, g], out.plain_half[:, :, g] = theta_m, z_half_width(z_m, conf_level)
-        if not use_cv[g]:
-            out.est[:, :, g], out.half[:, :, g] = out.plain[:, :, g], out.plain_half[:, :, g]
-            continue
-        theta_s, z_s = _per_replicate(reps, g, int(n_rep[g]), lay, float(centre[g]),
-                                      values=sur_on_reps).pooled()
-        for i in range(len(INDICES)):  # the Shapley effects share one alpha: they sum to 1
-            alpha, out.half[i, :, g] = control_variate(
-                z_m[:, i], z_s[:, i], big[1][i, :, g], conf_level,
-                shared_axis=-1 if i == 2 else None)
-            out.est[i, :, g] = theta_m[i] - alpha * (theta_s[i] - big[0][i, :, g])
-            out.alpha[i, :, g] = alpha
-    return out
-
-
-def _solve_replicates(
-    reps: _Replicates, todo: dict[int, list[int]], model: Model,
-    restrict: Callable[[tuple[int, ...]], Model] | None, n_gamma: int,
-    noise: NoiseModel | None, map: MapLike, chunk_size: int,
-) -> None:
-    """Solve replicate ``r`` at the gamma columns ``todo[r]`` (in place).
-
-    In a subset design the rows that differ only in the noise are the two
-    halves of each block (masks without and with the noise bit, the last
-    column), so the model runs on the second half alone and the noise is
-    applied to both.
-    """
-    for r, cols in sorted(todo.items()):
-        if not cols:
-            continue
-        if len(cols) == n_gamma or restrict is None:
-            sub, pick = model, cols
-        else:
-            sub, pick = restrict(tuple(cols)), list(range(len(cols)))
-        x = reps.designs[r]
-        d = x.shape[1]
-        if noise is None:
-            ev = evaluate(sub, x, map=map, chunk_size=chunk_size, unique=False)
-            zeta, status = ev.zeta[:, pick], ev.status[:, pick]
-        else:
-            half = 1 << (d - 1)
-            solved = (np.arange(x.shape[0]) % (2 * half)) >= half
-            ev = evaluate(sub, x[solved, :-1], map=map, chunk_size=chunk_size, unique=False)
-            idx = np.repeat(np.arange(x.shape[0] // (2 * half)), 2 * half) * half + np.tile(
-                np.arange(2 * half) % half, x.shape[0] // (2 * half))
-            zeta, status = ev.zeta[idx][:, pick], ev.status[idx][:, pick]
-            reps.zeta_obs[r][:, cols] = noise.apply(zeta, x[:, -1])  # type: ignore[index]
-        reps.zeta[r][:, cols] = zeta
-        reps.status[r][:, cols] = status
-        reps.n_solves += ev.n_solves * len(cols)
-
-
-def _new_replicate(reps: _Replicates, prior: TruncatedPrior, n: int, n_gamma: int,
-                   noise: bool, rng: np.random.Generator) -> None:
-    x = subset_design(prior, n, rng)
-    reps.designs.append(x)
-    reps.zeta.append(np.full((x.shape[0], n_gamma), np.nan))
-    reps.zeta_obs.append(np.full((x.shape[0], n_gamma), np.nan) if noise else None)
-    reps.status.append(np.full((x.shape[0], n_gamma), int(Status.NOT_EVALUATED), np.int64))
-
-
-def _wanted_replicates(r_now: int, half_max: float, settings: IndexSettings) -> int:
-    """Replicates predicted to meet the target: the half-width falls as R^-1/2 (x 1.1)."""
-    if settings.target_half_width is None or not half_max > settings.target_half_width:
-        return r_now
-    if not np.isfinite(half_max):
-        return int(settings.max_replicates)  # type: ignore[arg-type]
-    want = math.ceil(1.1 * r_now * (half_max / settings.target_half_width) ** 2)
-    return int(min(max(want, r_now + 2), settings.max_replicates))  # type: ignore[arg-type]
-
-
-def _moments(
-    reps: _Replicates, n_rep: NDArray[np.int64], d: int, noise: bool, levels: Sequence[float]
-) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-    """Mean, std and quantiles (with_noise, gamma[, level]) over the base rows A."""
-    n_w = 2 if noise else 1
-    n_gamma = n_rep.size
-    mean = np.full((n_w, n_gamma), np.nan)
-    std = np.full((n_w, n_gamma), np.nan)
-    quant = np.full((n_w, n_gamma, len(levels)), np.nan)
-    for g in range(n_gamma):
-        for w in range(n_w):
-            parts = []
-            for r in range(int(n_rep[g])):
-                src = reps.zeta[r] if w == 0 else reps.zeta_obs[r]
-                a = src[(1 << d) - 1 :: 1 << d, g]
-                ok = reps.status[r][(1 << d) - 1 :: 1 << d, g] == 0
-                parts.append(a[ok & np.isfinite(a)])
-            y = np.concatenate(parts)
-            if y.size >= 2:
-                mean[w, g], std[w, g] = y.mean(), y.std(ddof=1)
-                quant[w, g] = np.quantile(y, levels)
-    return mean, std, quant
 
 
 def _excluded_mass(prior_box: TruncatedPrior, inside: Callable | None,
@@ -615,77 +141,6 @@ def _validate(inputs: Sequence[UncertainInput], seed: int, noise: NoiseModel | N
         raise ValueError(f"gamma: values must be unique, got {gamma_arr.tolist()}")
     return gamma_arr
 
-
-def _surrogate_loo(loo: NDArray, valid: NDArray, y: NDArray, obs_var: NDArray,
-                   noise: NoiseModel | None) -> NDArray[np.float64]:
-    """Relative LOO error of zeta_obs from that of zeta (the noise part is exact)."""
-    var = np.array([np.var(y[valid[:, g], g]) for g in range(y.shape[1])])
-    absolute = loo * var
-    if noise is None:
-        return np.full_like(loo, np.nan)
-    factor = 1.0 + noise.sigma**2 if noise.form == "multiplicative" else 1.0
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return absolute * factor / obs_var
-
-
-def _surrogate_estimates(
-    surrogate: _Surrogate, prior: TruncatedPrior, indices: IndexSettings, lay: _Layout,
-    centre: NDArray[np.float64], rng: np.random.Generator,
-) -> tuple[NDArray, NDArray, NDArray, tuple[NDArray, NDArray, NDArray]]:
-    """Indices and moments of the surrogate on its own replicates, streamed.
-
-    Replicates are added, gamma by gamma (up to ``max_surrogate_replicates``),
-    until every half-width at that gamma is at most ``target``; only the
-    per-replicate parts and the base rows of the first :data:`MOMENT_REPLICATES` (for the
-    moments) are kept, so memory does not grow
-    with the design.
-    """
-    target = (None if indices.target_half_width is None
-              else SURROGATE_TARGET_SHARE * indices.target_half_width)
-    n_gamma, d, noise = lay.n_gamma, lay.d, lay.noise
-    cap = int(indices.max_surrogate_replicates)
-    parts: list[list[_Parts | None]] = []  # per replicate, per gamma (None: not evaluated)
-    base: list[NDArray[np.float64]] = []  # (with_noise, blocks, gamma) base rows, NaN: not
-    streams = iter(rng.spawn(cap))
-    n_rep = np.zeros(n_gamma, dtype=np.int64)
-    goal = np.full(n_gamma, indices.surrogate_replicates, dtype=np.int64)
-    est = np.full((len(INDICES), 1 if noise is None else 2, n_gamma, d), np.nan)
-    half = np.full_like(est, np.nan)
-    a_rows = slice((1 << d) - 1, None, 1 << d)
-    while True:
-        while (n_rep < goal).any():
-            cols = [int(g) for g in np.flatnonzero(n_rep < goal)]
-            one = _Replicates([], [], [], [])
-            _new_replicate(one, prior, indices.surrogate_n_base, n_gamma, noise is not None,
-                           next(streams))
-            _solve_replicates(one, {0: cols}, surrogate, surrogate.restricted, n_gamma,
-                              noise, builtins.map, 1 << 16)
-            parts.append([_per_replicate(one, g, 1, lay, float(centre[g])) if g in cols
-                          else None for g in range(n_gamma)])
-            if len(base) < MOMENT_REPLICATES:
-                base.append(np.stack([one.zeta[0][a_rows]] + ([] if noise is None else
-                                                              [one.zeta_obs[0][a_rows]])))
-            n_rep[cols] += 1
-        for g in range(n_gamma):
-            mine = [p[g] for p in parts if p[g] is not None]
-            joined = _Parts(*(np.concatenate([getattr(p, f) for p in mine])
-                              for f in ("num", "den", "n")), 0)
-            theta, z = joined.pooled()
-            est[:, :, g], half[:, :, g] = theta, z_half_width(z, indices.conf_level)
-        worst = np.array([float(np.nanmax(half[:, :, g])) if np.isfinite(half[:, :, g]).any()
-                          else 0.0 for g in range(n_gamma)])
-        if target is None:
-            break
-        missed = (worst > target) & (n_rep < cap)
-        if not missed.any():
-            break
-        goal = np.where(missed, np.minimum(cap, np.maximum(n_rep + 2, np.ceil(
-            1.1 * n_rep * (worst / target) ** 2).astype(np.int64))), n_rep)
-    y = np.concatenate(base, axis=1)  # (with_noise, rows, gamma), NaN where not evaluated
-    mean = np.nanmean(y, axis=1)
-    std = np.nanstd(y, axis=1, ddof=1)
-    quant = np.moveaxis(np.nanquantile(y, QUANTILES, axis=1), 0, -1)
-    return est, half, n_rep, (mean, std, quant)
 
 
 def run_uq(
