@@ -11,7 +11,7 @@ from auger_uq.model.batch import BatchOptions
 from auger_uq.model.params import Geometry, Soil, soil_preset
 from auger_uq.scenario.priors import study_inputs
 from auger_uq.scenario.scene import USER_SOIL
-from auger_uq.scenario.zeta_model import ZetaModel
+from auger_uq.scenario.zeta_model import DomainPredicate, ZetaModel
 from auger_uq.spec.study_file import BreakdownSpec, InputsSpec, SceneSpec, StudyConfig, UQSpec
 
 
@@ -120,3 +120,10 @@ def scene_attrs(config: SceneSpec, soil: str) -> dict[str, str]:
             "drill": f"{drill}"
                      f": r_i = {geo.r_i:g} m, r_o = {geo.r_o:g} m, pitch = {geo.pitch:g} m"
                      f"{note['drill']}"}
+
+
+def domain_of(config: InputsSpec, soil: str) -> DomainPredicate:
+    """The domain rule of a study's inputs on its scene (``soil``: a preset or ``"user"``)."""
+    base = (config.soil_base or "II") if config.user_soil is not None else soil
+    return DomainPredicate(tuple(config.inputs), base, geometry=config.geometry,
+                           soil_values=soil_values(config))

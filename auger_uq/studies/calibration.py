@@ -107,8 +107,7 @@ def check_calibration(config: CalibrationSpec) -> Measurements:
 
 def make_posterior(config: CalibrationSpec, data: Measurements) -> LogPosterior:
     """The log-posterior of a study for ``data`` (batch solver at the data's conditions)."""
-    from auger_uq.spec.derived import inputs_of, soil_values
-    from auger_uq.studies.kinds import domain_of
+    from auger_uq.spec.derived import domain_of, inputs_of, soil_values
 
     names = tuple(config.inputs)
     m = config.model

@@ -29,8 +29,9 @@ from auger_uq.model.solver import solve
 from auger_uq.outputs import plots, report, uq_report
 from auger_uq.outputs.files import as_read_back, concat_soils, save_groups, save_netcdf, soil_part
 from auger_uq.scenario.scene import USER_SOIL, soil_title
-from auger_uq.scenario.zeta_model import DomainPredicate, ZetaModel
+from auger_uq.scenario.zeta_model import ZetaModel
 from auger_uq.spec.derived import (
+    domain_of,
     inputs_of,
     provenance_attrs,
     scene_attrs,
@@ -101,13 +102,6 @@ def scene_soils(config: SceneSpec, names: tuple[str, ...]) -> dict[str, Soil]:
     if config.user_soil is not None:
         return {USER_SOIL: config.user_soil}
     return {name: soil_preset(name) for name in names}
-
-
-def domain_of(config: InputsSpec, soil: str) -> DomainPredicate:
-    """The domain rule of a study's inputs on its scene (``soil``: a preset or ``"user"``)."""
-    base = (config.soil_base or "II") if config.user_soil is not None else soil
-    return DomainPredicate(tuple(config.inputs), base, geometry=config.geometry,
-                           soil_values=soil_values(config))
 
 
 DOMAIN_PROBE_DRAWS = 4096
