@@ -7,6 +7,8 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
+from auger_uq._base.atomic import atomic_write
+from auger_uq._base.status import Status
 from auger_uq.scenario.scene import soil_title
 
 
@@ -21,8 +23,6 @@ def _plt():
 
 def _save(fig, path: Path) -> Path:
     """Write a PNG atomically (unique temporary file, then rename); always close the figure."""
-    from auger_uq._base.atomic import atomic_write
-
     try:
         return atomic_write(path, lambda tmp: fig.savefig(tmp, format="png", dpi=120,
                                                           bbox_inches="tight"))
@@ -552,8 +552,6 @@ _WP_STYLES = {"RK45": ("tab:red", "v"), "LSODA": ("tab:blue", "o"), "Radau": ("t
 
 def _plot_work_precision(ds: xr.Dataset, path: Path) -> Path:
     """Error against wall time per sample, one panel per case; unfinished runs as lines."""
-    from auger_uq._base.status import Status
-
     fig, axes = _plt().subplots(1, ds.sizes["case"], figsize=(11, 4.6), squeeze=False,
                                 layout="constrained")
     floor = 1e-14

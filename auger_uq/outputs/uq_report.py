@@ -17,7 +17,8 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from auger_uq.outputs.report import StudyHeader, figures_section, scene_lines
+from auger_uq._base.atomic import write_text_atomic
+from auger_uq.outputs.report import StudyHeader, figures_section, scene_lines, summarize_uq
 from auger_uq.outputs.table import Table, estimate_text, flag_reason, index_cell, number_text
 from auger_uq.scenario.scene import soil_title
 from auger_uq.uq.indices import INDEX_NAMES
@@ -459,8 +460,6 @@ def _side_by_side(parts: dict[str, xr.Dataset]) -> list[str]:
 def summarize(ds: xr.Dataset) -> dict[str, Any]:
     """:func:`auger_uq.outputs.report.summarize_uq` with rankings that leave flagged effects
     out (:func:`ranking`), the band quantiles and the one-line finding."""
-    from auger_uq.outputs.report import summarize_uq
-
     out = summarize_uq(ds)
     gammas = [g for g, _ in _gamma_rows(ds)]
     for noise in ds.with_noise.values:
@@ -521,8 +520,6 @@ def _csv_text(comment: str, header: tuple[str, ...], rows: list[tuple]) -> str:
 def write_csvs(parts: dict[str, xr.Dataset], study_dir: Path) -> list[Path]:
     """``indices.csv`` and ``bands.csv`` of a uq study (tidy: one value a row) in
     ``study_dir``; returns their paths."""
-    from auger_uq._base.atomic import write_text_atomic
-
     indices, bands = tidy_rows(parts)
     study_dir.mkdir(parents=True, exist_ok=True)
     return [

@@ -24,6 +24,7 @@ from auger_uq.model.params import (
     InputError,
     eta_fits_groove,
     geometry_is_valid,
+    soil_preset,
 )
 
 
@@ -176,8 +177,6 @@ class DomainPredicate:
         dict
             :data:`DOMAIN_INPUTS` -> array of shape (sample,) [SI].
         """
-        from auger_uq.model.params import soil_preset
-
         x = np.atleast_2d(np.asarray(x, dtype=float))
         preset = soil_preset(self.soil)
         fixed = {**{k: getattr(preset, k) for k in ("mu_s", "mu_0", "eta")},

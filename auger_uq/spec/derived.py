@@ -7,9 +7,10 @@ from pathlib import Path
 from typing import Any
 
 from auger_uq import __version__
+from auger_uq.model import physics as ph
 from auger_uq.model.batch import BatchOptions
-from auger_uq.model.params import Geometry, Soil, soil_preset
-from auger_uq.scenario.priors import study_inputs
+from auger_uq.model.params import REPOSE_ANGLE_DEG, Geometry, Soil, soil_preset
+from auger_uq.scenario.priors import i_0_formula, scene_nominals, soil_priors, study_inputs
 from auger_uq.scenario.scene import USER_SOIL
 from auger_uq.scenario.zeta_model import DomainPredicate, ZetaModel
 from auger_uq.spec.study_file import BreakdownSpec, InputsSpec, SceneSpec, StudyConfig, UQSpec
@@ -83,14 +84,8 @@ def inputs_of(config: InputsSpec, soil: str | None = None):
     follow the presets' rules from its own values (:func:`auger_uq.scenario.priors.soil_priors`),
     I_0 between the paper's formula on the study's drill and the given I_0.
     """
-    from auger_uq.model.params import Geometry
-
     if config.user_soil is None and config.geometry == Geometry():
         return study_inputs(soil or config.model.soil, config.inputs, config.priors)
-    from auger_uq.model import physics as ph
-    from auger_uq.model.params import REPOSE_ANGLE_DEG
-    from auger_uq.scenario.priors import i_0_formula, scene_nominals, soil_priors
-
     name = soil or config.model.soil
     user, geo = soil_of(config, name), config.geometry
     repose = config.repose_deg if config.user_soil is not None else REPOSE_ANGLE_DEG[name]

@@ -22,7 +22,7 @@ import xarray as xr
 
 from auger_uq import __version__
 from auger_uq._base.atomic import write_text_atomic
-from auger_uq._base.status import Status, flag_attrs, status_counts
+from auger_uq._base.status import STATUS_MEANINGS, Status, flag_attrs, status_counts
 from auger_uq.model.batch import solve_batch
 from auger_uq.model.params import G_EARTH, Drive, Geometry, Soil, soil_preset
 from auger_uq.model.solver import solve
@@ -46,6 +46,7 @@ from auger_uq.spec.study_file import (
     InputsSpec,
     SceneSpec,
     StudyConfig,
+    StudyError,
     SweepSpec,
     TradeoffsSpec,
     TransientsSpec,
@@ -121,9 +122,6 @@ def check_domain_mass(config: InputsSpec, soil: str, inputs) -> None:
     StudyError
         One line naming [priors] and what excluded the draws.
     """
-    from auger_uq._base.status import STATUS_MEANINGS
-    from auger_uq.spec.study_file import StudyError
-
     box = TruncatedPrior(tuple(inputs))
     x = box.box(np.random.default_rng(0).random((DOMAIN_PROBE_DRAWS, box.dim)))
     codes = domain_of(config, soil).code(x)
@@ -530,6 +528,8 @@ def run_tradeoffs_kind(config: TradeoffsSpec, out_dir: Path, mapper: Callable) -
     the calibrated error models ``ladder_error_model_SOIL``), each with the study's
     provenance and the solver it used; read them with :func:`auger_uq.run.pipeline.load_groups`.
     """
+    # imported here: the tradeoffs study brings scipy's integrators and the ladder, which no
+    # other kind needs (a uq study starts faster without them)
     from auger_uq.studies.tradeoffs import TradeoffSettings, compute_tradeoffs
 
     settings = TradeoffSettings(seed=config.seed, accuracy=config.accuracy, quick=config.quick,
@@ -553,6 +553,8 @@ def run_tradeoffs_kind(config: TradeoffsSpec, out_dir: Path, mapper: Callable) -
 def run_calibration_kind(config: CalibrationSpec, out_dir: Path, mapper: Callable
                          ) -> dict[str, Any]:
     """Posterior of the soil inputs from measured zeta (see :mod:`auger_uq.calibration`)."""
+    # imported here: the calibration brings emcee and arviz (about a second to import),
+    # which no other kind needs
     from auger_uq.studies.calibration import run_calibration_kind as run
 
     return run(config, out_dir, mapper)
