@@ -146,7 +146,7 @@ def test_a_failing_lower_rung_escalates(models, monkeypatch):
             s = np.full_like(s, int(Status.INTEGRATION_FAILED))
         return z, s, sec
 
-    monkeypatch.setattr(ld, "_run_rung", steady_fails)
+    monkeypatch.setattr(ld.selection, "_run_rung", steady_fails)  # where evaluate_ladder looks
     x = np.array([[0.7186, 0.57, 0.25e-3, 0.3]])
     g = np.array([1.1, 1.3])
     sel = ld.select_rungs(x, g, em, 1e-2)

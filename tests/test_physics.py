@@ -419,3 +419,26 @@ def test_core_on_hoisted_constants_and_its_x_derivative(name, use_mu_i, h, u, x_
     fine = (dudh(x + step) - dudh(x - step)) / (2 * step)
     assert math.isfinite(out[6])
     assert abs(out[6] - fine) <= 10.0 * abs(fine - coarse) + 1e-8 * abs(fine)
+
+
+def test_the_array_steady_state_is_the_scalar_one():
+    """physics.steady_state_arrays (the domain predicate's and the steady forward model's)
+    gives the scalar functions' values (the compiled solvers'), and the same domain codes."""
+    rng = np.random.default_rng(7)
+    n = 2000
+    mu_s = rng.uniform(0.45, 0.8, n)
+    mu_0 = rng.uniform(0.3, 0.6, n)
+    eta = rng.uniform(1e-4, 2e-3, n)
+    r_i = rng.uniform(0.01, 0.03, n)
+    pitch = rng.uniform(0.008, 0.02, n)
+    gamma = rng.uniform(1.5, 60.0, n)
+    zeta, code = ph.steady_state_arrays(gamma, mu_s, mu_0, eta, r_i, pitch)
+    for k in range(n):
+        _, beta, *_ = ph.helix_geometry(r_i[k], eta[k], pitch[k])
+        assert code[k] == ph.domain_code(mu_s[k], mu_0[k], eta[k], pitch[k], beta)
+        want = ph.steady_efficiency(gamma[k], mu_s[k], mu_0[k], eta[k], r_i[k], pitch[k])
+        if code[k] == 0:
+            assert zeta[k] == pytest.approx(want, rel=1e-12, abs=1e-12)
+        else:
+            assert np.isnan(zeta[k])
+    assert {0, 1, 2} <= set(code.tolist())  # every branch is exercised

@@ -49,6 +49,7 @@ from typing import NamedTuple
 
 import numpy as np
 from numba.extending import register_jitable
+from numpy.typing import ArrayLike
 
 # ---------------------------------------------------------------------------
 # The inputs of one model evaluation (named tuples: one object serves the reference
@@ -891,6 +892,53 @@ def steady_efficiency(
     if math.isnan(theta_s):
         return math.nan
     return 1.0 + steady_slope(theta_s, beta, s_o, s_i) * (gamma - 1.0)
+
+
+def steady_state_arrays(gamma: ArrayLike, mu_bar: ArrayLike, mu_0: ArrayLike, eta: ArrayLike,
+                        r_i: ArrayLike, pitch: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+    """The steady line zeta_s and the domain code on numpy arrays (broadcast together).
+
+    The same formulas as :func:`helix_geometry`, :func:`steady_angle`,
+    :func:`steady_efficiency` and :func:`domain_code` (which the compiled solvers call
+    per sample), for the vectorised users: the domain predicate of a study, the steady
+    forward model of a calibration.
+
+    Parameters
+    ----------
+    gamma : array_like
+        Speed ratio [-].
+    mu_bar, mu_0 : array_like
+        Steady and wall friction coefficients [-].
+    eta : array_like
+        Layer thickness [m].
+    r_i, pitch : array_like
+        Tube radius and pitch [m].
+
+    Returns
+    -------
+    zeta_s : ndarray
+        Eq. prediction14 [-]; NaN where the code is not 0.
+    code : ndarray of int64
+        0 inside the domain, 1 no steady root (L >= 1), 2 a rising line.
+
+    References
+    ----------
+    Eqs. L1, areas, prediction11 and prediction14.
+    """
+    gamma, mu_bar, mu_0, eta, r_i, pitch = np.broadcast_arrays(
+        *(np.asarray(a, dtype=float) for a in (gamma, mu_bar, mu_0, eta, r_i, pitch)))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        beta = np.arctan(pitch / (2.0 * np.pi * (r_i + 0.5 * eta)))
+        big_l = (mu_0 / mu_bar) * (1.0 + 2.0 * eta / (pitch * np.cos(beta)))
+        rising = ~(big_l < np.cos(beta) - mu_0 * np.sin(beta))
+        code = np.zeros(big_l.shape, dtype=np.int64)
+        code[rising] = 2
+        code[~(big_l < 1.0)] = 1
+        s_o = pitch * np.cos(beta) * eta
+        s_i = np.pi * r_i**2
+        theta = np.arctan(mu_0) + np.arccos(-big_l / np.sqrt(1.0 + mu_0**2))
+        slope = -(s_o * np.cos(beta) / s_i) * (1.0 / np.tan(beta) + 1.0 / np.tan(theta))
+    return np.where(code == 0, 1.0 + slope * (gamma - 1.0), np.nan), code
 
 
 @register_jitable

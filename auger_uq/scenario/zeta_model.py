@@ -26,6 +26,7 @@ from auger_uq.model.params import (
     geometry_is_valid,
     soil_preset,
 )
+from auger_uq.model.physics import steady_state_arrays
 
 
 def check_model_options(parameters: tuple[str, ...], friction: str) -> None:
@@ -189,14 +190,8 @@ class DomainPredicate:
     def code(self, x: NDArray[np.float64]) -> NDArray[np.int64]:
         """Status code per row: 0 inside, 1 no steady root, 2 rising line, 4 invalid input."""
         v = self.values(x)
-        mu_s, mu_0, eta, pitch = v["mu_s"], v["mu_0"], v["eta"], v["pitch"]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            beta = np.arctan(pitch / (2.0 * np.pi * (v["r_i"] + 0.5 * eta)))
-            big_l = (mu_0 / mu_s) * (1.0 + 2.0 * eta / (pitch * np.cos(beta)))
-            rising = ~(big_l < np.cos(beta) - mu_0 * np.sin(beta))
-        out = np.zeros(mu_s.shape[0], dtype=np.int64)
-        out[rising] = 2
-        out[~(big_l < 1.0)] = 1
+        eta, pitch = v["eta"], v["pitch"]
+        _, out = steady_state_arrays(1.0, v["mu_s"], v["mu_0"], eta, v["r_i"], pitch)
         fits = geometry_is_valid(v["r_i"], v["r_o"], pitch) & eta_fits_groove(eta, v["r_i"],
                                                                               v["r_o"])
         out[~fits] = 4
