@@ -1,14 +1,18 @@
 """The measurements file of a calibration study: measured zeta(gamma), one drilled core a row.
 
 A CSV file with a header row. Required columns ``gamma`` (speed ratio
-omega b / (2 pi v) [-], > 1) and ``zeta`` (measured sampling efficiency [-],
-finite and >= 0; values above 1 are legitimate measurements). Optional
-columns, a blank cell taking the study's value: ``rpm`` [rev/min] (> 0),
-``gravity`` [m/s^2] (> 0), ``depth`` [m] (in (0, 10]) and ``sigma`` (the
-standard deviation of that measurement [-], > 0; blank: the study's noise
-model). Lines starting with ``#`` are comments (e.g. a note that the data
-are synthetic). Every problem raises :class:`DataError` with one line naming
-the file, the line, the column and the valid range.
+omega b / (2 pi v) [-], in (1, 1000]) and ``zeta`` (measured sampling
+efficiency [-], a fraction in [0, 1.5]; values a little above 1 are
+legitimate measurements, 93 for 93 % is not). Optional columns, a blank
+cell taking the study's value: ``rpm`` [rev/min] (in [1, 1000]),
+``gravity`` [m/s^2] (in [0.1, 100]), ``depth`` [m] (in [0.1, 10]) and
+``sigma`` (the standard deviation of that measurement [-], in [1e-6, 1.5];
+blank: the study's noise model); the ranges of the study file's ``[model]``
+keys, so that a subnormal or absurd cell (1e-320, 1e300) is refused.
+Lines starting with ``#`` are comments (e.g. a note that the data are
+synthetic). Every problem raises :class:`DataError` with one line naming
+the file, the line, the column and the valid range. The file is read once:
+:class:`Measurements` keeps its text (stored in the dataset).
 """
 
 from __future__ import annotations
@@ -27,14 +31,19 @@ REQUIRED_COLUMNS: tuple[str, ...] = ("gamma", "zeta")
 OPTIONAL_COLUMNS: tuple[str, ...] = ("rpm", "gravity", "depth", "sigma")
 MIN_POINTS = 2
 
+ZETA_MAX = 1.5
+"""Largest accepted measured zeta: a fraction (a little above 1 is possible, 93 is percent)."""
+
 _CHECKS = {
     # column -> (check, valid-range text)
-    "gamma": (lambda v: v > 1.0, "> 1 (gamma <= 1 is the choking regime the paper excludes)"),
-    "zeta": (lambda v: v >= 0.0, ">= 0 (values above 1 are allowed)"),
-    "rpm": (lambda v: v > 0.0, "> 0 rev/min"),
-    "gravity": (lambda v: v > 0.0, "> 0 m/s^2"),
-    "depth": (lambda v: 0.0 < v <= 10.0, "in (0, 10] m"),
-    "sigma": (lambda v: v > 0.0, "> 0 (standard deviation of zeta)"),
+    "gamma": (lambda v: 1.0 < v <= 1000.0,
+              "in (1, 1000] (gamma <= 1 is the choking regime the paper excludes)"),
+    "zeta": (lambda v: 0.0 <= v <= ZETA_MAX, f"in [0, {ZETA_MAX:g}] (a fraction)"),
+    "rpm": (lambda v: 1.0 <= v <= 1000.0, "in [1, 1000] rev/min"),
+    "gravity": (lambda v: 0.1 <= v <= 100.0, "in [0.1, 100] m/s^2"),
+    "depth": (lambda v: 0.1 <= v <= 10.0, "in [0.1, 10] m"),
+    "sigma": (lambda v: 1e-6 <= v <= ZETA_MAX,
+              f"in [1e-6, {ZETA_MAX:g}] (standard deviation of zeta)"),
 }
 
 
@@ -62,6 +71,10 @@ class Measurements:
         Standard deviation of each measurement [-]; NaN: the study's noise model.
     source : str
         Where the data came from (the file path, or a description).
+    text : str
+        The file's text as read (empty for data built in code).
+    lines : tuple of int
+        The file's line number of each point (empty for data built in code).
     """
 
     gamma: NDArray[np.float64]
@@ -71,6 +84,8 @@ class Measurements:
     depth: NDArray[np.float64]
     sigma: NDArray[np.float64]
     source: str = ""
+    text: str = ""
+    lines: tuple[int, ...] = ()
 
     @property
     def n(self) -> int:
@@ -80,7 +95,12 @@ class Measurements:
     def with_zeta(self, zeta: NDArray[np.float64], source: str = "") -> Measurements:
         """The same drive conditions with other zeta values (synthetic data sets)."""
         return Measurements(self.gamma, np.asarray(zeta, dtype=float).copy(), self.rpm,
-                            self.gravity, self.depth, self.sigma, source or self.source)
+                            self.gravity, self.depth, self.sigma, source or self.source,
+                            self.text if not source else "", self.lines)
+
+    def where(self, k: int) -> str:
+        """``"FILE: line N"`` of point ``k`` (``"point k"`` for data built in code)."""
+        return f"{self.source}: line {self.lines[k]}" if self.lines else f"point {k}"
 
 
 def measurements(gamma: NDArray[np.float64] | list[float], zeta=None, *, rpm: float = 120.0,
@@ -133,7 +153,8 @@ def read_measurements(path: str | Path, *, rpm: float, gravity: float, depth: fl
     DataError
         ``FILE: line N, column C: problem (valid: ...)``: missing file, missing,
         unknown or duplicate column, a non-numeric, non-finite or out-of-range
-        value, a blank required cell, fewer than 2 data rows.
+        value (zeta above 1.5: "zeta is a fraction"), a blank required cell, a NUL
+        byte, fewer than 2 data rows.
     """
     path = Path(path)
     name = str(path)
@@ -148,7 +169,56 @@ def read_measurements(path: str | Path, *, rpm: float, gravity: float, depth: fl
         raise DataError(f"{name}: not UTF-8 text") from None
     except OSError as err:
         raise DataError(f"{name}: cannot read data file ({err.strerror})") from None
-    rows = [(k + 1, r) for k, r in enumerate(csv.reader(text.splitlines()))]
+    return parse_measurements(text, name, rpm=rpm, gravity=gravity, depth=depth)
+
+
+def _nul_check(text: str, name: str) -> None:
+    if "\x00" in text:
+        line = text.count("\n", 0, text.index("\x00")) + 1
+        raise DataError(f"{name}: line {line}: a NUL byte (the file is not a text CSV; "
+                        "save it as plain UTF-8 text)")
+
+
+def _number(cell: str, col: str, line: int, name: str) -> float:
+    ok, text_ok = _CHECKS[col]
+    try:
+        v = float(cell)
+    except ValueError:
+        raise DataError(f"{name}: line {line}, column {col}: {cell!r} is not a number "
+                        f"(valid: {text_ok})") from None
+    if col == "zeta" and math.isfinite(v) and v > ZETA_MAX:
+        example = f"{v / 100:g}, not {cell}" if v <= 100 else "0.93, not 93"
+        raise DataError(f"{name}: line {line}, column zeta: {cell} is above {ZETA_MAX:g}: zeta "
+                        f"is a fraction ({example}), in [0, {ZETA_MAX:g}]")
+    if not math.isfinite(v) or not ok(v):
+        raise DataError(f"{name}: line {line}, column {col}: must be finite and "
+                        f"{text_ok}, got {cell}")
+    return v
+
+
+def parse_measurements(text: str, name: str, *, rpm: float, gravity: float, depth: float
+                       ) -> Measurements:
+    """Validate and parse the text of a measurements CSV (see :func:`read_measurements`).
+
+    Parameters
+    ----------
+    text : str
+        The file's text.
+    name : str
+        The file's name (for messages and ``source``).
+    rpm, gravity, depth : float
+        The study's values for blank or absent optional columns [rev/min], [m/s^2], [m].
+
+    Returns
+    -------
+    Measurements
+        With ``text`` and the line number of every point.
+    """
+    _nul_check(text, name)
+    try:
+        rows = [(k + 1, r) for k, r in enumerate(csv.reader(text.splitlines()))]
+    except csv.Error as err:  # e.g. a field beyond the csv module's size limit
+        raise DataError(f"{name}: not a readable CSV file ({err})") from None
     rows = [(k, [c.strip() for c in r]) for k, r in rows
             if r and any(c.strip() for c in r) and not r[0].lstrip().startswith("#")]
     if not rows:
@@ -183,23 +253,14 @@ def read_measurements(path: str | Path, *, rpm: float, gravity: float, depth: fl
                                     f"{_CHECKS[col][1]} is required)")
                 values[col].append(defaults[col])
                 continue
-            try:
-                v = float(cell)
-            except ValueError:
-                raise DataError(f"{name}: line {line}, column {col}: {cell!r} is not a number "
-                                f"(valid: {_CHECKS[col][1]})") from None
-            ok, text_ok = _CHECKS[col]
-            if not math.isfinite(v) or not ok(v):
-                raise DataError(f"{name}: line {line}, column {col}: must be finite and "
-                                f"{text_ok}, got {cell}")
-            values[col].append(v)
+            values[col].append(_number(cell, col, line, name))
     n = len(rows) - 1
     if n < MIN_POINTS:
         raise DataError(f"{name}: line {rows[-1][0]}: {n} data row(s), at least {MIN_POINTS} "
                         "are needed")
     arr = {c: np.asarray(v, dtype=float) for c, v in values.items()}
     return Measurements(arr["gamma"], arr["zeta"], arr["rpm"], arr["gravity"], arr["depth"],
-                        arr["sigma"], name)
+                        arr["sigma"], name, text, tuple(line for line, _ in rows[1:]))
 
 
 def write_measurements(path: str | Path, data: Measurements, comments: list[str] | tuple = ()

@@ -222,3 +222,68 @@ def thin(chain: NDArray[np.float64], draws: int) -> NDArray[np.float64]:
     """Every k-th step of ``chain`` (step, walker, ...) so that at most ``draws`` remain."""
     k = max(1, math.ceil(chain.shape[0] * chain.shape[1] / draws))
     return chain[::-1][::k][::-1]
+
+
+def tempered_start(log_likelihood: NDArray[np.float64], walkers: int,
+                   rng: np.random.Generator, ess_factor: float = 2.0
+                   ) -> tuple[NDArray[np.int64], float]:
+    """Starting walkers from a pool of prior draws: resampled from a tempered posterior.
+
+    The pool's draws are weighted by L^beta (L the likelihood), beta in (0, 1] the
+    largest value whose weights keep an effective sample size of at least
+    ``ess_factor x walkers`` (beta = 1 if the full likelihood does), and ``walkers``
+    distinct draws are taken with those weights. The start is thus spread wider than
+    the posterior (the tempered posterior p(theta) L^beta is), as R-hat requires of
+    its chains (Gelman & Rubin 1992, section 2), but lies nearer the posterior than
+    raw prior draws, which shortens the burn-in.
+
+    Parameters
+    ----------
+    log_likelihood : ndarray, shape (pool,)
+        ln L of each pool draw (-inf: a failed solve, never chosen).
+    walkers : int
+        Draws to choose (<= number of finite entries).
+    rng : numpy.random.Generator
+        Resampling draws.
+    ess_factor : float
+        Effective sample size of the weights, in walkers.
+
+    Returns
+    -------
+    index : ndarray of int, shape (walkers,)
+        Chosen pool rows.
+    beta : float
+        The tempering exponent used.
+
+    References
+    ----------
+    Gelman, A. & Rubin, D. B. (1992), Stat. Sci. 7, 457 (overdispersed starting points);
+    Neal, R. M. (2001), Stat. Comput. 11, 125 (tempered importance weights).
+    """
+    ll = np.asarray(log_likelihood, dtype=float)
+    ok = np.flatnonzero(np.isfinite(ll))
+    if ok.size < walkers:
+        raise ValueError(f"{ok.size} finite draws in the pool, {walkers} walkers needed")
+    target = min(ess_factor * walkers, float(ok.size))
+    d = ll[ok] - ll[ok].max()
+
+    def weights(beta: float) -> NDArray[np.float64]:
+        w = np.exp(beta * d)
+        return w / w.sum()
+
+    def ess(beta: float) -> float:
+        return 1.0 / float(np.sum(weights(beta) ** 2))
+
+    lo, hi = 0.0, 1.0
+    if ess(1.0) >= target:
+        lo = 1.0
+    else:
+        for _ in range(40):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if ess(mid) >= target else (lo, mid)
+    w = weights(lo)
+    n_pos = int((w > 0).sum())
+    if n_pos < walkers:  # underflow of tiny weights: give them a floor
+        w = (w + 1e-300) / (w + 1e-300).sum()
+    pick = rng.choice(ok.size, size=walkers, replace=False, p=w)
+    return ok[pick], lo

@@ -21,6 +21,9 @@ def _num(x: object) -> bool:
 CALIBRATION_TABLES: dict[str, dict[str, tuple]] = {
     "data": {
         "path": (str, lambda v: bool(v.strip()), "a CSV file path, relative to the study file"),
+        "truth": (dict, lambda v: len(v) > 0 and all(_num(x) for x in v.values()),
+                  "a table of the known true values of a synthetic study, NAME = number "
+                  "(SI units)"),
     },
     "predict": {
         "gamma": (list, lambda v: len(v) > 0 and all(_num(x) and x > 1 for x in v),

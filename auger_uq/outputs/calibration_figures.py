@@ -1,14 +1,18 @@
-"""Figures of a calibration study: corner plot, prior/posterior marginals, predictive band."""
+"""Figures of a calibration study: corner plot, prior/posterior marginals, predictive band,
+posterior predictive check."""
 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
-from auger_uq.calibration.posterior import LogPosterior
 from auger_uq.outputs.plots import _plt, _save
+
+if TYPE_CHECKING:
+    from auger_uq.studies.calibration import Outcome
 
 
 def _scale(name: str) -> tuple[float, str]:
@@ -16,54 +20,73 @@ def _scale(name: str) -> tuple[float, str]:
     return (1e3, "eta [mm]") if name == "eta" else (1.0, name)
 
 
-def plot_calibration(post: LogPosterior, flat: NDArray[np.float64], prior: NDArray[np.float64],
-                     pred, grid: NDArray[np.float64], out_dir: Path) -> list[Path]:
-    """Write ``corner.png``, ``marginals.png`` and ``zeta_band.png``; return their paths.
-
-    Parameters
-    ----------
-    post : LogPosterior
-        Names and the data.
-    flat : ndarray, shape (draw, parameter)
-        Posterior draws.
-    prior : ndarray, shape (draw, parameter)
-        Truncated-prior draws.
-    pred : Predictive
-        Posterior-predictive draws (:func:`auger_uq.studies.calibration.posterior_predictive`).
-    grid : ndarray
-        gamma of the band grid [-].
-    out_dir : Path
-        Directory of the figures.
-    """
+def _corner(o: Outcome, out_dir: Path) -> Path:
+    """Corner plot with the posterior correlation in every pair panel and the identified
+    combinations (principal directions, :mod:`auger_uq.calibration.checks`) as a note."""
     import corner
 
-    plt = _plt()
-    names = post.names
+    from auger_uq.calibration.checks import correlation
+    from auger_uq.calibration.posterior import IDENTIFIED_RATIO
+
+    names, flat, prior = o.post.names, o.flat, o.prior
     factors = np.array([_scale(n)[0] for n in names])
-    labels = [_scale(n)[1] for n in names]
-    out = []
-    fig = corner.corner(flat * factors, labels=labels, quantiles=[0.05, 0.5, 0.95],
-                        show_titles=True, title_fmt=".3g", plot_datapoints=False,
+    fig = corner.corner(flat * factors, labels=[_scale(n)[1] for n in names],
+                        quantiles=[0.05, 0.5, 0.95], show_titles=True, title_fmt=".3g",
+                        plot_datapoints=False,
                         range=[(lo, hi) for lo, hi in zip(prior.min(axis=0) * factors,
                                                           prior.max(axis=0) * factors,
                                                           strict=True)])
-    fig.suptitle(f"posterior ({flat.shape[0]} draws); lines: 5, 50, 95 %", y=1.02)
-    out.append(_save(fig, out_dir / "corner.png"))
+    r = correlation(names, flat)
+    k = len(names)
+    axes = np.asarray(fig.axes).reshape(k, k)
+    for i in range(k):
+        for j in range(i):
+            v = r[names[i]][names[j]]
+            axes[i, j].text(0.04, 0.92, f"r = {v:+.2f}", transform=axes[i, j].transAxes,
+                            fontsize=8, va="top", color="C3" if abs(v) >= 0.7 else "k")
+    found = [d for d in o.directions if d.width_ratio < IDENTIFIED_RATIO]
+    note = ["determined by the data (width / prior's):"] + [
+        f"{d.label(o.post.priors)}: {d.width_ratio:.2f}" for d in found] if found else [
+        "no direction narrowed below half the prior's width"]
+    fig.text(0.98, 0.98, "\n".join(note), ha="right", va="top", fontsize=8,
+             bbox={"boxstyle": "round", "fc": "white", "ec": "0.6"})
+    fig.suptitle(f"posterior ({flat.shape[0]} stored draws); lines: 5, 50, 95 %; r: "
+                 "correlation", y=1.02)
+    return _save(fig, out_dir / "corner.png")
 
+
+def _marginals(o: Outcome, out_dir: Path) -> Path:
+    plt = _plt()
+    names, flat, prior = o.post.names, o.flat, o.prior
     fig, axes = plt.subplots(1, len(names), figsize=(3.2 * len(names), 3.0), squeeze=False)
     for j, ax in enumerate(axes[0]):
-        lo, hi = prior[:, j].min() * factors[j], prior[:, j].max() * factors[j]
-        bins = np.linspace(lo, hi, 41)
-        ax.hist(prior[:, j] * factors[j], bins=bins, density=True, color="0.75",
+        f, label = _scale(names[j])
+        bins = np.linspace(prior[:, j].min() * f, prior[:, j].max() * f, 41)
+        ax.hist(prior[:, j] * f, bins=bins, density=True, color="0.75",
                 label="prior (truncated to the domain)")
-        ax.hist(flat[:, j] * factors[j], bins=bins, density=True, histtype="step", lw=1.8,
+        ax.hist(flat[:, j] * f, bins=bins, density=True, histtype="step", lw=1.8,
                 color="C0", label="posterior")
-        ax.set_xlabel(labels[j])
+        if names[j] in o.truth:
+            ax.axvline(o.truth[names[j]] * f, color="C3", ls="--", lw=1.2, label="truth")
+        ax.set_xlabel(label)
         ax.set_yticks([])
     axes[0][0].legend(fontsize=7, loc="upper left")
     fig.tight_layout()
-    out.append(_save(fig, out_dir / "marginals.png"))
+    return _save(fig, out_dir / "marginals.png")
 
+
+def _log_gamma_axis(ax, grid: NDArray[np.float64]) -> None:
+    ax.set_xscale("log")
+    ticks = [t for t in (1.5, 2, 3, 5, 10, 20, 30, 50, 100, 200) if grid[0] <= t <= grid[-1]]
+    ax.set_xticks(ticks, [f"{t:g}" for t in ticks])
+    ax.minorticks_off()
+    ax.set_xlabel("gamma = omega b / (2 pi v)")
+    ax.set_ylabel("zeta")
+
+
+def _band(o: Outcome, out_dir: Path) -> Path:
+    plt = _plt()
+    post, flat, pred, grid = o.post, o.flat, o.pred, o.grid
     fig, ax = plt.subplots(figsize=(6.4, 4.4))
     qn = np.nanquantile(pred.noisy["grid"], [0.05, 0.5, 0.95], axis=0)
     qm = np.nanquantile(pred.model["grid"], [0.05, 0.5, 0.95], axis=0)
@@ -79,13 +102,57 @@ def plot_calibration(post: LogPosterior, flat: NDArray[np.float64], prior: NDArr
                                 d.sigma)[0])
     ax.errorbar(d.gamma, d.zeta, yerr=sd, fmt="o", color="k", ms=4, capsize=2,
                 label="data (+- 1 sd of the noise model)")
-    ax.set_xscale("log")
-    ticks = [t for t in (1.5, 2, 3, 5, 10, 20, 30, 50, 100, 200) if grid[0] <= t <= grid[-1]]
-    ax.set_xticks(ticks, [f"{t:g}" for t in ticks])
-    ax.minorticks_off()
-    ax.set_xlabel("gamma = omega b / (2 pi v)")
-    ax.set_ylabel("zeta")
+    _log_gamma_axis(ax, grid)
     ax.set_title(f"posterior-predictive zeta(gamma), {d.n} data points")
     ax.legend(fontsize=8)
-    out.append(_save(fig, out_dir / "zeta_band.png"))
-    return out
+    return _save(fig, out_dir / "zeta_band.png")
+
+
+def _ppc(o: Outcome, out_dir: Path) -> Path:
+    """Data against the 99 % predictive band and each point's interval; outliers marked."""
+    plt = _plt()
+    pred, grid, d, p = o.pred, o.grid, o.post.data, o.ppc
+    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(10.5, 4.2),
+                                  gridspec_kw={"width_ratios": [1.6, 1]})
+    q = np.nanquantile(pred.noisy["grid"], [0.005, 0.05, 0.95, 0.995], axis=0)
+    ax.fill_between(grid, q[0], q[3], color="C0", alpha=0.15,
+                    label="99 % posterior-predictive band")
+    ax.fill_between(grid, q[1], q[2], color="C0", alpha=0.3, label="90 % band")
+    ax.vlines(d.gamma, p.lower, p.upper, color="0.3", lw=1, label="99 % interval per point")
+    ok = ~p.outside
+    ax.plot(d.gamma[ok], d.zeta[ok], "o", color="k", ms=4, label="data")
+    if p.outside.any():
+        ax.plot(d.gamma[~ok], d.zeta[~ok], "X", color="C3", ms=9,
+                label="outside its 99 % interval")
+    _log_gamma_axis(ax, grid)
+    verdict = "MISFIT" if p.misfit else "no misfit found"
+    ax.set_title(f"posterior predictive check: {verdict} (p = {p.p_value:.3g})")
+    ax.legend(fontsize=7)
+    ax2.scatter(p.t_observed, p.t_replicated, s=3, alpha=0.3, color="C0")
+    hi = float(np.nanquantile(np.concatenate([p.t_observed, p.t_replicated]), 0.995))
+    ax2.plot([0, hi], [0, hi], color="k", lw=0.8)
+    ax2.set_xlim(0, hi)
+    ax2.set_ylim(0, hi)
+    ax2.set_xlabel("T(data, theta): chi-square of the data")
+    ax2.set_ylabel("T(replicated, theta)")
+    ax2.set_title(f"p = share above the diagonal = {p.p_value:.3g}", fontsize=9)
+    fig.tight_layout()
+    return _save(fig, out_dir / "ppc.png")
+
+
+def plot_calibration(o: Outcome, out_dir: Path) -> list[Path]:
+    """Write ``corner.png``, ``marginals.png``, ``zeta_band.png`` and ``ppc.png``.
+
+    Parameters
+    ----------
+    o : Outcome
+        The run's stored draws, prior draws, posterior predictive and checks
+        (:class:`auger_uq.studies.calibration.Outcome`).
+    out_dir : Path
+        Directory of the figures.
+
+    Returns
+    -------
+    list of Path
+    """
+    return [_corner(o, out_dir), _marginals(o, out_dir), _band(o, out_dir), _ppc(o, out_dir)]

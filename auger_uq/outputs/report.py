@@ -215,12 +215,16 @@ FIGURE_CAPTIONS: dict[str, str] = {
               "rung (bottom).",
     # calibration
     "corner": "Posterior draws of the calibrated inputs: pairwise densities and marginals "
-              "with the 5, 50 and 95 % quantiles.",
+              "with the 5, 50 and 95 % quantiles, the correlation r in each pair panel and "
+              "the combinations the data determine.",
     "marginals": "Marginal densities of each input: the prior truncated to the domain (grey) "
                  "and the posterior (line).",
     "zeta_band": "Posterior-predictive zeta(gamma): 90 % bands of the model and of a "
                  "measurement (with the noise), the median, and the data with one standard "
                  "deviation of the noise model.",
+    "ppc": "Posterior predictive check: the data against the 99 % and 90 % predictive bands "
+           "and each point's 99 % interval, points outside marked (left); the chi-square "
+           "discrepancy of the data against that of replicated data, per draw (right).",
 }
 """Caption of every figure a study writes, by file stem (a ``_soil_X`` suffix names the
 soil of a multi-soil study)."""
