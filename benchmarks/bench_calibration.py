@@ -12,14 +12,22 @@ Three measurements, each written to ``benchmarks/results/bench_calibration_*.jso
   with 3, 8 and 20 points over gamma 3-32; the 90 % interval per parameter
   and whether it holds the truth, each run to convergence.
 - ``speed``: time to a converged posterior (R-hat <= 1.01, bulk ESS >= 400) for
-  the demo study's 8 points, over several seeds (median reported).
+  the demo study's 8 points and 4 inputs, side by side: the former defaults (32
+  walkers, a convergence check every 250 steps, prior-draw start) and today's
+  (:data:`auger_uq.studies.calibration.MCMC_DEFAULTS`: 16 walkers, a check every 100
+  steps, start from the data check's pool of prior draws), paired by seed; seconds,
+  steps and model evaluations (walker positions solved, each one batch solve of the
+  8 points) per run, and the median ratios. The machine's load average is recorded:
+  on a shared machine the seconds scale with the load, the evaluations do not.
 
-Run from the repository root: ``python benchmarks/bench_calibration.py [sbc|recovery|speed]``.
+Run from the repository root:
+``python benchmarks/bench_calibration.py [sbc|recovery|speed] [--seeds 0,1]``.
 """
 
 from __future__ import annotations
 
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -91,36 +99,71 @@ def bench_recovery(sizes=(3, 8, 20), seed: int = 7) -> dict:
     return out
 
 
-def bench_speed(seeds=(0, 1), walkers: int = 16) -> dict:
-    """Seconds to a converged posterior for the demo's 8 synthetic points."""
+def _speed_run(post: LogPosterior, seed: int, new: bool) -> dict:
+    """One converged run: the former settings (``new`` False) or today's defaults."""
+    from auger_uq.studies.calibration import MCMC_DEFAULTS, start_walkers
+
+    rng = np.random.default_rng(seed)
+    if new:
+        settings = SamplerSettings(walkers=MCMC_DEFAULTS["walkers"],
+                                   check_every=MCMC_DEFAULTS["check_every"])
+        x0, _ = start_walkers(post, settings.walkers, rng)
+    else:
+        settings = SamplerSettings(walkers=32, check_every=250)
+        x0 = finite_start(post, settings.walkers, rng)
+    solved0 = post.n_proposals - post.n_outside_domain
+    res = sample_posterior(post, x0, post.names, rng, settings)
+    return {"seed": seed, "settings": "new" if new else "former", "walkers": settings.walkers,
+            "check_every": settings.check_every, "seconds": round(res.seconds, 1),
+            "steps": res.n_steps, "converged": res.converged,
+            "model_evaluations": post.n_proposals - post.n_outside_domain - solved0,
+            "r_hat_max": max(res.r_hat.values()), "ess_bulk_min": min(res.ess_bulk.values()),
+            "load_average": os.getloadavg()}
+
+
+def bench_speed(seeds=(0, 1)) -> dict:
+    """Former against today's sampler settings on the demo's 8 synthetic points."""
     from auger_uq.spec.study_file import load_study
     from auger_uq.studies.calibration import load_data, make_posterior
 
     cfg = load_study(ROOT / "studies" / "calibrate_demo.toml")
     post = make_posterior(cfg, load_data(cfg))
+    post(np.array([[TRUTH[n] for n in NAMES]]))  # compile before timing
     runs = []
     for seed in seeds:
-        run, sec = _converged(post, seed, walkers)
-        res = run["res"]
-        runs.append({"seed": seed, "seconds": round(sec, 1), "steps": res.n_steps,
-                     "converged": res.converged, "r_hat_max": max(res.r_hat.values()),
-                     "ess_bulk_min": min(res.ess_bulk.values())})
-    return {"walkers": walkers, "runs": runs,
-            "median_seconds": float(np.median([r["seconds"] for r in runs]))}
+        for new in (False, True):
+            runs.append(_speed_run(post, seed, new))
+            print(json.dumps(runs[-1]), flush=True)
+    by = {k: [r for r in runs if r["settings"] == k] for k in ("former", "new")}
 
+    def ratio(key: str) -> float:
+        return float(np.median([a[key] / b[key] for a, b in zip(by["former"], by["new"],
+                                                                 strict=True)]))
 
+    return {"runs": runs, "median_seconds": {k: float(np.median([r["seconds"] for r in v]))
+                                             for k, v in by.items()},
+            "median_ratio_seconds_former_over_new": ratio("seconds"),
+            "median_ratio_evaluations_former_over_new": ratio("model_evaluations")}
 def main(argv: list[str]) -> None:
     """Run the named benchmarks (default: all) and write their JSON results."""
+    seeds = (0, 1)
+    if "--seeds" in argv:
+        k = argv.index("--seeds")
+        seeds = tuple(int(x) for x in argv[k + 1].split(","))
+        argv = argv[:k] + argv[k + 2:]
     which = argv or ["speed", "recovery", "sbc"]
     OUT.mkdir(parents=True, exist_ok=True)
     for name in which:
         t0 = time.perf_counter()
-        result = {"speed": bench_speed, "recovery": bench_recovery, "sbc": bench_sbc}[name]()
+        run = {"speed": lambda: bench_speed(seeds), "recovery": bench_recovery,
+               "sbc": bench_sbc}[name]
+        result = run()
         result["wall_seconds"] = round(time.perf_counter() - t0, 1)
         path = OUT / f"bench_calibration_{name}.json"
         path.write_text(json.dumps(result, indent=1, default=float))
         print(f"{name}: {path} ({result['wall_seconds']} s)")
-        print(json.dumps({k: v for k, v in result.items() if k != "ranks"}, default=float)[:2000])
+        print(json.dumps({k: v for k, v in result.items() if k not in ("ranks", "runs")},
+                         default=float)[:2000])
 
 
 if __name__ == "__main__":

@@ -57,8 +57,8 @@ def _identified_finding(s: dict[str, Any]) -> str:
     if single:
         parts.append("the data identify " + ", ".join(single))
     if combos:
-        parts.append("they determine the combination" + ("s " if len(combos) > 1 else " ")
-                     + "; ".join(combos))
+        parts.append(("they" if single else "the data") + " determine the combination"
+                     + ("s " if len(combos) > 1 else " ") + "; ".join(combos))
     if not parts:
         return ("The data narrow no parameter and no combination below half the prior's "
                 "width.")
@@ -136,9 +136,9 @@ def _convergence(s: dict[str, Any]) -> list[str]:
               "and the R-hat and ESS columns below are computed from the stored draws "
               f"(largest R-hat {s['r_hat_max']:.4f}, smallest bulk ESS "
               f"{s['ess_bulk_min']:.0f}). Mean acceptance fraction "
-              f"{s['acceptance_mean']:.2f}. The walkers started from {st['pool']} prior "
-              f"draws resampled with likelihood^{st['beta']:.3g} (wider than the "
-              "posterior).", ""]
+              f"{s['acceptance_mean']:.2f}. The {s['walkers']} walkers started at distinct "
+              f"random draws among the {st['pool_finite']} of {st['pool']} prior draws with "
+              "a finite likelihood (spread wider than the posterior).", ""]
     return lines
 
 

@@ -41,7 +41,6 @@ from auger_uq.calibration.sampler import (
     SamplerSettings,
     diagnostics,
     sample_posterior,
-    tempered_start,
     thin,
 )
 from auger_uq.spec.study_file import CalibrationSpec, StudyError
@@ -260,14 +259,18 @@ def start_walkers(post: LogPosterior, walkers: int, rng: np.random.Generator
     """Check the data against a pool of prior draws, and the sampler's start from that pool.
 
     The pool (``POOL_PER_WALKER x walkers`` truncated-prior draws, one batch solve) first
-    serves :func:`check_points_in_domain`; the walkers are then resampled from it by
-    :func:`auger_uq.calibration.sampler.tempered_start`.
+    serves :func:`check_points_in_domain`; the walkers are then ``walkers`` distinct pool
+    draws with a finite likelihood, chosen at random: a start spread over the prior, wider
+    than the posterior, as R-hat requires of its chains (Gelman & Rubin 1992). (A start
+    resampled towards the likelihood converged no faster in the speed benchmark: a
+    clumped ensemble must first expand along the posterior's ridge, a spread one only
+    contracts.)
 
     Returns
     -------
     x0 : ndarray, shape (walker, parameter)
     info : dict
-        ``pool`` (draws), ``pool_finite`` (with a finite likelihood), ``beta``.
+        ``pool`` (draws), ``pool_finite`` (with a finite likelihood).
     """
     from auger_uq.calibration.sbc import finite_start
 
@@ -275,14 +278,11 @@ def start_walkers(post: LogPosterior, walkers: int, rng: np.random.Generator
     x = sample_truncated_prior(post.priors, n, rng, post.inside)
     zeta, status = post.forward(x[:, :post.n_model])
     check_points_in_domain(post.data, status)
-    ll = post.log_likelihood(x, zeta, status)
-    info: dict[str, Any] = {"pool": n, "pool_finite": int(np.isfinite(ll).sum())}
-    try:
-        idx, info["beta"] = tempered_start(ll, walkers, rng)
-    except ValueError:  # too few finite draws: plain prior draws with a finite posterior
-        info["beta"] = 0.0
+    finite = np.flatnonzero(np.isfinite(post.log_likelihood(x, zeta, status)))
+    info: dict[str, Any] = {"pool": n, "pool_finite": int(finite.size)}
+    if finite.size < walkers:  # more prior draws until enough have a finite posterior
         return finite_start(post, walkers, rng), info
-    return x[idx], info
+    return x[rng.choice(finite, size=walkers, replace=False)], info
 
 
 def _attrs(name: str, post: LogPosterior) -> dict[str, str]:
