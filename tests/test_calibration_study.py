@@ -170,7 +170,9 @@ def test_outputs_are_views_of_the_stored_draws(tmp_path, monkeypatch):
             assert s["posterior_correlation"][a][b] == pytest.approx(r[i, j], abs=1e-12)
     # PIT values: stored, and equal to the Gaussian mixture of the stored predictive draws
     obs = idata.observed_data
-    model = idata.posterior_predictive.zeta_model.values.reshape(-1, 4)
+    # ppc_draw runs over the stored draws step-major (draw x chain), all solved here
+    model = idata.posterior_predictive.zeta_model.transpose("draw", "chain", "point"
+                                                            ).values.reshape(-1, 4)
     y = obs.zeta.values
     pit = stats.norm.cdf((y - model) / (0.10 * np.abs(model))).mean(axis=0)
     np.testing.assert_allclose(obs.pit.values, pit, rtol=1e-10)
@@ -198,3 +200,17 @@ def test_outputs_are_views_of_the_stored_draws(tmp_path, monkeypatch):
     assert s["truth"]["mu_s"]["quantile"] == pytest.approx(share, abs=1e-12)
     assert "| mu_s | 0.6 | " in report and f"| {share:.3f} |" in report
     assert math.isfinite(s["checks"]["ppc_p_value"])
+
+
+def test_demo_truth_table_is_the_one_its_data_were_made_at():
+    import importlib.util
+
+    from auger_uq.spec.study_file import load_study
+    from auger_uq.studies.calibration import truth_of
+
+    root = Path(__file__).resolve().parents[1]
+    spec = importlib.util.spec_from_file_location("mk", root / "scripts" /
+                                                  "make_calibrate_demo_data.py")
+    mk = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mk)
+    assert truth_of(load_study(root / "studies" / "calibrate_demo.toml")) == mk.TRUTH

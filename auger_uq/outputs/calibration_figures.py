@@ -4,15 +4,16 @@ posterior predictive check."""
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from auger_uq.outputs.plots import _plt, _save
 
-if TYPE_CHECKING:
-    from auger_uq.studies.calibration import Outcome
+Outcome = Any
+"""A run's :class:`auger_uq.studies.calibration.Outcome` (not imported: outputs sit below
+the studies layer)."""
 
 
 def _scale(name: str) -> tuple[float, str]:

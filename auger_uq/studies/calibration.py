@@ -46,7 +46,7 @@ from auger_uq.calibration.sampler import (
 from auger_uq.spec.study_file import CalibrationSpec, StudyError
 
 MCMC_DEFAULTS: dict[str, Any] = {"walkers": 16, "max_steps": 20_000, "check_every": 100,
-                                 "r_hat_max": 1.01, "ess_bulk_min": 400.0, "draws": 4000,
+                                 "r_hat_max": 1.01, "ess_bulk_min": 400.0, "draws": 2000,
                                  "grid_n": 30}
 """Defaults of the ``[mcmc]`` table (benchmarks/bench_calibration.py ``speed`` compares them
 with the former 32 walkers, checks every 250 steps, prior-draw start)."""
@@ -344,7 +344,9 @@ def _ppc_data(o: Outcome) -> dict[str, tuple]:
             "units": "1", "long_name": "1: the measurement lies outside its 99 % interval"}),
         "discrepancy_observed": ("ppc_draw", p.t_observed, {
             "units": "1", "long_name": "chi-square discrepancy of the data per posterior draw "
-                                       "(Gelman, Meng & Stern 1996)"}),
+                                       "(Gelman, Meng & Stern 1996); ppc_draw: the stored "
+                                       "draws with a solve at every point, draw x chain "
+                                       "flattened (step-major)"}),
         "discrepancy_replicated": ("ppc_draw", p.t_replicated, {
             "units": "1", "long_name": "chi-square discrepancy of a replicated data set per "
                                        "posterior draw"}),
