@@ -117,8 +117,8 @@ def test_a_point_outside_the_domain_of_every_prior_draw_is_named():
 def test_truth_names_must_be_calibrated_parameters(tmp_path):
     code, err = _run(_study(tmp_path, CSV, "truth = {mu_s = 0.6, rho = 1800.0}"), tmp_path / "o")
     assert code == 2 and err.strip() == (
-        f"auger-uq run: error: {tmp_path / 'cal.toml'}: [data] truth: 'rho' is not a calibrated parameter (valid: "
-        "mu_s, mu_0, eta, I_0)")
+        f"auger-uq run: error: {tmp_path / 'cal.toml'}: [data] truth: 'rho' is not a "
+        "calibrated parameter (valid: mu_s, mu_0, eta, I_0)")
 
 
 @pytest.mark.slow
