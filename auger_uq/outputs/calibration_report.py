@@ -35,16 +35,25 @@ def _lines_of(points: list[dict[str, Any]]) -> str:
 def _fit_finding(s: dict[str, Any]) -> str:
     c, ppc = s["checks"], s["ppc"]
     out = [p for p in ppc["points"] if p["outside_99"]]
+    n = len(ppc["points"])
     p_text = (f"posterior predictive p-value of the chi-square discrepancy "
               f"{c['ppc_p_value']:.3g} (misfit below {ppc['alpha']:g})")
     if not c["misfit"]:
-        return (f"The model fits these data: {p_text}, and every one of the {len(ppc['points'])}"
-                " points lies inside its 99 % posterior predictive interval.")
-    where = (f"; {len(out)} of {len(ppc['points'])} points lie outside their 99 % predictive "
-             f"interval ({_lines_of(out)})" if out else "")
-    return (f"**The model does not fit these data** ({p_text}{where}). The posterior below "
-            "is the best this model can do with them, not a measurement of the soil: check "
-            "the data (units: zeta is a fraction; columns) and the model's assumptions.")
+        return (f"The model fits these data: {p_text}, and every one of the {n} points lies "
+                "inside its 99 % posterior predictive interval.")
+    verb = "lies outside its" if len(out) == 1 else "lie outside their"
+    where = (f"{len(out)} of {n} points {verb} 99 % predictive interval ("
+             + ", ".join(f"{_lines_of([p])}, gamma {p['gamma']:g}, PIT {p['pit']:.4f}"
+                         for p in out) + ")")
+    if c["ppc_p_value"] < ppc["alpha"]:
+        return (f"**The model does not fit these data** ({p_text}"
+                + (f"; {where}" if out else "") + "). The posterior below is the best this "
+                "model can do with them, not a measurement of the soil: check the data "
+                "(units: zeta is a fraction; columns) and the model's assumptions.")
+    return (f"**Misfit flagged at single points**: {where}, while the global test does not "
+            f"reject ({p_text}). Check those measurements: under a correct model each point "
+            "lies outside its 99 % interval with a probability below 1 %, so among "
+            f"{n} points one such point is a chance event in up to {n} % of data sets.")
 
 
 def _identified_finding(s: dict[str, Any]) -> str:
