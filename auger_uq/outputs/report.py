@@ -218,7 +218,7 @@ FIGURE_CAPTIONS: dict[str, str] = {
               "with the 5, 50 and 95 % quantiles, the correlation r in each pair panel and "
               "the combinations the data determine.",
     "marginals": "Marginal densities of each input: the prior truncated to the domain (grey) "
-                 "and the posterior (line).",
+                 "and the posterior (line); dashed: the true value of [data] truth, if given.",
     "zeta_band": "Posterior-predictive zeta(gamma): 90 % bands of the model and of a "
                  "measurement (with the noise), the median, and the data with one standard "
                  "deviation of the noise model.",
