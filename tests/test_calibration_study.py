@@ -214,3 +214,25 @@ def test_demo_truth_table_is_the_one_its_data_were_made_at():
     mk = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mk)
     assert truth_of(load_study(root / "studies" / "calibrate_demo.toml")) == mk.TRUTH
+
+
+def test_posterior_predictive_in_blocks_equals_one_call(tmp_path):
+    """Blocks of 3 draws give the arrays of one call over all 7 (noise draws included)."""
+    from auger_uq.calibration.posterior import sample_truncated_prior
+    from auger_uq.spec.study_file import load_study
+    from auger_uq.studies.calibration import load_data, make_posterior, posterior_predictive
+
+    config = load_study(_study(tmp_path, CSV))
+    post = make_posterior(config, load_data(config))
+    draws = sample_truncated_prior(post.priors, 7, np.random.default_rng(0), post.inside)
+    grid, predict = np.array([3.0, 20.0]), np.array([5.0])
+    one = posterior_predictive(post, draws, config, grid, predict, np.random.default_rng(1),
+                               block=512)
+    blocks = posterior_predictive(post, draws, config, grid, predict, np.random.default_rng(1),
+                                  block=3)
+    for key in ("point", "grid", "predict"):
+        np.testing.assert_array_equal(one.model[key], blocks.model[key])
+        np.testing.assert_array_equal(one.noisy[key], blocks.noisy[key])
+        np.testing.assert_array_equal(one.status[key], blocks.status[key])
+    zeta, _ = post.forward(draws)
+    np.testing.assert_array_equal(one.model["point"], zeta)
