@@ -141,6 +141,7 @@ WRONG_TYPE = {
     float: st.one_of(texts, st.booleans(), st.lists(floats, max_size=2), st.just({"a": 1.0})),
     bool: st.one_of(ints, texts, floats),
     list: st.one_of(texts, ints, floats, st.booleans()),
+    dict: st.one_of(texts, ints, floats, st.booleans(), st.lists(ints, max_size=2)),
 }
 
 
