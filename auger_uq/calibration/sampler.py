@@ -222,3 +222,4 @@ def thin(chain: NDArray[np.float64], draws: int) -> NDArray[np.float64]:
     """Every k-th step of ``chain`` (step, walker, ...) so that at most ``draws`` remain."""
     k = max(1, math.ceil(chain.shape[0] * chain.shape[1] / draws))
     return chain[::-1][::k][::-1]
+
