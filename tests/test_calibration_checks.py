@@ -197,3 +197,24 @@ def test_truth_position_is_the_share_of_draws_below():
     assert pos == {"a": {"value": 250.0, "quantile": 0.25, "inside_90": True}}
     assert not checks.truth_position(x, ("a",), {"a": 980.0})["a"]["inside_90"]
 
+
+
+def test_a_point_is_a_misfit_beyond_its_interval_adjusted_for_the_points():
+    """Bonferroni: with n points a point flags a misfit outside its 1 - 0.01/n interval, so a
+    correct model's data sets are flagged by their points in at most 1 % (not n %)."""
+    n, draws = 5, 4000
+    mean, sd = np.full((draws, n), 0.5), np.full((draws, n), 0.05)
+    z = np.array([0.0, 0.0, 2.8, 0.0, 0.0])  # outside 99 % (2.58 sd), inside 99.8 % (3.09 sd)
+    res = checks.posterior_predictive_check(0.5 + 0.05 * z, mean, sd, np.random.default_rng(2))
+    assert res.family_level == pytest.approx(1 - 0.01 / n)
+    assert res.outside.tolist() == [False, False, True, False, False]
+    assert not res.outside_family.any() and not res.misfit
+    z[2] = 3.3
+    res = checks.posterior_predictive_check(0.5 + 0.05 * z, mean, sd, np.random.default_rng(2))
+    assert res.outside_family.tolist() == [False, False, True, False, False] and res.misfit
+    # the family-wise rate of a correct model: every point uniform PIT, n of them
+    rng = np.random.default_rng(3)
+    pits = rng.random((200000, n))
+    lo, hi = (1 - res.family_level) / 2, (1 + res.family_level) / 2
+    rate = np.mean(((pits < lo) | (pits > hi)).any(axis=1))
+    assert rate <= 0.01 + 3 * math.sqrt(0.01 * 0.99 / 200000)

@@ -44,7 +44,10 @@ from auger_uq.uq.distributions import (
 PPC_ALPHA = 0.01
 """A posterior predictive p-value below this is a misfit."""
 PPC_LEVEL = 0.99
-"""A data point outside its central predictive interval of this level is a misfit."""
+"""Level of the central predictive interval printed at each data point. A point is a misfit
+when it lies outside the interval of level 1 - (1 - PPC_LEVEL) / n (n points: Bonferroni),
+so that a correct model is flagged by its points with probability at most 1 - PPC_LEVEL
+(with the level per point, 8 points of a correct model flag up to 8 % of data sets)."""
 BOUND_WIDTH = 0.01
 """Distance to a prior bound, as a fraction of the prior's width, that counts as at it."""
 BOUND_MASS = 0.05
@@ -64,13 +67,18 @@ class PPCResult:
     lower, upper : ndarray, shape (point,)
         Central predictive interval of level ``level`` at each point [-].
     outside : ndarray of bool, shape (point,)
-        The measurement lies outside its interval.
+        The measurement lies outside its interval of level ``level``.
+    outside_family : ndarray of bool, shape (point,)
+        It lies outside its interval of level ``family_level`` (the misfit rule).
     t_observed, t_replicated : ndarray, shape (draw,)
         Chi-square discrepancy of the data and of a replicated data set, per draw [-].
     p_value : float
         P(T(y_rep, theta) >= T(y, theta) | data).
     level, alpha : float
         Interval level and p-value threshold of the verdict.
+    family_level : float
+        1 - (1 - level) / n: the per-point level that keeps a correct model's chance of a
+        flagged point at most 1 - level.
     n_draws : int
         Posterior draws used (those with a successful solve at every data point).
     """
@@ -85,11 +93,13 @@ class PPCResult:
     level: float
     alpha: float
     n_draws: int
+    outside_family: NDArray[np.bool_]
+    family_level: float
 
     @property
     def misfit(self) -> bool:
-        """p-value below ``alpha`` or a point outside its interval."""
-        return bool(self.p_value < self.alpha or self.outside.any())
+        """p-value below ``alpha`` or a point outside its interval of ``family_level``."""
+        return bool(self.p_value < self.alpha or self.outside_family.any())
 
 
 def _blocks(n: int, size: int = CHUNK_DRAWS):
@@ -184,9 +194,12 @@ def posterior_predictive_check(y: NDArray[np.float64], mean: NDArray[np.float64]
         rep = mean[sl] + sd[sl] * rng.standard_normal(mean[sl].shape)
         t_rep[sl] = chi_square(rep, mean[sl], sd[sl])
     outside = (pit < (1 - level) / 2) | (pit > (1 + level) / 2)
+    family = 1.0 - (1.0 - level) / y.size  # Bonferroni over the points
+    outside_family = (pit < (1 - family) / 2) | (pit > (1 + family) / 2)
     return PPCResult(pit=pit, lower=lower, upper=upper, outside=outside, t_observed=t_obs,
                      t_replicated=t_rep, p_value=float(np.mean(t_rep >= t_obs)), level=level,
-                     alpha=alpha, n_draws=int(mean.shape[0]))
+                     alpha=alpha, n_draws=int(mean.shape[0]), outside_family=outside_family,
+                     family_level=family)
 
 
 # --- the prior's standardised coordinates and its bounds --------------------------------

@@ -34,26 +34,34 @@ def _lines_of(points: list[dict[str, Any]]) -> str:
 
 def _fit_finding(s: dict[str, Any]) -> str:
     c, ppc = s["checks"], s["ppc"]
-    out = [p for p in ppc["points"] if p["outside_99"]]
     n = len(ppc["points"])
+    fam = f"{100 * ppc['family_level']:.4g} %"
+    out = [p for p in ppc["points"] if p["outside_family"]]
+    loose = [p for p in ppc["points"] if p["outside_99"] and not p["outside_family"]]
     p_text = (f"posterior predictive p-value of the chi-square discrepancy "
               f"{c['ppc_p_value']:.3g} (misfit below {ppc['alpha']:g})")
+
+    def listed(points: list[dict[str, Any]]) -> str:
+        return ", ".join(f"{_lines_of([p])}, gamma {p['gamma']:g}, PIT {p['pit']:.4f}"
+                         for p in points)
+
+    chance = (f" {len(loose)} of {n} points lie outside their 99 % interval ({listed(loose)}),"
+              f" as about {n} % of the points of a correct model would." if loose else "")
     if not c["misfit"]:
-        return (f"The model fits these data: {p_text}, and every one of the {n} points lies "
-                "inside its 99 % posterior predictive interval.")
+        return (f"The model fits these data: {p_text}, and no point lies outside its "
+                f"{fam} posterior predictive interval (99 % adjusted for the {n} points)."
+                + chance)
     verb = "lies outside its" if len(out) == 1 else "lie outside their"
-    where = (f"{len(out)} of {n} points {verb} 99 % predictive interval ("
-             + ", ".join(f"{_lines_of([p])}, gamma {p['gamma']:g}, PIT {p['pit']:.4f}"
-                         for p in out) + ")")
+    where = (f"{len(out)} of {n} points {verb} {fam} predictive interval (99 % adjusted for "
+             f"the {n} points: a correct model puts a point there in fewer than 1 % of data "
+             f"sets) ({listed(out)})")
     if c["ppc_p_value"] < ppc["alpha"]:
         return (f"**The model does not fit these data** ({p_text}"
                 + (f"; {where}" if out else "") + "). The posterior below is the best this "
                 "model can do with them, not a measurement of the soil: check the data "
                 "(units: zeta is a fraction; columns) and the model's assumptions.")
     return (f"**Misfit flagged at single points**: {where}, while the global test does not "
-            f"reject ({p_text}). Check those measurements: under a correct model each point "
-            "lies outside its 99 % interval with a probability below 1 %, so among "
-            f"{n} points one such point is a chance event in up to {n} % of data sets.")
+            f"reject ({p_text}). Check those measurements.")
 
 
 def _identified_finding(s: dict[str, Any]) -> str:
@@ -156,8 +164,10 @@ def _fit_section(s: dict[str, Any]) -> list[str]:
     lines = ["## Does the model fit the data", "",
              "Posterior predictive check (Gelman, Meng & Stern 1996): PIT = P(a new "
              "measurement <= the measured zeta | data), from "
-             f"{ppc['n_draws']} posterior draws; a point is flagged when it lies outside the "
-             "central 99 % predictive interval (PIT below 0.005 or above 0.995). "
+             f"{ppc['n_draws']} posterior draws; the table gives each point's central 99 % "
+             "predictive interval, and a point is a misfit when it lies outside its "
+             f"{100 * ppc['family_level']:.4g} % interval (99 % adjusted for the "
+             f"{len(ppc['points'])} points, Bonferroni). "
              f"Chi-square discrepancy p-value: **{ppc['p_value']:.3g}** (misfit below "
              f"{ppc['alpha']:g}).", "",
              "| line | gamma | measured zeta | 99 % predictive interval | PIT | |",
@@ -166,7 +176,8 @@ def _fit_section(s: dict[str, Any]) -> list[str]:
         lines.append(f"| {p['line'] if p['line'] is not None else p['point']} | "
                      f"{p['gamma']:g} | {p['zeta']:.4g} | {p['lower_99']:.4f} - "
                      f"{p['upper_99']:.4f} | {p['pit']:.3f} | "
-                     f"{'**outside**' if p['outside_99'] else ''} |")
+                     + ("**misfit**" if p["outside_family"] else
+                        "outside 99 %" if p["outside_99"] else "") + " |")
     return lines + [""]
 
 

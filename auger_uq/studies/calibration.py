@@ -455,7 +455,8 @@ def _check_numbers(o: Outcome) -> dict[str, Any]:
     points = [{"point": k, "line": data.lines[k] if data.lines else None,
                "gamma": float(data.gamma[k]), "zeta": float(data.zeta[k]),
                "pit": float(p.pit[k]), "lower_99": float(p.lower[k]),
-               "upper_99": float(p.upper[k]), "outside_99": bool(p.outside[k])}
+               "upper_99": float(p.upper[k]), "outside_99": bool(p.outside[k]),
+               "outside_family": bool(p.outside_family[k])}
               for k in range(data.n)]
     return {
         "checks": {"converged": bool(o.res.converged), "misfit": p.misfit,
@@ -463,6 +464,7 @@ def _check_numbers(o: Outcome) -> dict[str, Any]:
                    "at_prior_bound": sorted({h.name for h in o.hits})},
         "ppc": {"discrepancy": "chi-square (Gelman, Meng & Stern 1996)",
                 "p_value": p.p_value, "alpha": p.alpha, "level": p.level,
+                "family_level": p.family_level,
                 "n_draws": p.n_draws, "points": points},
         "prior_bounds": [dataclasses.asdict(h) for h in o.hits],
         "directions": [{"label": d.label(o.post.priors), "coefficients": d.coefficients,
@@ -628,10 +630,10 @@ def _warn(config: CalibrationSpec, s: dict[str, Any]) -> None:
               f"{s['stop_rule']['ess_bulk_min']:.0f}): raise [mcmc] max_steps",
               file=sys.stderr)
     if c["misfit"]:
+        n_family = sum(q["outside_family"] for q in s["ppc"]["points"])
         print(f"auger-uq: warning: {config.name}: the model does not fit the data "
-              f"(posterior predictive p = {c['ppc_p_value']:.3g}, "
-              f"{c['points_outside_99']} point(s) outside their 99 % interval)",
-              file=sys.stderr)
+              f"(posterior predictive p = {c['ppc_p_value']:.3g}, {n_family} point(s) outside "
+              f"their {100 * s['ppc']['family_level']:.3g} % interval)", file=sys.stderr)
     if c["at_prior_bound"]:
         print(f"auger-uq: warning: {config.name}: held by a bound of the prior: "
               f"{', '.join(c['at_prior_bound'])}", file=sys.stderr)
