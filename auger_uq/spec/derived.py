@@ -14,6 +14,7 @@ from auger_uq.scenario.priors import i_0_formula, scene_nominals, soil_priors, s
 from auger_uq.scenario.scene import USER_SOIL
 from auger_uq.scenario.zeta_model import DomainPredicate, ZetaModel
 from auger_uq.spec.study_file import BreakdownSpec, InputsSpec, SceneSpec, StudyConfig, UQSpec
+from auger_uq.uq.settings import package_versions
 
 
 def study_attrs(config: StudyConfig, settings: dict[str, Any]) -> dict[str, Any]:
@@ -28,8 +29,6 @@ def study_attrs(config: StudyConfig, settings: dict[str, Any]) -> dict[str, Any]
 
 def provenance_attrs(config: StudyConfig, settings: dict[str, Any]) -> dict[str, Any]:
     """CF global attributes with the study file, its hash, seed and versions."""
-    from importlib.metadata import version
-
     attrs: dict[str, Any] = {
         "Conventions": "CF-1.10",
         **study_attrs(config, settings),
@@ -40,9 +39,8 @@ def provenance_attrs(config: StudyConfig, settings: dict[str, Any]) -> dict[str,
         "study_sha256": config.sha256,
         "seed": int(config.seed),
         "auger_uq_version": __version__,
+        **package_versions(),
     }
-    for package in ("numpy", "scipy", "SALib", "chaospy", "xarray", "netCDF4"):
-        attrs[f"{package.lower()}_version"] = version(package)
     return attrs
 
 

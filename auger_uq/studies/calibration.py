@@ -44,6 +44,7 @@ from auger_uq.calibration.sampler import (
     thin,
 )
 from auger_uq.spec.study_file import CalibrationSpec, StudyError
+from auger_uq.uq.settings import package_versions
 
 MCMC_DEFAULTS: dict[str, Any] = {"walkers": 16, "max_steps": 20_000, "check_every": 100,
                                  "r_hat_max": 1.01, "ess_bulk_min": 400.0, "draws": 2000,
@@ -581,7 +582,6 @@ def analyse(config: CalibrationSpec, post: LogPosterior, res: SamplerResult,
 
 def dataset_attrs(config: CalibrationSpec, o: Outcome) -> dict[str, Any]:
     """Provenance and run attributes of the dataset (the data file's text as read)."""
-    from importlib.metadata import version
 
     from auger_uq import __version__
     from auger_uq.spec.derived import provenance_attrs, scene_attrs, soil_label
@@ -614,8 +614,7 @@ def dataset_attrs(config: CalibrationSpec, o: Outcome) -> dict[str, Any]:
     })
     if o.truth:
         attrs["truth"] = json.dumps(o.truth)
-    for pkg in ("emcee", "arviz"):
-        attrs[f"{pkg}_version"] = version(pkg)
+    attrs.update(package_versions(("emcee", "arviz")))
     return attrs
 
 

@@ -7,6 +7,7 @@ import dataclasses
 import json
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from importlib.metadata import version
 from typing import Any
 
 import numpy as np
@@ -140,3 +141,11 @@ def estimate_peak_bytes(n_inputs: int, n_gamma: int, settings: IndexSettings,
 def _settings_json(obj: Any) -> str:
     return json.dumps(dataclasses.asdict(obj), sort_keys=True)
 
+
+PROVENANCE_PACKAGES: tuple[str, ...] = ("numpy", "scipy", "SALib", "chaospy", "xarray", "netCDF4")
+"""The packages whose versions every dataset records (besides auger_uq's own)."""
+
+
+def package_versions(packages: tuple[str, ...] = PROVENANCE_PACKAGES) -> dict[str, str]:
+    """``{"numpy_version": "2.4.6", ...}``: the installed versions, as dataset attributes."""
+    return {f"{package.lower()}_version": version(package) for package in packages}

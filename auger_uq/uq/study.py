@@ -23,7 +23,6 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from datetime import UTC, datetime
-from importlib.metadata import version
 from typing import Any
 
 import numpy as np
@@ -62,6 +61,7 @@ from auger_uq.uq.settings import (
     Provenance,
     _settings_json,
     estimate_peak_bytes,
+    package_versions,
 )
 from auger_uq.uq.surrogate import (
     TRANSFORM_CODES,
@@ -564,11 +564,8 @@ def _global_attrs(problem: _Problem, truncated: bool, noise: NoiseModel | None,
         "noise_model": "none" if noise is None else _settings_json(noise),
         "max_loo_error": problem.pce.max_loo_error,
         "auger_uq_version": __version__,
+        **package_versions(),
     }
-    for package in ("numpy", "scipy", "SALib", "chaospy", "xarray", "netCDF4"):
-        attrs[f"{package.lower()}_version"] = version(package)
-    for package in ("numpy", "scipy", "SALib", "chaospy", "xarray", "netCDF4"):
-        attrs[f"{package.lower()}_version"] = version(package)
     return attrs
 
 
