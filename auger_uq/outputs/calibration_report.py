@@ -45,8 +45,10 @@ def _fit_finding(s: dict[str, Any]) -> str:
         return ", ".join(f"{_lines_of([p])}, gamma {p['gamma']:g}, PIT {p['pit']:.4f}"
                          for p in points)
 
-    chance = (f" {len(loose)} of {n} points lie outside their 99 % interval ({listed(loose)}),"
-              f" as about {n} % of the points of a correct model would." if loose else "")
+    verb_l = "lies outside its" if len(loose) == 1 else "lie outside their"
+    chance = (f" {len(loose)} of {n} points {verb_l} 99 % interval ({listed(loose)}); a "
+              f"correct model puts {0.01 * n:.2g} of {n} points there on average."
+              if loose else "")
     if not c["misfit"]:
         return (f"The model fits these data: {p_text}, and no point lies outside its "
                 f"{fam} posterior predictive interval (99 % adjusted for the {n} points)."

@@ -22,7 +22,7 @@ import xarray as xr
 
 from auger_uq import __version__
 from auger_uq._base.atomic import write_text_atomic
-from auger_uq._base.status import STATUS_MEANINGS, Status, flag_attrs, status_counts
+from auger_uq._base.status import STATUS_MEANINGS, Status, flag_attrs, status_counts, valid_result
 from auger_uq.model.batch import solve_batch
 from auger_uq.model.params import G_EARTH, Drive, Geometry, Soil, soil_preset
 from auger_uq.model.solver import solve
@@ -344,7 +344,7 @@ class BreakModel:
 
     def __call__(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         g, status = self.gap(x)
-        ok = (status == 0) & np.isfinite(g)
+        ok = valid_result(g, status)
         grid = np.asarray(self.gap.gamma, dtype=float)
         out = np.column_stack([np.log(gamma_break(grid, np.where(ok, g, np.inf), t)[0])
                                for t in self.tols])

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from auger_uq._base.status import Status
+from auger_uq._base.status import Status, valid_result
 from auger_uq.uq.dependent import (
     TruncatedPrior,
     control_variate,
@@ -118,11 +118,11 @@ def _per_replicate(
     d, noise_col, inputs, independent = lay.d, lay.noise_col, list(lay.inputs), lay.independent
     k = d if noise_col is None else d - 1
     model_inputs = [inp for j, inp in enumerate(inputs) if j != noise_col]
-    parts = _Parts(np.full((n_rep, 3, lay.n_w, d), np.nan), np.ones((n_rep, 1, lay.n_w, 1)),
-                   np.zeros((n_rep, 1, lay.n_w, 1)), 0)
+    parts = _Parts(np.full((n_rep, len(INDICES), lay.n_w, d), np.nan),
+                   np.ones((n_rep, 1, lay.n_w, 1)), np.zeros((n_rep, 1, lay.n_w, 1)), 0)
     for r in range(n_rep):
         z = src.zeta[r][:, g]
-        ok = (reps.status[r][:, g] == 0) & np.isfinite(reps.zeta[r][:, g]) & np.isfinite(z)
+        ok = valid_result(reps.zeta[r][:, g], reps.status[r][:, g]) & np.isfinite(z)
         if noise_col is None:
             num, den, nb, lost = _indices_of_replicate(z, ok, d, inputs, independent, centre)
             parts.num[r, :, 0], parts.den[r, 0, 0], parts.n[r, 0, 0] = num, den, nb

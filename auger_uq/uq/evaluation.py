@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from auger_uq._base.status import valid_result
 from auger_uq.uq.noise import NoiseModel
 
 __all__ = ["Evaluation", "MapLike", "Model", "evaluate"]
@@ -139,7 +140,7 @@ def evaluate(
         status_parts.append(s.astype(np.int64))
     zeta = np.concatenate(zeta_parts)[inverse]
     status = np.concatenate(status_parts)[inverse]
-    valid = (status == 0) & np.isfinite(zeta)
+    valid = valid_result(zeta, status)
     zeta_obs = None if noise is None else noise.apply(zeta, x[:, noise_column])
     return Evaluation(
         zeta=zeta,
