@@ -488,7 +488,7 @@ def test_ctrl_c_after_the_dataset_was_staged_writes_nothing_and_keeps_checkpoint
 
 def test_ctrl_c_while_publishing_completes_the_outputs_and_says_so(tmp_path, monkeypatch):
     out = tmp_path / "out"
-    _interrupting(monkeypatch, "run.pipeline._publish", after=True)
+    _interrupting(monkeypatch, "run.publish.publish_set", after=True)
     rc, _, err = cli("run", tiny(tmp_path), tiny(tmp_path, "second"), "--out", out,
                      "--no-progress")
     assert rc == 130, err

@@ -422,10 +422,12 @@ def run_study(
     Notes
     -----
     The study writes into a staging directory ``out_dir/.NAME.PID.*.staging`` that is
-    moved into place only once every file is written (one left by a killed run is
-    removed by the next run of the study), so a failure or an
-    interruption never leaves a partial result set, and an earlier result set
-    stays as it was.
+    published only once every file is written, as one set
+    (:func:`auger_uq.run.publish.publish_set`: ``NAME/`` swapped by one rename,
+    ``NAME.nc`` after it, the summary recording the dataset's SHA-256), so a failure or
+    an interruption never leaves a partial or mixed result set, and nothing of a
+    replaced set survives. What a killed run left is finished or removed by the next
+    run of the study (:func:`auger_uq.run.publish.recover_publications`).
     """
     import shutil
 
@@ -433,10 +435,12 @@ def run_study(
     from auger_uq._base.interrupt import BoundedCalls, deferred_interrupt
     from auger_uq.run.budget import check_memory
     from auger_uq.run.checkpoint import ChunkCheckpoint
+    from auger_uq.run.publish import publish_set, recover_publications, sha256_file
     from auger_uq.studies import kinds as studies
 
     check_study(config)
     out_dir = Path(out_dir)
+    recover_publications(out_dir, config.name)  # what a killed run left, before the checks
     check_outputs(config, out_dir)
     estimate = check_memory(config, None if scheduler else workers)
     checkpoint = ChunkCheckpoint(checkpoint_dir(config, out_dir), resume=resume,
@@ -450,7 +454,6 @@ def run_study(
         try:
             try:
                 out_dir.mkdir(parents=True, exist_ok=True)
-                _remove_stale_staging(out_dir, config.name)
                 staging = Path(tempfile.mkdtemp(prefix=f".{config.name}.{os.getpid()}.",
                                                 suffix=".staging", dir=out_dir))
             except OSError as err:
@@ -467,13 +470,18 @@ def run_study(
         if checkpoint.evaluated or checkpoint.reused:
             summary["chunks_evaluated"] = checkpoint.evaluated
             summary["chunks_from_checkpoint"] = checkpoint.reused
+        try:
+            summary["dataset_sha256"] = sha256_file(staging / f"{config.name}.nc")
+        except OSError as err:
+            raise OutputError(f"cannot read {staging / config.name}.nc: "
+                              f"{err.strerror or err}") from None
         write_text_atomic(staging / config.name / "summary.json",
                           summary_json(summary))
         from auger_uq.outputs.report import write_results_readme
 
         with deferred_interrupt(raise_at_exit=False) as interrupts:
             check_outputs(config, out_dir)  # still safe after the work
-            _publish(staging, out_dir)
+            publish_set(staging, out_dir, config.name)
             write_results_readme(out_dir)
             checkpoint.remove()
         if interrupts.pending:
@@ -490,37 +498,6 @@ def run_study(
             except OSError:
                 break
     return summary
-
-
-def _remove_stale_staging(out_dir: Path, name: str) -> None:
-    """Remove the staging directories of ``name`` left by runs that were killed (``kill -9``)."""
-    import shutil
-
-    for path in out_dir.glob(f".{name}.*.staging"):
-        pid = path.name[len(name) + 2:].split(".", 1)[0]
-        if not pid.isdigit():
-            continue
-        try:
-            os.kill(int(pid), 0)
-        except ProcessLookupError:  # that run is gone
-            shutil.rmtree(path, ignore_errors=True)
-        except OSError:  # alive (or not ours to signal): leave it
-            pass
-
-
-def _publish(staging: Path, out_dir: Path) -> None:
-    """Move every file of ``staging`` to the same place under ``out_dir`` (renames)."""
-    from auger_uq._base.atomic import OutputError
-
-    for path in sorted(staging.rglob("*")):
-        if path.is_dir():
-            continue
-        target = out_dir / path.relative_to(staging)
-        try:
-            target.parent.mkdir(parents=True, exist_ok=True)
-            os.replace(path, target)
-        except OSError as err:
-            raise OutputError(f"cannot write {target}: {err.strerror or err}") from None
 
 
 def _input_ranges(config: InputsSpec, soil: str, inputs):
