@@ -7,18 +7,23 @@ one more ``_add_..._parser`` call in :func:`build_parser` plus its handler.
 
 Exit status: 0 when the model was evaluated (whatever its ``status``: a model
 evaluation outside the model's domain is a result, reported in the output),
-2 for bad input (one line on stderr naming the parameter and its valid range,
-never a traceback).
+2 for bad input or an output that cannot be written (one line on stderr naming the
+parameter and its valid range, or the path, never a traceback; a closed or full stdout
+too), 130 for Ctrl-C and 143 for SIGTERM (handled alike), 141 for a broken pipe on
+stdout (quiet, as Unix tools killed by SIGPIPE). See docs/limits.md.
 """
 
 from __future__ import annotations
 
 import argparse
+import errno
 import json
 import math
+import os
 import re
 import sys
 from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING
 
 from auger_uq.model.params import (
     FRICTION_LAWS,
@@ -29,8 +34,10 @@ from auger_uq.model.params import (
     InputError,
     Soil,
 )
-from auger_uq.model.solver import Solution, SolverOptions, solve
 from auger_uq.scenario.scene import DRILL_RANGES, SOIL_RANGES, resolve_drill, resolve_soil
+
+if TYPE_CHECKING:  # the solver imports numba, whose settings main() checks first
+    from auger_uq.model.solver import Solution
 
 PROG = "auger-uq"
 
@@ -354,6 +361,8 @@ def scene_of(args: argparse.Namespace) -> tuple[Geometry, Soil]:
 
 def cmd_solve(args: argparse.Namespace) -> int:
     """Handler of ``auger-uq solve``."""
+    from auger_uq.model.solver import SolverOptions, solve
+
     if args.batch is not None or args.out is not None:
         return _solve_batch(args)
     _require(args, "gamma")
@@ -404,20 +413,96 @@ def _input_error_line(command: str | None, err: InputError) -> str:
     return f"{where}: error: {option}: {message}" if option else f"{where}: error: {message}"
 
 
+NUMBA_THREADS_MAX = 1024
+"""Largest ``NUMBA_NUM_THREADS`` accepted (numba starts that many threads)."""
+
+EXIT_BROKEN_PIPE = 141
+"""Exit status after a broken pipe on stdout: 128 + SIGPIPE, what a shell shows for a Unix
+tool that SIGPIPE ended."""
+
+
+def check_environment() -> None:
+    """Refuse environment settings that would fail deep inside a library.
+
+    Raises
+    ------
+    InputError
+        ``NUMBA_NUM_THREADS`` set but not an integer in [1, :data:`NUMBA_THREADS_MAX`]
+        (numba raises ``ValueError`` on import for 0, starts 10^5 threads for 10^5).
+    """
+    text = os.environ.get("NUMBA_NUM_THREADS")
+    if text is None:
+        return
+    try:
+        value = int(text.strip())
+    except ValueError:
+        value = 0
+    if not 1 <= value <= NUMBA_THREADS_MAX:
+        raise InputError(f"NUMBA_NUM_THREADS: must be an integer in [1, {NUMBA_THREADS_MAX}] "
+                         f"(threads of numba's parallel solvers), got {text!r}")
+
+
+def _quiet_stdout() -> None:
+    """Point file descriptor 1 at /dev/null, so that the interpreter's last flush of a
+    broken or full stdout neither fails nor prints."""
+    try:
+        fd = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(fd, sys.stdout.fileno())
+        os.close(fd)
+    except (OSError, AttributeError, ValueError):
+        pass
+
+
+def _run_handler(args: argparse.Namespace) -> int:
+    """The subcommand's handler, its stdout flushed: write errors of stdout as statuses."""
+    from auger_uq._base.interrupt import terminated
+
+    where = f"{PROG} {args.command}"
+    try:
+        rc = int(args.handler(args))
+        sys.stdout.flush()
+    except BrokenPipeError:  # the reader is gone (| head): quiet, not 0
+        _quiet_stdout()
+        return EXIT_BROKEN_PIPE
+    except OSError as err:
+        if err.filename is not None or err.errno not in (errno.ENOSPC, errno.EIO,
+                                                         errno.EBADF, errno.EDQUOT):
+            raise  # not a write to stdout
+        _quiet_stdout()
+        print(f"{where}: error: cannot write to stdout: {err.strerror or err} (the printed "
+              "result is lost)", file=sys.stderr)
+        return 2
+    return 143 if rc == 130 and terminated() else rc
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of ``auger-uq``; returns the exit status (0 ok, 2 bad input)."""
+    """Entry point of ``auger-uq``; returns the exit status (0 ok, 2 bad input, see the
+    module's docstring)."""
+    from auger_uq._base.interrupt import install_sigterm
+
     parser = build_parser()
     command: str | None = None
     try:
+        install_sigterm()
+        check_environment()
         args = parser.parse_args(argv)
         command = args.command
-        return int(args.handler(args))
+        if sys.stdout is None:  # started with stdout closed (>&-): the result would be lost
+            raise InputError("stdout is closed: the result printed there would be lost "
+                             "(valid: stdout open, e.g. >/dev/null to discard it)")
+        return _run_handler(args)
     except _UsageError as err:
         print(str(err).splitlines()[0], file=sys.stderr)
         return 2
     except InputError as err:
         print(_input_error_line(command, err), file=sys.stderr)
         return 2
+    except KeyboardInterrupt:  # Ctrl-C or SIGTERM before or after the work
+        from auger_uq._base.interrupt import terminated
+
+        where = f"{PROG} {command}" if command else PROG
+        print(f"{where}: interrupted", file=sys.stderr)
+        return 143 if terminated() else 130
     except SystemExit as exc:  # --help prints and exits through argparse
         return exc.code if isinstance(exc.code, int) else 0
 

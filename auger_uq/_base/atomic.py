@@ -9,6 +9,7 @@ link, a directory): a rename would replace it.
 
 from __future__ import annotations
 
+import errno
 import os
 import stat
 import tempfile
@@ -111,9 +112,11 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[str], None]) -> 
     Raises
     ------
     OutputError
-        The file system refused (no space, read-only, the target is a directory, ...):
-        one line naming ``path``; the temporary file is removed and any previous
-        file at ``path`` is intact.
+        The file system refused (no space, read-only, the target is a directory, ...),
+        also when netCDF/HDF5 reports it as a ``RuntimeError`` (named "No space left on
+        device" when less than :data:`LOW_SPACE_BYTES` are free): one line naming
+        ``path``; the temporary file is removed and any previous file at ``path`` is
+        intact.
     """
     path = Path(path)
     tmp = None
@@ -128,11 +131,34 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[str], None]) -> 
         if tmp is not None:
             Path(tmp).unlink(missing_ok=True)
         raise OutputError(f"cannot write {path}: {err.strerror or err}") from None
+    except RuntimeError as err:  # netCDF4 and HDF5 report a failed write as RuntimeError
+        if tmp is not None:
+            Path(tmp).unlink(missing_ok=True)
+        first = str(err).splitlines()[0] if str(err) else type(err).__name__
+        if not first.startswith(("NetCDF", "HDF")):
+            raise
+        raise OutputError(f"cannot write {path}: {_space_reason(path.parent) or first}"
+                          ) from None
     except BaseException:
         if tmp is not None:
             Path(tmp).unlink(missing_ok=True)
         raise
     return path
+
+
+LOW_SPACE_BYTES = 1 << 20
+"""Free space [bytes] below which a library's vague write error is reported as a full disk."""
+
+
+def _space_reason(directory: Path) -> str:
+    """``No space left on device`` when ``directory``'s file system is (nearly) full, else ''."""
+    try:
+        st = os.statvfs(directory)
+    except OSError:
+        return ""
+    if st.f_bavail * st.f_frsize < LOW_SPACE_BYTES or (st.f_files and st.f_favail == 0):
+        return os.strerror(errno.ENOSPC)
+    return ""
 
 
 def write_text_atomic(path: Path, text: str) -> Path:

@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 __all__ = ["MAX_SOLVES_PER_CALL", "BoundedCalls", "Interrupts", "deferred_interrupt",
-           "immediate_interrupt"]
+           "immediate_interrupt", "install_sigterm", "terminated"]
 
 MAX_SOLVES_PER_CALL = 4096
 """Model solves per compiled call (about 0.05-0.2 s with mu(I) friction on two cores)."""
@@ -48,53 +48,104 @@ class Interrupts:
             raise KeyboardInterrupt
 
 
+_TERMINATED: list[int] = []
+"""SIGTERMs received since :func:`install_sigterm` (their signal numbers)."""
+
+
+def _terminate(signum: int, frame: object) -> None:
+    """SIGTERM handler of :func:`install_sigterm`: what Ctrl-C does, recorded as SIGTERM."""
+    _TERMINATED.append(signum)
+    raise KeyboardInterrupt
+
+
+def install_sigterm() -> None:
+    """Handle SIGTERM like Ctrl-C (a :class:`KeyboardInterrupt`, deferred like SIGINT in
+    :func:`deferred_interrupt`), in the main thread; :func:`terminated` tells them apart."""
+    if threading.current_thread() is threading.main_thread():
+        _TERMINATED.clear()
+        signal.signal(signal.SIGTERM, _terminate)
+
+
+def terminated() -> bool:
+    """Was a SIGTERM received since :func:`install_sigterm`?"""
+    return bool(_TERMINATED)
+
+
+def _handled() -> list[int]:
+    """The signals :func:`deferred_interrupt` defers here: SIGINT under Python's default
+    handler, SIGTERM under :func:`install_sigterm`'s (none outside the main thread)."""
+    if threading.current_thread() is not threading.main_thread():
+        return []
+    out = []
+    if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+        out.append(signal.SIGINT)
+    if signal.getsignal(signal.SIGTERM) is _terminate:
+        out.append(signal.SIGTERM)
+    return out
+
+
 @contextlib.contextmanager
 def deferred_interrupt(*, raise_at_exit: bool = True) -> Iterator[Interrupts]:
-    """Record SIGINT instead of raising it; yield the record (``check()`` raises it).
+    """Record SIGINT (and SIGTERM) instead of raising it; yield the record (``check()``
+    raises it).
 
     Outside the main thread, or when SIGINT is ignored (a background job) or already
     handled by someone else than Python's default handler (an enclosing block),
-    nothing is installed. On leaving the block the previous handler is restored and,
-    with ``raise_at_exit``, a recorded signal is raised as :class:`KeyboardInterrupt`.
+    nothing is installed for it; SIGTERM is deferred when :func:`install_sigterm`
+    handles it. On leaving the block the previous handlers are restored and, with
+    ``raise_at_exit``, a recorded signal is raised as :class:`KeyboardInterrupt`.
     """
     record = Interrupts()
-    installed = (threading.current_thread() is threading.main_thread()
-                 and signal.getsignal(signal.SIGINT) is signal.default_int_handler)
-    if not installed:
+    signals = _handled()
+    if not signals:
         yield record
         return
 
     def handler(signum: int, frame: object) -> None:
+        if signum == signal.SIGTERM:
+            _TERMINATED.append(signum)
         record.count += 1
 
-    signal.signal(signal.SIGINT, handler)
+    handler.deferring = True  # type: ignore[attr-defined]
+    previous = {sig: signal.getsignal(sig) for sig in signals}
+    for sig in signals:
+        signal.signal(sig, handler)
     try:
         yield record
     finally:
-        signal.signal(signal.SIGINT, signal.default_int_handler)
+        for sig, old in previous.items():
+            signal.signal(sig, old)
     if raise_at_exit:
         record.check()
 
 
 @contextlib.contextmanager
 def immediate_interrupt() -> Iterator[None]:
-    """Let Ctrl-C raise at once inside the block, even within :func:`deferred_interrupt`.
+    """Let Ctrl-C (and SIGTERM) raise at once inside the block, even within
+    :func:`deferred_interrupt`.
 
     For long pure-Python work (a scipy solve of a minute) called where interrupts are
     deferred: no compiled code runs in the block, so :class:`KeyboardInterrupt` is safe
     there. Outside the main thread, or when SIGINT is ignored, nothing changes; the
     previous handler is restored on leaving.
     """
-    previous = (signal.getsignal(signal.SIGINT)
-                if threading.current_thread() is threading.main_thread() else None)
-    if previous is None or previous is signal.SIG_IGN:
+    if threading.current_thread() is not threading.main_thread():
         yield
         return
-    signal.signal(signal.SIGINT, signal.default_int_handler)
+    changed = {}
+    previous = signal.getsignal(signal.SIGINT)
+    if previous not in (None, signal.SIG_IGN):
+        changed[signal.SIGINT] = (previous, signal.default_int_handler)
+    previous = signal.getsignal(signal.SIGTERM)
+    if getattr(previous, "deferring", False):  # deferred_interrupt's, over install_sigterm's
+        changed[signal.SIGTERM] = (previous, _terminate)
+    for sig, (_, raising) in changed.items():
+        signal.signal(sig, raising)
     try:
         yield
     finally:
-        signal.signal(signal.SIGINT, previous)
+        for sig, (old, _) in changed.items():
+            signal.signal(sig, old)
 
 
 @dataclass(frozen=True)

@@ -192,16 +192,28 @@ class ChunkCheckpoint:
         arrays = {f"r{j}": np.asarray(p) for j, p in enumerate(parts)}
         arrays["key"] = np.array(key)
         arrays["is_tuple"] = np.array(isinstance(result, tuple))
-        self.directory.mkdir(parents=True, exist_ok=True)
-        if self.chunk_size is not None and not self._meta_written:
-            if self.recorded_chunk_size() != self.chunk_size:
-                (self.directory / META).write_text(json.dumps({"chunk_size": self.chunk_size}))
-            self._meta_written = True
-        fd, tmp = tempfile.mkstemp(dir=self.directory, prefix=f".{key[:16]}.", suffix=".tmp")
+        from auger_uq._base.atomic import OutputError, write_text_atomic
+
+        try:
+            self.directory.mkdir(parents=True, exist_ok=True)
+            if self.chunk_size is not None and not self._meta_written:
+                if self.recorded_chunk_size() != self.chunk_size:
+                    write_text_atomic(self.directory / META,
+                                      json.dumps({"chunk_size": self.chunk_size}))
+                self._meta_written = True
+            fd, tmp = tempfile.mkstemp(dir=self.directory, prefix=f".{key[:16]}.",
+                                       suffix=".tmp")
+        except OSError as err:  # no space, read-only: the run stops with one line
+            raise OutputError(f"cannot write a checkpoint in {self.directory}: "
+                              f"{err.strerror or err}") from None
         try:
             with os.fdopen(fd, "wb") as fh:
                 np.savez(fh, **arrays)
             os.replace(tmp, self.path(key))
+        except OSError as err:
+            Path(tmp).unlink(missing_ok=True)
+            raise OutputError(f"cannot write the checkpoint {self.path(key)}: "
+                              f"{err.strerror or err}") from None
         except BaseException:
             Path(tmp).unlink(missing_ok=True)
             raise
