@@ -118,6 +118,35 @@ def _number(valid: str) -> Callable[[str], float]:
     return parse
 
 
+def _positive(key: str) -> Callable[[str], float]:
+    """argparse ``type`` for a positive quantity in its sensible range
+    (:data:`auger_uq.scenario.scene.SENSIBLE`)."""
+    from auger_uq.scenario.scene import SENSIBLE, sensible_text
+
+    lo, hi, _ = SENSIBLE[key]
+    finite = _number(sensible_text(key))
+
+    def parse(text: str) -> float:
+        value = finite(text)
+        if not lo <= value <= hi:
+            raise argparse.ArgumentTypeError(f"must be {sensible_text(key)}, got {text!r}")
+        return value
+
+    return parse
+
+
+MAX_SECONDS_RANGE = (1e-3, 1e6)
+"""Wall-clock budget of the single solve [s] (--max-seconds)."""
+
+
+def _max_seconds(text: str) -> float:
+    lo, hi = MAX_SECONDS_RANGE
+    value = _number("> 0")(text)
+    if not lo <= value <= hi:
+        raise argparse.ArgumentTypeError(f"must be > 0 s, in [{lo:g}, {hi:g}], got {text!r}")
+    return value
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The ``auger-uq`` parser with one sub-parser per subcommand."""
     parser = _Parser(
@@ -263,13 +292,13 @@ def _add_solve_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParse
                      help="Table 1 soil preset; without it every soil value below is required")
     one.add_argument("--gamma", type=_number("> 1"),
                      help="speed ratio omega b / (2 pi v) (eq. L3), > 1 (required)")
-    one.add_argument("--rpm", type=_number("> 0"), default=120.0,
+    one.add_argument("--rpm", type=_positive("rpm"), default=120.0,
                      help="rotation rate [rev/min] (default 120)")
     p.add_argument("--friction", choices=FRICTION_LAWS, default="mu_i",
                    help="mu(I) along the channel or constant mu = mu_s (default mu_i)")
-    p.add_argument("--gravity", type=_number("> 0"), default=G_EARTH,
+    p.add_argument("--gravity", type=_positive("gravity"), default=G_EARTH,
                    help=f"gravity [m/s^2] (default {G_EARTH}; Moon 1.62, Mars 3.71)")
-    p.add_argument("--depth", type=_number("> 0"), default=1.0,
+    p.add_argument("--depth", type=_positive("depth"), default=1.0,
                    help="target depth H [m] (default 1.0)")
     soil = p.add_argument_group(
         "soil (with --soil: overrides of the preset's Table 1 values; without --soil: all "
@@ -303,7 +332,7 @@ def _add_solve_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParse
     drill.add_argument("--pitch", type=_number("> 0"), default=Geometry.pitch,
                        help=f"flight pitch b [m], > 0 (default {Geometry.pitch}); gamma is "
                        "omega b / (2 pi v) with this b")
-    p.add_argument("--max-seconds", dest="max_seconds", type=_number("> 0"),
+    p.add_argument("--max-seconds", dest="max_seconds", type=_max_seconds,
                    default=CLI_MAX_SECONDS,
                    help="wall-clock budget of the single solve [s], > 0 (default "
                    f"{CLI_MAX_SECONDS:g}); beyond it the status is step_budget")

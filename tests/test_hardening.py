@@ -156,7 +156,7 @@ def test_batch_out_is_only_a_regular_file_or_a_new_path(tmp_path, batch_csv):
     for target in (precious, tmp_path / "new" / "out.csv"):
         rc, out, err = cli("solve", "--batch", batch_csv, "--out", target)
         assert rc == 0, err
-        assert target.read_text().startswith("gamma,rpm,zeta,zeta_steady,status\n")
+        assert target.read_text().startswith("gamma,rpm,zeta,zeta_steady,status,reason\n")
 
 
 @pytest.mark.parametrize(("text", "needles"), [
@@ -182,9 +182,9 @@ def test_csv_that_would_lose_data_is_refused(tmp_path, text, needles):
 
 def test_csv_bom_spaces_and_blank_trailing_fields_are_accepted(tmp_path):
     clean = tmp_path / "clean.csv"
-    clean.write_text("gamma,rpm,id\n2,120,a\n8,,b\n")
+    clean.write_text("gamma,rpm,x_id\n2,120,a\n8,,b\n")
     excel = tmp_path / "excel.csv"
-    excel.write_bytes("\ufeff gamma , rpm ,id \r\n2,120,a,\r\n\r\n8,,b\r\n".encode())
+    excel.write_bytes("\ufeff gamma , rpm ,x_id \r\n2,120,a,\r\n\r\n8,,b\r\n".encode())
     outs = []
     for src in (clean, excel):
         out = tmp_path / f"{src.stem}.out.csv"
@@ -193,7 +193,7 @@ def test_csv_bom_spaces_and_blank_trailing_fields_are_accepted(tmp_path):
         outs.append(out.read_text().replace("\r\n", "\n"))
     assert outs[0] == outs[1]
     header, first, second = outs[0].splitlines()[:3]
-    assert header == "gamma,rpm,id,zeta,zeta_steady,status"
+    assert header == "gamma,rpm,x_id,zeta,zeta_steady,status,reason"
     assert first.startswith("2,120,a,0.") and second.startswith("8,,b,0.")
 
 

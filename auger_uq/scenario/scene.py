@@ -31,24 +31,62 @@ from auger_uq.model.params import (
 SOIL_FIELDS: tuple[str, ...] = ("rho", "mu_s", "mu_0", "mu_2", "eta", "I_0", "n_band", "psi")
 """Soil keys that are :class:`~auger_uq.model.params.Soil` fields."""
 
+SENSIBLE: dict[str, tuple[float, float, str]] = {
+    "rho": (1.0, 1e5, "kg/m^3"),
+    "mu_s": (1e-3, 100.0, ""),
+    "mu_0": (1e-3, 100.0, ""),
+    "mu_2": (1e-3, 100.0, ""),
+    "eta": (1e-6, math.inf, "m"),
+    "I_0": (1e-4, 100.0, ""),
+    "n_band": (0.1, 1e4, "grain diameters"),
+    "r_i": (1e-4, 10.0, "m"),
+    "r_o": (1e-4, 10.0, "m"),
+    "pitch": (1e-4, 10.0, "m"),
+    "rpm": (1e-9, 1e6, "rev/min"),
+    "gravity": (1e-3, 1e4, "m/s^2"),
+    "depth": (1e-3, 100.0, "m"),
+}
+"""Smallest and largest sensible value of each quantity that must be > 0 [unit]: beyond
+them a value is no soil or drill (a density of 1e-320 kg/m^3, a 1e-320 m layer, thinner
+than any grain) and ends in a division by zero, an overflow or a stalled solve (1e-320
+rev/min: ZeroDivisionError). Used by the study files, ``auger-uq solve``, the CSV
+batches and the priors' supports (:func:`sensible_text`)."""
+
+
+def sensible(key: str) -> Callable[[float], bool]:
+    """The range check of a positive quantity: in its :data:`SENSIBLE` range."""
+    lo, hi, _ = SENSIBLE[key]
+    return lambda v: lo <= v <= hi
+
+
+def sensible_text(key: str, extra: str = "") -> str:
+    """``"> 0 kg/m^3, in [1, 1e+05]"``: the range of a positive quantity as messages state it."""
+    lo, hi, unit = SENSIBLE[key]
+    unit = f" {unit}" if unit else ""
+    top = "" if math.isinf(hi) else f", at most {hi:g}"
+    return f"> 0{unit}, at least {lo:g}{top}{extra}"
+
+
 SOIL_RANGES: dict[str, tuple[Callable[[float], bool], str]] = {
-    "rho": (lambda v: v > 0, "> 0 kg/m^3"),
-    "mu_s": (lambda v: v > 0, "> 0"),
-    "mu_0": (lambda v: v > 0, "> 0"),
-    "mu_2": (lambda v: v > 0, "> 0 (and >= mu_s)"),
-    "eta": (lambda v: True, "in (0, r_o - r_i) m"),  # checked on the drill: Soil.validate
-    "I_0": (lambda v: v > 0, "> 0"),
-    "n_band": (lambda v: v > 0, "> 0 (grain diameters)"),
+    "rho": (sensible("rho"), sensible_text("rho")),
+    "mu_s": (sensible("mu_s"), sensible_text("mu_s")),
+    "mu_0": (sensible("mu_0"), sensible_text("mu_0")),
+    "mu_2": (sensible("mu_2"), sensible_text("mu_2", " (and >= mu_s)")),
+    # checked on the drill (Soil.validate); here only a positive eta thinner than 1 um
+    "eta": (lambda v: not 0 < v < SENSIBLE["eta"][0],
+            f"in (0, r_o - r_i) m, at least {SENSIBLE['eta'][0]:g} m"),
+    "I_0": (sensible("I_0"), sensible_text("I_0")),
+    "n_band": (sensible("n_band"), sensible_text("n_band")),
     "repose_deg": (lambda v: 1.0 < v < 89.0, "in (1, 89) deg"),
-    "psi": (lambda v: 0 < v < 1, "in (0, 1)"),
+    "psi": (lambda v: 0 < v < 1 and v >= 1e-6, "in (0, 1), at least 1e-06"),
 }
 """Soil key -> (range check of one finite value, valid range as messages state it). eta's
 range depends on the drill: :func:`resolve_soil` checks it there, naming that drill's range."""
 
 DRILL_RANGES: dict[str, tuple[Callable[[float], bool], str]] = {
-    "r_i": (lambda v: v > 0, "> 0 m"),
-    "r_o": (lambda v: v > 0, "> 0 m (and > r_i)"),
-    "pitch": (lambda v: v > 0, "> 0 m"),
+    "r_i": (sensible("r_i"), sensible_text("r_i")),
+    "r_o": (sensible("r_o"), sensible_text("r_o", " (and > r_i)")),
+    "pitch": (sensible("pitch"), sensible_text("pitch")),
 }
 """Drill key -> (range check, valid range) [m]."""
 

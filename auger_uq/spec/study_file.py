@@ -14,6 +14,7 @@ from __future__ import annotations
 import hashlib
 import math
 import re
+import sys
 import tomllib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, fields, replace
@@ -65,7 +66,14 @@ RPM_RANGE = (1.0, 1000.0)
 DEPTH_RANGE = (0.1, 10.0)
 """Target depth [m]: below 0.1 m the start transient dominates (zeta < 0 or > 1 seen at 1 um)."""
 NAME_MAX = 100
-"""Longest study name (file names NAME.nc, .NAME.*.staging stay within 255 bytes)."""
+"""Longest study name in characters."""
+NAME_MAX_BYTES = 200
+"""Longest study name in UTF-8 bytes, as file systems count a name (255 bytes per path
+component): ``.NAME.PID.RANDOM.publishing`` stays within it."""
+TARGET_HALF_WIDTH_MIN = 1e-6
+"""Smallest [sobol] target_half_width: the replicates it asks for grow as its inverse square."""
+SPEED_RANGE = (1e-3, 1e5)
+"""Penetration speeds [mm/min] of [transients] (1e-320 overflowed the speed ratio)."""
 SCHEDULER_SCHEMES = ("tcp", "tls")
 
 _SCHEDULER = re.compile(r"^(?:(?P<scheme>[a-z]+)://)?(?P<host>\[[0-9a-fA-F:.]+\]|[A-Za-z0-9_.-]+)"
@@ -374,8 +382,10 @@ be ignored)."""
 _TABLES: dict[str, dict[str, tuple]] = {
     # table -> key -> (type, check, valid-range text)
     "study": {
-        "name": (str, lambda v: v.isidentifier() and len(v) <= NAME_MAX,
-                 f"an identifier of at most {NAME_MAX} characters"),
+        "name": (str, lambda v: v.isidentifier() and len(v) <= NAME_MAX
+                 and len(v.encode("utf-8", "surrogatepass")) <= NAME_MAX_BYTES,
+                 f"an identifier of at most {NAME_MAX} characters and {NAME_MAX_BYTES} "
+                 "bytes in UTF-8"),
         "kind": (str, lambda v: v in STUDY_KINDS, f"one of {list(STUDY_KINDS)}"),
         "title": (str, lambda v: True, "a string"),
         "seed": (int, lambda v: 0 <= v <= SEED_MAX, "an integer in [0, 2^63 - 1]"),
@@ -414,7 +424,9 @@ _TABLES: dict[str, dict[str, tuple]] = {
         "n_base": (int, lambda v: v >= 2 and (v & (v - 1)) == 0 and v <= 2**16,
                    "a power of two in [2, 2^16] (base samples per replicate)"),
         "replicates": (int, lambda v: 10 <= v <= 1000, "an integer in [10, 1000]"),
-        "target_half_width": (float, lambda v: 0 < v < 1, "in (0, 1)"),
+        "target_half_width": (float, lambda v: TARGET_HALF_WIDTH_MIN <= v < 1,
+                              f"in [{TARGET_HALF_WIDTH_MIN:g}, 1) (smaller targets overflow "
+                              "the replicate count they ask for)"),
         "max_replicates": (int, lambda v: 10 <= v <= 10000, "an integer in [10, 10000]"),
         "conf_level": (float, lambda v: 0 < v < 1, "in (0, 1)"),
         "keep_samples": (bool, lambda v: True, "true or false"),
@@ -451,9 +463,11 @@ _TABLES: dict[str, dict[str, tuple]] = {
                        "a list of distinct numbers in (0, 1)"),
     },
     "transients": {
-        "speeds_mm_per_min": (list, lambda v: len(v) > 0 and all(_num(x) and x > 0 for x in v)
+        "speeds_mm_per_min": (list, lambda v: len(v) > 0
+                              and all(_num(x) and _in(*SPEED_RANGE)(x) for x in v)
                               and len({float(x) for x in v}) == len(v),
-                              "a list of distinct numbers > 0 (mm/min)"),
+                              f"a list of distinct numbers in [{SPEED_RANGE[0]:g}, "
+                              f"{SPEED_RANGE[1]:g}] (mm/min)"),
     },
     "tradeoffs": {
         "accuracy": (float, lambda v: 0 < v < 1, "in (0, 1)"),
@@ -477,12 +491,17 @@ _TABLES["noise"] = {**_TABLES["noise"], **NOISE_KEYS}
 
 
 def _num(x: object) -> bool:
+    """A finite number that is not subnormal (1e-320 passes "> 0" and divides by zero)."""
     if not isinstance(x, int | float) or isinstance(x, bool):
         return False
     try:
-        return math.isfinite(x)
+        return math.isfinite(x) and not _subnormal(x)
     except OverflowError:  # an integer beyond the float range
         return False
+
+
+def _subnormal(x: float) -> bool:
+    return 0 < abs(x) < sys.float_info.min
 
 
 def _scheduler_ok(v: str) -> bool:
@@ -509,6 +528,12 @@ def _check(path: str, table: str, data: Mapping[str, Any]) -> dict[str, Any]:
             value = float(value)
         good_type = (isinstance(value, typ) and not (typ is int and isinstance(value, bool))
                      and (typ is not float or math.isfinite(value)))
+        if typ is str and good_type and "\x00" in value:
+            raise StudyError(f"{path}: [{table}] {key}: must be {valid} without NUL "
+                             "characters (netCDF cannot store them)")
+        if typ is float and good_type and _subnormal(value):
+            raise StudyError(f"{path}: [{table}] {key}: must be {valid}, got {_short(value)} "
+                             "(a subnormal number, below 2.2e-308)")
         if not good_type or not ok(value):
             raise StudyError(f"{path}: [{table}] {key}: must be {valid}, got {_short(value)}")
         out[key] = value
@@ -531,16 +556,19 @@ def load_study(path: str | Path) -> StudyConfig:
     Raises
     ------
     StudyError
-        Missing or unreadable file, malformed TOML, unknown tables or keys, wrong
-        types, out-of-range or inconsistent values.
+        Missing or unreadable file, not a regular file (a FIFO, a device), larger than
+        :data:`~auger_uq._base.inputs.STUDY_MAX_BYTES`, a NUL byte, malformed TOML,
+        unknown tables or keys, wrong types, out-of-range or inconsistent values.
     """
+    from auger_uq._base.inputs import STUDY_MAX_BYTES, read_input
+
     path = str(path)
-    try:
-        raw = Path(path).read_bytes()
-    except FileNotFoundError:
-        raise StudyError(f"{path}: study file not found") from None
-    except OSError as err:
-        raise StudyError(f"{path}: cannot read study file ({err.strerror})") from None
+    try:  # a regular file of at most 1 MiB, without NUL bytes, read once
+        raw = read_input(path, f"{path}: cannot read study file:", STUDY_MAX_BYTES)
+    except InputError as err:
+        message = str(err).replace("cannot read study file:: file not found",
+                                   "study file not found")
+        raise StudyError(message.replace("study file:: ", "study file: ")) from None
     try:
         text = raw.decode("utf-8")
         data = tomllib.loads(text)
