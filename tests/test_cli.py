@@ -255,17 +255,15 @@ def test_max_seconds_must_be_positive(capsys) -> None:
     assert err.count("\n") == 1 and "--max-seconds" in err and "> 0" in err
 
 
-def test_a_vanishing_layer_is_a_status_in_both_solvers() -> None:
-    """eta = 1e-300 m is legal (0 < eta < a) but divides by zero in the right-hand side: the
-    single solve ends with status integration_failed like the batch solver, exit 0."""
-    import json
-
+def test_a_vanishing_layer_is_refused_by_the_cli_and_a_status_in_the_library() -> None:
+    """eta = 1e-300 m divides by zero in the right-hand side: the command line refuses it
+    (below eta's sensible minimum, 1e-5 m; issue 22), the batch solver of the library
+    still ends such a row with status integration_failed."""
     from auger_uq._base.status import Status
     from auger_uq.model.batch import solve_batch
 
     res = _run("solve", "--soil", "II", "--gamma", "16", "--eta", "1e-300", "--json")
-    assert res.returncode == 0 and "Traceback" not in res.stderr, res.stderr
-    out = json.loads(res.stdout)
-    assert out["status"] == "integration_failed" and out["zeta"] is None
+    assert res.returncode == 2 and "Traceback" not in res.stderr, res.stderr
+    assert "--eta: eta must be in (0, r_o - r_i) m, at least 1e-05 m, got 1e-300" in res.stderr
     batch = solve_batch([16.0], soil="II", eta=[1e-300])
     assert int(batch.status[0]) == int(Status.INTEGRATION_FAILED)

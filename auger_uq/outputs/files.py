@@ -16,10 +16,28 @@ from auger_uq._base.atomic import atomic_write
 def summary_json(summary: dict[str, Any]) -> str:
     """The text of ``summary.json``: sorted keys, numpy scalars and arrays as plain JSON.
 
-    Reports are made from ``json.loads(summary_json(summary))``, the summary as a
-    reader of the file sees it (:mod:`auger_uq.outputs.rebuild`).
+    Strict JSON (RFC 8259): a NaN or infinite number is written as ``null`` (a value not
+    computed), never as the bare ``NaN`` tokens strict parsers reject. Reports are made
+    from ``json.loads(summary_json(summary))``, the summary as a reader of the file sees
+    it (:mod:`auger_uq.outputs.rebuild`), so they see ``None`` there too.
     """
-    return json.dumps(summary, indent=1, sort_keys=True, default=_json_default)
+    return json.dumps(_strict(summary), indent=1, sort_keys=True, default=_json_default,
+                      allow_nan=False)
+
+
+def _strict(obj: Any) -> Any:
+    """``obj`` with every non-finite float (numpy's too, and in arrays) replaced by None."""
+    if isinstance(obj, dict):
+        return {k: _strict(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_strict(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _strict(obj.tolist())
+    if isinstance(obj, np.generic):
+        obj = obj.item()
+    if isinstance(obj, float) and not np.isfinite(obj):
+        return None
+    return obj
 
 
 def as_read_back(summary: dict[str, Any]) -> dict[str, Any]:

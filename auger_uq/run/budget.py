@@ -13,7 +13,12 @@ reading the code paths (``auger_uq.uq.study``, ``.sobol``, ``.pce``, SALib's
 ``sobol.analyze``) and are checked against measured peaks (``ru_maxrss``) in
 ``tests/test_hardening.py``. The index designs of the ``uq`` and ``breakdown`` kinds
 are planned by the engine itself (:func:`auger_uq.uq.study.estimate_peak_bytes`), and
-those kinds are refused above 2 GiB whatever the machine has.
+those kinds are refused above 2 GiB whatever the machine has. The other kinds are
+estimated from their settings too: a sweep from its grid (gamma x soils x rpms x 2
+friction laws), transients from its speeds (profiles) and one reference solve at its
+step budget, a calibration from walkers x steps (the chain) and draws x (points + grid +
+predict) (the posterior predictive, computed in bounded chunks), tradeoffs by a fixed
+allowance (its workload has no size setting).
 """
 
 from __future__ import annotations
@@ -27,9 +32,11 @@ from pathlib import Path
 
 from auger_uq.spec.study_file import (
     BreakdownSpec,
+    CalibrationSpec,
     StudyConfig,
     StudyError,
     SweepSpec,
+    TradeoffsSpec,
     TransientsSpec,
     UQSpec,
 )
@@ -182,21 +189,110 @@ def _breakdown(config: BreakdownSpec) -> MemoryEstimate:
     return uq_sobol_bytes(config, noise=False, n_gamma=len(config.tolerances))
 
 
-def _small(config: StudyConfig) -> MemoryEstimate:
-    """sweep, transients, tradeoffs, calibration: fixed-size work (profiles, sweeps of the
-    gamma grid, one walker ensemble over the data points)."""
-    points = 0  # tradeoffs, calibration: no [gamma] grid of the study file
-    if isinstance(config, SweepSpec):
-        points = len(config.gamma) * len(config.soils) * len(config.rpms)
-    elif isinstance(config, TransientsSpec):  # one rotation rate, [model] rpm
-        points = len(config.gamma) * len(config.soils)
-    cells = points * F8
-    return _phase({"sweep_grid": (64 * cells + 100 * 2**20, "[gamma] values")})
+FIGURES_BYTES = 150 * 2**20
+"""matplotlib's figures of a sweep or transients study (a few axes of a few hundred lines)."""
+
+SWEEP_VARIABLES = 8
+"""Arrays per (gamma, soil, rpm, friction law) cell of a sweep: zeta, zeta_steady, status,
+the noise band and the steady line; 4 copies of each (the solver's, the dataset, the netCDF
+encoding, the figures' selections)."""
+
+PROFILE_VARIABLES = 12
+"""Depth profiles per speed of a transients study, on PROFILE_DEPTHS points."""
+PROFILE_DEPTHS = 400
+"""Points of the common depth grid of the profiles (``studies.profiles.depth_profiles``)."""
+REFERENCE_SOLVE_BYTES = 2_000_000 * PROFILE_VARIABLES * F8
+"""One reference solve with profiles at its step budget (2e6 steps x 12 values): the
+profiles of one speed are held until they are interpolated onto the grid."""
+
+
+def _sweep_cells(n_gamma: int, n_soils: int, n_rpms: int) -> int:
+    return n_gamma * n_soils * n_rpms * 2  # both friction laws
+
+
+def _sweep(config: SweepSpec) -> MemoryEstimate:
+    """sweep: zeta(gamma) on the grid for every soil, rpm and friction law, and its figures."""
+    cells = _sweep_cells(len(config.gamma), len(config.soils), len(config.rpms))
+    return _phase({"sweep_grid": (cells * SWEEP_VARIABLES * 4 * F8, "[gamma] values"),
+                   "figures": (FIGURES_BYTES, "[sweep] rpms")})
+
+
+def _transients(config: TransientsSpec) -> MemoryEstimate:
+    """transients: one reference solve with profiles per speed (held one at a time), the
+    profiles of every speed on the depth grid, the unify sweep, the figures."""
+    speeds = len(config.speeds_mm_per_min)
+    cells = _sweep_cells(len(config.gamma), len(config.soils), 1)
+    return _phase({
+        "profiles": (speeds * PROFILE_DEPTHS * PROFILE_VARIABLES * 4 * F8,
+                     "[transients] speeds_mm_per_min"),
+        "reference_solve": (REFERENCE_SOLVE_BYTES, "[transients] speeds_mm_per_min"),
+        "sweep_grid": (cells * SWEEP_VARIABLES * 4 * F8, "[gamma] values"),
+        "figures": (FIGURES_BYTES, "[transients] speeds_mm_per_min"),
+    })
+
+
+TRADEOFFS_BYTES = {False: 300 * 2**20, True: 150 * 2**20}
+"""tradeoffs (full, quick): a fixed workload of the solvers on the paper's soils (no
+setting sizes an array); an allowance, not measured."""
+
+
+def _tradeoffs(config: TradeoffsSpec) -> MemoryEstimate:
+    return _phase({"solver_benchmarks": (TRADEOFFS_BYTES[bool(config.quick)],
+                                         "[tradeoffs] quick")})
+
+
+CALIBRATION_PREDICTIVE_ARRAYS = 8
+"""Arrays of draws x (points + grid + predict) of a calibration: model zeta, noisy zeta,
+status and the noise's sd, each again in the InferenceData (posterior_predictive)."""
+CALIBRATION_CHUNK_SOLVES = 4096
+"""Solves per predictive call once it is chunked (``MAX_SOLVES_PER_CALL``): its transient
+arrays are bounded by this, not by the draws."""
+
+
+def calibration_settings(config: CalibrationSpec) -> dict[str, int]:
+    """Sizes of a calibration from its settings: walkers, steps, parameters, draws, data
+    points (bounded by the measurements file's size: a row is at least 4 bytes, ``g,z``
+    and a newline; the file is not read here), grid and predict points."""
+    from auger_uq.studies.calibration import MCMC_DEFAULTS
+
+    cal = config.calibration
+    mcmc = {**MCMC_DEFAULTS, **cal.get("mcmc", {})}
+    path = Path(cal.get("data", {}).get("path", ""))
+    if not path.is_absolute():
+        path = Path(config.path).parent / path
+    try:
+        points = max(1, path.stat().st_size // 4)
+    except OSError:
+        points = 1
+    n_par = len(config.inputs) + (1 if cal.get("noise", {}).get("estimate") else 0)
+    return {"walkers": int(mcmc["walkers"]), "steps": int(mcmc["max_steps"]),
+            "parameters": n_par, "draws": int(mcmc["draws"]), "points": points,
+            "grid": int(mcmc["grid_n"]), "predict": len(cal.get("predict", {}).get("gamma", []))}
+
+
+def _calibration(config: CalibrationSpec) -> MemoryEstimate:
+    """calibration: the chain (emcee's, a copy at each convergence check, the InferenceData's),
+    one step's likelihood (walkers x points solves), then the posterior predictive (draws x
+    (points + grid + predict), :data:`CALIBRATION_PREDICTIVE_ARRAYS` arrays, computed in
+    chunks of :data:`CALIBRATION_CHUNK_SOLVES` solves)."""
+    n = calibration_settings(config)
+    chain = n["walkers"] * n["steps"] * (n["parameters"] + 1) * F8
+    step = n["walkers"] * n["points"] * 4 * F8
+    columns = n["points"] + n["grid"] + n["predict"]
+    predictive = n["draws"] * columns * CALIBRATION_PREDICTIVE_ARRAYS * F8
+    chunk = CALIBRATION_CHUNK_SOLVES * 16 * F8
+    sampling = _phase({"chain": (3 * chain, "[mcmc] max_steps"),
+                       "likelihood_step": (step, "[mcmc] walkers")})
+    predicting = _phase({"chain": (2 * chain, "[mcmc] max_steps"),
+                         "predictive": (predictive, "[mcmc] draws"),
+                         "predictive_chunk": (chunk, "[mcmc] draws"),
+                         "figures": (FIGURES_BYTES, "[mcmc] grid_n")})
+    return _peak(sampling, predicting)
 
 
 _KINDS: dict[str, Callable[[StudyConfig], MemoryEstimate]] = {
-    "uq": _uq, "breakdown": _breakdown, "sweep": _small, "transients": _small,
-    "tradeoffs": _small, "calibration": _small,
+    "uq": _uq, "breakdown": _breakdown, "sweep": _sweep, "transients": _transients,
+    "tradeoffs": _tradeoffs, "calibration": _calibration,
 }
 
 

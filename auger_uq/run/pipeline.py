@@ -508,6 +508,67 @@ def _input_ranges(config: InputsSpec, soil: str, inputs):
     return support_ranges(soil_of(config, soil), config.geometry, inputs, label)
 
 
+def _check_speeds(config: StudyConfig) -> None:
+    """A transients study's speeds must give gamma = omega b / (2 pi v) > 1 on its drill.
+
+    Raises
+    ------
+    StudyError
+        Naming ``[transients] speeds_mm_per_min`` and the fastest valid speed (the
+        solver's own message would name ``--gamma``).
+    """
+    from auger_uq.model.params import Geometry
+    from auger_uq.spec.study_file import StudyError, TransientsSpec
+
+    if not isinstance(config, TransientsSpec):
+        return
+    pitch = (config.geometry or Geometry()).pitch
+    fastest = config.model.rpm * pitch * 1e3  # mm/min at gamma = 1: v = rpm/60 * b
+    for v in config.speeds_mm_per_min:
+        if not v < fastest:
+            raise StudyError(f"{config.path}: [transients] speeds_mm_per_min: {v:g} mm/min "
+                             f"gives gamma = {fastest / v:.3g} <= 1 at [model] rpm "
+                             f"{config.model.rpm:g} on a pitch of {pitch:g} m (valid: speeds "
+                             f"below {fastest:g} mm/min, gamma > 1)")
+
+
+PRIOR_TAIL = 1e-9
+"""Probability left out at each end of a prior when its sampled range is checked: no design
+of the package draws 1e9 points."""
+
+
+def _check_sensible_support(where: str, item) -> None:
+    """Refuse a prior that samples a positive quantity beyond its sensible range.
+
+    The range sampled is the prior's ``PRIOR_TAIL`` and ``1 - PRIOR_TAIL`` quantiles; it
+    must lie in :data:`auger_uq.scenario.scene.SENSIBLE` (e.g. eta >= 1e-6 m): a
+    log-uniform eta from 1e-15 m spends most solves on layers thinner than a grain,
+    each at the solver's step budget (a study of 15 s did not end in 60 s), and one
+    from 1e-320 gives no finite index at all.
+
+    Raises
+    ------
+    StudyError
+        ``FILE: [priors.eta] samples [1e-15, 0.001] m ...: must lie in [1e-06, ...]``.
+    """
+    import numpy as np
+
+    from auger_uq.scenario.scene import SENSIBLE
+    from auger_uq.spec.study_file import StudyError
+
+    if item.name not in SENSIBLE:
+        return
+    s_lo, s_hi, unit = SENSIBLE[item.name]
+    q_lo, q_hi = (float(x) for x in item.distribution.ppf(np.array([PRIOR_TAIL,
+                                                                     1 - PRIOR_TAIL])))
+    if not (s_lo <= q_lo and q_hi <= s_hi):
+        top = "" if math.isinf(s_hi) else f" and at most {s_hi:g}"
+        raise StudyError(f"{where}: [priors.{item.name}] {item.distribution!r} samples "
+                         f"[{q_lo:.3g}, {q_hi:.3g}] {unit}: must be at least {s_lo:g}{top} "
+                         f"{unit} (the sensible range of {item.name}; beyond it solves stall "
+                         "or overflow)")
+
+
 def study_soils(config: StudyConfig) -> tuple[str, ...]:
     """The soils whose priors a study samples (uq: [model] soils or soil; breakdown: [sweep]).
 
@@ -534,6 +595,7 @@ def check_study(config: StudyConfig) -> None:
     from auger_uq.spec.study_file import StudyError
 
     where = config.path
+    _check_speeds(config)
     if isinstance(config, CalibrationSpec):  # the measurements file, [mcmc], [noise]
         from auger_uq.studies.calibration import check_calibration
 
@@ -562,6 +624,7 @@ def check_study(config: StudyConfig) -> None:
                 raise StudyError(
                     f"{where}: [priors.{item.name}] support [{lo:g}, {hi:g}] of "
                     f"{item.distribution!r}: must lie in {ranges[item.name].text}")
+            _check_sensible_support(where, item)
         from auger_uq.studies.kinds import check_domain_mass
 
         check_domain_mass(config, soil, inputs)

@@ -36,7 +36,7 @@ SENSIBLE: dict[str, tuple[float, float, str]] = {
     "mu_s": (1e-3, 100.0, ""),
     "mu_0": (1e-3, 100.0, ""),
     "mu_2": (1e-3, 100.0, ""),
-    "eta": (1e-6, math.inf, "m"),
+    "eta": (1e-5, math.inf, "m"),
     "I_0": (1e-4, 100.0, ""),
     "n_band": (0.1, 1e4, "grain diameters"),
     "r_i": (1e-4, 10.0, "m"),
