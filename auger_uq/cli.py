@@ -340,11 +340,13 @@ def _add_solve_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParse
                    help="print one JSON object with keys " + ", ".join(SOLVE_KEYS))
     many = p.add_argument_group("batch solve (compiled batch solver)")
     many.add_argument("--batch", metavar="IN.csv",
-                      help="CSV with a 'gamma' column and optional soil, rpm, mu_s, mu_0, "
-                      "mu_2, eta, I_0, rho, gravity, r_i, r_o, pitch columns; one sample per "
-                      "row")
+                      help="CSV with a 'gamma' column and optional soil, rpm, gravity, depth, "
+                      "mu_s, mu_0, mu_2, eta, I_0, rho, n_band, repose_deg, psi, r_i, r_o, "
+                      "pitch columns, and columns of your own named x_...; one sample per "
+                      "row; a regular file of at most 256 MiB (docs/limits.md)")
     many.add_argument("--out", metavar="OUT.csv",
-                      help="output CSV: the input columns plus zeta, zeta_steady, status")
+                      help="output CSV: the input columns plus zeta, zeta_steady, status, "
+                      "reason")
     p.set_defaults(handler=cmd_solve)
     return p
 

@@ -86,6 +86,8 @@ class Case:
     """Files of a replaced result set that must not survive a successful run."""
     sigterm_on: str = ""
     """Send SIGTERM once this path exists (the work has started)."""
+    refuse: bool = False
+    """The input must be refused (exit 2): an exit 0 is a silently wrong answer (a crash)."""
 
 
 def snapshot(root: Path) -> dict[str, tuple]:
@@ -491,6 +493,9 @@ def cases_round2() -> list[Case]:
              study(a='name = "p"=>name = "' + "\U0001d49c" * 100 + '"')))
     add(Case("study", "name of 60 four-byte letters (240 bytes)",
              study(a='name = "p"=>name = "' + "\U0001d49c" * 60 + '"')))
+    for case in c:  # what must be refused: an exit 0 there is a silently wrong answer
+        case.refuse = (case.family in ("input", "memory", "study")
+                       or (case.family in ("numbers", "csv") and not case.outputs))
     return c
 
 
@@ -601,6 +606,8 @@ def _classify(case: Case, d: Path, root: Path) -> tuple[str, str]:
             if left:
                 return "crash", f"rc 2 left {left[:3]}: {lines[0][:120]}"
             return "clean", f"rc 2 ({seconds:.1f} s): {lines[0][:150]}"
+        if case.refuse:
+            return "crash", f"rc 0 ({seconds:.1f} s): accepted, must be refused (silently wrong)"
         missing = [o for o in case.outputs if not (d / o).is_file()]
         if missing:
             return "crash", f"rc 0 without {missing}"

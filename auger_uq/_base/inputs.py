@@ -75,7 +75,8 @@ def open_input(path: str | os.PathLike[str], where: str, max_bytes: int) -> Bina
         raise
 
 
-def read_input(path: str | os.PathLike[str], where: str, max_bytes: int) -> bytes:
+def read_input(path: str | os.PathLike[str], where: str, max_bytes: int, *,
+               refuse_nul: bool = True) -> bytes:
     """The bytes of a regular file of at most ``max_bytes`` (:func:`open_input`), read once.
 
     A file that grows past the limit while it is read is refused too.
@@ -83,8 +84,8 @@ def read_input(path: str | os.PathLike[str], where: str, max_bytes: int) -> byte
     Raises
     ------
     InputError
-        As :func:`open_input`; also ``WHERE: holds a NUL byte at offset N`` (no text
-        input of the package may hold one: netCDF cannot store it).
+        As :func:`open_input`; also, with ``refuse_nul``, ``WHERE: holds a NUL byte at
+        offset N`` (no text input of the package may hold one: netCDF cannot store it).
     """
     with open_input(path, where, max_bytes) as fh:
         try:
@@ -94,7 +95,7 @@ def read_input(path: str | os.PathLike[str], where: str, max_bytes: int) -> byte
     if len(data) > max_bytes:
         raise InputError(f"{where}: larger than the limit of {max_bytes} bytes "
                          "(docs/limits.md)")
-    nul = data.find(b"\x00")
+    nul = data.find(b"\x00") if refuse_nul else -1
     if nul >= 0:
         raise InputError(f"{where}: holds a NUL byte at offset {nul} (valid: text without NUL)")
     return data

@@ -35,7 +35,6 @@ from auger_uq._base.status import STATUS_MEANINGS, Status
 from auger_uq.model.batch import BatchOptions, BatchResult, solve_batch
 from auger_uq.model.params import SOIL_NAMES, SOILS, Geometry, InputError
 from auger_uq.scenario.scene import (
-    DRILL_RANGES,
     SENSIBLE,
     SOIL_RANGES,
     SceneError,
@@ -73,13 +72,15 @@ def _parse(text: str) -> float:
 
 
 def _range_of(col: str) -> tuple[object, str]:
-    """(check, valid-range text) of a numeric column, the single solve's."""
-    if col in SOIL_RANGES:
-        return SOIL_RANGES[col]
-    if col in DRILL_RANGES:
-        return DRILL_RANGES[col]
-    lo, hi, _ = SENSIBLE[col]
-    return (lambda v: lo <= v <= hi), sensible_text(col)
+    """(check, valid-range text) of a numeric column, the single solve's: the sensible
+    range of a positive quantity (:data:`~auger_uq.scenario.scene.SENSIBLE`), else the
+    soil's rule (repose_deg, psi)."""
+    if col == "eta":  # its upper end is the drill's (checked by the batch solver)
+        return (lambda v: v >= SENSIBLE["eta"][0] or v <= 0), sensible_text(col)
+    if col in SENSIBLE:
+        lo, hi, _ = SENSIBLE[col]
+        return (lambda v: lo <= v <= hi), sensible_text(col)
+    return SOIL_RANGES[col]
 
 
 def nearest_column(name: str) -> str | None:

@@ -31,7 +31,7 @@ from auger_uq.model.params import (
 SOIL_FIELDS: tuple[str, ...] = ("rho", "mu_s", "mu_0", "mu_2", "eta", "I_0", "n_band", "psi")
 """Soil keys that are :class:`~auger_uq.model.params.Soil` fields."""
 
-SENSIBLE: dict[str, tuple[float, float, str]] = {
+SENSIBLE: dict[str, tuple[float, float, str]] = {  # (smallest, largest, unit)
     "rho": (1.0, 1e5, "kg/m^3"),
     "mu_s": (1e-3, 100.0, ""),
     "mu_0": (1e-3, 100.0, ""),
@@ -62,33 +62,46 @@ def sensible(key: str) -> Callable[[float], bool]:
 def sensible_text(key: str, extra: str = "") -> str:
     """``"> 0 kg/m^3, in [1, 1e+05]"``: the range of a positive quantity as messages state it."""
     lo, hi, unit = SENSIBLE[key]
+    if key == "eta":  # its upper end is the drill's groove depth
+        return f"in (0, r_o - r_i) m, at least {lo:g} m{extra}"
     unit = f" {unit}" if unit else ""
-    top = "" if math.isinf(hi) else f", at most {hi:g}"
-    return f"> 0{unit}, at least {lo:g}{top}{extra}"
+    return f"> 0{unit}, at least {lo:g}, at most {hi:g}{extra}"
 
 
 SOIL_RANGES: dict[str, tuple[Callable[[float], bool], str]] = {
-    "rho": (sensible("rho"), sensible_text("rho")),
-    "mu_s": (sensible("mu_s"), sensible_text("mu_s")),
-    "mu_0": (sensible("mu_0"), sensible_text("mu_0")),
-    "mu_2": (sensible("mu_2"), sensible_text("mu_2", " (and >= mu_s)")),
-    # checked on the drill (Soil.validate); here only a positive eta thinner than 1 um
-    "eta": (lambda v: not 0 < v < SENSIBLE["eta"][0],
-            f"in (0, r_o - r_i) m, at least {SENSIBLE['eta'][0]:g} m"),
-    "I_0": (sensible("I_0"), sensible_text("I_0")),
-    "n_band": (sensible("n_band"), sensible_text("n_band")),
+    "rho": (lambda v: v > 0, "> 0 kg/m^3"),
+    "mu_s": (lambda v: v > 0, "> 0"),
+    "mu_0": (lambda v: v > 0, "> 0"),
+    "mu_2": (lambda v: v > 0, "> 0 (and >= mu_s)"),
+    "eta": (lambda v: True, "in (0, r_o - r_i) m"),  # checked on the drill: Soil.validate
+    "I_0": (lambda v: v > 0, "> 0"),
+    "n_band": (lambda v: v > 0, "> 0 (grain diameters)"),
     "repose_deg": (lambda v: 1.0 < v < 89.0, "in (1, 89) deg"),
-    "psi": (lambda v: 0 < v < 1 and v >= 1e-6, "in (0, 1), at least 1e-06"),
+    "psi": (lambda v: 0 < v < 1, "in (0, 1)"),
 }
 """Soil key -> (range check of one finite value, valid range as messages state it). eta's
-range depends on the drill: :func:`resolve_soil` checks it there, naming that drill's range."""
+range depends on the drill: :func:`resolve_soil` checks it there, naming that drill's range.
+A value that passes is then held to its :data:`SENSIBLE` range (:func:`check_sensible`)."""
 
 DRILL_RANGES: dict[str, tuple[Callable[[float], bool], str]] = {
-    "r_i": (sensible("r_i"), sensible_text("r_i")),
-    "r_o": (sensible("r_o"), sensible_text("r_o", " (and > r_i)")),
-    "pitch": (sensible("pitch"), sensible_text("pitch")),
+    "r_i": (lambda v: v > 0, "> 0 m"),
+    "r_o": (lambda v: v > 0, "> 0 m (and > r_i)"),
+    "pitch": (lambda v: v > 0, "> 0 m"),
 }
-"""Drill key -> (range check, valid range) [m]."""
+"""Drill key -> (range check, valid range) [m]; then :data:`SENSIBLE` too."""
+
+
+def check_sensible(key: str, value: float) -> None:
+    """Refuse a positive ``value`` of ``key`` outside its :data:`SENSIBLE` range.
+
+    Raises
+    ------
+    SceneError
+        ``rho must be > 0 kg/m^3, at least 1, at most 100000, got 1e-320``.
+    """
+    if key in SENSIBLE and value > 0 and not sensible(key)(value):
+        raise SceneError(key, f"must be {sensible_text(key)}, got {value!r}")
+
 
 USER_SOIL = "user"
 """Label of a user's soil where a preset name would stand (datasets' ``soil`` coordinate,
@@ -141,6 +154,7 @@ def _check_values(values: Mapping[str, float],
         number = isinstance(value, int | float) and not isinstance(value, bool)
         if not (number and math.isfinite(value) and ok(float(value))):
             raise SceneError(key, f"must be {valid}, got {value!r}")
+        check_sensible(key, float(value))
 
 
 def _reraise(err: InputError) -> SceneError:

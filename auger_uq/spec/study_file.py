@@ -32,10 +32,12 @@ from auger_uq.model.params import FRICTION_LAWS, SOIL_NAMES, Geometry, InputErro
 from auger_uq.scenario.priors import DEFAULT_PRIOR_INPUTS, PRIOR_KINDS_TEXT
 from auger_uq.scenario.scene import (
     DRILL_RANGES,
+    SENSIBLE,
     SOIL_RANGES,
     SceneError,
     resolve_drill,
     resolve_soil,
+    sensible_text,
 )
 from auger_uq.uq.pce import PCESettings
 from auger_uq.uq.study import IndexSettings
@@ -532,6 +534,8 @@ def _check(path: str, table: str, data: Mapping[str, Any]) -> dict[str, Any]:
             raise StudyError(f"{path}: [{table}] {key}: must be {valid} without NUL "
                              "characters (netCDF cannot store them)")
         if typ is float and good_type and _subnormal(value):
+            if table in _SCENE_TABLES and key in SENSIBLE:
+                valid = sensible_text(key)
             raise StudyError(f"{path}: [{table}] {key}: must be {valid}, got {_short(value)} "
                              "(a subnormal number, below 2.2e-308)")
         if not good_type or not ok(value):
@@ -564,13 +568,18 @@ def load_study(path: str | Path) -> StudyConfig:
 
     path = str(path)
     try:  # a regular file of at most 1 MiB, without NUL bytes, read once
-        raw = read_input(path, f"{path}: cannot read study file:", STUDY_MAX_BYTES)
+        raw = read_input(path, f"{path}: cannot read study file:", STUDY_MAX_BYTES,
+                         refuse_nul=False)
     except InputError as err:
         message = str(err).replace("cannot read study file:: file not found",
                                    "study file not found")
         raise StudyError(message.replace("study file:: ", "study file: ")) from None
     try:
         text = raw.decode("utf-8")
+        nul = raw.find(b"\0")  # after the UTF-8 check: its message names the first problem
+        if nul >= 0:
+            raise StudyError(f"{path}: cannot read study file: holds a NUL byte at offset "
+                             f"{nul} (valid: text without NUL)")
         data = tomllib.loads(text)
     except UnicodeDecodeError:
         raise StudyError(f"{path}: not UTF-8 text") from None
