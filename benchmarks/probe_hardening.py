@@ -451,7 +451,7 @@ def cases_round2() -> list[Case]:
             "replicates = 10=>replicates = 10\nmax_replicates = 20\ntarget_half_width = 1e-320",
         "[sobol] conf_level 1e-320": "replicates = 10=>replicates = 10\nconf_level = 1e-320",
         "[noise] sigma 1e-320": "[pce]=>[noise]\nsigma = 1e-320\n[pce]",
-        "[soil] rho 1e-320": "[model]=>[soil]\nbase = \"I\"\nrho = 1e-320\n[model]",
+        "[soil] rho 1e-320": "[model]\nsoil = \"I\"=>[soil]\nbase = \"I\"\nrho = 1e-320\n[model]",
         "[drill] pitch 1e-320": "[model]=>[drill]\npitch = 1e-320\n[model]",
         "[priors.eta] log_uniform from 1e-320":
             "[pce]=>[priors.eta]\ndist = \"log_uniform\"\nlower = 1e-320\nupper = 1e-3\n[pce]",
