@@ -124,6 +124,11 @@ def test_invalid_rows_carry_their_reason(tmp_path):
     assert reasons[6] == "" and all(r["zeta"] == "" for r in rows[:6])
 
 
+def test_a_nul_character_in_a_cell_is_refused(tmp_path):
+    rc, err, _ = batch(tmp_path, "gamma,x_note\n2,a\x00b\n")
+    assert_refused(rc, err, "in.csv row 2: holds a NUL character")
+
+
 def test_a_semicolon_separated_file_is_read_and_written_as_such(tmp_path):
     rc, err, rows = batch(tmp_path, "gamma;rpm\n4;120\n8;60\n", "--friction", "constant")
     assert rc == 0, err

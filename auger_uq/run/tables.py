@@ -134,6 +134,9 @@ def _read_table(in_path: Path) -> tuple[list[str], list[list[str]], str]:
             for record in reader:
                 if not record or (len(record) == 1 and not record[0].strip()):
                     continue  # a blank line
+                if any("\0" in cell for cell in record):
+                    raise InputError(f"{where} row {reader.line_num}: holds a NUL character "
+                                     "(valid: text without NUL)")
                 if header is None:
                     header = [name.strip() for name in record]
                     _check_header(where, header)
