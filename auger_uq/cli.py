@@ -532,7 +532,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         from auger_uq._base.interrupt import terminated
 
         where = f"{PROG} {command}" if command else PROG
-        print(f"{where}: interrupted", file=sys.stderr)
+        print(f"{where}: interrupted before any result was written", file=sys.stderr)
         return 143 if terminated() else 130
     except SystemExit as exc:  # --help prints and exits through argparse
         return exc.code if isinstance(exc.code, int) else 0

@@ -304,11 +304,18 @@ def test_memory_estimate_against_the_measured_peak(tmp_path, case):
 
 # --- 3. crashes and hangs -------------------------------------------------------------
 
-def _sigint_after(cmd: list[str], delay: float, cwd: Path) -> subprocess.CompletedProcess:
+def _sigint_after(cmd: list[str], delay: float, cwd: Path,
+                  when: Path | None = None) -> subprocess.CompletedProcess:
+    """SIGINT ``delay`` s after the start, or after ``when`` exists (the work has begun:
+    independent of the machine's load)."""
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                          cwd=cwd, env=env,
                          preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    if when is not None:
+        deadline = time.monotonic() + 300
+        while not when.exists() and p.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.05)
     time.sleep(delay)
     p.send_signal(signal.SIGINT)
     out, err = p.communicate(timeout=120)
@@ -352,7 +359,8 @@ def test_ctrl_c_during_a_run_with_large_chunks_exits_130(tmp_path):
     (tmp_path / "chunky.toml").write_text(study)
     out = tmp_path / "out"
     r = _sigint_after([sys.executable, "-m", "auger_uq.cli", "run", str(tmp_path / "chunky.toml"),
-                       "--out", str(out), "--no-progress"], 6.0, tmp_path)
+                       "--out", str(out), "--no-progress"], 0.5, tmp_path,
+                      when=out / ".checkpoints" / "chunky")  # during the second chunk
     assert r.returncode == 130, (r.returncode, r.stderr[-2000:])
     assert len(r.stderr.splitlines()) == 1
     assert "interrupted: chunky not written" in r.stderr and "--resume" in r.stderr
