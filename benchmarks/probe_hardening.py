@@ -637,7 +637,8 @@ def _classify_special(case: Case, r: Outcome, lines: list[str], new: list[str]
     if r.returncode == 0:
         return "lost", f"rc 0 with stdout {case.stdout}: the printed result is lost"
     if case.sigterm_on:
-        left = [k for k in new if "/.checkpoints" not in f"/{k}"]
+        left = [k for k in new if "/.checkpoints" not in f"/{k}"  # and what holds them
+                and not any(o.startswith(f"{k}/.checkpoints") for o in new)]
         if r.returncode not in (130, 143) or len(lines) != 1 or left:
             return "crash", f"rc {r.returncode}, {len(lines)} lines, left {left[:3]}"
         return "clean", f"rc {r.returncode}: {lines[0][:150]}"
