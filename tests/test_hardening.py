@@ -156,7 +156,7 @@ def test_batch_out_is_only_a_regular_file_or_a_new_path(tmp_path, batch_csv):
     for target in (precious, tmp_path / "new" / "out.csv"):
         rc, out, err = cli("solve", "--batch", batch_csv, "--out", target)
         assert rc == 0, err
-        assert target.read_text().startswith("gamma,rpm,zeta,zeta_steady,status\n")
+        assert target.read_text().startswith("gamma,rpm,zeta,zeta_steady,status,reason\n")
 
 
 @pytest.mark.parametrize(("text", "needles"), [
@@ -182,9 +182,9 @@ def test_csv_that_would_lose_data_is_refused(tmp_path, text, needles):
 
 def test_csv_bom_spaces_and_blank_trailing_fields_are_accepted(tmp_path):
     clean = tmp_path / "clean.csv"
-    clean.write_text("gamma,rpm,id\n2,120,a\n8,,b\n")
+    clean.write_text("gamma,rpm,x_id\n2,120,a\n8,,b\n")
     excel = tmp_path / "excel.csv"
-    excel.write_bytes("\ufeff gamma , rpm ,id \r\n2,120,a,\r\n\r\n8,,b\r\n".encode())
+    excel.write_bytes("\ufeff gamma , rpm ,x_id \r\n2,120,a,\r\n\r\n8,,b\r\n".encode())
     outs = []
     for src in (clean, excel):
         out = tmp_path / f"{src.stem}.out.csv"
@@ -193,7 +193,7 @@ def test_csv_bom_spaces_and_blank_trailing_fields_are_accepted(tmp_path):
         outs.append(out.read_text().replace("\r\n", "\n"))
     assert outs[0] == outs[1]
     header, first, second = outs[0].splitlines()[:3]
-    assert header == "gamma,rpm,id,zeta,zeta_steady,status"
+    assert header == "gamma,rpm,x_id,zeta,zeta_steady,status,reason"
     assert first.startswith("2,120,a,0.") and second.startswith("8,,b,0.")
 
 
@@ -304,11 +304,18 @@ def test_memory_estimate_against_the_measured_peak(tmp_path, case):
 
 # --- 3. crashes and hangs -------------------------------------------------------------
 
-def _sigint_after(cmd: list[str], delay: float, cwd: Path) -> subprocess.CompletedProcess:
+def _sigint_after(cmd: list[str], delay: float, cwd: Path,
+                  when: Path | None = None) -> subprocess.CompletedProcess:
+    """SIGINT ``delay`` s after the start, or after ``when`` exists (the work has begun:
+    independent of the machine's load)."""
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                          cwd=cwd, env=env,
                          preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    if when is not None:
+        deadline = time.monotonic() + 300
+        while not when.exists() and p.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.05)
     time.sleep(delay)
     p.send_signal(signal.SIGINT)
     out, err = p.communicate(timeout=120)
@@ -352,7 +359,8 @@ def test_ctrl_c_during_a_run_with_large_chunks_exits_130(tmp_path):
     (tmp_path / "chunky.toml").write_text(study)
     out = tmp_path / "out"
     r = _sigint_after([sys.executable, "-m", "auger_uq.cli", "run", str(tmp_path / "chunky.toml"),
-                       "--out", str(out), "--no-progress"], 6.0, tmp_path)
+                       "--out", str(out), "--no-progress"], 0.5, tmp_path,
+                      when=out / ".checkpoints" / "chunky")  # during the second chunk
     assert r.returncode == 130, (r.returncode, r.stderr[-2000:])
     assert len(r.stderr.splitlines()) == 1
     assert "interrupted: chunky not written" in r.stderr and "--resume" in r.stderr
@@ -488,7 +496,7 @@ def test_ctrl_c_after_the_dataset_was_staged_writes_nothing_and_keeps_checkpoint
 
 def test_ctrl_c_while_publishing_completes_the_outputs_and_says_so(tmp_path, monkeypatch):
     out = tmp_path / "out"
-    _interrupting(monkeypatch, "run.pipeline._publish", after=True)
+    _interrupting(monkeypatch, "run.publish.publish_set", after=True)
     rc, _, err = cli("run", tiny(tmp_path), tiny(tmp_path, "second"), "--out", out,
                      "--no-progress")
     assert rc == 130, err

@@ -427,10 +427,12 @@ def run_study(
     Notes
     -----
     The study writes into a staging directory ``out_dir/.NAME.PID.*.staging`` that is
-    moved into place only once every file is written (one left by a killed run is
-    removed by the next run of the study), so a failure or an
-    interruption never leaves a partial result set, and an earlier result set
-    stays as it was.
+    published only once every file is written, as one set
+    (:func:`auger_uq.run.publish.publish_set`: ``NAME/`` swapped by one rename,
+    ``NAME.nc`` after it, the summary recording the dataset's SHA-256), so a failure or
+    an interruption never leaves a partial or mixed result set, and nothing of a
+    replaced set survives. What a killed run left is finished or removed by the next
+    run of the study (:func:`auger_uq.run.publish.recover_publications`).
     """
     import shutil
 
@@ -438,10 +440,12 @@ def run_study(
     from auger_uq._base.interrupt import BoundedCalls, deferred_interrupt
     from auger_uq.run.budget import check_memory
     from auger_uq.run.checkpoint import ChunkCheckpoint
+    from auger_uq.run.publish import publish_set, recover_publications, sha256_file
     from auger_uq.studies import kinds as studies
 
     check_study(config)
     out_dir = Path(out_dir)
+    recover_publications(out_dir, config.name)  # what a killed run left, before the checks
     check_outputs(config, out_dir)
     estimate = check_memory(config, None if scheduler else workers)
     checkpoint = ChunkCheckpoint(checkpoint_dir(config, out_dir), resume=resume,
@@ -455,7 +459,6 @@ def run_study(
         try:
             try:
                 out_dir.mkdir(parents=True, exist_ok=True)
-                _remove_stale_staging(out_dir, config.name)
                 staging = Path(tempfile.mkdtemp(prefix=f".{config.name}.{os.getpid()}.",
                                                 suffix=".staging", dir=out_dir))
             except OSError as err:
@@ -472,6 +475,11 @@ def run_study(
         if checkpoint.evaluated or checkpoint.reused:
             summary["chunks_evaluated"] = checkpoint.evaluated
             summary["chunks_from_checkpoint"] = checkpoint.reused
+        try:
+            summary["dataset_sha256"] = sha256_file(staging / f"{config.name}.nc")
+        except OSError as err:
+            raise OutputError(f"cannot read {staging / config.name}.nc: "
+                              f"{err.strerror or err}") from None
         write_text_atomic(staging / config.name / "summary.json",
                           summary_json(summary))
         write_report_html(staging / config.name)  # every kind's report.md, as one page
@@ -479,7 +487,7 @@ def run_study(
 
         with deferred_interrupt(raise_at_exit=False) as interrupts:
             check_outputs(config, out_dir)  # still safe after the work
-            _publish(staging, out_dir)
+            publish_set(staging, out_dir, config.name)
             write_results_readme(out_dir)
             write_index_html(out_dir)
             checkpoint.remove()
@@ -499,43 +507,73 @@ def run_study(
     return summary
 
 
-def _remove_stale_staging(out_dir: Path, name: str) -> None:
-    """Remove the staging directories of ``name`` left by runs that were killed (``kill -9``)."""
-    import shutil
-
-    for path in out_dir.glob(f".{name}.*.staging"):
-        pid = path.name[len(name) + 2:].split(".", 1)[0]
-        if not pid.isdigit():
-            continue
-        try:
-            os.kill(int(pid), 0)
-        except ProcessLookupError:  # that run is gone
-            shutil.rmtree(path, ignore_errors=True)
-        except OSError:  # alive (or not ours to signal): leave it
-            pass
-
-
-def _publish(staging: Path, out_dir: Path) -> None:
-    """Move every file of ``staging`` to the same place under ``out_dir`` (renames)."""
-    from auger_uq._base.atomic import OutputError
-
-    for path in sorted(staging.rglob("*")):
-        if path.is_dir():
-            continue
-        target = out_dir / path.relative_to(staging)
-        try:
-            target.parent.mkdir(parents=True, exist_ok=True)
-            os.replace(path, target)
-        except OSError as err:
-            raise OutputError(f"cannot write {target}: {err.strerror or err}") from None
-
-
 def _input_ranges(config: InputsSpec, soil: str, inputs):
     """Valid range of each input's prior support (``scenario.priors.support_ranges``)."""
     from auger_uq.scenario.priors import support_ranges
 
     label = "the [soil] table" if config.user_soil is not None else f"Soil-{soil}"
     return support_ranges(soil_of(config, soil), config.geometry, inputs, label)
+
+
+def _check_speeds(config: StudyConfig) -> None:
+    """A transients study's speeds must give gamma = omega b / (2 pi v) > 1 on its drill.
+
+    Raises
+    ------
+    StudyError
+        Naming ``[transients] speeds_mm_per_min`` and the fastest valid speed (the
+        solver's own message would name ``--gamma``).
+    """
+    from auger_uq.model.params import Geometry
+    from auger_uq.spec.study_file import StudyError, TransientsSpec
+
+    if not isinstance(config, TransientsSpec):
+        return
+    pitch = (config.geometry or Geometry()).pitch
+    fastest = config.model.rpm * pitch * 1e3  # mm/min at gamma = 1: v = rpm/60 * b
+    for v in config.speeds_mm_per_min:
+        if not v < fastest:
+            raise StudyError(f"{config.path}: [transients] speeds_mm_per_min: {v:g} mm/min "
+                             f"gives gamma = {fastest / v:.3g} <= 1 at [model] rpm "
+                             f"{config.model.rpm:g} on a pitch of {pitch:g} m (valid: speeds "
+                             f"below {fastest:g} mm/min, gamma > 1)")
+
+
+PRIOR_TAIL = 1e-9
+"""Probability left out at each end of a prior when its sampled range is checked: no design
+of the package draws 1e9 points."""
+
+
+def _check_sensible_support(where: str, item) -> None:
+    """Refuse a prior that samples a positive quantity beyond its sensible range.
+
+    The range sampled is the prior's ``PRIOR_TAIL`` and ``1 - PRIOR_TAIL`` quantiles; it
+    must lie in :data:`auger_uq.scenario.scene.SENSIBLE` (e.g. eta >= 1e-6 m): a
+    log-uniform eta from 1e-15 m spends most solves on layers thinner than a grain,
+    each at the solver's step budget (a study of 15 s did not end in 60 s), and one
+    from 1e-320 gives no finite index at all.
+
+    Raises
+    ------
+    StudyError
+        ``FILE: [priors.eta] samples [1e-15, 0.001] m ...: must lie in [1e-06, ...]``.
+    """
+    import numpy as np
+
+    from auger_uq.scenario.scene import SENSIBLE
+    from auger_uq.spec.study_file import StudyError
+
+    if item.name not in SENSIBLE:
+        return
+    s_lo, s_hi, unit = SENSIBLE[item.name]
+    q_lo, q_hi = (float(x) for x in item.distribution.ppf(np.array([PRIOR_TAIL,
+                                                                     1 - PRIOR_TAIL])))
+    if not (s_lo <= q_lo and q_hi <= s_hi):
+        top = "" if math.isinf(s_hi) else f" and at most {s_hi:g}"
+        raise StudyError(f"{where}: [priors.{item.name}] {item.distribution!r} samples "
+                         f"[{q_lo:.3g}, {q_hi:.3g}] {unit}: must be at least {s_lo:g}{top} "
+                         f"{unit} (the sensible range of {item.name}; beyond it solves stall "
+                         "or overflow)")
 
 
 def study_soils(config: StudyConfig) -> tuple[str, ...]:
@@ -564,6 +602,7 @@ def check_study(config: StudyConfig) -> None:
     from auger_uq.spec.study_file import StudyError
 
     where = config.path
+    _check_speeds(config)
     if isinstance(config, CalibrationSpec):  # the measurements file, [mcmc], [noise]
         from auger_uq.studies.calibration import check_calibration
 
@@ -592,6 +631,7 @@ def check_study(config: StudyConfig) -> None:
                 raise StudyError(
                     f"{where}: [priors.{item.name}] support [{lo:g}, {hi:g}] of "
                     f"{item.distribution!r}: must lie in {ranges[item.name].text}")
+            _check_sensible_support(where, item)
         from auger_uq.studies.kinds import check_domain_mass
 
         check_domain_mass(config, soil, inputs)

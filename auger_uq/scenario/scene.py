@@ -31,6 +31,43 @@ from auger_uq.model.params import (
 SOIL_FIELDS: tuple[str, ...] = ("rho", "mu_s", "mu_0", "mu_2", "eta", "I_0", "n_band", "psi")
 """Soil keys that are :class:`~auger_uq.model.params.Soil` fields."""
 
+SENSIBLE: dict[str, tuple[float, float, str]] = {  # (smallest, largest, unit)
+    "rho": (1.0, 1e5, "kg/m^3"),
+    "mu_s": (1e-3, 100.0, ""),
+    "mu_0": (1e-3, 100.0, ""),
+    "mu_2": (1e-3, 100.0, ""),
+    "eta": (1e-5, math.inf, "m"),
+    "I_0": (1e-4, 100.0, ""),
+    "n_band": (0.1, 1e4, "grain diameters"),
+    "r_i": (1e-4, 10.0, "m"),
+    "r_o": (1e-4, 10.0, "m"),
+    "pitch": (1e-4, 10.0, "m"),
+    "rpm": (1e-9, 1e6, "rev/min"),
+    "gravity": (1e-3, 1e4, "m/s^2"),
+    "depth": (1e-3, 100.0, "m"),
+}
+"""Smallest and largest sensible value of each quantity that must be > 0 [unit]: beyond
+them a value is no soil or drill (a density of 1e-320 kg/m^3, a 1e-320 m layer, thinner
+than any grain) and ends in a division by zero, an overflow or a stalled solve (1e-320
+rev/min: ZeroDivisionError). Used by the study files, ``auger-uq solve``, the CSV
+batches and the priors' supports (:func:`sensible_text`)."""
+
+
+def sensible(key: str) -> Callable[[float], bool]:
+    """The range check of a positive quantity: in its :data:`SENSIBLE` range."""
+    lo, hi, _ = SENSIBLE[key]
+    return lambda v: lo <= v <= hi
+
+
+def sensible_text(key: str, extra: str = "") -> str:
+    """``"> 0 kg/m^3, in [1, 1e+05]"``: the range of a positive quantity as messages state it."""
+    lo, hi, unit = SENSIBLE[key]
+    if key == "eta":  # its upper end is the drill's groove depth
+        return f"in (0, r_o - r_i) m, at least {lo:g} m{extra}"
+    unit = f" {unit}" if unit else ""
+    return f"> 0{unit}, at least {lo:g}, at most {hi:g}{extra}"
+
+
 SOIL_RANGES: dict[str, tuple[Callable[[float], bool], str]] = {
     "rho": (lambda v: v > 0, "> 0 kg/m^3"),
     "mu_s": (lambda v: v > 0, "> 0"),
@@ -43,14 +80,28 @@ SOIL_RANGES: dict[str, tuple[Callable[[float], bool], str]] = {
     "psi": (lambda v: 0 < v < 1, "in (0, 1)"),
 }
 """Soil key -> (range check of one finite value, valid range as messages state it). eta's
-range depends on the drill: :func:`resolve_soil` checks it there, naming that drill's range."""
+range depends on the drill: :func:`resolve_soil` checks it there, naming that drill's range.
+A value that passes is then held to its :data:`SENSIBLE` range (:func:`check_sensible`)."""
 
 DRILL_RANGES: dict[str, tuple[Callable[[float], bool], str]] = {
     "r_i": (lambda v: v > 0, "> 0 m"),
     "r_o": (lambda v: v > 0, "> 0 m (and > r_i)"),
     "pitch": (lambda v: v > 0, "> 0 m"),
 }
-"""Drill key -> (range check, valid range) [m]."""
+"""Drill key -> (range check, valid range) [m]; then :data:`SENSIBLE` too."""
+
+
+def check_sensible(key: str, value: float) -> None:
+    """Refuse a positive ``value`` of ``key`` outside its :data:`SENSIBLE` range.
+
+    Raises
+    ------
+    SceneError
+        ``rho must be > 0 kg/m^3, at least 1, at most 100000, got 1e-320``.
+    """
+    if key in SENSIBLE and value > 0 and not sensible(key)(value):
+        raise SceneError(key, f"must be {sensible_text(key)}, got {value!r}")
+
 
 USER_SOIL = "user"
 """Label of a user's soil where a preset name would stand (datasets' ``soil`` coordinate,
@@ -103,6 +154,7 @@ def _check_values(values: Mapping[str, float],
         number = isinstance(value, int | float) and not isinstance(value, bool)
         if not (number and math.isfinite(value) and ok(float(value))):
             raise SceneError(key, f"must be {valid}, got {value!r}")
+        check_sensible(key, float(value))
 
 
 def _reraise(err: InputError) -> SceneError:
