@@ -345,3 +345,21 @@ def test_committed_page_matches_its_report(report: Path) -> None:
         data = (report.parent / name).read_bytes()
         assert img.attrs["alt"].startswith(name + ":")
         assert base64.b64decode(img.attrs["src"].split(",", 1)[1]) == data
+
+
+def test_a_foreign_index_html_is_not_replaced(tmp_path):
+    """`auger-uq run` refuses an out directory whose index.html it did not write."""
+    from auger_uq._base.atomic import OutputError
+    from auger_uq.run.pipeline import check_outputs
+    from auger_uq.spec.study_file import load_study
+    from auger_uq.testing import tiny_study_text
+
+    (tmp_path / "tiny.toml").write_text(tiny_study_text())
+    config = load_study(tmp_path / "tiny.toml")
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "index.html").write_text("<html><body>my own page</body></html>")
+    with pytest.raises(OutputError, match="index.html was not written by auger-uq run"):
+        check_outputs(config, out)
+    (out / "index.html").write_text(index_html(out))
+    check_outputs(config, out)

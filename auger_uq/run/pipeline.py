@@ -24,6 +24,7 @@ from typing import Any
 from auger_uq._base.atomic import write_text_atomic
 from auger_uq.model.params import InputError
 from auger_uq.outputs.files import summary_json
+from auger_uq.outputs.html import GENERATOR as HTML_GENERATOR
 from auger_uq.outputs.html import write_index_html, write_report_html
 from auger_uq.spec.derived import (
     inputs_of,
@@ -335,8 +336,19 @@ def check_outputs(config: StudyConfig, out_dir: str | Path, where: str = "--out"
     check_target(out_dir / ".checkpoints", where, directory=True)
     check_target(checkpoint_dir(config, out_dir), where, directory=True)
     for path in (out_dir / f"{name}.nc", out_dir / name / "report.md",
-                 out_dir / name / "summary.json", out_dir / "README.md"):
+                 out_dir / name / "report.html", out_dir / name / "summary.json",
+                 out_dir / "README.md", out_dir / "index.html"):
         check_target(path, where)
+    index = out_dir / "index.html"
+    if index.is_file():
+        try:
+            ours = HTML_GENERATOR in index.read_text(errors="replace")[:2000]
+        except OSError as err:
+            raise OutputError(f"{where}: cannot read {index}: {err.strerror or err}") from None
+        if not ours:
+            raise OutputError(f"{where}: {index} was not written by auger-uq run and would be "
+                              "replaced (valid: a directory without an index.html, or an "
+                              "auger_uq results directory)")
     readme = out_dir / "README.md"
     if readme.is_file():
         try:
