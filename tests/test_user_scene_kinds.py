@@ -88,7 +88,8 @@ def test_transients_kind_solves_the_user_scene(tmp_path: Path) -> None:
     assert ds.unify_soil.values.tolist() == ["user"]
     for line in SCENE_LINES:
         assert line in report
-    assert report.splitlines()[2].startswith("user soil, 120 rpm, friction constant")
+    assert any(line.startswith("user soil, 120 rpm, friction constant")
+               for line in report.splitlines())  # after the findings
 
 
 def test_breakdown_kind_solves_the_user_scene(tmp_path: Path) -> None:
