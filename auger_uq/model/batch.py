@@ -144,6 +144,9 @@ class BatchResult:
     n_steps: np.ndarray
     n_rhs: np.ndarray
     u_i_over_v_end: np.ndarray
+    torque_end: np.ndarray | None = None
+    """Torque T of the flowing layer at the target depth [N m] (:func:`end_torque`);
+    only with ``solve_batch(..., torque=True)``, NaN where zeta is NaN."""
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -843,6 +846,70 @@ def _solve_many(rows: np.ndarray, depth: np.ndarray, todo: np.ndarray, numerics:
     return zeta, status, steps, nrhs, u_end, zeta_s
 
 
+@numba.njit(cache=True, error_model="numpy")
+def _held_pressure(h: float, consts: ph.ModelConstants, friction: ph.FrictionModel) -> float:
+    """Pressure [Pa] of the empty, held column at depth h: the root of the flight balance
+    (:func:`physics.empty_column_state`, decreasing in P), bracketed by doubling and
+    bisected to the rounding of P (as the reference solver's brentq, xtol 1e-12)."""
+    lo = 0.0
+    hi = 0.0
+    width = 1.0
+    while ph.empty_column_state(lo, h, consts, friction)[0] < 0.0 and width < 1e12:
+        lo -= width
+        width *= 2.0
+    width = 1.0
+    while ph.empty_column_state(hi, h, consts, friction)[0] > 0.0 and width < 1e12:
+        hi += width
+        width *= 2.0
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if mid == lo or mid == hi:
+            break
+        if ph.empty_column_state(mid, h, consts, friction)[0] > 0.0:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _torque_one(inputs: ph.ModelInputs, r_o: float, depth: float, zeta: float,
+                u_end: float, friction: ph.FrictionModel) -> float:
+    """T(H) [N m] of one sample from its end state (h = H, u = u_end, x = H (1 - zeta)).
+
+    The closure at the end point (:func:`physics.model_state_core`, the pressure
+    iteration started from its linear part) gives Phi and u_s, theta = atan2(u_xi, u_s)
+    and T = -r_o xi cos(theta + beta) Phi (:func:`physics.resisting_torque`, eq. force),
+    what the reference solver's profiles hold at the last depth. A column held empty to
+    the target depth (zeta = 0, u = 1) takes the held column's pressure instead.
+    """
+    consts = ph.model_constants(inputs)
+    _, beta, xi, _, _, _ = ph.helix_geometry(inputs.r_i, inputs.eta, inputs.pitch)
+    if zeta == 0.0 and u_end == 1.0:
+        p = _held_pressure(depth, consts, friction)
+        _, _, phi, u_s = ph.empty_column_state(p, depth, consts, friction)
+    else:
+        x = depth - zeta * depth
+        r = ph.model_state_core(depth, u_end, x, consts, friction, math.nan, False)
+        phi = r[3]
+        u_s = r[4]
+    theta = math.atan2(consts.u_xi, u_s)
+    return ph.resisting_torque(phi, theta, beta, xi, r_o)
+
+
+@numba.njit(parallel=True, cache=True, error_model="numpy")
+def _torque_many(rows: np.ndarray, r_o: np.ndarray, depth: np.ndarray, zeta: np.ndarray,
+                 u_end: np.ndarray, friction: ph.FrictionModel) -> np.ndarray:
+    """:func:`_torque_one` of every row with a finite zeta, in parallel; NaN elsewhere."""
+    n = rows.shape[0]
+    out = np.full(n, np.nan)
+    for k in numba.prange(n):
+        if math.isfinite(zeta[k]) and math.isfinite(u_end[k]):
+            out[k] = _torque_one(_inputs_of(rows[k]), r_o[k], depth[k], zeta[k], u_end[k],
+                                 friction)
+    return out
+
+
 _CACHE_CHECKED = [False]
 
 
@@ -947,6 +1014,7 @@ def solve_batch(
     friction: str = "mu_i",
     geometry: Geometry | None = None,
     options: BatchOptions | None = None,
+    torque: bool = False,
     **columns: ArrayLike | None,
 ) -> BatchResult:
     """Solve N samples at once; every argument may be a scalar or an array of length N.
@@ -961,6 +1029,11 @@ def solve_batch(
         Drill geometry of every sample (default: the paper's).
     options : BatchOptions, optional
         Numerical settings.
+    torque : bool
+        Also return ``torque_end``, the torque T of the flowing layer at the target
+        depth [N m] (eq. force), from each sample's end state: one closure per sample
+        after the integration, which is unchanged (every other output is the same bit
+        for bit with or without it).
     **columns
         The per-sample inputs, by the names and with the defaults of
         :class:`SampleColumns` (soil, rpm, mu_s, mu_0, mu_2, eta, I_0, rho,
@@ -994,8 +1067,12 @@ def solve_batch(
         rows, table["depth"], todo, numerics, ph.friction_model(friction, options.n_quadrature),
     )
     status[todo] = st[todo]
+    torque_end = None
+    if torque:
+        torque_end = _torque_many(rows, table["r_o"], table["depth"], zeta, u_end,
+                                  ph.friction_model(friction, options.n_quadrature))
     return BatchResult(zeta=zeta, zeta_steady=zeta_s, status=status, n_steps=steps,
-                       n_rhs=nrhs, u_i_over_v_end=u_end)
+                       n_rhs=nrhs, u_i_over_v_end=u_end, torque_end=torque_end)
 
 
 def _column_table(gamma: np.ndarray, cols: SampleColumns,
