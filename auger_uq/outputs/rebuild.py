@@ -14,7 +14,7 @@ from pathlib import Path
 
 import xarray as xr
 
-from auger_uq.outputs import calibration_report, report
+from auger_uq.outputs import calibration_report, plan_report, report
 from auger_uq.outputs.files import load_groups, soil_part
 
 
@@ -54,5 +54,5 @@ def rebuild_report(out_dir: str | Path, name: str) -> str:
         return report.tradeoffs_report(load_groups(nc)[1], s)
     ds = xr.load_dataset(nc)
     make = {"uq": _uq, "sweep": report.sweep_report, "transients": report.transients_report,
-            "breakdown": report.breakdown_report}[kind]
+            "breakdown": report.breakdown_report, "plan": plan_report.plan_report}[kind]
     return make(ds, s)

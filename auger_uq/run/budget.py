@@ -194,9 +194,17 @@ def _small(config: StudyConfig) -> MemoryEstimate:
     return _phase({"sweep_grid": (64 * cells + 100 * 2**20, "[gamma] values")})
 
 
+def _plan(config: StudyConfig) -> MemoryEstimate:
+    """plan: the design (rpm, speed, inputs) and ~8 arrays per (point, draw) (zeta, torque,
+    status, their sorted copies for the quantiles, masks; auger_uq.studies.plan)."""
+    plan = config.plan  # PlanSpec
+    rows = len(plan.rpm) * len(plan.speed) * plan.samples
+    return _phase({"plan_samples": ((12 + len(config.inputs)) * rows * F8, "[plan] samples")})
+
+
 _KINDS: dict[str, Callable[[StudyConfig], MemoryEstimate]] = {
     "uq": _uq, "breakdown": _breakdown, "sweep": _small, "transients": _small,
-    "tradeoffs": _small, "calibration": _small,
+    "tradeoffs": _small, "calibration": _small, "plan": _plan,
 }
 
 

@@ -561,6 +561,12 @@ def check_study(config: StudyConfig) -> None:
         from auger_uq.studies.calibration import check_calibration
 
         check_calibration(config)
+    if config.kind == "plan":  # the [posterior] file; with it, no [priors] to check
+        from auger_uq.studies.plan import check_plan
+
+        check_plan(config)
+        if config.plan.posterior:
+            return
     if not isinstance(config, InputsSpec):  # no [priors]: nothing sampled
         return
     for name, table in config.priors.items():

@@ -36,12 +36,14 @@ from auger_uq.scenario.scene import (
     resolve_drill,
     resolve_soil,
 )
+from auger_uq.spec.plan import PLAN_TABLES, PlanConfig, check_plan_tables
 from auger_uq.uq.pce import PCESettings
 from auger_uq.uq.study import IndexSettings
 
-StudyKind = Literal["uq", "sweep", "transients", "breakdown", "tradeoffs", "calibration"]
+StudyKind = Literal["uq", "sweep", "transients", "breakdown", "tradeoffs", "calibration",
+                    "plan"]
 STUDY_KINDS: tuple[str, ...] = ("uq", "sweep", "transients", "breakdown", "tradeoffs",
-                                "calibration")
+                                "calibration", "plan")
 UQ_INPUTS: tuple[str, ...] = DEFAULT_PRIOR_INPUTS
 """The default [inputs] names: the inputs with a default prior."""
 INPUT_NAMES: tuple[str, ...] = (*UQ_INPUTS, "rho", "mu_2", "n_band", "r_i", "r_o", "pitch")
@@ -336,15 +338,25 @@ class CalibrationSpec(InputsSpec):
     (:func:`auger_uq.calibration.schema.check_calibration_tables`)."""
 
 
+@dataclass(frozen=True)
+class PlanSpec(InputsSpec):
+    """A ``plan`` study: the drive that collects enough sample with a stated confidence."""
+
+    plan: PlanConfig = field(default_factory=PlanConfig, metadata=_from("plan", "posterior"))
+    """[plan] and [posterior] (:func:`auger_uq.spec.plan.check_plan_tables`)."""
+
+
 SPEC_TYPES: dict[str, type[StudySpec]] = {
     "uq": UQSpec, "sweep": SweepSpec, "transients": TransientsSpec,
     "breakdown": BreakdownSpec, "tradeoffs": TradeoffsSpec, "calibration": CalibrationSpec,
+    "plan": PlanSpec,
 }
 """The spec type :func:`parse_study` returns for each study kind."""
 
 TABLE_ORDER: tuple[str, ...] = (
     "study", "model", "gamma", "inputs", "priors", "noise", "sobol", "pce", "domain", "sweep",
-    "transients", "tradeoffs", "data", "predict", "mcmc", *_SCENE_TABLES, "run")
+    "transients", "tradeoffs", "data", "predict", "mcmc", "plan", "posterior", *_SCENE_TABLES,
+    "run")
 """Every study-file table, in the order the messages list a kind's tables."""
 
 
@@ -473,6 +485,7 @@ _TABLES: dict[str, dict[str, tuple]] = {
     },
 }
 _TABLES.update(CALIBRATION_TABLES)  # calibration kind: [data], [predict], [mcmc]
+_TABLES.update(PLAN_TABLES)  # plan kind: [plan], [posterior]
 _TABLES["noise"] = {**_TABLES["noise"], **NOISE_KEYS}
 
 
@@ -605,6 +618,10 @@ def parse_study(data: Mapping[str, Any], *, path: str = "<study>", text: str = "
     try:
         kw["calibration"] = check_calibration_tables(path, study["kind"], {
             **{k: t[k] for k in ("data", "predict", "mcmc")}, "noise": split_noise(t["noise"])[1]})
+    except ValueError as err:
+        raise StudyError(str(err)) from None
+    try:
+        kw["plan"] = check_plan_tables(path, study["kind"], {**t, "model": data.get("model", {})})
     except ValueError as err:
         raise StudyError(str(err)) from None
     names = {f.name for f in fields(spec_type)}

@@ -559,6 +559,13 @@ def run_calibration_kind(config: CalibrationSpec, out_dir: Path, mapper: Callabl
     return run(config, out_dir, mapper)
 
 
+def run_plan_kind(config, out_dir: Path, mapper: Callable) -> dict[str, Any]:
+    """Where to drill: rpm and speed that collect enough sample (:mod:`auger_uq.studies.plan`)."""
+    from auger_uq.studies.plan import run_plan_kind as run
+
+    return run(config, out_dir, mapper)
+
+
 KINDS: dict[str, Callable[..., dict[str, Any]]] = {  # each takes its kind's spec type
     "uq": run_uq_kind,
     "sweep": run_sweep_kind,
@@ -566,6 +573,7 @@ KINDS: dict[str, Callable[..., dict[str, Any]]] = {  # each takes its kind's spe
     "breakdown": run_breakdown_kind,
     "tradeoffs": run_tradeoffs_kind,
     "calibration": run_calibration_kind,
+    "plan": run_plan_kind,
 }
 
 __all__ = ["KINDS", "depth_to_line", "gamma_break", "G_EARTH", "flag_attrs", "status_counts"]
