@@ -333,12 +333,14 @@ def recommend(ds: xr.Dataset, plan: PlanConfig) -> tuple[dict | None, dict]:
     recommended : dict or None
         ``{rpm, speed}`` of the fastest point meeting every constraint (None if none).
     binding : dict
-        ``constraint``: the constraint whose relaxation alone would admit a faster point
-        (than the recommended one, or any point when none qualifies), with ``shortfall``
-        (by how much the fastest such point misses it: probability [-], torque [N m],
-        time [min]) at ``rpm``, ``speed``; or ``"grid"`` (the fastest speed of the grid
-        qualifies), or ``"several"`` (no single constraint's relaxation suffices), with
-        each constraint's smallest shortfall over the grid.
+        ``constraint``: a constraint whose relaxation alone would admit a faster point
+        (than the recommended one; any point when none qualifies), with ``shortfall``:
+        the least relaxation that does it (probability [-], torque [N m], time [min]),
+        missed by the point ``rpm``, ``speed`` (the fastest of those that need no more).
+        When several constraints could be relaxed, the one with the smallest shortfall
+        relative to its limit (``alternatives`` lists each). Or ``"grid"`` (the fastest
+        speed of the grid qualifies), or ``"several"`` (no single relaxation suffices;
+        ``each``: every violated constraint's smallest shortfall over the grid).
     """
     viol = _violations(ds, plan)
     ok = {c: v <= 0.0 for c, v in viol.items()}
@@ -346,21 +348,23 @@ def recommend(ds: xr.Dataset, plan: PlanConfig) -> tuple[dict | None, dict]:
     best = _best(ds, feasible)
     t = ds.drill_time.values
     cand = np.ones_like(feasible) if best is None else t < t[best]
+    rec = None if best is None else _point(ds, best)
     if best is not None and not cand.any():
-        return _point(ds, best), {"constraint": "grid", "shortfall": None}
-    options = []
+        return rec, {"constraint": "grid", "shortfall": None}
+    limits = {"probability": plan.probability, "torque": plan.torque_max, "time": plan.time_max}
+    options = {}
     for c in CONSTRAINTS:
         others = np.all([ok[o] for o in CONSTRAINTS if o != c], axis=0)
-        ij = _best(ds, cand & others & ~ok[c])
-        if ij is not None:
-            options.append((t[ij], float(viol[c][ij]), c, ij))
+        mask = cand & others & ~ok[c] & np.isfinite(viol[c])
+        if mask.any():
+            short = float(np.min(viol[c][mask]))
+            ij = _best(ds, mask & (viol[c] <= short))
+            options[c] = {"constraint": c, "shortfall": short, **_point(ds, ij)}
     if options:
-        _, short, c, ij = min(options, key=lambda o: (o[0], o[1]))
-        return (None if best is None else _point(ds, best),
-                {"constraint": c, "shortfall": short, **_point(ds, ij)})
+        c = min(options, key=lambda k: options[k]["shortfall"] / abs(limits[k]))
+        return rec, {**options[c], "alternatives": list(options.values())}
     shortfalls = {c: float(np.min(viol[c])) for c in CONSTRAINTS if (~ok[c]).any()}
-    return (None if best is None else _point(ds, best),
-            {"constraint": "several", "shortfall": None, "each": shortfalls})
+    return rec, {"constraint": "several", "shortfall": None, "each": shortfalls}
 
 
 def tradeoff(ds: xr.Dataset, plan: PlanConfig) -> tuple[NDArray, NDArray]:
@@ -450,8 +454,6 @@ def plan_dataset(config: PlanSpec, draws: tuple[tuple[str, ...], NDArray, dict[s
                     "drill's nominal pitch"}),
          "zeta": ((*point, "sample"), zeta, {"units": "1", "long_name": "sampling "
                   "efficiency zeta of each draw"}),
-         "torque": ((*point, "sample"), torque, {"units": "N m", "long_name": "torque T at "
-                    "the target depth of each draw"}),
          "status": ((*point, "sample"), status, flag_attrs()),
          "draws": (("sample", "parameter"), x, {"units": "1", "long_name": "the draws of "
                    "the uncertain inputs every point is solved on (SI: units per parameter "
