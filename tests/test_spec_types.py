@@ -45,6 +45,7 @@ EXPECTED_FIELDS: dict[str, set[str]] = {
                                  "soils", "gravities", "tolerances"},
     "tradeoffs": BASE | {"accuracy", "quick"},
     "calibration": BASE | SCENE | {"inputs", "priors", "noise", "calibration"},
+    "plan": BASE | SCENE | {"inputs", "priors", "plan"},
 }
 """What each kind's code reads of its spec (auger_uq/studies, run, spec/derived)."""
 
@@ -58,6 +59,7 @@ FIELD_TABLES: dict[str, set[str]] = {
     **{f: {"sweep"} for f in ("soils", "rpms", "gravities", "tolerances")},
     "speeds_mm_per_min": {"transients"}, "accuracy": {"tradeoffs"}, "quick": {"tradeoffs"},
     "calibration": {"data", "predict", "mcmc", "noise"},
+    "plan": {"plan", "posterior"},
 }
 """The tables a field is read from (written out here, independently of the metadata)."""
 
@@ -72,10 +74,13 @@ OLD_KIND_TABLES = {
     "tradeoffs": ("study", "tradeoffs", "run"),
     "calibration": ("study", "model", "inputs", "priors", "noise", "data", "predict", "mcmc",
                     "soil", "drill", "run"),
+    "plan": ("study", "model", "inputs", "priors", "plan", "posterior", "soil", "drill", "run"),
 }
 """KIND_TABLES as written out before the spec types (its order is in the messages)."""
 
-MINIMAL_EXTRA: dict[str, dict] = {"calibration": {"data": {"path": "points.csv"}}}
+MINIMAL_EXTRA: dict[str, dict] = {"calibration": {"data": {"path": "points.csv"}},
+                                  "plan": {"plan": {"rpm": [100.0], "speed": [100.0],
+                                                    "zeta_min": 0.5, "probability": 0.9}}}
 """What a minimal study file of a kind needs besides [study]."""
 
 
@@ -148,7 +153,7 @@ def test_the_scene_refusing_kinds_are_those_without_a_scene() -> None:
     without = {k for k, t in SPEC_TYPES.items() if not issubclass(t, SceneSpec)}
     assert without == set(SCENE_REFUSED) == {"tradeoffs"}
     assert {k for k, t in SPEC_TYPES.items() if issubclass(t, InputsSpec)} == {
-        "uq", "breakdown", "calibration"}
+        "uq", "breakdown", "calibration", "plan"}
 
 
 def test_a_parsed_spec_holds_the_files_values() -> None:

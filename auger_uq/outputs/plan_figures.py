@@ -15,6 +15,17 @@ import xarray as xr
 
 from auger_uq.outputs.plots import _plt, _save
 
+PLAN_FIGURE_CAPTIONS: dict[str, str] = {
+    "plan_probability": "P(zeta >= zeta_min) over the grid of rotation rate and penetration "
+                        "speed, the contour where its lower bound equals the probability "
+                        "asked for, and the recommended point (star).",
+    "plan_tradeoff": "per speed, the zeta reached with the probability asked for (best rpm "
+                     "within the torque limit) against the drilling time H / v.",
+    "plan_torque": "95 % quantile of the torque at the target depth over the grid, with the "
+                   "limit's contour and the recommended point.",
+}
+"""Captions of the plan kind's figures, by file stem (registered in the reports' table)."""
+
 
 def _mark(ax, summary: dict[str, Any]) -> None:
     rec = summary.get("recommended")

@@ -13,6 +13,8 @@ from typing import Any
 
 import xarray as xr
 
+from auger_uq.outputs.report import figures_section
+
 
 def _num(x: float, fmt: str = ".3g") -> str:
     return "NaN (not defined: among the failed samples)" if not math.isfinite(x) else \
@@ -108,13 +110,18 @@ def _inputs(ds: xr.Dataset) -> list[str]:
              f"- uncertain inputs: {ds.attrs['parameters']}",
              f"- target: zeta >= {float(ds.attrs['zeta_min']):g} with probability "
              f"{float(ds.attrs['probability']):g} (by the interval's lower bound)",
-             f"- torque limit: {ds.attrs['torque_max']} (N m); time limit: "
-             f"{ds.attrs['time_max']} (min)",
+             "- limits: " + _limit(ds, "torque_max", "torque 95 % quantile", "N m")
+             + "; " + _limit(ds, "time_max", "drilling time", "min"),
              f"- grid: {ds.sizes['rpm']} rotation rates {float(ds.rpm.min()):g}-"
              f"{float(ds.rpm.max()):g} rpm x {ds.sizes['speed']} speeds "
              f"{float(ds.speed.min()):g}-{float(ds.speed.max()):g} mm/min, "
              f"{ds.sizes['sample']} draws per point ({ds.attrs['common_random_numbers']})"]
     return lines + [""]
+
+
+def _limit(ds: xr.Dataset, key: str, what: str, unit: str) -> str:
+    value = ds.attrs[key]
+    return f"{what} none" if value == "none" else f"{what} <= {float(value):g} {unit}"
 
 
 def _tradeoff_table(ds: xr.Dataset) -> list[str]:
@@ -135,15 +142,17 @@ def _tradeoff_table(ds: xr.Dataset) -> list[str]:
 
 
 def _failures(ds: xr.Dataset, s: dict[str, Any]) -> list[str]:
+    n_all = int(ds.attrs["n_evaluations"])
+    if int(ds.n_failed.max()) == 0:
+        return ["## Failed solves", "", f"- none: all {n_all} solves ended with status ok.",
+                ""]
     counts = ", ".join(f"{k} {v}" for k, v in s.get("status_counts", {}).items())
-    worst = ds.n_failed.where(ds.n_failed == ds.n_failed.max(), drop=True)
-    line = (f"- statuses over all {int(ds.attrs['n_evaluations'])} solves: {counts}; "
-            f"{ds.attrs['failed_samples']}.")
-    if int(ds.n_failed.max()) > 0:
-        i = worst.stack(pt=("rpm", "speed")).dropna("pt").pt.values[0]
-        n_max = int(ds.n_failed.sel(rpm=i[0], speed=i[1]))
-        line += (f" Most failed samples at one point: {n_max} of {ds.sizes['sample']} "
-                 f"({i[0]:g} rpm, {i[1]:g} mm/min).")
+    stacked = ds.n_failed.stack(pt=("rpm", "speed"))
+    worst = stacked.isel(pt=int(stacked.argmax()))
+    line = (f"- statuses over all {n_all} solves: {counts}; failed samples are "
+            f"{ds.attrs['failed_samples']}. Most failed samples at one point: "
+            f"{int(worst)} of {ds.sizes['sample']} ({float(worst.rpm):g} rpm, "
+            f"{float(worst.speed):g} mm/min).")
     return ["## Failed solves", "", line, ""]
 
 
@@ -180,18 +189,6 @@ def plan_report(ds: xr.Dataset, s: dict[str, Any]) -> str:
               "(torque at the target depth from each solve's end state).",
               "- The interval is per point: it does not account for having chosen the "
               "point among the grid's.", ""]
-    lines += ["## Figures", ""] + [
-        f"- `{f.rsplit('/', 1)[-1]}`: {FIGURE_CAPTIONS.get(f.rsplit('/', 1)[-1], '')}"
-        for f in s.get("figures", [])] + [""]
+    lines += figures_section(s.get("figures", []))
     return "\n".join(lines)
 
-
-FIGURE_CAPTIONS = {
-    "plan_probability.png": "P(zeta >= zeta_min) over the grid, the contour where its "
-                            "lower bound equals the probability asked for, and the "
-                            "recommended point.",
-    "plan_tradeoff.png": "per speed, the zeta reached with the probability asked for "
-                         "(best rpm within the torque limit) against the drilling time.",
-    "plan_torque.png": "95 % quantile of the torque at the target depth, with the limit's "
-                       "contour.",
-}

@@ -18,6 +18,7 @@ import numpy as np
 import xarray as xr
 
 from auger_uq._base.status import STATUS_MEANINGS, Status, valid_result
+from auger_uq.outputs.plan_figures import PLAN_FIGURE_CAPTIONS
 from auger_uq.scenario.scene import soil_title
 
 
@@ -222,6 +223,7 @@ FIGURE_CAPTIONS: dict[str, str] = {
                  "measurement (with the noise), the median, and the data with one standard "
                  "deviation of the noise model.",
 }
+FIGURE_CAPTIONS.update(PLAN_FIGURE_CAPTIONS)  # the plan kind (auger_uq/outputs/plan_figures.py)
 """Caption of every figure a study writes, by file stem (a ``_soil_X`` suffix names the
 soil of a multi-soil study)."""
 
