@@ -321,3 +321,54 @@ def test_missing_posterior_is_one_line_and_exit_2(tmp_path: Path) -> None:
     assert len(res.stderr.strip().splitlines()) == 1
     assert "[posterior] path" in res.stderr and "file not found" in res.stderr
     assert not (tmp_path / "out" / "tiny_plan.nc").exists()
+
+
+def test_preposterior_ranking_is_the_reweighting_of_the_direct_solves(tmp_path: Path) -> None:
+    """[plan] test_gammas: the dataset's expected spreads are expected_spread of zeta at the
+    recommended point and of the batch solver's zeta at the rig's gammas (solved here)."""
+    import json as _json
+
+    from auger_uq.studies.plan import PREPOSTERIOR_SIMULATIONS, with_preposterior
+    from auger_uq.studies.preposterior import expected_spread
+
+    values = _fake_posterior(tmp_path / "cal.nc", np.random.default_rng(5))
+    with xr.open_dataset(tmp_path / "cal.nc", group="posterior") as post:
+        post = post.load()
+    post.attrs.update(study_settings=_json.dumps({"rpm": 100.0, "gravity": 9.81,
+                                                  "depth": 1.0, "friction": "mu_i"}),
+                      study_text="[noise]\nsigma = 0.2\n")
+    xr.Dataset(attrs={"study_kind": "calibration"}).to_netcdf(tmp_path / "cal2.nc")
+    post.to_netcdf(tmp_path / "cal2.nc", mode="a", group="posterior")
+    plan = {**TINY, "probability": 0.8, "samples": 100, "test_gammas": [16.0, 4.0]}
+    config = parse_study(_study(plan, posterior={"path": "cal2.nc"}),
+                         path=str(tmp_path / "plan.toml"))
+    draws = plan_draws(config, np.random.default_rng(0))
+    ds = plan_dataset(config, draws, solve_grid(plan_model(config, draws[0]), config.plan,
+                                                draws[1]))
+    rec = summarize_plan(ds, config.plan)["recommended"]
+    assert rec is not None
+    ds = with_preposterior(ds, config, draws, rec)
+    names, x, _ = draws
+    q = ds.zeta.sel(rpm=rec["rpm"], speed=rec["speed"]).values
+    runs = [solve_batch(np.full(x.shape[0], g), soil="II", rpm=100.0, gravity=9.81,
+                        **{n: x[:, j] for j, n in enumerate(names)}) for g in (4.0, 16.0)]
+    z = np.column_stack([r.zeta for r in runs])
+    ok = np.all([r.status == 0 for r in runs], axis=0) & (
+        ds.status.sel(rpm=rec["rpm"], speed=rec["speed"]).values == 0)
+    assert 0 < ok.sum() < x.shape[0]  # some draws fail (rising line): they are left out
+    sigma = values["sigma"].reshape(-1)  # the posterior's sigma per draw, not [noise] sigma
+    ref = expected_spread(q[ok], z[ok], sigma[ok], "multiplicative",
+                          np.random.default_rng([config.seed, 6]), PREPOSTERIOR_SIMULATIONS)
+    np.testing.assert_allclose(ds.preposterior_sd.sel(test_gamma=[4.0, 16.0]).values,
+                               ref.sd_expected, rtol=1e-12)
+    assert float(ds.zeta_sd_recommended) == pytest.approx(ref.sd_now, rel=1e-12)
+    assert "sigma per draw" in ds.attrs["preposterior"] and "draws used" in ds.attrs[
+        "preposterior"]
+    # the fake posterior without rig conditions: not ranked, and said so
+    config0 = parse_study(_study(plan, posterior={"path": "cal.nc"}),
+                          path=str(tmp_path / "plan.toml"))
+    ds0 = with_preposterior(ds.drop_vars(["preposterior_sd", "preposterior_ess",
+                                          "zeta_sd_recommended", "test_gamma"]), config0,
+                            plan_draws(config0, np.random.default_rng(0)), rec)
+    assert np.isnan(ds0.preposterior_sd.values).all()
+    assert ds0.attrs["preposterior"].startswith("not ranked: the posterior's dataset")

@@ -156,6 +156,27 @@ def _failures(ds: xr.Dataset, s: dict[str, Any]) -> list[str]:
     return ["## Failed solves", "", line, ""]
 
 
+def _next_measurement(ds: xr.Dataset, s: dict[str, Any]) -> list[str]:
+    """The ranking of the candidate test gammas (only when the study asked for one)."""
+    if "test_gamma" not in ds.dims:
+        return []
+    lines = ["## What to measure next", ""]
+    ranking = s.get("next_measurement", {}).get("ranking", [])
+    if not ranking:
+        return lines + [f"- {ds.attrs['preposterior']}.", ""]
+    best = ds.sel(test_gamma=ranking[0])
+    lines += [f"One more calibration point at gamma {float(best.test_gamma):g} is worth the "
+              "most: it is expected to narrow the spread (standard deviation) of zeta at the "
+              f"recommended point from {float(ds.zeta_sd_recommended):.3g} to "
+              f"{float(best.preposterior_sd):.3g} ({ds.attrs['preposterior']}).", "",
+              "| test gamma | expected sd of zeta | effective sample size |", "|---|---|---|"]
+    for g in ranking:
+        row = ds.sel(test_gamma=g)
+        lines.append(f"| {float(row.test_gamma):g} | {float(row.preposterior_sd):.3g} | "
+                     f"{float(row.preposterior_ess):.0f} |")
+    return lines + [""]
+
+
 def plan_report(ds: xr.Dataset, s: dict[str, Any]) -> str:
     """The markdown report of a plan study.
 
@@ -178,7 +199,7 @@ def plan_report(ds: xr.Dataset, s: dict[str, Any]) -> str:
                                                              else ""), ""]
     if s.get("recommended"):
         lines += ["What limits it: " + binding_sentence(ds, s), ""]
-    lines += _inputs(ds) + _tradeoff_table(ds) + _failures(ds, s)
+    lines += _inputs(ds) + _tradeoff_table(ds) + _next_measurement(ds, s) + _failures(ds, s)
     lines += ["## Method", "",
               "- P(zeta >= zeta_min) = k / N over the draws, with an interval per point: "
               f"{ds.attrs['interval']}; the recommendation is the point with the shortest "

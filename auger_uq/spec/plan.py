@@ -67,6 +67,10 @@ PLAN_TABLES: dict[str, dict[str, tuple]] = {
         "torque_max": (float, lambda v: 0.0 < v <= 1e6, "in (0, 1e6] N m"),
         "time_max": (float, lambda v: 0.0 < v <= 1e7, "in (0, 1e7] min"),
         "samples": (int, _in(50, 100_000), "an integer in [50, 100000]"),
+        "test_gammas": (list, lambda v: 0 < len(v) <= 50 and all(_num(x) and x > 1 for x in v)
+                        and len({float(x) for x in v}) == len(v),
+                        "a list of at most 50 distinct numbers > 1 (candidate test gammas, "
+                        "with [posterior] only)"),
     },
     "posterior": {
         "path": (str, lambda v: bool(v.strip()),
@@ -98,6 +102,10 @@ class PlanConfig:
         Draws per grid point.
     posterior : str
         ``[posterior] path`` as written ("": the prior of [inputs] and [priors]).
+    test_gammas : tuple of float
+        Candidate test gammas of the calibration rig to rank by the narrowing of the
+        prediction at the recommended point one more measurement there would give
+        (``()``: none; with [posterior] only).
     """
 
     rpm: tuple[float, ...] = ()
@@ -108,6 +116,7 @@ class PlanConfig:
     time_max: float = math.inf
     samples: int = DEFAULT_SAMPLES
     posterior: str = ""
+    test_gammas: tuple[float, ...] = ()
 
 
 def _axis(path: str, table: Mapping[str, Any], name: str) -> tuple[float, ...]:
@@ -172,6 +181,9 @@ def check_plan_tables(path: str, kind: str, tables: Mapping[str, Mapping[str, An
             raise ValueError(f"{path}: [model] {key}: not used by kind 'plan' (valid: the "
                              "[plan] rpm grid; one soil: [model] soil or a [soil] table)")
     posterior = str(tables.get("posterior", {}).get("path", ""))
+    if "test_gammas" in plan and not posterior:
+        raise ValueError(f"{path}: [plan] test_gammas: needs a [posterior] (the candidates "
+                         "are ranked by reweighting a calibration's posterior draws)")
     if posterior:
         for table in ("inputs", "priors"):
             if tables.get(table):
@@ -182,4 +194,5 @@ def check_plan_tables(path: str, kind: str, tables: Mapping[str, Mapping[str, An
                       zeta_min=float(plan["zeta_min"]), probability=float(plan["probability"]),
                       torque_max=float(plan.get("torque_max", math.inf)),
                       time_max=float(plan.get("time_max", math.inf)),
-                      samples=int(plan.get("samples", DEFAULT_SAMPLES)), posterior=posterior)
+                      samples=int(plan.get("samples", DEFAULT_SAMPLES)), posterior=posterior,
+                      test_gammas=tuple(sorted(float(x) for x in plan.get("test_gammas", ()))))

@@ -44,6 +44,7 @@ from numpy.typing import NDArray
 from scipy import stats
 
 from auger_uq._base.status import Status, flag_attrs, status_counts
+from auger_uq.calibration.posterior import SIGMA_NAME
 from auger_uq.model.batch import BatchOptions, solve_batch
 from auger_uq.model.params import MODEL_PARAMETERS, Geometry
 from auger_uq.scenario.priors import LONG_NAMES, UNITS
@@ -161,8 +162,32 @@ def read_posterior(config: PlanSpec) -> tuple[tuple[str, ...], NDArray[np.float6
                          "finite numbers")
     info = {"ignored": [str(v) for v in post.data_vars if v not in names],
             "study_name": str(post.attrs.get("study_name", "")),
-            "soil": str(post.attrs.get("soil", ""))}
+            "soil": str(post.attrs.get("soil", "")),
+            "sigma": (post[SIGMA_NAME].transpose(*sample_dims).values.reshape(-1)
+                      if SIGMA_NAME in post.data_vars else None),
+            "rig": _rig(post.attrs)}
     return names, draws, info
+
+
+def _rig(attrs: dict) -> dict[str, Any]:
+    """The calibration's rig conditions and noise model, from its dataset's attributes
+    (``study_settings``; ``study_text`` [noise], with the [noise] defaults)."""
+    import json
+    import tomllib
+
+    from auger_uq.spec.study_file import NoiseConfig
+
+    try:
+        settings = json.loads(str(attrs.get("study_settings", "{}")))
+        noise = tomllib.loads(str(attrs.get("study_text", ""))).get("noise", {})
+    except (ValueError, tomllib.TOMLDecodeError):
+        settings, noise = {}, {}
+    return {"rpm": float(settings.get("rpm", math.nan)),
+            "gravity": float(settings.get("gravity", math.nan)),
+            "depth": float(settings.get("depth", math.nan)),
+            "friction": str(settings.get("friction", "mu_i")),
+            "sigma": float(noise.get("sigma", NoiseConfig.sigma)),
+            "form": str(noise.get("form", NoiseConfig.form))}
 
 
 def check_plan(config: PlanSpec) -> None:
@@ -191,9 +216,11 @@ def plan_draws(config: PlanSpec, rng: np.random.Generator
     if config.plan.posterior:
         names, draws, info = read_posterior(config)
         total = draws.shape[0]
-        if n < total:
-            draws = draws[np.sort(rng.choice(total, size=n, replace=False))]
+        keep = np.sort(rng.choice(total, size=n, replace=False)) if n < total else slice(None)
+        draws = draws[keep]
+        sigma = info["rig"]["sigma"] if info["sigma"] is None else info["sigma"][keep]
         return names, draws, {
+            "_rig": {**info["rig"], "sigma": sigma},
             "source": f"posterior of {config.plan.posterior} ({info['study_name']}): "
                       f"{draws.shape[0]} of its {total} draws"
                       + (" (all)" if n >= total else ", drawn without replacement")
@@ -499,7 +526,7 @@ def _plan_attrs(config: PlanSpec, info: dict[str, Any], names: tuple[str, ...],
             "zeta_min": plan.zeta_min, "probability": plan.probability,
             "torque_max": str(limit["torque_max"]), "time_max": str(limit["time_max"]),
             "samples": int(config.plan.samples), "draws_source": info["source"],
-            **{k: str(v) for k, v in info.items() if k != "source"},
+            **{k: str(v) for k, v in info.items() if k != "source" and k[0] != "_"},
             "parameters": ", ".join(f"{n} [{UNITS.get(n, '1')}] ({LONG_NAMES.get(n, n)})"
                                     for n in names),
             "interval": "95 % Clopper-Pearson on the Monte Carlo count (exact, conservative)",
@@ -539,7 +566,86 @@ def run_plan_kind(config: PlanSpec, out_dir: Path, mapper: Callable) -> dict[str
     draws = plan_draws(config, rng_draws)
     samples = solve_grid(plan_model(config, draws[0]), config.plan, draws[1], mapper)
     ds = plan_dataset(config, draws, samples)
-    save_netcdf(ds, out_dir / f"{config.name}.nc")
     summary = summarize_plan(ds, config.plan)
+    if config.plan.test_gammas:
+        ds = with_preposterior(ds, config, draws, summary["recommended"], mapper)
+        summary["next_measurement"] = summarize_preposterior(ds)
+    save_netcdf(ds, out_dir / f"{config.name}.nc")
     figs = plan_figures.plot_plan(ds, summary, out_dir / config.name)
     return _finish(config, out_dir, summary, figs, lambda s: plan_report.plan_report(ds, s))
+
+
+PREPOSTERIOR_SIMULATIONS = 400
+"""Simulated measurements per candidate test gamma (auger_uq.studies.preposterior)."""
+
+
+def with_preposterior(ds: xr.Dataset, config: PlanSpec, draws: tuple, rec: dict | None,
+                      mapper: Callable = map) -> xr.Dataset:
+    """The dataset with the ranking of ``[plan] test_gammas`` (point 6 of issue 25).
+
+    At the recommended point, Q = zeta per posterior draw; at each candidate gamma the
+    batch solver gives zeta per draw at the calibration's rig conditions (its rpm, g and
+    depth); :func:`auger_uq.studies.preposterior.expected_spread` reweights the draws by
+    simulated measurements with the calibration's noise model. Draws that fail at the
+    point or at any candidate are left out (their count is recorded). Without a
+    recommended point nothing is ranked (the variables are NaN, and the attribute says so).
+    """
+    from auger_uq.studies.preposterior import expected_spread
+
+    names, x, info = draws
+    rig = info["_rig"]
+    gam = np.asarray(config.plan.test_gammas)
+    nan = np.full(gam.size, np.nan)
+    sd, ess, sd_now, n_used = nan, nan, math.nan, 0
+    has_rig = all(math.isfinite(rig[k]) for k in ("rpm", "gravity", "depth"))
+    why = ("no recommended point" if rec is None else
+           "the posterior's dataset records no rig conditions (study_settings)")
+    if rec is not None and has_rig:
+        q = ds.zeta.sel(rpm=rec["rpm"], speed=rec["speed"]).values
+        ok_q = ds.status.sel(rpm=rec["rpm"], speed=rec["speed"]).values == int(Status.OK)
+        model = replace_model(plan_model(config, names), rig)
+        speed = rig["rpm"] * config.geometry.pitch / gam * 1e3  # mm/min, eq. L3
+        grid = PlanConfig(rpm=(rig["rpm"],), speed=tuple(speed))
+        z, _, st = solve_grid(model, grid, x, mapper)
+        z, ok_c = z[0].T, (st[0] == int(Status.OK)).all(axis=0)
+        use = ok_q & ok_c
+        n_used = int(use.sum())
+        why = "fewer than 2 draws solve at the point and at every candidate"
+    if n_used >= 2:
+        sigma = np.broadcast_to(np.asarray(rig["sigma"], dtype=float), q.shape)[use]
+        res = expected_spread(q[use], z[use], sigma, rig["form"],
+                              np.random.default_rng([config.seed, 6]),
+                              PREPOSTERIOR_SIMULATIONS)
+        sd, ess, sd_now = res.sd_expected, res.ess, res.sd_now
+    ds = ds.assign_coords(test_gamma=("test_gamma", gam, {"units": "1", "long_name":
+                          "candidate test gamma at the calibration's rig conditions"}))
+    ds["preposterior_sd"] = ("test_gamma", sd, {"units": "1", "long_name": "expected "
+                             "standard deviation of zeta at the recommended point after one "
+                             "more measurement at test_gamma (importance reweighting)"})
+    ds["preposterior_ess"] = ("test_gamma", ess, {"units": "1", "long_name": "mean effective "
+                              "sample size of the reweighted draws"})
+    ds["zeta_sd_recommended"] = ((), sd_now, {"units": "1", "long_name": "standard deviation "
+                                 "of zeta at the recommended point over the draws used"})
+    ds.attrs["preposterior"] = (
+        f"rig: {rig['rpm']:g} rpm, g = {rig['gravity']:g} m/s^2, H = {rig['depth']:g} m; "
+        f"noise {rig['form']} (sigma {'per draw' if np.ndim(rig['sigma']) else rig['sigma']}); "
+        f"{PREPOSTERIOR_SIMULATIONS} simulated measurements per candidate; {n_used} draws "
+        "used (ok at the point and at every candidate)" if n_used >= 2 else
+        f"not ranked: {why}")
+    return ds
+
+
+def replace_model(model: PlanModel, rig: dict[str, Any]) -> PlanModel:
+    """``model`` at the calibration rig's gravity, depth and friction law."""
+    from dataclasses import replace
+
+    return replace(model, gravity=rig["gravity"], depth=rig["depth"], friction=rig["friction"])
+
+
+def summarize_preposterior(ds: xr.Dataset) -> dict[str, Any]:
+    """The ranking (most informative first) of the candidate test gammas."""
+    sd = ds.preposterior_sd.values
+    if not np.isfinite(sd).any():
+        return {"ranking": [], "note": ds.attrs["preposterior"]}
+    order = np.argsort(sd)
+    return {"ranking": [float(ds.test_gamma.values[k]) for k in order if np.isfinite(sd[k])]}
