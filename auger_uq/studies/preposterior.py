@@ -56,6 +56,29 @@ def _weighted_sd(q: NDArray, logw: NDArray) -> tuple[float, float]:
     return float(np.sqrt(max(w @ (q - mean) ** 2, 0.0))), float(1.0 / np.sum(w * w))
 
 
+def spread_given(q: NDArray, z: NDArray, s: NDArray, y: float) -> tuple[float, float]:
+    """Standard deviation of Q after measuring ``y`` at one candidate, and the ESS.
+
+    Parameters
+    ----------
+    q : ndarray, shape (M,)
+        The prediction per draw [-].
+    z : ndarray, shape (M,)
+        The model's zeta per draw at the candidate [-].
+    s : ndarray, shape (M,)
+        The measurement's standard deviation per draw (sigma |z| or sigma) [-].
+    y : float
+        The measurement [-].
+
+    Returns
+    -------
+    sd, ess : float
+        The reweighted standard deviation of Q (weights N(y; z, s^2)) and the effective
+        sample size (sum w)^2 / sum w^2.
+    """
+    return _weighted_sd(np.asarray(q, dtype=float), -np.log(s) - 0.5 * ((y - z) / s) ** 2)
+
+
 def expected_spread(q: NDArray, z: NDArray, sigma: NDArray | float, form: str,
                     rng: np.random.Generator, n_sim: int = 400) -> Preposterior:
     """The preposterior spread of Q for each candidate measurement.
@@ -89,7 +112,7 @@ def expected_spread(q: NDArray, z: NDArray, sigma: NDArray | float, form: str,
         s = sig * np.abs(z[:, c]) if form == "multiplicative" else sig
         js = rng.integers(0, q.size, n_sim)
         ys = z[js, c] + s[js] * rng.standard_normal(n_sim)
-        out = [_weighted_sd(q, -np.log(s) - 0.5 * ((y - z[:, c]) / s) ** 2) for y in ys]
+        out = [spread_given(q, z[:, c], s, y) for y in ys]
         sd[c] = float(np.mean([o[0] for o in out]))
         ess[c] = float(np.mean([o[1] for o in out]))
     return Preposterior(float(np.std(q)), sd, ess)
