@@ -11,6 +11,7 @@ import json
 import math
 from typing import Any
 
+import numpy as np
 import xarray as xr
 
 from auger_uq.outputs.report import figures_section
@@ -148,7 +149,7 @@ def _failures(ds: xr.Dataset, s: dict[str, Any]) -> list[str]:
                 ""]
     counts = ", ".join(f"{k} {v}" for k, v in s.get("status_counts", {}).items())
     stacked = ds.n_failed.stack(pt=("rpm", "speed"))
-    worst = stacked.isel(pt=int(stacked.argmax()))
+    worst = stacked.isel(pt=int(np.argmax(stacked.values)))
     line = (f"- statuses over all {n_all} solves: {counts}; failed samples are "
             f"{ds.attrs['failed_samples']}. Most failed samples at one point: "
             f"{int(worst)} of {ds.sizes['sample']} ({float(worst.rpm):g} rpm, "
