@@ -372,3 +372,18 @@ def test_preposterior_ranking_is_the_reweighting_of_the_direct_solves(tmp_path: 
                             plan_draws(config0, np.random.default_rng(0)), rec)
     assert np.isnan(ds0.preposterior_sd.values).all()
     assert ds0.attrs["preposterior"].startswith("not ranked: the posterior's dataset")
+
+
+@pytest.mark.parametrize(("content", "needle"), [
+    (b"garbage", "not a netCDF file"), (None, "no readable 'posterior' group")])
+def test_a_posterior_that_is_not_a_calibration_is_one_line(tmp_path: Path, content,
+                                                           needle: str) -> None:
+    if content is None:
+        xr.Dataset({"a": ("x", [1.0])}).to_netcdf(tmp_path / "cal.nc")
+    else:
+        (tmp_path / "cal.nc").write_bytes(content)
+    (tmp_path / "tiny_plan.toml").write_text(TINY_TOML)
+    res = _cli("run", "tiny_plan.toml", "--out", "out", cwd=tmp_path)
+    assert res.returncode == 2 and len(res.stderr.strip().splitlines()) == 1
+    assert "[posterior] path: 'cal.nc': " + needle in res.stderr
+    assert "Traceback" not in res.stderr and not (tmp_path / "out").exists()

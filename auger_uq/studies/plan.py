@@ -144,12 +144,21 @@ def read_posterior(config: PlanSpec) -> tuple[tuple[str, ...], NDArray[np.float6
         raise StudyError(f"{where}: {config.plan.posterior!r}: file not found (valid: the "
                          "NAME.nc of a calibration study, relative to the study file)")
     try:
+        with path.open("rb") as fh:
+            magic = fh.read(4)
+    except OSError as err:
+        raise StudyError(f"{where}: {config.plan.posterior!r}: cannot read it "
+                         f"({err.strerror})") from None
+    if not (magic.startswith(b"CDF") or magic == b"\x89HDF"):
+        raise StudyError(f"{where}: {config.plan.posterior!r}: not a netCDF file (valid: the "
+                         "NAME.nc of a calibration study)")
+    try:
         with xr.open_dataset(path, group="posterior") as post:
             post = post.load()
     except (OSError, ValueError, KeyError) as err:
+        reason = (str(err).splitlines() or [type(err).__name__])[0][:100]
         raise StudyError(f"{where}: {config.plan.posterior!r}: no readable 'posterior' group "
-                         f"({str(err).splitlines()[0] if str(err) else type(err).__name__}) "
-                         "(valid: the NAME.nc of a calibration study)") from None
+                         f"({reason}) (valid: the NAME.nc of a calibration study)") from None
     names = tuple(v for v in post.data_vars if v in MODEL_PARAMETERS)
     if not names:
         raise StudyError(f"{where}: {config.plan.posterior!r}: its posterior holds no model "
