@@ -19,6 +19,7 @@ import xarray as xr
 
 from auger_uq._base.atomic import write_text_atomic
 from auger_uq._base.status import STATUS_MEANINGS, Status, valid_result
+from auger_uq.outputs.plan_figures import PLAN_FIGURE_CAPTIONS
 from auger_uq.outputs.table import Table, index_cell
 from auger_uq.scenario.scene import soil_title
 from auger_uq.uq.indices import INDEX_NAMES
@@ -215,6 +216,7 @@ FIGURE_CAPTIONS: dict[str, str] = {
            "and each point's 99 % interval, points outside marked (left); the chi-square "
            "discrepancy of the data against that of replicated data, per draw (right).",
 }
+FIGURE_CAPTIONS.update(PLAN_FIGURE_CAPTIONS)  # the plan kind (auger_uq/outputs/plan_figures.py)
 """Caption of every figure a study writes, by file stem (a ``_soil_X`` suffix names the
 soil of a multi-soil study)."""
 

@@ -290,9 +290,17 @@ def _calibration(config: CalibrationSpec) -> MemoryEstimate:
     return _peak(sampling, predicting)
 
 
+def _plan(config: StudyConfig) -> MemoryEstimate:
+    """plan: the design (rpm, speed, inputs) and ~8 arrays per (point, draw) (zeta, torque,
+    status, their sorted copies for the quantiles, masks; auger_uq.studies.plan)."""
+    plan = config.plan  # PlanSpec
+    rows = len(plan.rpm) * len(plan.speed) * plan.samples
+    return _phase({"plan_samples": ((12 + len(config.inputs)) * rows * F8, "[plan] samples")})
+
+
 _KINDS: dict[str, Callable[[StudyConfig], MemoryEstimate]] = {
     "uq": _uq, "breakdown": _breakdown, "sweep": _sweep, "transients": _transients,
-    "tradeoffs": _tradeoffs, "calibration": _calibration,
+    "tradeoffs": _tradeoffs, "calibration": _calibration, "plan": _plan,
 }
 
 

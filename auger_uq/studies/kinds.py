@@ -21,13 +21,12 @@ import numpy as np
 import xarray as xr
 
 from auger_uq import __version__
-from auger_uq._base.atomic import write_text_atomic
 from auger_uq._base.status import STATUS_MEANINGS, Status, flag_attrs, status_counts, valid_result
 from auger_uq.model.batch import solve_batch
 from auger_uq.model.params import G_EARTH, Drive, Geometry, Soil, soil_preset
 from auger_uq.model.solver import solve
 from auger_uq.outputs import plots, report, uq_report
-from auger_uq.outputs.files import as_read_back, concat_soils, save_groups, save_netcdf, soil_part
+from auger_uq.outputs.files import concat_soils, save_groups, save_netcdf, soil_part
 from auger_uq.scenario.scene import USER_SOIL, soil_title
 from auger_uq.scenario.zeta_model import ZetaModel
 from auger_uq.spec.derived import (
@@ -45,19 +44,18 @@ from auger_uq.spec.study_file import (
     CalibrationSpec,
     InputsSpec,
     SceneSpec,
-    StudyConfig,
     StudyError,
     SweepSpec,
     TradeoffsSpec,
     TransientsSpec,
     UQSpec,
 )
+from auger_uq.studies.common import BATCH_SOLVER, DOMAIN_RULE, finish
 from auger_uq.studies.profiles import depth_profiles
 from auger_uq.studies.sweeps import sweep_zeta_gamma
 from auger_uq.uq import NoiseModel, PCESettings, Provenance, TruncatedPrior, run_uq
 from auger_uq.uq.evaluation import evaluate
 
-BATCH_SOLVER = "auger_uq.model.batch (Radau IIA, per-sample error control)"
 REFERENCE_SOLVER = "auger_uq.model.solver (scipy solve_ivp, LSODA)"
 
 
@@ -73,17 +71,6 @@ def _settings(config: SceneSpec, solver: str = BATCH_SOLVER, soil: str | None = 
 
 
 SALTELLI_SAMPLE_VARIABLES: tuple[str, ...] = ("sobol_design", "sobol_zeta", "sobol_status")
-DOMAIN_RULE = ("auger_uq.scenario.zeta_model.DomainPredicate: eta in (0, r_o - r_i) and "
-               "L = (mu_0/mu_s)(1 + 2 eta/(b cos beta)) < cos(beta) - mu_0 sin(beta), on each "
-               "row's drill")
-
-
-def _finish(config: StudyConfig, out_dir: Path, summary: dict[str, Any], figs: list[Path],
-            make_report: Callable[[dict[str, Any]], str]) -> dict[str, Any]:
-    """Record the figures in the summary and write ``NAME/report.md``; return the summary."""
-    summary["figures"] = [str(p.relative_to(out_dir)) for p in figs]
-    write_text_atomic(out_dir / config.name / "report.md", make_report(as_read_back(summary)))
-    return summary
 
 
 def _nominal_lines(config: UQSpec | BreakdownSpec, soil: str, gravity: float
@@ -191,7 +178,7 @@ def run_uq_kind(config: UQSpec, out_dir: Path, mapper: Callable) -> dict[str, An
         save_netcdf(ds, out_dir / f"{config.name}.nc")
         figs = plots.plot_uq(ds, out_dir / config.name)
         uq_report.write_csvs({soil_label(config, soils[0]): ds}, out_dir / config.name)
-        return _finish(config, out_dir, uq_report.summarize(ds), figs,
+        return finish(config, out_dir, uq_report.summarize(ds), figs,
                        lambda s: uq_report.uq_report(ds, s))
     seeds = np.random.SeedSequence(config.seed).generate_state(len(soils))
     parts = [_uq_one_soil(config, s, mapper, int(sd)) for s, sd in zip(soils, seeds, strict=True)]
@@ -205,7 +192,7 @@ def run_uq_kind(config: UQSpec, out_dir: Path, mapper: Callable) -> dict[str, An
     uq_report.write_csvs({soil: soil_part(ds, soil) for soil in soils}, out_dir / config.name)
     summary["finding"] = "; ".join(f"{soil_title(soil)}: {summary['by_soil'][soil]['finding']}"
                                    for soil in soils)
-    return _finish(config, out_dir, summary, figs, lambda s: uq_report.uq_soils_report(
+    return finish(config, out_dir, summary, figs, lambda s: uq_report.uq_soils_report(
         {soil: soil_part(ds, soil) for soil in soils}, s,
         {soil: [str(p) for p in soil_figs[soil]] for soil in soils}))
 
@@ -222,7 +209,7 @@ def run_sweep_kind(config: SweepSpec, out_dir: Path, mapper: Callable) -> dict[s
     figs = plots.plot_zeta_gamma(ds, out_dir / config.name)
     figs += plots.plot_unify(ds, out_dir / config.name)
     summary = report.summarize_sweep(ds)
-    return _finish(config, out_dir, summary, figs,
+    return finish(config, out_dir, summary, figs,
                    lambda s: report.sweep_report(ds, s))
 
 
@@ -247,7 +234,7 @@ def run_transients_kind(config: TransientsSpec, out_dir: Path, mapper: Callable)
     figs = plots.plot_profiles(ds, out_dir / config.name)
     figs += plots.plot_unify(sweep, out_dir / config.name)
     summary = report.summarize_transients(ds)
-    return _finish(config, out_dir, summary, figs,
+    return finish(config, out_dir, summary, figs,
                    lambda s: report.transients_report(ds, s))
 
 
@@ -379,7 +366,7 @@ def run_breakdown_kind(config: BreakdownSpec, out_dir: Path, mapper: Callable) -
     save_netcdf(ds, out_dir / f"{config.name}.nc")
     figs = plots.plot_breakdown(ds, out_dir / config.name)
     summary = report.summarize_breakdown(ds)
-    return _finish(config, out_dir, summary, figs,
+    return finish(config, out_dir, summary, figs,
                    lambda s: report.breakdown_report(ds, s))
 
 
@@ -546,7 +533,7 @@ def run_tradeoffs_kind(config: TradeoffsSpec, out_dir: Path, mapper: Callable) -
                              "solver": "; ".join(f"{k}: {v}" for k, v in solvers.items())})
     save_groups(root, parts, out_dir / f"{config.name}.nc")
     figs = plots.plot_tradeoffs(parts, out_dir / config.name)
-    return _finish(config, out_dir, report.summarize_tradeoffs(parts), figs,
+    return finish(config, out_dir, report.summarize_tradeoffs(parts), figs,
                    lambda s: report.tradeoffs_report(parts, s))
 
 
@@ -560,6 +547,13 @@ def run_calibration_kind(config: CalibrationSpec, out_dir: Path, mapper: Callabl
     return run(config, out_dir, mapper)
 
 
+def run_plan_kind(config, out_dir: Path, mapper: Callable) -> dict[str, Any]:
+    """Where to drill: rpm and speed that collect enough sample (:mod:`auger_uq.studies.plan`)."""
+    from auger_uq.studies.plan import run_plan_kind as run
+
+    return run(config, out_dir, mapper)
+
+
 KINDS: dict[str, Callable[..., dict[str, Any]]] = {  # each takes its kind's spec type
     "uq": run_uq_kind,
     "sweep": run_sweep_kind,
@@ -567,6 +561,7 @@ KINDS: dict[str, Callable[..., dict[str, Any]]] = {  # each takes its kind's spe
     "breakdown": run_breakdown_kind,
     "tradeoffs": run_tradeoffs_kind,
     "calibration": run_calibration_kind,
+    "plan": run_plan_kind,
 }
 
 __all__ = ["KINDS", "depth_to_line", "gamma_break", "G_EARTH", "flag_attrs", "status_counts"]
