@@ -645,9 +645,25 @@ def _findings(s: dict[str, Any]) -> list[str]:
         out += _tradeoff_findings(s)
     elif kind == "calibration":
         out += _calibration_findings(s)
+    elif kind == "plan":
+        out += _plan_findings(s)
     elif "finding" in s:
         out.append(f"- {s['finding']}")
     return out
+
+
+def _plan_findings(s: dict[str, Any]) -> list[str]:
+    """A plan's recommended drive (or why there is none), from its summary."""
+    r, b = s.get("recommended"), s.get("binding") or {}
+    target = f"P(zeta >= {s.get('zeta_min')}) >= {s.get('probability')}"
+    if not r:
+        return [f"- no drive on the grid reaches {target} within the limits; binding: "
+                f"{b.get('constraint', '?')} (see the report)"]
+    return [f"- drill at {r['rpm']:g} rpm and {r['speed']:g} mm/min for {target}: "
+            f"P = {_fmt(r['p_success'], '.3f')} (95 % lower bound "
+            f"{_fmt(r['p_success_lower'], '.3f')}), torque 95 % quantile "
+            f"{_fmt(r['torque_q95'], '.3g')} N m, {_fmt(r['drill_time'], '.3g')} min; what "
+            f"limits it: {b.get('constraint', '?')}"]
 
 
 def _calibration_findings(s: dict[str, Any]) -> list[str]:
