@@ -43,23 +43,8 @@ def _part(module: str) -> str | None:
 
 def _imports(path: pathlib.Path) -> list[tuple[int, str]]:
     """Every ``auger_uq...`` module a file imports (absolute or relative), with its line."""
-    inside = path.is_relative_to(PACKAGE)
-    package = list(path.relative_to(PACKAGE.parent).parts[:-1]) if inside else []
-    out = []
-    for node in ast.walk(ast.parse(path.read_text())):
-        if isinstance(node, ast.ImportFrom):
-            if node.level:
-                base = package[: len(package) - node.level + 1]
-                mod = ".".join(base + ([node.module] if node.module else []))
-            else:
-                mod = node.module or ""
-            if mod.split(".")[0] == "auger_uq":
-                names = [f"{mod}.{a.name}" for a in node.names] if mod == "auger_uq" else [mod]
-                out += [(node.lineno, n) for n in names]
-        elif isinstance(node, ast.Import):
-            out += [(node.lineno, a.name) for a in node.names
-                    if a.name.split(".")[0] == "auger_uq"]
-    return out
+    rel = path.relative_to(PACKAGE).as_posix() if path.is_relative_to(PACKAGE) else path.name
+    return _imports_of(path.read_text(), rel)
 
 
 def _modules() -> list[pathlib.Path]:

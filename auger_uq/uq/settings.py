@@ -10,17 +10,12 @@ from dataclasses import dataclass, field
 from importlib.metadata import version
 from typing import Any
 
-import numpy as np
+from auger_uq.uq.sobol import _check_power_of_two
 
 MOMENT_REPLICATES = 64
 """The surrogate's moments and quantiles use the base rows of its first replicates only
 (64 x surrogate_n_base rows, 2^20 at surrogate_n_base 16384), so
 that their memory does not grow with ``max_surrogate_replicates``."""
-
-
-def _check_power_of_two(name: str, n: int) -> None:
-    if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 2 or (n & (n - 1)):
-        raise ValueError(f"{name}: must be a power of two >= 2 (e.g. 256, 1024), got {n!r}")
 
 
 @dataclass(frozen=True)
