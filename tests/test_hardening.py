@@ -31,6 +31,7 @@ from hypothesis import strategies as st
 
 from auger_uq._base import atomic
 from auger_uq.cli import main
+from auger_uq.outputs import plots
 from auger_uq.outputs.report import write_results_readme
 from auger_uq.run.budget import MEMORY_LIMIT_ENV, estimate_memory
 from auger_uq.run.pipeline import RESULTS_README_MARK
@@ -518,6 +519,7 @@ def test_no_space_left_while_writing_a_figure(tmp_path, monkeypatch):
         return original(path, write)
 
     monkeypatch.setattr(atomic, "atomic_write", full_disk)
+    monkeypatch.setattr(plots, "atomic_write", full_disk)  # the figures' own name for it
     rc, _, err = cli("run", study, "--out", out, "--no-progress")
     assert_refused(rc, err, "tiny not written: cannot write", f"{out}/tiny/",
                    "No space left on device", "run again with --resume")

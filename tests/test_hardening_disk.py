@@ -22,7 +22,7 @@ from auger_uq.cli import main
 from auger_uq.testing import tiny_study_text
 
 ROOT = Path(__file__).resolve().parents[1]
-SET = ["README.md", "tiny", "tiny.nc"]
+SET = ["README.md", "index.html", "tiny", "tiny.nc"]
 
 
 def cli(*argv: str) -> tuple[int, str, str]:

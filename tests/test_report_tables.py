@@ -220,7 +220,7 @@ def test_reported_zeta_bands_are_never_below_zero():
         with xr.open_dataset(path) as ds:
             if "zeta_quantile" not in ds:
                 continue
-            q = ds.zeta_quantile.sel(with_noise=False)
+            q = ds.zeta_quantile  # every band: model only, a measurement, a plan's
             assert float(q.min()) >= 0.0, (path.name, float(q.min()))
 
 
