@@ -363,3 +363,14 @@ def test_a_foreign_index_html_is_not_replaced(tmp_path):
         check_outputs(config, out)
     (out / "index.html").write_text(index_html(out))
     check_outputs(config, out)
+
+
+def test_the_index_finding_is_the_reports_first_finding(tmp_path):
+    """Without summary["finding"], the index takes the first item under ## Findings."""
+    study = tmp_path / "s"
+    study.mkdir()
+    (study / "summary.json").write_text('{"kind": "calibration"}')
+    (study / "report.md").write_text("# T\n\n## Findings\n\n- The model fits these data.\n"
+                                     "- The data identify eta.\n\nStudy `s`.\n")
+    page = index_html(tmp_path)
+    assert "The model fits these data." in page and "identify eta" not in page

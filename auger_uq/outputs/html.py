@@ -404,14 +404,19 @@ def write_report_html(study_dir: Path) -> Path:
 
 
 def _first_paragraph(report: str) -> str:
-    """The plain text of the first paragraph after a report's H1 heading ("" if none)."""
+    """The plain text of a report's first finding: the first paragraph or list item under its
+    ``## Findings`` heading, else the first paragraph after its H1 heading ("" if none)."""
     lines = _COMMENT.sub("", report).splitlines()
     start = next((k + 1 for k, line in enumerate(lines) if line.startswith("# ")), 0)
+    start = next((k + 1 for k, line in enumerate(lines) if line.strip() == "## Findings"),
+                 start)
     while start < len(lines) and not lines[start].strip():
         start += 1
     para = []
-    for line in lines[start:]:
-        if _starts_block(line):
+    for k, line in enumerate(lines[start:]):
+        if k == 0 and line.startswith("- "):
+            line = line[2:]  # the first item of a findings list
+        elif _starts_block(line) or line.startswith("- "):
             break
         para.append(line)
     return _plain(" ".join(para))

@@ -190,8 +190,9 @@ def run_uq_kind(config: UQSpec, out_dir: Path, mapper: Callable) -> dict[str, An
     ds = concat_soils(parts, soils)
     save_netcdf(ds, out_dir / f"{config.name}.nc")
     uq_report.write_csvs({soil: soil_part(ds, soil) for soil in soils}, out_dir / config.name)
-    summary["finding"] = "; ".join(f"{soil_title(soil)}: {summary['by_soil'][soil]['finding']}"
-                                   for soil in soils)
+    summary["finding"] = "; ".join(
+        f"{soil_title(soil)}: {summary['by_soil'][soil]['finding'].rstrip('.')}"
+        for soil in soils) + "."
     return finish(config, out_dir, summary, figs, lambda s: uq_report.uq_soils_report(
         {soil: soil_part(ds, soil) for soil in soils}, s,
         {soil: [str(p) for p in soil_figs[soil]] for soil in soils}))
