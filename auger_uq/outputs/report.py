@@ -20,7 +20,7 @@ import xarray as xr
 from auger_uq._base.atomic import write_text_atomic
 from auger_uq._base.status import STATUS_MEANINGS, Status, valid_result
 from auger_uq.outputs.plan_figures import PLAN_FIGURE_CAPTIONS
-from auger_uq.outputs.table import Table, index_cell
+from auger_uq.outputs.table import Table, index_cell, number_text
 from auger_uq.scenario.scene import soil_title
 from auger_uq.uq.indices import INDEX_NAMES
 
@@ -68,9 +68,7 @@ class StudyHeader:
 
 def _fmt(x: float | None, spec: str = ".3g") -> str:
     """A number for reading (``format(x, spec)``); ``n/a`` for None, NaN and inf."""
-    if x is None or not np.isfinite(x):
-        return "n/a"
-    return format(x, spec)
+    return number_text(x, spec)
 
 
 def _f(x: float | None, nd: int = 3) -> str:
@@ -98,9 +96,9 @@ def ranking_text(names: list[str], value: np.ndarray, half: np.ndarray) -> str:
 def summarize_uq(ds: xr.Dataset) -> dict[str, Any]:
     """The numbers of a UQ dataset a reader needs (all read from the dataset).
 
-    Per gamma: the Shapley ranking of the model inputs (with ties), every
-    index with its half-width, the interaction share, the noise's share, the
-    90 % band widths; plus the domain, the cross-check and the cost.
+    Per gamma: every index with its half-width, the interaction share, the noise's
+    share, the 90 % band widths; plus the domain, the cross-check and the cost (the
+    rankings are added by :func:`auger_uq.outputs.uq_report.summarize`).
     """
     gamma = ds.gamma.values
     params = [str(p) for p in ds.parameter.values]
@@ -112,10 +110,7 @@ def summarize_uq(ds: xr.Dataset) -> dict[str, Any]:
         sub = direct.sel(with_noise=noise)
         key = "with_noise" if noise else "model_only"
         names = params if noise else model_params
-        out[key] = {
-            "ranking": [ranking_text(names, sub.shapley.sel(parameter=names).values[j],
-                                     sub.shapley_conf.sel(parameter=names).values[j])
-                        for j in range(gamma.size)],
+        out[key] = {  # the rankings: uq_report.summarize, which knows the flags
             **{f"{idx}{suffix}": {p: [round(float(v), 4) for v in
                                       sub[f"{idx}{suffix}"].sel(parameter=p).values]
                                   for p in names}
