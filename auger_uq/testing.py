@@ -21,6 +21,9 @@ import xarray as xr
 from numpy.typing import NDArray
 from SALib.test_functions import Ishigami
 
+from auger_uq.scenario.priors import study_inputs
+from auger_uq.scenario.zeta_model import DomainPredicate, ZetaModel
+from auger_uq.uq import IndexSettings, PCESettings, run_uq
 from auger_uq.uq.distributions import UncertainInput, Uniform
 
 ISHIGAMI_A, ISHIGAMI_B = 7.0, 0.1
@@ -182,3 +185,33 @@ def assert_regenerates(study: str | Path, committed: str | Path, out_dir: str | 
     new = Path(out_dir) / f"{config.name}.nc"
     assert_same_datasets(new, committed, rtol=rtol)
     return new
+
+
+COVERAGE_GAMMA = 16.5
+"""The speed ratio of the model coverage case (Soil-II, mu(I), default priors truncated to
+the domain, no noise): issue 24's reference point."""
+
+COVERAGE_REFERENCE = Path(__file__).resolve().parents[1] / "tests" / "data" / (
+    "soil_II_gamma16_5_reference.json")
+"""Its high-accuracy indices (``benchmarks/coverage_model.py --reference`` writes them)."""
+
+
+def coverage_run(seed: int, indices: IndexSettings, pce: PCESettings,
+                 gamma: float = COVERAGE_GAMMA) -> xr.Dataset:
+    """One run of :func:`auger_uq.uq.run_uq` on the model coverage case (see
+    :data:`COVERAGE_GAMMA`), as a study of it would run it (zeta floored at 0)."""
+    names = ("mu_s", "mu_0", "eta", "I_0")
+    model = ZetaModel(parameters=names, gamma=(float(gamma),), soil="II")
+    return run_uq(model, study_inputs("II", names), [float(gamma)], seed=seed, noise=None,
+                  domain=DomainPredicate(names, "II"), indices=indices, pce=pce,
+                  chunk_size=4096, output_floor=0.0)
+
+
+def coverage_hits(ds: xr.Dataset, reference: dict[str, list[float]]) -> dict[str, NDArray]:
+    """Per index (S1, ST, shapley) and input: does the direct estimator's interval of one
+    run (:func:`coverage_run`) cover the reference? The reference's own half-width widens
+    the interval (``hypot``), so a reference a little off is not counted against it."""
+    direct = ds.sel(uq_method="sobol", with_noise=False).isel(gamma=0)
+    return {k: np.abs(direct[k].values - np.asarray(reference[k])) <= np.hypot(
+        direct[f"{k}_conf"].values, np.asarray(reference[f"{k}_conf"]))
+        for k in ("S1", "ST", "shapley")}

@@ -192,6 +192,50 @@ def test_growth_adds_replicates_only_where_the_target_is_missed() -> None:
     assert np.all(status[added, 1] == 0)
 
 
+def _wavy(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The toy, with a wave in mu_s at the second gamma that a PCE needs many points for."""
+    zeta, status = toy_model(x)
+    zeta[:, 1] += 0.1 * np.sin(30.0 * x[:, 0])
+    return zeta, status
+
+
+def _restricted(columns: tuple[int, ...]):
+    def model(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        zeta, status = _wavy(x)
+        return zeta[:, list(columns)], status[:, list(columns)]
+    return model
+
+
+def test_the_pce_design_grows_where_replicates_would_cost_more() -> None:
+    """Started on 32 points, the PCE is doubled at the wavy gamma only (its new points are
+    solved there alone), which makes it a better control variate than the 32-point one;
+    the solves are counted per gamma and the cap is kept."""
+    indices = IndexSettings(n_base=16, replicates=10, target_half_width=0.03,
+                            max_replicates=400, surrogate_n_base=256, surrogate_replicates=10,
+                            max_surrogate_replicates=100)
+    pce = PCESettings(degrees=(1, 2, 3, 4, 5, 6), n_samples=32, max_samples=1024)
+    grown = run(model=_wavy, indices=indices, pce=pce, restrict=_restricted)
+    fixed = run(model=_wavy, indices=indices,
+                pce=dataclasses.replace(pce, max_samples=None), restrict=_restricted)
+    points = grown.pce_points.values
+    assert points[0] == 32 and 64 <= points[1] <= 1024
+    assert np.all(fixed.pce_points.values == 32)
+    status = grown.pce_status.values
+    assert np.all(status[32:, 0] == int(Status.NOT_EVALUATED)) and np.all(status[32:, 1] == 0)
+    assert int(grown.n_solves.sel(uq_method="pce")) == int(points.sum())
+    assert int(grown.n_failed.sel(uq_method="pce").sum()) == 0  # not-evaluated is not failed
+    loo = grown.pce_loo_error.sel(with_noise=False).values
+    assert loo[1] < fixed.pce_loo_error.sel(with_noise=False).values[1]
+    # the richer control variate meets the target with a tenth of the replicates; the
+    # 32-point one misses it at the cap
+    half = {name: xr.concat([ds.S1_conf, ds.ST_conf, ds.shapley_conf], "i").sel(
+        uq_method="sobol").max(("i", "with_noise", "parameter")).values
+        for name, ds in (("grown", grown), ("fixed", fixed))}
+    assert np.all(half["grown"] <= 0.03) and half["fixed"][1] > 0.03
+    assert 10 * grown.sobol_replicates.values[1] < fixed.sobol_replicates.values[1] == 400
+    assert '"pce_points"' in grown.attrs["sobol_growth"]
+
+
 def test_projection_needs_a_prior_without_excluded_mass() -> None:
     with pytest.raises(ValueError, match="projection integrates over the whole box"):
         run(pce=PCESettings(method="projection", degrees=(1, 2)))

@@ -335,21 +335,30 @@ def _cost_section(ds: xr.Dataset, h: str) -> list[str]:
     per = _solves_per_gamma(ds, n_base)
     direct = _direct(ds)
 
+    points = "pce_points" in ds
+
     def cell(g: Any, c: Any) -> str:
         if c == "rep":
             return str(int(ds.sobol_replicates.sel(gamma=g)))
         if c == "solves":
             return "n/a" if per is None else str(per[g])
+        if c == "pce":
+            return str(int(ds.pce_points.sel(gamma=g)))
         return f"{max(float(direct[f'{i}_conf'].sel(gamma=g).max()) for i in ('S1', 'ST', 'shapley')):.2g}"  # noqa: E501
 
-    cols = [("rep", "replicates"), *([("solves", "model solves")] if per else []),
-            ("hw", "largest half-width")]
+    cols = [("rep", "replicates"), *([("solves", "direct solves")] if per else []),
+            *([("pce", "PCE points")] if points else []), ("hw", "largest half-width")]
+    pce_settings = json.loads(str(ds.attrs.get("pce_settings", "{}")))
+    grows = points and pce_settings.get("max_samples") and target
     solves = {str(m): int(v) for m, v in zip(ds.uq_method.values, ds.n_solves.values,
                                              strict=True)}
     return [f"{h} Cost", "",
             f"{n_base} base samples per replicate"
             + (f"; replicates are added per gamma until every half-width is at most {target:g}"
                if target else "")
+            + (f", and the PCE design ({pce_settings.get('n_samples')} points to start) is "
+               "doubled first where the replicates still needed would cost more solves, up to "
+               f"{pce_settings.get('max_samples')} points" if grows else "")
             + f". Model solves: {solves['sobol']} (direct), {solves['pce']} (PCE design).", "",
             *Table("gamma", _gamma_rows(ds), cols, cell).markdown(), ""]
 

@@ -179,11 +179,14 @@ class PCEConfig:
     """Regression points (0: twice the number of terms at max_degree, a power of two)."""
     max_loo_error: float = PCESettings.max_loo_error
     """Indices of a PCE whose relative LOO error exceeds this are flagged unreliable."""
+    max_samples: int = 0
+    """Cap of the regression design when [sobol] target_half_width grows it (0: no growth)."""
 
     def settings(self) -> PCESettings:
         """The engine's settings (raises ValueError naming the field it refuses)."""
         return PCESettings(method=self.method, degrees=tuple(range(1, self.max_degree + 1)),
-                           n_samples=self.n_samples or None, max_loo_error=self.max_loo_error)
+                           n_samples=self.n_samples or None, max_loo_error=self.max_loo_error,
+                           max_samples=self.max_samples or None)
 
 
 @dataclass(frozen=True)
@@ -456,6 +459,7 @@ _TABLES: dict[str, dict[str, tuple]] = {
         "max_degree": (int, lambda v: 1 <= v <= 12, "an integer in [1, 12]"),
         "n_samples": (int, lambda v: True, "an integer"),
         "max_loo_error": (float, lambda v: True, "a number"),
+        "max_samples": (int, lambda v: True, "an integer"),
     },
     "domain": {
         "treatment": (str, lambda v: v in DOMAIN_TREATMENTS,
@@ -762,6 +766,9 @@ def _pce_config(path: str, table: Mapping[str, Any]) -> PCEConfig:
         if key == "n_samples":
             problem = ("must be 0 (automatic: twice the number of terms) or a power of two "
                        f">= 2, got {pce.n_samples}")
+        if key == "max_samples":
+            problem = ("must be 0 (no growth) or a power of two in [n_samples, 1048576], "
+                       f"got {pce.max_samples}")
         raise StudyError(f"{path}: [pce] {key}: {problem}") from None
     return pce
 

@@ -101,6 +101,7 @@ VARIABLES: dict[str, tuple[tuple[str, ...], str, str]] = {
     "n_failed": (("uq_method", "gamma"), "1", "design points inside the domain that failed"),
     "sobol_replicates": (("gamma",), "1", "independent replicates of the direct estimator"),
     "pce_replicates": (("gamma",), "1", "independent replicates of the surrogate estimator"),
+    "pce_points": (("gamma",), "1", "points of the PCE design solved at this gamma"),
     "sobol_n_base": (("gamma",), "1", "base samples (blocks) of the direct estimator"),
     "excluded_fraction": (("gamma",), "1", "prior mass of the box outside the model's domain"),
     "excluded_fraction_conf": (("gamma",), "1", "half-width of the CI of excluded_fraction"),

@@ -50,7 +50,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Literal, get_args
+from typing import Any, Literal, get_args
 
 import chaospy
 import numba
@@ -107,6 +107,11 @@ class PCESettings:
         Regression design size (a power of two for ``sampling="sobol"``);
         None: twice the number of terms at ``max(degrees)``, rounded up to a
         power of two (see :func:`n_regression_samples`). Ignored by projection.
+    max_samples : int or None
+        Cap of the regression design when a UQ run grows it, gamma by gamma, toward
+        its ``target_half_width`` (:func:`auger_uq.uq.run_uq`: the design is doubled
+        where the direct solves still needed to meet the target would cost more than
+        the doubling); None: the design keeps ``n_samples`` points.
     sampling : {"sobol", "random"}
         Regression design: scrambled Sobol' points or i.i.d. draws.
     n_bootstrap : int
@@ -128,6 +133,7 @@ class PCESettings:
     method: PCEMethod = "regression"
     degrees: tuple[int, ...] = (1, 2, 3, 4, 5)
     n_samples: int | None = None
+    max_samples: int | None = None
     sampling: PCESampling = "sobol"
     n_bootstrap: int = 100
     conf_level: float = 0.95
@@ -167,6 +173,13 @@ class PCESettings:
                 f"PCESettings.n_samples: must be a power of two for sampling='sobol', "
                 f"got {self.n_samples}"
             )
+        cap = self.max_samples
+        if cap is not None and (isinstance(cap, bool) or not isinstance(cap, int)
+                                or cap < (self.n_samples or 2) or cap > 2**20
+                                or (self.sampling == "sobol" and cap & (cap - 1))):
+            raise ValueError(f"PCESettings.max_samples: must be None or an int in "
+                             f"[n_samples = {self.n_samples}, 2^20] (a power of two for "
+                             f"sampling='sobol'), got {cap!r}")
         if not (
             isinstance(self.n_bootstrap, int) and (self.n_bootstrap == 0 or self.n_bootstrap >= 2)
         ):
@@ -295,6 +308,21 @@ def _chebyshev_form(
     return centre, scale, np.stack([chebyshev.chebfit(nodes, v, n - 1) for v in values])
 
 
+_EXPANSIONS: dict[tuple[str, int], chaospy.ndpoly] = {}
+"""chaospy's univariate orthonormal expansions by (repr of the distribution, degree): the
+discretised Stieltjes procedure behind a log-uniform or tan-uniform marginal takes ~0.3 s
+each time, which a process running many studies or repetitions pays once."""
+
+
+def _univariate_expansion(distribution: Any, degree: int) -> chaospy.ndpoly:
+    """``chaospy.generate_expansion(degree, distribution, normed=True)``, kept per process."""
+    key = (repr(distribution), int(degree))
+    if key not in _EXPANSIONS:
+        _EXPANSIONS[key] = chaospy.generate_expansion(degree, distribution.to_chaospy(),
+                                                      normed=True)
+    return _EXPANSIONS[key]
+
+
 def orthonormal_basis(inputs: Sequence[UncertainInput], degree: int) -> OrthonormalBasis:
     """chaospy's orthonormal expansion of total degree ``degree`` for ``inputs``.
 
@@ -309,10 +337,7 @@ def orthonormal_basis(inputs: Sequence[UncertainInput], degree: int) -> Orthonor
     OrthonormalBasis
     """
     joint = to_chaospy_joint(inputs)
-    univariate = tuple(
-        chaospy.generate_expansion(degree, inp.distribution.to_chaospy(), normed=True)
-        for inp in inputs
-    )
+    univariate = tuple(_univariate_expansion(inp.distribution, degree) for inp in inputs)
     alpha = chaospy.glexindex(
         start=0,
         stop=degree + 1,

@@ -17,6 +17,7 @@ schema (:mod:`.dataset`).
 from __future__ import annotations
 
 import builtins
+import dataclasses
 import hashlib
 import json
 import math
@@ -31,7 +32,7 @@ from numpy.typing import ArrayLike, NDArray
 from threadpoolctl import threadpool_limits
 
 from auger_uq import __version__
-from auger_uq._base.status import flag_attrs
+from auger_uq._base.status import Status, flag_attrs, valid_result
 from auger_uq.uq.dataset import build_dataset
 from auger_uq.uq.dependent import (
     TruncatedPrior,
@@ -51,7 +52,7 @@ from auger_uq.uq.direct import (
     _wanted_replicates,
 )
 from auger_uq.uq.distributions import UncertainInput, check_inputs
-from auger_uq.uq.evaluation import MapLike, Model, evaluate
+from auger_uq.uq.evaluation import Evaluation, MapLike, Model, evaluate
 from auger_uq.uq.indices import INDEX_NAMES, INDICES, position
 from auger_uq.uq.noise import NOISE_NAME, NoiseModel, noise_input
 from auger_uq.uq.pce import QUANTILES, PCESettings, n_regression_samples, pce_design
@@ -276,7 +277,7 @@ class _SurrogatePart:
 
     surrogate: _Surrogate
     xp: NDArray[np.float64]
-    ev: Any  # the evaluation of the model on xp
+    ev: Evaluation  # the model on xp (status NOT_EVALUATED where a row was not solved)
     degree: NDArray[np.int64]
     centre: NDArray[np.float64]  # pilot mean of zeta per gamma (centres the estimators)
     est: NDArray[np.float64]
@@ -284,6 +285,17 @@ class _SurrogatePart:
     n_rep: NDArray[np.int64]
     moments: tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]
     loo: NDArray[np.float64]  # (with_noise, gamma)
+    n_points: NDArray[np.int64]  # design points solved at each gamma
+    n_solves: int  # model solves of the design (each at every gamma it was needed for)
+    generation: int = 0  # times the design was grown
+
+
+def _pce_points(problem: _Problem, inputs: Sequence[UncertainInput], target: _Target, n: int,
+                rng: np.random.Generator) -> NDArray[np.float64]:
+    """``n`` new PCE design points: draws of the target, or a scrambled Sobol' design."""
+    if target.truncated:
+        return target.model_prior.sample(n, rng)[0]
+    return pce_design(list(inputs), dataclasses.replace(problem.pce, n_samples=n), rng)[0]
 
 
 def _surrogate_part(problem: _Problem, inputs: Sequence[UncertainInput], lay: _Layout,
@@ -297,24 +309,80 @@ def _surrogate_part(problem: _Problem, inputs: Sequence[UncertainInput], lay: _L
     else:
         xp, wp = pce_design(list(inputs), pce, rng_pce)
     ev_p = evaluate(problem.model, xp, map=problem.map, chunk_size=problem.chunk_size)
-    surrogate, fit_error, fit_degree = _fit_surrogate(xp, ev_p.zeta, ev_p.valid, inputs, pce,
-                                                      wp, rng_pce, problem.output_floor)
+    return _fitted(problem, inputs, lay, target, (xp, wp, ev_p), (rng_pce, rng_sur),
+                   np.full(lay.n_gamma, xp.shape[0], dtype=np.int64),
+                   ev_p.n_solves * lay.n_gamma)
+
+
+def _fitted(problem: _Problem, inputs: Sequence[UncertainInput], lay: _Layout,
+            target: _Target, design: tuple[NDArray, NDArray, Evaluation],
+            rngs: tuple[np.random.Generator, np.random.Generator], n_points: NDArray[np.int64],
+            n_solves: int, previous: _SurrogatePart | None = None,
+            columns: Sequence[int] | None = None) -> _SurrogatePart:
+    """The PCE fitted on ``design`` (points, weights, evaluation) and its own estimates at
+    ``columns`` (None: every gamma); the other gammas keep those of ``previous``."""
+    xp, wp, ev_p = design
+    surrogate, fit_error, fit_degree = _fit_surrogate(xp, ev_p.zeta, ev_p.valid, inputs,
+                                                      problem.pce, wp, rngs[0],
+                                                      problem.output_floor)
     fitted = fit_degree >= 0
-    centre = np.array([np.mean(ev_p.zeta[ev_p.valid[:, g], g]) if ev_p.valid[:, g].any()
-                       else 0.0 for g in range(lay.n_gamma)])  # an independent pilot mean
+    centre = previous.centre if previous is not None else np.array(
+        [np.mean(ev_p.zeta[ev_p.valid[:, g], g]) if ev_p.valid[:, g].any() else 0.0
+         for g in range(lay.n_gamma)])  # an independent pilot mean
     est_s, half_s, n_rep_s, (mean_s, std_s, quant_s) = _surrogate_estimates(
-        surrogate, target.prior, problem.indices, lay, centre, rng_sur)
+        surrogate, target.prior, problem.indices, lay, centre, rngs[1], columns)
     for arr in (est_s, half_s):
         arr[:, :, ~fitted] = np.nan
     for arr in (mean_s, std_s, quant_s):
         arr[:, ~fitted] = np.nan
+    if previous is not None:
+        keep = np.ones(lay.n_gamma, dtype=bool)
+        keep[list(columns or [])] = False
+        for new, old in ((est_s, previous.est), (half_s, previous.half)):
+            new[:, :, keep] = old[:, :, keep]
+        for new, old in zip((mean_s, std_s, quant_s), previous.moments, strict=True):
+            new[:, keep] = old[:, keep]
+        n_rep_s[keep] = previous.n_rep[keep]
     loo = np.full((lay.n_w, lay.n_gamma), np.nan)
     loo[0] = fit_error
     if lay.noise is not None:
         loo[1] = _surrogate_loo(fit_error, ev_p.valid, np.where(
             ev_p.valid, ev_p.zeta, 0.0), std_s[1] ** 2, lay.noise)
     return _SurrogatePart(surrogate, xp, ev_p, fit_degree, centre, est_s, half_s, n_rep_s,
-                          (mean_s, std_s, quant_s), loo)
+                          (mean_s, std_s, quant_s), loo, n_points, n_solves,
+                          0 if previous is None else previous.generation + 1)
+
+
+def _grown(problem: _Problem, inputs: Sequence[UncertainInput], lay: _Layout,
+           target: _Target, sur: _SurrogatePart, columns: list[int]) -> _SurrogatePart:
+    """The surrogate refitted on a design grown by new points solved at ``columns``.
+
+    Each of those gammas gets as many new points as the smallest of them has (a doubling),
+    up to ``max_samples``; the new points are independent of the direct design, so the
+    control variate stays unbiased. Streams: the seed with spawn key (99, generation).
+    """
+    cap = int(problem.pce.max_samples)  # type: ignore[arg-type]
+    n_add = int(min(min(int(sur.n_points[g]), cap - int(sur.n_points[g])) for g in columns))
+    rng_x, rng_fit, rng_sur = np.random.default_rng(np.random.SeedSequence(
+        problem.seed, spawn_key=(99, sur.generation))).spawn(3)
+    x_new = _pce_points(problem, inputs, target, n_add, rng_x)
+    every = len(columns) == lay.n_gamma or problem.restrict is None
+    model = problem.model if every else problem.restrict(tuple(columns))  # type: ignore[misc]
+    cols = list(range(lay.n_gamma)) if every else columns
+    ev_new = evaluate(model, x_new, map=problem.map, chunk_size=problem.chunk_size)
+    zeta = np.full((n_add, lay.n_gamma), np.nan)
+    status = np.full((n_add, lay.n_gamma), int(Status.NOT_EVALUATED), dtype=np.int64)
+    zeta[:, cols], status[:, cols] = ev_new.zeta, ev_new.status
+    ev = Evaluation(np.concatenate([sur.ev.zeta, zeta]), None,
+                    np.concatenate([sur.ev.status, status]),
+                    np.concatenate([sur.ev.valid, valid_result(zeta, status)]),
+                    sur.ev.n_rows + n_add, sur.ev.n_solves + ev_new.n_solves)
+    xp = np.concatenate([sur.xp, x_new])
+    n_points = sur.n_points.copy()
+    n_points[cols] += n_add
+    return _fitted(problem, inputs, lay, target, (xp, np.full(xp.shape[0], 1.0 / xp.shape[0]),
+                                                  ev), (rng_fit, rng_sur), n_points,
+                   sur.n_solves + ev_new.n_solves * len(cols), sur, cols)
 
 
 @dataclass
@@ -328,15 +396,17 @@ class _DirectPart:
 
 
 def _direct_part(problem: _Problem, lay: _Layout, target: _Target, sur: _SurrogatePart,
-                 rng_design: np.random.Generator) -> _DirectPart:
+                 rng_design: np.random.Generator, inputs: Sequence[UncertainInput],
+                 ) -> tuple[_DirectPart, _SurrogatePart]:
     """The direct estimator on the model, grown replicate by replicate where the target is
-    missed, with the PCE as control variate wherever it was fitted."""
+    missed, with the PCE as control variate wherever it was fitted; where the replicates
+    still needed would cost more solves than doubling the PCE design, the design is doubled
+    first (up to ``max_samples``). Returned with the surrogate it ended with."""
     indices, n_gamma = problem.indices, lay.n_gamma
     reps = _Replicates([], [], [], [])
     sur_on_reps = _Replicates([], [], [], [])
     r_streams = rng_design.spawn(int(indices.max_replicates))  # type: ignore[arg-type]
     n_rep = np.full(n_gamma, indices.replicates, dtype=np.int64)
-    use_cv = sur.degree >= 0  # unbiased whatever the fit; the fit only sets its precision
 
     def add_replicate() -> None:
         _new_replicate(reps, target.prior, indices.n_base, n_gamma, lay.noise is not None,
@@ -359,15 +429,24 @@ def _direct_part(problem: _Problem, lay: _Layout, target: _Target, sur: _Surroga
     growth: list[dict[str, Any]] = [{"replicates": int(indices.replicates),
                                      "gamma_index": list(range(n_gamma))}]
     while True:
-        direct = _direct(reps, sur_on_reps, n_rep, lay, (sur.est, sur.half), use_cv,
+        direct = _direct(reps, sur_on_reps, n_rep, lay, (sur.est, sur.half), sur.degree >= 0,
                          sur.centre)
         want = np.array([_wanted_replicates(
             int(n_rep[g]), float(np.nanmax(direct.half[:, :, g]))
             if np.isfinite(direct.half[:, :, g]).any() else np.inf, indices)
             for g in range(n_gamma)])
+        richer = _pce_worth_growing(problem, lay, sur, want - n_rep)
+        if richer:
+            sur = _grown(problem, inputs, lay, target, sur, richer)
+            for r in range(len(sur_on_reps.designs)):  # the new surrogate on the same rows
+                _solve_replicates(sur_on_reps, {r: list(range(n_gamma))}, sur.surrogate,
+                                  None, n_gamma, lay.noise, builtins.map, 1 << 16)
+            growth.append({"pce_points": {str(g): int(sur.n_points[g]) for g in richer},
+                           "gamma_index": richer})
+            continue
         pending = np.flatnonzero(want > n_rep)
         if pending.size == 0:
-            return _DirectPart(reps, n_rep, direct, growth)
+            return _DirectPart(reps, n_rep, direct, growth), sur
         while len(reps.designs) < int(want.max()):
             add_replicate()
         problem.solve(reps, {r: [int(g) for g in pending if n_rep[g] <= r < want[g]]
@@ -375,6 +454,21 @@ def _direct_part(problem: _Problem, lay: _Layout, target: _Target, sur: _Surroga
         growth.append({"replicates": {str(int(g)): int(want[g]) for g in pending},
                        "gamma_index": [int(g) for g in pending]})
         n_rep[pending] = want[pending]
+
+
+def _pce_worth_growing(problem: _Problem, lay: _Layout, sur: _SurrogatePart,
+                       more: NDArray[np.int64]) -> list[int]:
+    """Gammas whose replicates still to add (``more``) cost more solves than doubling the
+    PCE design there (``max_samples`` not reached, a PCE fitted)."""
+    cap = problem.pce.max_samples
+    if cap is None or problem.pce.method != "regression":
+        return []
+    k = lay.d - (0 if lay.noise is None else 1)
+    per_replicate = problem.indices.n_base * (1 << k)
+    return [g for g in range(lay.n_gamma)
+            if sur.n_points[g] < cap and sur.degree[g] >= 0
+            and int(more[g]) * per_replicate > min(int(sur.n_points[g]),
+                                                   cap - int(sur.n_points[g]))]
 
 
 def _run_uq(problem: _Problem, inputs: Sequence[UncertainInput], gamma_arr: NDArray[np.float64],
@@ -386,7 +480,7 @@ def _run_uq(problem: _Problem, inputs: Sequence[UncertainInput], gamma_arr: NDAr
     lay = _Layout(tuple(all_inputs), gamma_arr.size, noise, not target.truncated,
                   problem.indices.conf_level)
     sur = _surrogate_part(problem, inputs, lay, target, rng_pce, rng_sur)
-    dp = _direct_part(problem, lay, target, sur, rng_design)
+    dp, sur = _direct_part(problem, lay, target, sur, rng_design, inputs)
     validity = _validity_indices(target.box, problem.domain, problem.indices, rng_valid)
     return _assemble(problem, lay, target, sur, dp, validity, gamma_arr, provenance)
 
@@ -421,7 +515,7 @@ def _data_vars(problem: _Problem, lay: _Layout, target: _Target, sur: _Surrogate
         disagree |= methods_disagree(est[i], half[i], sur.est[i], sur.half[i], DISAGREE_ATOL)
     v_s1, v_s1c, v_st, v_stc = validity
     n_failed = np.stack([dropped, np.zeros(n_gamma, np.int64)]).astype(np.int64)
-    n_failed[1] = (~sur.ev.valid).sum(axis=0)
+    n_failed[1] = ((~sur.ev.valid) & (sur.ev.status != int(Status.NOT_EVALUATED))).sum(axis=0)
     names = list(enumerate(INDEX_NAMES))
     return {
         **{k: v for i, n in names for k, v in ((n, _grid(est[i], sur.est[i])),
@@ -440,10 +534,11 @@ def _data_vars(problem: _Problem, lay: _Layout, target: _Target, sur: _Surrogate
         "methods_disagree": disagree,
         "n_evaluations": np.array([sum(x.shape[0] for x in dp.reps.designs), sur.xp.shape[0]],
                                   dtype=np.int64),
-        "n_solves": np.array([dp.reps.n_solves, sur.ev.n_solves * n_gamma], dtype=np.int64),
+        "n_solves": np.array([dp.reps.n_solves, sur.n_solves], dtype=np.int64),
         "n_failed": n_failed,
         "sobol_replicates": dp.n_rep,
         "pce_replicates": sur.n_rep,
+        "pce_points": sur.n_points,
         "sobol_n_base": dp.n_rep * problem.indices.n_base,
         "excluded_fraction": np.full(n_gamma, target.excluded),
         "excluded_fraction_conf": np.full(n_gamma, target.excluded_hw),
@@ -524,6 +619,10 @@ def _variable_attrs(truncated: bool, conf_level: float) -> dict[str, dict[str, A
                      "differing only in the noise share one"},
         "sobol_replicates": {"comment": "independent replicates R used at this gamma"},
         "pce_replicates": {"comment": "replicates of surrogate_n_base blocks on the surrogate"},
+        "pce_points": {"comment": "the PCE at this gamma is fitted on these points of "
+                       "pce_design (pce_status not_evaluated at the others): pce_settings "
+                       "n_samples, doubled where the direct solves still needed cost more "
+                       "(up to max_samples); see sobol_growth"},
         "sobol_n_base": {"comment": "base samples (blocks) used at this gamma: R x n_base"},
         "excluded_fraction": {"comment": f"box prior mass outside the domain, from "
                               f"{BOX_MASS_SAMPLES} box draws (the same at every gamma)"},

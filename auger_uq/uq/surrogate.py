@@ -171,6 +171,7 @@ def _surrogate_loo(loo: NDArray, valid: NDArray, y: NDArray, obs_var: NDArray,
 def _surrogate_estimates(
     surrogate: _Surrogate, prior: TruncatedPrior, indices: IndexSettings, lay: _Layout,
     centre: NDArray[np.float64], rng: np.random.Generator,
+    columns: Sequence[int] | None = None,
 ) -> tuple[NDArray, NDArray, NDArray, tuple[NDArray, NDArray, NDArray]]:
     """Indices and moments of the surrogate on its own replicates, streamed.
 
@@ -178,7 +179,8 @@ def _surrogate_estimates(
     until every half-width at that gamma is at most ``target``; only the
     per-replicate parts and the base rows of the first :data:`MOMENT_REPLICATES` (for the
     moments) are kept, so memory does not grow
-    with the design.
+    with the design. ``columns``: estimate at these gammas only (the others are NaN, with
+    0 replicates); None: every gamma.
     """
     target = (None if indices.target_half_width is None
               else SURROGATE_TARGET_SHARE * indices.target_half_width)
@@ -188,7 +190,9 @@ def _surrogate_estimates(
     base: list[NDArray[np.float64]] = []  # (with_noise, blocks, gamma) base rows, NaN: not
     streams = iter(rng.spawn(cap))
     n_rep = np.zeros(n_gamma, dtype=np.int64)
-    goal = np.full(n_gamma, indices.surrogate_replicates, dtype=np.int64)
+    goal = np.zeros(n_gamma, dtype=np.int64)
+    goal[list(range(n_gamma)) if columns is None else list(columns)] = \
+        indices.surrogate_replicates
     est = np.full((len(INDICES), 1 if noise is None else 2, n_gamma, d), np.nan)
     half = np.full_like(est, np.nan)
     a_rows = slice((1 << d) - 1, None, 1 << d)
@@ -208,6 +212,8 @@ def _surrogate_estimates(
             n_rep[cols] += 1
         for g in range(n_gamma):
             mine = [p[g] for p in parts if p[g] is not None]
+            if not mine:
+                continue
             joined = _Parts(*(np.concatenate([getattr(p, f) for p in mine])
                               for f in ("num", "den", "n")), 0)
             theta, z = joined.pooled()
@@ -222,8 +228,11 @@ def _surrogate_estimates(
         goal = np.where(missed, np.minimum(cap, np.maximum(n_rep + 2, np.ceil(
             1.1 * n_rep * (worst / target) ** 2).astype(np.int64))), n_rep)
     y = np.concatenate(base, axis=1)  # (with_noise, rows, gamma), NaN where not evaluated
-    mean = np.nanmean(y, axis=1)
-    std = np.nanstd(y, axis=1, ddof=1)
-    quant = np.moveaxis(np.nanquantile(y, QUANTILES, axis=1), 0, -1)
+    mean, std = np.full(y.shape[::2], np.nan), np.full(y.shape[::2], np.nan)
+    quant = np.full((*y.shape[::2], len(QUANTILES)), np.nan)
+    done = n_rep > 0
+    mean[:, done] = np.nanmean(y[:, :, done], axis=1)
+    std[:, done] = np.nanstd(y[:, :, done], axis=1, ddof=1)
+    quant[:, done] = np.moveaxis(np.nanquantile(y[:, :, done], QUANTILES, axis=1), 0, -1)
     return est, half, n_rep, (mean, std, quant)
 

@@ -1,0 +1,132 @@
+"""Coverage of the direct estimator's 95 % intervals on the model itself (issue 24, item 1).
+
+The case: Soil-II, mu(I), the default priors of mu_s, mu_0, eta, I_0 truncated to the
+model's domain (17.6 % of the box is outside it: dependent inputs), gamma 16.5, no noise
+(:func:`auger_uq.testing.coverage_run`). Each repetition is one ``run_uq`` with its own seed,
+the PCE as control variate; an entry is covered when its interval, widened by the
+reference's own half-width, holds the reference value (:func:`auger_uq.testing.coverage_hits`).
+
+Sizes:
+
+* ``small``: 10 replicates of 16 base samples (2560 solves), a PCE on 256 points of degree
+  <= 6, nothing grown; the same settings as ``tests/test_uq_dependent.py``'s model coverage
+  test.
+* ``committed``: the [sobol] and [pce] tables of ``studies/sobol_soil_II.toml`` as they
+  are (its target half-width, growth of the replicates and of the PCE design included).
+
+Run from the repository root::
+
+    python benchmarks/coverage_model.py --size small --reps 100
+    python benchmarks/coverage_model.py --size committed --reps 100
+    python benchmarks/coverage_model.py --reference      # rewrite the reference (~15 min)
+
+It prints, per index and input, the coverage with its binomial 95 % range for a true 95 %
+(what 100 repetitions of an exact interval would show), the mean reported standard error
+over the spread of the estimates (1 = honest), the bias in units of the estimates' standard
+error, and the median solves and wall time of one run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+import time
+import tomllib
+from pathlib import Path
+
+import numpy as np
+from scipy import stats
+
+from auger_uq.spec.study_file import PCEConfig, SobolConfig
+from auger_uq.testing import COVERAGE_GAMMA, COVERAGE_REFERENCE, coverage_hits, coverage_run
+from auger_uq.uq import IndexSettings, PCESettings
+
+ROOT = Path(__file__).resolve().parents[1]
+SMALL = (IndexSettings(n_base=16, replicates=10, surrogate_n_base=256),
+         PCESettings(degrees=tuple(range(1, 7)), n_samples=256))
+"""The small size: nothing grown."""
+
+REFERENCE = (IndexSettings(n_base=256, replicates=40, target_half_width=0.002,
+                           max_replicates=400, surrogate_n_base=16384,
+                           max_surrogate_replicates=300),
+             PCESettings(degrees=tuple(range(1, 11)), n_samples=32768))
+"""The reference run: every half-width <= 0.002 (seed :data:`REFERENCE_SEED`)."""
+
+REFERENCE_SEED = 1000
+NAMES = ("S1", "ST", "shapley")
+
+
+def committed_settings() -> tuple[IndexSettings, PCESettings]:
+    """[sobol] and [pce] of studies/sobol_soil_II.toml, as the engine's settings."""
+    data = tomllib.loads((ROOT / "studies" / "sobol_soil_II.toml").read_text())
+    sobol = {k: v for k, v in data["sobol"].items() if k != "keep_samples"}
+    return SobolConfig(**sobol).settings(), PCEConfig(**data["pce"]).settings()
+
+
+def write_reference() -> None:
+    """Run the reference and write :data:`auger_uq.testing.COVERAGE_REFERENCE`."""
+    t0 = time.perf_counter()
+    ds = coverage_run(REFERENCE_SEED, *REFERENCE)
+    direct = ds.sel(uq_method="sobol", with_noise=False).isel(gamma=0)
+    out = {"gamma": COVERAGE_GAMMA, "soil": "II", "friction": "mu_i", "noise": "none",
+           "parameters": [str(p) for p in ds.parameter.values],
+           "made_by": "benchmarks/coverage_model.py --reference",
+           "seed": REFERENCE_SEED, "n_solves": int(ds.n_solves.sum()),
+           "seconds": round(time.perf_counter() - t0, 1)}
+    for k in NAMES:
+        out[k] = direct[k].values.tolist()
+        out[f"{k}_conf"] = direct[f"{k}_conf"].values.tolist()
+    COVERAGE_REFERENCE.write_text(json.dumps(out, indent=1) + "\n")
+    print(f"wrote {COVERAGE_REFERENCE} ({out['n_solves']} solves, {out['seconds']} s); "
+          f"largest half-width {max(max(out[f'{k}_conf']) for k in NAMES):.2g}")
+
+
+def measure(indices: IndexSettings, pce: PCESettings, reps: int, first_seed: int = 0) -> None:
+    """Print the coverage table of ``reps`` runs (seeds ``first_seed + r``)."""
+    ref = json.loads(COVERAGE_REFERENCE.read_text())
+    hits = {k: [] for k in NAMES}
+    est = {k: [] for k in NAMES}
+    half = {k: [] for k in NAMES}
+    seconds, solves = [], []
+    for r in range(reps):
+        t0 = time.perf_counter()
+        ds = coverage_run(first_seed + r, indices, pce)
+        seconds.append(time.perf_counter() - t0)
+        solves.append(int(ds.n_solves.sum()))
+        direct = ds.sel(uq_method="sobol", with_noise=False).isel(gamma=0)
+        for k, h in coverage_hits(ds, ref).items():
+            hits[k].append(h)
+            est[k].append(direct[k].values)
+            half[k].append(direct[f"{k}_conf"].values)
+    lo, hi = (stats.binom.ppf(q, reps, 0.95) / reps for q in (0.025, 0.975))
+    print(f"{reps} repetitions; a true 95 % interval covers in [{lo:.2f}, {hi:.2f}] of them "
+          f"(binomial 95 %); median {statistics.median(solves)} solves, "
+          f"{statistics.median(seconds):.2f} s per run")
+    z = stats.norm.ppf(0.975)
+    for k in NAMES:
+        e, h = np.array(est[k]), np.array(half[k])
+        cover = np.mean(hits[k], axis=0)
+        ratio = h.mean(axis=0) / z / e.std(axis=0, ddof=1)
+        bias = (e.mean(axis=0) - np.asarray(ref[k])) / (e.std(axis=0, ddof=1) / np.sqrt(reps))
+        for p, name in enumerate(ref["parameters"]):
+            print(f"  {k:8s} {name:5s} coverage {cover[p]:.2f}  se/spread {ratio[p]:.2f}  "
+                  f"bias {bias[p]:+.1f} se  mean half-width {h[:, p].mean():.4f}")
+
+
+def main(argv: list[str]) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--size", choices=("small", "committed"), default="small")
+    parser.add_argument("--reps", type=int, default=100)
+    parser.add_argument("--reference", action="store_true", help="rewrite the reference")
+    args = parser.parse_args(argv)
+    if args.reference:
+        write_reference()
+        return 0
+    measure(*(SMALL if args.size == "small" else committed_settings()), args.reps)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
