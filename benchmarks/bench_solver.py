@@ -143,9 +143,15 @@ def _rows(samples: dict[str, np.ndarray], idx) -> list[dict]:
 
 
 def _digest(samples: dict[str, np.ndarray]) -> str:
+    # The values' bytes (float64, soil names as UTF-8), not their str() forms, whose
+    # padding changes between numpy versions.
     h = hashlib.sha256()
     for k in sorted(samples):
-        h.update(np.asarray(samples[k]).astype(str).tobytes())
+        values = np.asarray(samples[k])
+        if values.dtype.kind in "US":
+            h.update(",".join(values.tolist()).encode())
+        else:
+            h.update(values.astype(np.float64).tobytes())
     return h.hexdigest()[:16]
 
 
