@@ -133,7 +133,6 @@ class BatchOptions:
     n_quadrature: int = 6
     janssen_length: float | None = None
     max_steps: int = 100_000
-    tail_tol: float | None = None
 
 
 @dataclass
@@ -668,32 +667,12 @@ def _stopped(stop: int, code: int, n_steps: int, n_rhs: int) -> tuple:
     return math.nan, stop, n_steps, n_rhs, math.nan
 
 
-_TAIL_DEPTH = 1e-3
-"""The tail starts no shallower than this fraction of the target depth [-]."""
-_TAIL_RATE = 0.05
-"""... and where u changes by less than this per e-fold of depth, |h du/dh| [-]."""
-_SWITCH = -4
-"""The exact path hands the sample to the log-depth path at the start of the tail."""
-
-
-@numba.njit(cache=True, error_model="numpy", inline="always")
-def _in_tail(point: _Point, depth: float) -> bool:
-    """Whether ``point`` is in the approach to the steady state: deeper than
-    _TAIL_DEPTH H, |h du/dh| <= _TAIL_RATE, and a column in the tube (h_i > 0)."""
-    return (point.h >= _TAIL_DEPTH * depth and abs(point.h * point.f) <= _TAIL_RATE
-            and point.x < point.h)
-
-
 @numba.njit(cache=True, error_model="numpy")
 def _integrate(sample: _Sample, friction: ph.FrictionModel, point: _Point,
-               step: float, handoff: np.ndarray) -> tuple:
+               step: float) -> tuple:
     """Radau IIA steps from ``point`` to the target depth, first step ``step`` [m].
 
-    Returns (zeta, status, steps, right-hand sides, u at the end). With a
-    ``handoff`` of length 4 (the log-depth path, ``BatchOptions.tail_tol``) it stops
-    at the first accepted point of the tail (:func:`_in_tail`), writes
-    (h, u, x, next step) there and returns status _SWITCH; an empty ``handoff`` (the
-    exact path) never stops early. A step is tried
+    Returns (zeta, status, steps, right-hand sides, u at the end). A step is tried
     until its Newton iteration converges and its error estimate is <= 1: Newton
     trouble halves it (after one retry with a fresh Jacobian if the old one was
     not), a large error shrinks it by :func:`_step_factor`.
@@ -767,285 +746,9 @@ def _integrate(sample: _Sample, friction: ph.FrictionModel, point: _Point,
         step *= _step_factor(err_norm, n_iter, True, rejected)
         rejected = False
         first = False
-        if handoff.size == 4 and _in_tail(point, depth):
-            handoff[0], handoff[1], handoff[2], handoff[3] = point.h, point.u, point.x, step
-            return math.nan, _SWITCH, n_steps, n_rhs, point.u
     zeta = (depth - point.x) / depth
     status = _RUNAWAY if abs(zeta) > 20.0 else sample.code
     return zeta, status, n_steps, n_rhs, point.u
-
-
-# ---------------------------------------------------------------------------
-# The log-depth path (BatchOptions.tail_tol): the same Radau IIA steps in s = ln h on
-# (u, X = x / h). dX/ds = u - X and du/ds = h F(h, u, h X): in the approach to the
-# steady state u and X = 1 - zeta(h) tend to constants along powers of h, which are
-# smooth functions of s, so the error estimate allows steps several times longer than
-# in h (where the same decay 1/h has the derivatives k!/h^(k+1)).
-
-_LOG_MAX_STEP = 2.5
-"""Largest step in s = ln h [-] (h grows at most e-fold per step)."""
-_FALLBACK = -3
-"""The log-depth path hands the sample to the exact path (column empties, or no success)."""
-
-
-@numba.njit(cache=True, error_model="numpy", inline="always")
-def _dyds(t: float, u: float, xr: float, consts: ph.ModelConstants,
-          friction: ph.FrictionModel, p_guess: float) -> tuple[float, float, float]:
-    """du/ds [-] at s = ``t`` (h = e^s [m]), X = ``xr`` [-]: h du/dh, with P [Pa] and
-    d(du/ds)/dX = h^2 d(du/dh)/dx [-] (:func:`_dudh` at x = h X)."""
-    h = math.exp(t)
-    f, p, fx = _dudh(h, u, h * xr, consts, friction, p_guess)
-    return h * f, p, h * h * fx
-
-
-@numba.njit(cache=True, error_model="numpy", inline="always")
-def _log_jacobian(point: _Point, jac: _Jacobian, sample: _Sample,
-                  friction: ph.FrictionModel) -> tuple[_Jacobian, int]:
-    """:func:`_jacobian` in (s; u, X): d(du/ds)/du by a forward difference, d(du/ds)/dX
-    from the pressure equation; the trends are power laws in h = e^s as there."""
-    t, u, xr = point.h, point.u, point.x
-    du = 1e-7 * max(1.0, abs(u))
-    fu, _, _ = _dyds(t, u + du, xr, sample.consts, friction, point.pressure)
-    n_rhs = 1
-    j_uu = (fu - point.f) / du
-    j_ux = point.f_x
-    if not math.isfinite(j_ux):
-        dx = 1e-7 * max(1e-3, abs(xr)) + 1e-12
-        fx, _, _ = _dyds(t, u, xr + dx, sample.consts, friction, point.pressure)
-        n_rhs += 1
-        j_ux = (fx - point.f) / dx
-    p_uu, s_uu, p_ux, s_ux = jac.p_uu, jac.s_uu, jac.p_ux, jac.s_ux
-    if t > jac.h:
-        h_old, h_new = math.exp(jac.h), math.exp(t)
-        p_uu, s_uu = _jacobian_trend(jac.j_uu, j_uu, h_old, h_new)
-        p_ux, s_ux = _jacobian_trend(jac.j_ux, j_ux, h_old, h_new)
-    return _Jacobian(t, j_uu, j_ux, p_uu, s_uu, p_ux, s_ux), n_rhs
-
-
-@numba.njit(cache=True, error_model="numpy", inline="always")
-def _log_newton_matrix(newton: _Newton, jac: _Jacobian, t: float, step: float) -> None:
-    """:func:`_newton_matrix` with J_j = [[j_uu, j_ux], [1, -1]] (dX/ds = u - X)."""
-    h0 = math.exp(jac.h)
-    mat = newton.mat
-    for j in range(3):
-        h_j = math.exp(t + _C[j] * step)
-        j_uu = _stage_jacobian(jac.j_uu, jac.p_uu, jac.s_uu, h0, h_j)
-        j_ux = _stage_jacobian(jac.j_ux, jac.p_ux, jac.s_ux, h0, h_j)
-        for i in range(3):
-            ha = step * _A[i, j]
-            mat[2 * i, 2 * j] = -ha * j_uu
-            mat[2 * i, 2 * j + 1] = -ha * j_ux
-            mat[2 * i + 1, 2 * j] = -ha
-            mat[2 * i + 1, 2 * j + 1] = ha
-    for i in range(6):
-        mat[i, i] += 1.0
-    _lu_factor(mat, newton.piv)
-
-
-@numba.njit(cache=True, error_model="numpy", inline="always")
-def _log_scales(sample: _Sample, t: float, u: float, xr: float) -> tuple[float, float]:
-    """Error scales of u [-] and X [-]: X carries the exact path's absolute tolerance on
-    x (atol_x H) divided by h, and rtol |X|."""
-    return (sample.atol_u + sample.rtol * abs(u),
-            sample.atol_x * math.exp(-t) + sample.rtol * abs(xr))
-
-
-@numba.njit(cache=True, error_model="numpy", inline="always")
-def _log_solve_stages(point: _Point, step: float, sample: _Sample,
-                      friction: ph.FrictionModel, stages: _Stages,
-                      newton: _Newton) -> tuple[int, int, float, int]:
-    """:func:`_solve_stages` on du/ds = :func:`_dyds`, dX/ds = u - X."""
-    t, u, xr = point.h, point.u, point.x
-    z, fz, p_st = stages
-    mat, piv, r = newton
-    for j in range(3):
-        p_st[j] = point.pressure * math.exp(_C[j] * step)  # P ~ h
-    su, sx = _log_scales(sample, t, u, xr)
-    dz_old = -1.0
-    rate = 1.0
-    for it in range(_NEWTON_MAXITER):
-        ok = True
-        for i in range(3):
-            ui = u + z[2 * i]
-            xi = xr + z[2 * i + 1]
-            fz[2 * i], p_st[i], _ = _dyds(t + _C[i] * step, ui, xi, sample.consts, friction,
-                                          p_st[i])
-            fz[2 * i + 1] = ui - xi
-            ok = ok and math.isfinite(fz[2 * i]) and math.isfinite(ui)
-        if not ok:
-            return _BAD_RHS, it + 1, rate, 3 * (it + 1)
-        for i in range(3):
-            r0 = -z[2 * i]
-            r1 = -z[2 * i + 1]
-            for j in range(3):
-                r0 += step * _A[i, j] * fz[2 * j]
-                r1 += step * _A[i, j] * fz[2 * j + 1]
-            r[2 * i] = r0
-            r[2 * i + 1] = r1
-        _lu_solve(mat, piv, r, r)
-        nrm = 0.0
-        for i in range(3):
-            nrm += (r[2 * i] / su) ** 2 + (r[2 * i + 1] / sx) ** 2
-        nrm = math.sqrt(nrm / 6.0)
-        if dz_old > 0.0:
-            rate = nrm / dz_old
-            if rate >= 1.0:
-                return _SLOW, it + 1, rate, 3 * (it + 1)
-        for k in range(6):
-            z[k] += r[k]
-        if nrm == 0.0 or (dz_old > 0.0 and rate / (1.0 - rate) * nrm < sample.newton_tol):
-            return _CONVERGED, it + 1, rate, 3 * (it + 1)
-        dz_old = nrm
-    return _SLOW, _NEWTON_MAXITER, rate, 3 * _NEWTON_MAXITER
-
-
-@numba.njit(cache=True, error_model="numpy", inline="always")
-def _log_error_norm(point: _Point, step: float, jac: _Jacobian, sample: _Sample,
-                    friction: ph.FrictionModel, z: np.ndarray,
-                    refine: bool) -> tuple[float, int]:
-    """:func:`_error_norm` for (s; u, X): (gamma0/h I - J)^-1 (f0 + E.Z/h) with
-    J = [[j_uu, j_ux], [1, -1]], refined once as there."""
-    u, xr = point.u, point.x
-    ze0 = (_E[0] * z[0] + _E[1] * z[2] + _E[2] * z[4]) / step
-    ze1 = (_E[0] * z[1] + _E[1] * z[3] + _E[2] * z[5]) / step
-    g0h = _GAMMA0 / step
-    m00 = g0h - jac.j_uu
-    m01 = -jac.j_ux
-    m10 = -1.0
-    m11 = g0h + 1.0
-    det = m00 * m11 - m01 * m10
-    b0 = point.f + ze0
-    b1 = (u - xr) + ze1
-    err0 = (b0 * m11 - m01 * b1) / det
-    err1 = (m00 * b1 - m10 * b0) / det
-    su0, sx0 = _log_scales(sample, point.h, u, xr)
-    su1, sx1 = _log_scales(sample, point.h + step, u + z[4], xr + z[5])
-    su, sx = max(su0, su1), max(sx0, sx1)
-    err_norm = math.sqrt(0.5 * ((err0 / su) ** 2 + (err1 / sx) ** 2))
-    if not (err_norm > 1.0 and refine):
-        return err_norm, 0
-    fe, _, _ = _dyds(point.h, u + err0, xr + err1, sample.consts, friction, point.pressure)
-    if math.isfinite(fe):
-        b0 = fe + ze0
-        b1 = (u + err0) - (xr + err1) + ze1
-        err0 = (b0 * m11 - m01 * b1) / det
-        err1 = (m00 * b1 - m10 * b0) / det
-        err_norm = math.sqrt(0.5 * ((err0 / su) ** 2 + (err1 / sx) ** 2))
-    return err_norm, 1
-
-
-@numba.njit(cache=True, error_model="numpy", inline="always")
-def _log_attempt(point: _Point, step: float, jac: _Jacobian, sample: _Sample,
-                 friction: ph.FrictionModel, stages: _Stages, newton: _Newton,
-                 work: tuple) -> tuple[int, float, int, float, int]:
-    """One try of a step of ``step`` in s: Newton matrix, predicted stages, Newton
-    iteration and (if it converged) the error norm. ``work`` = (z_prev, prev_step,
-    have_prev, refine). Returns (outcome, error norm, Newton iterations, rate, rhs)."""
-    z_prev, prev_step, have_prev, refine = work
-    _log_newton_matrix(newton, jac, point.h, step)
-    _predict_stages(stages.z, z_prev, step, prev_step, have_prev)
-    outcome, n_iter, rate, n = _log_solve_stages(point, step, sample, friction, stages,
-                                                 newton)
-    if outcome != _CONVERGED:
-        return outcome, math.inf, n_iter, rate, n
-    err_norm, n2 = _log_error_norm(point, step, jac, sample, friction, stages.z, refine)
-    return outcome, err_norm, n_iter, rate, n + n2
-
-
-@numba.njit(cache=True, error_model="numpy")
-def _integrate_log(sample: _Sample, friction: ph.FrictionModel, point: _Point,
-                   step: float) -> tuple:
-    """:func:`_integrate` in s = ln h on (u, X = x/h), from ``point`` (h, x of the
-    exact path's start) to the target depth; first step ``step`` [m] as there.
-
-    Returns (zeta, status, steps, right-hand sides, u at the end), or status
-    _FALLBACK (with the steps and right-hand sides spent) wherever the exact path
-    has more to do: the column empties (X > 1), a runaway, a step budget or a step
-    that will not converge. The status of a sample therefore never depends on the path.
-    """
-    stages = _Stages(np.zeros(6), np.zeros(6), np.zeros(3))
-    newton = _Newton(np.empty((6, 6)), np.zeros(6, dtype=np.int64), np.empty(6))
-    z = stages.z
-    z_prev = np.zeros(6)
-    t, s_end = math.log(point.h), math.log(sample.depth)
-    f0, p0, fx0 = _dyds(t, point.u, point.x / point.h, sample.consts, friction,
-                        point.pressure)
-    point = _Point(t, point.u, point.x / point.h, f0, fx0, p0)
-    step = min(math.log1p(step / math.exp(t)), _LOG_MAX_STEP)
-    jac = _Jacobian(t, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-    need_jac, jac_fresh, have_prev, rejected, first = True, False, False, False, True
-    prev_step = 1.0
-    n_steps, n_rhs = 0, 2
-    while point.h < s_end:
-        if n_steps >= sample.max_steps or not math.isfinite(point.f):
-            return math.nan, _FALLBACK, n_steps, n_rhs, math.nan
-        if point.h + step > s_end or s_end - (point.h + step) < 1e-12:
-            step = s_end - point.h
-        if need_jac:
-            jac, n = _log_jacobian(point, jac, sample, friction)
-            n_rhs += n
-            jac_fresh, need_jac = True, False
-        while True:
-            if step < 1e-14:
-                return math.nan, _FALLBACK, n_steps, n_rhs, math.nan
-            outcome, err_norm, n_iter, rate, n = _log_attempt(
-                point, step, jac, sample, friction, stages, newton,
-                (z_prev, prev_step, have_prev, first or rejected))
-            n_rhs += n
-            if outcome == _SLOW and not jac_fresh:
-                need_jac = True
-                break
-            if outcome != _CONVERGED:
-                step *= 0.5
-                rejected = True
-                continue
-            if not err_norm > 1.0:
-                break
-            step *= _step_factor(err_norm, n_iter, False, rejected)
-            rejected = True
-        if need_jac:
-            continue
-        need_jac = not (n_iter > 1 and rate < 1e-3)
-        jac_fresh = False
-        for k in range(6):
-            z_prev[k] = z[k]
-        prev_step = step
-        have_prev = True
-        t_new, u_new, x_new = point.h + step, point.u + z[4], point.x + z[5]
-        f_new, p_new, fx_new = _dyds(t_new, u_new, x_new, sample.consts, friction,
-                                     stages.pressure[2])
-        n_rhs += 1
-        if not math.isfinite(f_new) or abs(p_new) > 1.0e6 or x_new > 1.0 + _EMPTY_TOLERANCE:
-            return math.nan, _FALLBACK, n_steps, n_rhs, math.nan
-        point = _Point(t_new, u_new, x_new, f_new, fx_new, p_new)
-        n_steps += 1
-        step = min(step * _step_factor(err_norm, n_iter, True, rejected), _LOG_MAX_STEP)
-        rejected = False
-        first = False
-    zeta = 1.0 - point.x
-    if abs(zeta) > 20.0:
-        return math.nan, _FALLBACK, n_steps, n_rhs, math.nan
-    return zeta, sample.code, n_steps, n_rhs, point.u
-
-
-@numba.njit(cache=True, error_model="numpy")
-def _solve_tail_log(sample: _Sample, friction: ph.FrictionModel, start: _Point,
-                    step0: float) -> tuple:
-    """The log-depth path: the exact path to the start of the tail, then
-    :func:`_integrate_log`; where that falls back, the exact path from the start
-    (the steps and right-hand sides of every try are counted)."""
-    handoff = np.empty(4)
-    res = _integrate(sample, friction, start, step0, handoff)
-    if res[1] != _SWITCH:
-        return res
-    h, u, x = handoff[0], handoff[1], handoff[2]
-    f, p, fx = _dudh(h, u, x, sample.consts, friction, math.nan)
-    tail = _integrate_log(sample, friction, _Point(h, u, x, f, fx, p),
-                          min(handoff[3], sample.depth - h))
-    if tail[1] != _FALLBACK:
-        return tail[0], tail[1], res[2] + tail[2], res[3] + 1 + tail[3], tail[4]
-    zk, sk, nk, rk, uk = _integrate(sample, friction, start, step0, np.empty(0))
-    return zk, sk, nk + res[2] + tail[2], rk + res[3] + 1 + tail[3], uk
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -1105,11 +808,8 @@ def _solve_one(inputs: ph.ModelInputs, depth: float, numerics: _Numerics,
     f0, p0, fx0 = _dudh(t, u, x, sample.consts, friction, math.nan)
     if not math.isfinite(f0):
         return math.nan, 6, 0, 1, math.nan
-    start = _Point(t, u, x, f0, fx0, p0)
-    step0 = min(step0, depth - t)
-    if not numerics.tail_tol > 0.0:
-        return _integrate(sample, friction, start, step0, np.empty(0))
-    return _solve_tail_log(sample, friction, start, step0)
+    return _integrate(sample, friction, _Point(t, u, x, f0, fx0, p0),
+                      min(step0, depth - t))
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -1307,7 +1007,6 @@ class _Numerics(NamedTuple):
     atol_u: float
     atol_x: float
     max_steps: int
-    tail_tol: float
 
 
 INPUT_DTYPE = np.dtype([(name, np.float64) for name in ph.ModelInputs._fields])
@@ -1367,7 +1066,7 @@ def solve_batch(
     todo = status == int(Status.OK)
     rows = _kernel_rows(gamma, table, options.janssen_length, todo)
     numerics = _Numerics(options.start_depth, options.rtol, options.atol_u, options.atol_x,
-                         options.max_steps, options.tail_tol or 0.0)
+                         options.max_steps)
     _refresh_stale_cache()
     zeta, st, steps, nrhs, u_end, zeta_s = _solve_many(
         rows, table["depth"], todo, numerics, ph.friction_model(friction, options.n_quadrature),
