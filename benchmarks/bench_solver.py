@@ -4,6 +4,7 @@ Run::
 
     .venv/bin/python benchmarks/bench_solver.py            # full benchmark (~2 min)
     .venv/bin/python benchmarks/bench_solver.py --memory   # also peak memory for 1e6 samples
+    .venv/bin/python benchmarks/bench_solver.py --tail-profile-only   # where the steps go (~30 s)
 
 The 1000 accuracy samples follow issue 3: mu_s, mu_0, I_0 within +-20 % of a preset,
 eta within 0.5x-1.5x, gamma log-uniform in [1.5, 100], soil I or II at random, both
@@ -29,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from auger_uq.model.batch import solve_batch
+from auger_uq.model.batch import BatchOptions, solve_batch
 from auger_uq.model.params import SOILS, Drive
 from auger_uq.model.solver import SolverOptions, solve
 
@@ -177,6 +178,80 @@ def reference(samples: dict[str, np.ndarray], recompute: bool) -> dict[str, np.n
 ROUNDS = 5
 """Paired plain/batch timing rounds per plain-loop setting."""
 
+PROFILE_DEPTHS = np.geomspace(1e-6, 1.0, 31)
+"""Depths [m] (fractions of H = 1 m) at which the tail profile reads the path."""
+TAIL_U = 0.01
+"""The tail starts where u = u_i/v stays within this of its value at H [-]."""
+GAMMA_BANDS = (1.5, 3.0, 10.0, 30.0, 100.0)
+
+
+def _path_at(samples, idx, friction, depth):
+    """Steps, u and zeta of the default batch path at ``depth`` [m] < H = 1 m.
+
+    Solving to ``depth`` with atol_x scaled by H / depth keeps every absolute
+    tolerance of the run to H (atol_x H [m], atol_u, rtol), so the kernel takes the
+    same steps up to ``depth`` and only clips the last one there: n_steps is the
+    number of steps the run to H spends above ``depth`` (plus that clipped one).
+    """
+    opts = BatchOptions(atol_x=BatchOptions().atol_x / depth)
+    return solve_batch(samples["gamma"][idx], soil=samples["soil"][idx],
+                       mu_s=samples["mu_s"][idx], mu_0=samples["mu_0"][idx],
+                       mu_2=samples["mu_2"][idx], eta=samples["eta"][idx],
+                       I_0=samples["I_0"][idx], friction=friction, depth=depth, options=opts)
+
+
+def tail_profile(samples: dict[str, np.ndarray], ref: dict[str, np.ndarray]) -> None:
+    """Print how the steps of the default batch path split between the transient and
+    the approach to the steady state (issue 24 item 4), per friction law, soil and
+    gamma band, over the benchmark rows inside the domain (status ok).
+
+    The tail of a row starts at the shallowest profile depth from which |u(h) - u(H)|
+    <= TAIL_U at every deeper profile depth. Printed: median steps to H, median steps
+    in the tail, share of all steps in the tail, median tail start [m], median change
+    of zeta over the tail |zeta(H) - zeta(h_tail)| (what a closure at the tail start
+    has to predict), median |u(H) - (1 - zeta_s)| (the distance from the steady point
+    still left at H, rows with 0 < zeta_s < 1); per soil, the share of all right-hand
+    sides in the tail and the speed-up a tail at no cost would give, 1 / (1 - share).
+    """
+    print(f"tail profile (default options; tail: |u(h) - u(H)| <= {TAIL_U}; "
+          f"{PROFILE_DEPTHS.size} depths 1e-6..1 m)")
+    for fr in FRICTIONS:
+        for soil in ("I", "II"):
+            idx = np.flatnonzero((samples["soil"] == soil) & (ref[f"status_{fr}"] == 0))
+            paths = [_path_at(samples, idx, fr, d) for d in PROFILE_DEPTHS[:-1]]
+            full = _batch(samples, idx, fr)
+            steps = np.array([p.n_steps for p in paths] + [full.n_steps]).T
+            rhs = np.array([p.n_rhs for p in paths] + [full.n_rhs]).T
+            u = np.array([p.u_i_over_v_end for p in paths] + [full.u_i_over_v_end]).T
+            zeta = np.array([p.zeta for p in paths] + [full.zeta]).T
+            near = np.abs(u - u[:, -1:]) <= TAIL_U
+            # first index from which every deeper depth is near
+            start = near.shape[1] - np.argmin(near[:, ::-1], axis=1)
+            start[near.all(axis=1)] = 0
+            start = np.minimum(start, near.shape[1] - 1)
+            rows = np.arange(idx.size)
+            tail_steps = steps[:, -1] - steps[rows, start]
+            tail_rhs = rhs[:, -1] - rhs[rows, start]
+            d_zeta = np.abs(zeta[:, -1] - zeta[rows, start])
+            zs = full.zeta_steady
+            gap = np.abs(u[:, -1] - (1.0 - zs))
+            gamma = samples["gamma"][idx]
+            for lo, hi in zip(GAMMA_BANDS[:-1], GAMMA_BANDS[1:], strict=True):
+                m = (gamma >= lo) & (gamma < hi)
+                if not m.any():
+                    continue
+                line = (zs > 0) & (zs < 1) & m
+                gap_txt = f"{np.median(gap[line]):.1e}" if line.any() else "no row"
+                print(f"[{fr}] Soil-{soil} gamma {lo:g}-{hi:g} ({m.sum()} rows): steps "
+                      f"{np.median(steps[m, -1]):.0f}, in the tail {np.median(tail_steps[m]):.0f} "
+                      f"({tail_steps[m].sum() / steps[m, -1].sum():.0%} of all), tail from "
+                      f"{np.median(PROFILE_DEPTHS[start[m]]):.1e} m, zeta change in the tail "
+                      f"{np.median(d_zeta[m]):.1e}, |u(H) - (1 - zeta_s)| {gap_txt}")
+            share = tail_rhs.sum() / rhs[:, -1].sum()
+            print(f"[{fr}] Soil-{soil} all {idx.size} rows: {share:.0%} of the right-hand sides "
+                  f"in the tail, so a tail that cost nothing would give at most "
+                  f"{1.0 / (1.0 - share):.2f}x samples/s")
+
 
 def _batch(samples, idx, friction, options=None):
     return solve_batch(samples["gamma"][idx], soil=samples["soil"][idx],
@@ -221,6 +296,8 @@ def main() -> None:
     ap.add_argument("--n-plain", type=int, default=200, help="samples timed by the plain loop")
     ap.add_argument("--recompute", action="store_true", help="rebuild the cached reference")
     ap.add_argument("--memory", action="store_true", help="peak memory for 1e6 samples")
+    ap.add_argument("--tail-profile-only", action="store_true",
+                    help="print only the tail profile (where the steps go)")
     ap.add_argument("--n-naive", type=int, default=6,
                     help="samples timed by the naive route (quad + brentq in the RHS)")
     args = ap.parse_args()
@@ -229,6 +306,9 @@ def main() -> None:
     ref = reference(samples, args.recompute)
     print(f"reference (plain solver, rtol 1e-10): {time.perf_counter() - t0:.1f} s "
           f"(cached in {REFERENCE.name})")
+    tail_profile(samples, ref)
+    if args.tail_profile_only:
+        return
     first, second = compile_time()
     print(f"first call in a new process: {first:.2f} s; next new process (numba cache): "
           f"{second:.2f} s")
