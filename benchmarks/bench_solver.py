@@ -5,6 +5,7 @@ Run::
     .venv/bin/python benchmarks/bench_solver.py            # full benchmark (~2 min)
     .venv/bin/python benchmarks/bench_solver.py --memory   # also peak memory for 1e6 samples
     .venv/bin/python benchmarks/bench_solver.py --tail-profile-only   # where the steps go (~30 s)
+    .venv/bin/python benchmarks/bench_solver.py --cache-only   # first run compiles, second loads
 
 The 1000 accuracy samples follow issue 3: mu_s, mu_0, I_0 within +-20 % of a preset,
 eta within 0.5x-1.5x, gamma log-uniform in [1.5, 100], soil I or II at random, both
@@ -260,22 +261,35 @@ def _batch(samples, idx, friction, options=None):
                        I_0=samples["I_0"][idx], friction=friction, options=options)
 
 
-def compile_time() -> tuple[float, float]:
-    """First-call time in two fresh processes sharing an empty numba cache directory.
+def compile_time() -> list[tuple[float, int, int, int]]:
+    """First calls in two fresh processes sharing an empty numba cache directory.
 
-    The first process compiles (and writes the cache), the second loads it.
+    The first process compiles (and writes the cache), the second should load it. For
+    each: (time of the imports and first solves [s], "compiling" lines it printed,
+    kernels numba wrote to the cache, kernels it loaded from it), the last two from
+    numba's ``NUMBA_DEBUG_CACHE`` log: a second process that wrote any has recompiled.
     """
     code = ("import time; t=time.perf_counter(); from auger_uq.model.batch import solve_batch; "
             "solve_batch([4.0], friction='mu_i'); solve_batch([4.0], friction='constant'); "
-            "print(time.perf_counter()-t)")
-    times = []
+            "solve_batch([8.0], soil='I', torque=True); print(time.perf_counter()-t)")
+    out = []
     with tempfile.TemporaryDirectory() as cache:
-        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+        env = dict(os.environ, NUMBA_CACHE_DIR=cache, NUMBA_DEBUG_CACHE="1")
         for _ in range(2):
             r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                                check=True, env=env)
-            times.append(float(r.stdout.strip()))
-    return times[0], times[1]
+            log = r.stdout + r.stderr
+            out.append((float(r.stdout.strip().splitlines()[-1]),
+                        r.stderr.count("compiling the batch solver"),
+                        log.count("[cache] data saved"), log.count("[cache] data loaded")))
+    return out
+
+
+def _print_compile_time() -> None:
+    for k, (sec, said, saved, loaded) in enumerate(compile_time()):
+        print(f"{('first', 'second')[k]} fresh process (NUMBA_CACHE_DIR empty before the first): "
+              f"{sec:.2f} s to the first solves, 'compiling' lines {said}, kernels compiled "
+              f"and saved {saved}, loaded from the cache {loaded}")
 
 
 def peak_memory(n: int) -> float:
@@ -298,9 +312,14 @@ def main() -> None:
     ap.add_argument("--memory", action="store_true", help="peak memory for 1e6 samples")
     ap.add_argument("--tail-profile-only", action="store_true",
                     help="print only the tail profile (where the steps go)")
+    ap.add_argument("--cache-only", action="store_true",
+                    help="print only the first-run check (compiling, then the numba cache)")
     ap.add_argument("--n-naive", type=int, default=6,
                     help="samples timed by the naive route (quad + brentq in the RHS)")
     args = ap.parse_args()
+    if args.cache_only:
+        _print_compile_time()
+        return
     samples = draw_samples(args.n)
     t0 = time.perf_counter()
     ref = reference(samples, args.recompute)
@@ -309,9 +328,7 @@ def main() -> None:
     tail_profile(samples, ref)
     if args.tail_profile_only:
         return
-    first, second = compile_time()
-    print(f"first call in a new process: {first:.2f} s; next new process (numba cache): "
-          f"{second:.2f} s")
+    _print_compile_time()
     idx = np.arange(args.n)
     # The plain loop at rtol 1e-6 (its error is then about that of the batch solver),
     # once with the reference solver's 24-node friction quadrature and once with the
