@@ -226,13 +226,14 @@ def test_the_pce_design_grows_where_replicates_would_cost_more() -> None:
     assert int(grown.n_failed.sel(uq_method="pce").sum()) == 0  # not-evaluated is not failed
     loo = grown.pce_loo_error.sel(with_noise=False).values
     assert loo[1] < fixed.pce_loo_error.sel(with_noise=False).values[1]
-    # the richer control variate meets the target with a tenth of the replicates; the
+    # the richer control variate meets the target with less than half the solves; the
     # 32-point one misses it at the cap
     half = {name: xr.concat([ds.S1_conf, ds.ST_conf, ds.shapley_conf], "i").sel(
         uq_method="sobol").max(("i", "with_noise", "parameter")).values
         for name, ds in (("grown", grown), ("fixed", fixed))}
     assert np.all(half["grown"] <= 0.03) and half["fixed"][1] > 0.03
-    assert 10 * grown.sobol_replicates.values[1] < fixed.sobol_replicates.values[1] == 400
+    assert fixed.sobol_replicates.values[1] == 400
+    assert 2 * int(grown.n_solves.sum()) < int(fixed.n_solves.sum())
     assert '"pce_points"' in grown.attrs["sobol_growth"]
 
 

@@ -43,7 +43,8 @@ class IndexSettings:
         The same design on the PCE surrogate (cheap: Monte Carlo on it).
     max_surrogate_replicates : int
         Cap of the surrogate's replicates, gamma by gamma (>= surrogate_replicates),
-        grown until its half-widths are at most 0.7 x ``target_half_width``.
+        grown until its half-widths are at most 0.9 x ``target_half_width``
+        (``SURROGATE_TARGET_SHARE``).
     """
 
     n_base: int = 256

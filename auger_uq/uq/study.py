@@ -65,6 +65,7 @@ from auger_uq.uq.settings import (
     package_versions,
 )
 from auger_uq.uq.surrogate import (
+    SURROGATE_TARGET_SHARE,
     TRANSFORM_CODES,
     _fit_surrogate,
     _Surrogate,
@@ -299,9 +300,8 @@ def _pce_points(problem: _Problem, inputs: Sequence[UncertainInput], target: _Ta
 
 
 def _surrogate_part(problem: _Problem, inputs: Sequence[UncertainInput], lay: _Layout,
-                    target: _Target, rng_pce: np.random.Generator,
-                    rng_sur: np.random.Generator) -> _SurrogatePart:
-    """Fit the PCE of zeta on the target and estimate its indices by Monte Carlo."""
+                    target: _Target, rng_pce: np.random.Generator) -> _SurrogatePart:
+    """Fit the PCE of zeta on the target (on the design's first size)."""
     pce = problem.pce
     if target.truncated:
         xp, _ = target.model_prior.sample(n_regression_samples(pce, len(inputs)), rng_pce)
@@ -309,48 +309,53 @@ def _surrogate_part(problem: _Problem, inputs: Sequence[UncertainInput], lay: _L
     else:
         xp, wp = pce_design(list(inputs), pce, rng_pce)
     ev_p = evaluate(problem.model, xp, map=problem.map, chunk_size=problem.chunk_size)
-    return _fitted(problem, inputs, lay, target, (xp, wp, ev_p), (rng_pce, rng_sur),
+    return _fitted(problem, inputs, lay, (xp, wp, ev_p), rng_pce,
                    np.full(lay.n_gamma, xp.shape[0], dtype=np.int64),
                    ev_p.n_solves * lay.n_gamma)
 
 
 def _fitted(problem: _Problem, inputs: Sequence[UncertainInput], lay: _Layout,
-            target: _Target, design: tuple[NDArray, NDArray, Evaluation],
-            rngs: tuple[np.random.Generator, np.random.Generator], n_points: NDArray[np.int64],
-            n_solves: int, previous: _SurrogatePart | None = None,
-            columns: Sequence[int] | None = None) -> _SurrogatePart:
-    """The PCE fitted on ``design`` (points, weights, evaluation) and its own estimates at
-    ``columns`` (None: every gamma); the other gammas keep those of ``previous``."""
+            design: tuple[NDArray, NDArray, Evaluation], rng_fit: np.random.Generator,
+            n_points: NDArray[np.int64], n_solves: int,
+            previous: _SurrogatePart | None = None) -> _SurrogatePart:
+    """The PCE fitted on ``design`` (points, weights, evaluation); its own Monte Carlo
+    estimates are made once its design is final (:func:`_estimated`)."""
     xp, wp, ev_p = design
     surrogate, fit_error, fit_degree = _fit_surrogate(xp, ev_p.zeta, ev_p.valid, inputs,
-                                                      problem.pce, wp, rngs[0],
+                                                      problem.pce, wp, rng_fit,
                                                       problem.output_floor)
-    fitted = fit_degree >= 0
     centre = previous.centre if previous is not None else np.array(
         [np.mean(ev_p.zeta[ev_p.valid[:, g], g]) if ev_p.valid[:, g].any() else 0.0
          for g in range(lay.n_gamma)])  # an independent pilot mean
+    shape = (len(INDICES), lay.n_w, lay.n_gamma, lay.d)
+    none = np.full((lay.n_w, lay.n_gamma), np.nan)
+    loo = none.copy()
+    loo[0] = fit_error
+    return _SurrogatePart(surrogate, xp, ev_p, fit_degree, centre, np.full(shape, np.nan),
+                          np.full(shape, np.nan), np.zeros(lay.n_gamma, dtype=np.int64),
+                          (none, none.copy(), np.full((*none.shape, len(QUANTILES)), np.nan)),
+                          loo, n_points, n_solves,
+                          0 if previous is None else previous.generation + 1)
+
+
+def _estimated(problem: _Problem, lay: _Layout, target: _Target, sur: _SurrogatePart,
+               rng_sur: np.random.Generator) -> _SurrogatePart:
+    """The surrogate with its own indices and moments by Monte Carlo, and the LOO error of
+    zeta_obs (which needs the Monte Carlo variance of zeta_obs)."""
+    fitted = sur.degree >= 0
     est_s, half_s, n_rep_s, (mean_s, std_s, quant_s) = _surrogate_estimates(
-        surrogate, target.prior, problem.indices, lay, centre, rngs[1], columns)
+        sur.surrogate, target.prior, problem.indices, lay, sur.centre, rng_sur)
     for arr in (est_s, half_s):
         arr[:, :, ~fitted] = np.nan
     for arr in (mean_s, std_s, quant_s):
         arr[:, ~fitted] = np.nan
-    if previous is not None:
-        keep = np.ones(lay.n_gamma, dtype=bool)
-        keep[list(columns or [])] = False
-        for new, old in ((est_s, previous.est), (half_s, previous.half)):
-            new[:, :, keep] = old[:, :, keep]
-        for new, old in zip((mean_s, std_s, quant_s), previous.moments, strict=True):
-            new[:, keep] = old[:, keep]
-        n_rep_s[keep] = previous.n_rep[keep]
-    loo = np.full((lay.n_w, lay.n_gamma), np.nan)
-    loo[0] = fit_error
+    loo = sur.loo.copy()
     if lay.noise is not None:
-        loo[1] = _surrogate_loo(fit_error, ev_p.valid, np.where(
-            ev_p.valid, ev_p.zeta, 0.0), std_s[1] ** 2, lay.noise)
-    return _SurrogatePart(surrogate, xp, ev_p, fit_degree, centre, est_s, half_s, n_rep_s,
-                          (mean_s, std_s, quant_s), loo, n_points, n_solves,
-                          0 if previous is None else previous.generation + 1)
+        ev_p = sur.ev
+        loo[1] = _surrogate_loo(loo[0], ev_p.valid, np.where(ev_p.valid, ev_p.zeta, 0.0),
+                                std_s[1] ** 2, lay.noise)
+    return dataclasses.replace(sur, est=est_s, half=half_s, n_rep=n_rep_s,
+                               moments=(mean_s, std_s, quant_s), loo=loo)
 
 
 def _grown(problem: _Problem, inputs: Sequence[UncertainInput], lay: _Layout,
@@ -363,8 +368,8 @@ def _grown(problem: _Problem, inputs: Sequence[UncertainInput], lay: _Layout,
     """
     cap = int(problem.pce.max_samples)  # type: ignore[arg-type]
     n_add = int(min(min(int(sur.n_points[g]), cap - int(sur.n_points[g])) for g in columns))
-    rng_x, rng_fit, rng_sur = np.random.default_rng(np.random.SeedSequence(
-        problem.seed, spawn_key=(99, sur.generation))).spawn(3)
+    rng_x, rng_fit = np.random.default_rng(np.random.SeedSequence(
+        problem.seed, spawn_key=(99, sur.generation))).spawn(2)
     x_new = _pce_points(problem, inputs, target, n_add, rng_x)
     every = len(columns) == lay.n_gamma or problem.restrict is None
     model = problem.model if every else problem.restrict(tuple(columns))  # type: ignore[misc]
@@ -380,9 +385,8 @@ def _grown(problem: _Problem, inputs: Sequence[UncertainInput], lay: _Layout,
     xp = np.concatenate([sur.xp, x_new])
     n_points = sur.n_points.copy()
     n_points[cols] += n_add
-    return _fitted(problem, inputs, lay, target, (xp, np.full(xp.shape[0], 1.0 / xp.shape[0]),
-                                                  ev), (rng_fit, rng_sur), n_points,
-                   sur.n_solves + ev_new.n_solves * len(cols), sur, cols)
+    return _fitted(problem, inputs, lay, (xp, np.full(xp.shape[0], 1.0 / xp.shape[0]), ev),
+                   rng_fit, n_points, sur.n_solves + ev_new.n_solves * len(cols), sur)
 
 
 @dataclass
@@ -396,64 +400,120 @@ class _DirectPart:
 
 
 def _direct_part(problem: _Problem, lay: _Layout, target: _Target, sur: _SurrogatePart,
-                 rng_design: np.random.Generator, inputs: Sequence[UncertainInput],
-                 ) -> tuple[_DirectPart, _SurrogatePart]:
-    """The direct estimator on the model, grown replicate by replicate where the target is
-    missed, with the PCE as control variate wherever it was fitted; where the replicates
-    still needed would cost more solves than doubling the PCE design, the design is doubled
-    first (up to ``max_samples``). Returned with the surrogate it ended with."""
-    indices, n_gamma = problem.indices, lay.n_gamma
-    reps = _Replicates([], [], [], [])
-    sur_on_reps = _Replicates([], [], [], [])
-    r_streams = rng_design.spawn(int(indices.max_replicates))  # type: ignore[arg-type]
-    n_rep = np.full(n_gamma, indices.replicates, dtype=np.int64)
+                 rngs: tuple[np.random.Generator, np.random.Generator],
+                 inputs: Sequence[UncertainInput]) -> tuple[_DirectPart, _SurrogatePart]:
+    """The direct estimator on the model, with the PCE as control variate wherever it was
+    fitted, sized by the target in two steps.
 
-    def add_replicate() -> None:
-        _new_replicate(reps, target.prior, indices.n_base, n_gamma, lay.noise is not None,
-                       r_streams[len(reps.designs)])
+    1. The PCE's design and the replicates grow until the control variate's own part of
+       every half-width (the residual of the model against the surrogate on the same rows)
+       is at most the direct share of the target, ``sqrt(1 - s^2)`` for the surrogate's
+       share ``s`` (:data:`~auger_uq.uq.surrogate.SURROGATE_TARGET_SHARE`); where the
+       replicates still needed would cost more solves than doubling the PCE design, the
+       design is doubled first (up to ``max_samples``).
+    2. The surrogate's own Monte Carlo runs once, on the final PCE, to ``s x`` target; then
+       replicates are added where the whole half-width still misses the target.
+
+    ``rngs``: the streams of the direct design and of the surrogate's Monte Carlo. Returned
+    with the surrogate it ended with.
+    """
+    indices = problem.indices
+    direct = _DirectDesign(problem, lay, target, sur, rngs[0])
+    tight = (None if indices.target_half_width is None else
+             math.sqrt(1.0 - SURROGATE_TARGET_SHARE**2) * indices.target_half_width)
+    no_big = (np.zeros_like(sur.est), np.zeros_like(sur.half))
+    while tight is not None:  # step 1: the residual part alone (the surrogate's MC to come)
+        est = direct.estimates(sur, no_big)
+        want = direct.wanted(est, tight)
+        richer = _pce_worth_growing(problem, lay, sur, want - direct.n_rep)
+        if richer:
+            sur = _grown(problem, inputs, lay, target, sur, richer)
+            direct.use(sur)
+            direct.growth.append({"pce_points": {str(g): int(sur.n_points[g])
+                                                 for g in richer}, "gamma_index": richer})
+        elif not direct.add(want):
+            break
+    sur = _estimated(problem, lay, target, sur, rngs[1])
+    while True:  # step 2: the whole half-width
+        est = direct.estimates(sur, (sur.est, sur.half))
+        if not direct.add(direct.wanted(est, indices.target_half_width)):
+            return _DirectPart(direct.reps, direct.n_rep, est, direct.growth), sur
+
+
+class _DirectDesign:
+    """The direct design's replicates on the model and on the surrogate, grown per gamma."""
+
+    def __init__(self, problem: _Problem, lay: _Layout, target: _Target, sur: _SurrogatePart,
+                 rng_design: np.random.Generator) -> None:
+        self.problem, self.lay, self.target, self.sur = problem, lay, target, sur
+        indices = problem.indices
+        self.reps = _Replicates([], [], [], [])
+        self.on_sur = _Replicates([], [], [], [])
+        self.streams = rng_design.spawn(int(indices.max_replicates))  # type: ignore[arg-type]
+        self.n_rep = np.full(lay.n_gamma, indices.replicates, dtype=np.int64)
+        for _ in range(indices.replicates):
+            self._new()
+        problem.solve(self.reps, {r: list(range(lay.n_gamma))
+                                  for r in range(indices.replicates)}, lay)
+        self.growth: list[dict[str, Any]] = [{"replicates": int(indices.replicates),
+                                              "gamma_index": list(range(lay.n_gamma))}]
+
+    def _new(self) -> None:
+        """One more replicate (not yet solved on the model), with the surrogate's values."""
+        problem, lay, reps = self.problem, self.lay, self.reps
+        _new_replicate(reps, self.target.prior, problem.indices.n_base, lay.n_gamma,
+                       lay.noise is not None, self.streams[len(reps.designs)])
         x = reps.designs[-1]
-        if not target.truncated and problem.domain is not None and not np.all(
+        if not self.target.truncated and problem.domain is not None and not np.all(
                 problem.domain(x)):
             raise RuntimeError("run_uq: a design row of an 'independent' prior lies outside "
                                "the domain; raise BOX_MASS_SAMPLES")
-        sur_on_reps.designs.append(x)
+        self.on_sur.designs.append(x)
         for name in ("zeta", "zeta_obs", "status"):
-            getattr(sur_on_reps, name).append(getattr(reps, name)[-1].copy()
-                                              if getattr(reps, name)[-1] is not None else None)
-        _solve_replicates(sur_on_reps, {len(sur_on_reps.designs) - 1: list(range(n_gamma))},
-                          sur.surrogate, None, n_gamma, lay.noise, builtins.map, 1 << 16)
+            last = getattr(reps, name)[-1]
+            getattr(self.on_sur, name).append(None if last is None else last.copy())
+        self._surrogate_values(len(reps.designs) - 1)
 
-    for _ in range(indices.replicates):
-        add_replicate()
-    problem.solve(reps, {r: list(range(n_gamma)) for r in range(indices.replicates)}, lay)
-    growth: list[dict[str, Any]] = [{"replicates": int(indices.replicates),
-                                     "gamma_index": list(range(n_gamma))}]
-    while True:
-        direct = _direct(reps, sur_on_reps, n_rep, lay, (sur.est, sur.half), sur.degree >= 0,
-                         sur.centre)
-        want = np.array([_wanted_replicates(
-            int(n_rep[g]), float(np.nanmax(direct.half[:, :, g]))
-            if np.isfinite(direct.half[:, :, g]).any() else np.inf, indices)
-            for g in range(n_gamma)])
-        richer = _pce_worth_growing(problem, lay, sur, want - n_rep)
-        if richer:
-            sur = _grown(problem, inputs, lay, target, sur, richer)
-            for r in range(len(sur_on_reps.designs)):  # the new surrogate on the same rows
-                _solve_replicates(sur_on_reps, {r: list(range(n_gamma))}, sur.surrogate,
-                                  None, n_gamma, lay.noise, builtins.map, 1 << 16)
-            growth.append({"pce_points": {str(g): int(sur.n_points[g]) for g in richer},
-                           "gamma_index": richer})
-            continue
-        pending = np.flatnonzero(want > n_rep)
+    def _surrogate_values(self, r: int) -> None:
+        _solve_replicates(self.on_sur, {r: list(range(self.lay.n_gamma))},
+                          self.sur.surrogate, None, self.lay.n_gamma, self.lay.noise,
+                          builtins.map, 1 << 16)
+
+    def use(self, sur: _SurrogatePart) -> None:
+        """A new surrogate: its values on every replicate's rows."""
+        self.sur = sur
+        for r in range(len(self.on_sur.designs)):
+            self._surrogate_values(r)
+
+    def estimates(self, sur: _SurrogatePart, big: tuple[NDArray, NDArray]) -> _Direct:
+        """The direct estimates at the replicates so far (``big``: the surrogate's own
+        estimates and half-widths; zeros leave the control variate's residual part)."""
+        return _direct(self.reps, self.on_sur, self.n_rep, self.lay, big, sur.degree >= 0,
+                       sur.centre)
+
+    def wanted(self, est: _Direct, target: float | None) -> NDArray[np.int64]:
+        """Replicates per gamma predicted to bring every half-width to ``target``."""
+        settings = dataclasses.replace(self.problem.indices, target_half_width=target)
+        return np.array([_wanted_replicates(
+            int(self.n_rep[g]), float(np.nanmax(est.half[:, :, g]))
+            if np.isfinite(est.half[:, :, g]).any() else np.inf, settings)
+            for g in range(self.lay.n_gamma)])
+
+    def add(self, want: NDArray[np.int64]) -> bool:
+        """Solve the replicates up to ``want`` per gamma; False if none were missing."""
+        pending = np.flatnonzero(want > self.n_rep)
         if pending.size == 0:
-            return _DirectPart(reps, n_rep, direct, growth), sur
-        while len(reps.designs) < int(want.max()):
-            add_replicate()
-        problem.solve(reps, {r: [int(g) for g in pending if n_rep[g] <= r < want[g]]
-                             for r in range(int(n_rep[pending].min()), int(want.max()))}, lay)
-        growth.append({"replicates": {str(int(g)): int(want[g]) for g in pending},
-                       "gamma_index": [int(g) for g in pending]})
+            return False
+        while len(self.reps.designs) < int(want.max()):
+            self._new()
+        n_rep = self.n_rep
+        self.problem.solve(self.reps, {r: [int(g) for g in pending if n_rep[g] <= r < want[g]]
+                                       for r in range(int(n_rep[pending].min()),
+                                                      int(want.max()))}, self.lay)
+        self.growth.append({"replicates": {str(int(g)): int(want[g]) for g in pending},
+                            "gamma_index": [int(g) for g in pending]})
         n_rep[pending] = want[pending]
+        return True
 
 
 def _pce_worth_growing(problem: _Problem, lay: _Layout, sur: _SurrogatePart,
@@ -479,8 +539,8 @@ def _run_uq(problem: _Problem, inputs: Sequence[UncertainInput], gamma_arr: NDAr
     target = _target(problem, inputs, all_inputs, rng_mass)
     lay = _Layout(tuple(all_inputs), gamma_arr.size, noise, not target.truncated,
                   problem.indices.conf_level)
-    sur = _surrogate_part(problem, inputs, lay, target, rng_pce, rng_sur)
-    dp, sur = _direct_part(problem, lay, target, sur, rng_design, inputs)
+    sur = _surrogate_part(problem, inputs, lay, target, rng_pce)
+    dp, sur = _direct_part(problem, lay, target, sur, (rng_design, rng_sur), inputs)
     validity = _validity_indices(target.box, problem.domain, problem.indices, rng_valid)
     return _assemble(problem, lay, target, sur, dp, validity, gamma_arr, provenance)
 

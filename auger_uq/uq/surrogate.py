@@ -31,8 +31,12 @@ from auger_uq.uq.noise import NoiseModel
 from auger_uq.uq.pce import QUANTILES, PCESettings, fit_pce
 from auger_uq.uq.settings import MOMENT_REPLICATES, IndexSettings
 
-SURROGATE_TARGET_SHARE = 0.7
-"""The surrogate's Monte Carlo half-width is grown to this share of the study's target."""
+SURROGATE_TARGET_SHARE = 0.9
+"""The surrogate's Monte Carlo half-width is grown to this share of the study's target, the
+control variate's residual part to sqrt(1 - 0.9^2) = 0.44 of it. A surrogate row costs ~1 us
+of PCE evaluation, a model solve ~84 us, and with a PCE that removes all but ~1/1000 of the
+variance, the cost-optimal split of the variance (Lagrange: shares proportional to
+sqrt(variance x cost) of each part) gives the surrogate ~0.8-0.9 of it."""
 
 
 _FORWARD: dict[str, Callable[[NDArray[np.float64]], NDArray[np.float64]]] = {
@@ -52,6 +56,9 @@ class _Surrogate:
     column[g]])`` with the inverse of ``transform[g]``: a PCE of zeta, the square of
     one of sqrt zeta, or exp of one of log zeta, raised to ``floor`` (the smallest value
     the model takes: a prediction below it is never closer to the model than the floor).
+    Inputs outside ``box`` (the range of the fit's design, per input) are moved to its edge:
+    beyond its design a polynomial, and the exponential of one most of all, can take any
+    value (a lognormal input's tail made one surrogate's Monte Carlo half-width 1.3).
     """
 
     fit: Any
@@ -59,6 +66,7 @@ class _Surrogate:
     column: tuple[int, ...]  # per output: its column of ``fit``
     columns: tuple[int, ...] | None = None  # evaluate only these outputs (None: all)
     floor: float = -np.inf
+    box: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None  # the design's range
 
     @property
     def log_columns(self) -> tuple[int, ...]:
@@ -71,6 +79,8 @@ class _Surrogate:
 
     def __call__(self, x: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
         cols = range(len(self.transform)) if self.columns is None else self.columns
+        if self.box is not None:  # a polynomial is not extrapolated (exp of one explodes)
+            x = np.clip(x, *self.box)
         y = self.fit.predict(x, [self.column[g] for g in cols])
         for j, g in enumerate(cols):
             y[:, j] = _INVERSE[self.transform[g]](y[:, j])
@@ -134,7 +144,7 @@ def _fit_surrogate(
         fit = _zeroed(fit_pce(x, np.where(valid, zeta, 0.0), list(inputs), settings,
                               weights=weights, valid=valid, seed=rng))
         return (_Surrogate(fit, ("identity",) * n_g, tuple(range(n_g)), floor=floor),
-                fit.loo_error, fit.degree)
+                fit.loo_error, fit.degree)  # quadrature nodes: no box (they span the support)
     domain_of_scale = {"identity": -np.inf, "sqrt": 0.0, "log": np.nextafter(0.0, 1.0)}
     names, ys, useds = [], [], []
     for name in pce.transforms:
@@ -151,7 +161,8 @@ def _fit_surrogate(
                     for t, (name, y, used) in enumerate(zip(names, ys, useds, strict=True))])
     best = np.argmin(err, axis=0)  # first listed wins ties (inf everywhere: the first)
     column = tuple(int(b) * n_g + g for g, b in enumerate(best))
-    surrogate = _Surrogate(fit, tuple(names[int(b)] for b in best), column, floor=floor)
+    surrogate = _Surrogate(fit, tuple(names[int(b)] for b in best), column, floor=floor,
+                           box=(x.min(axis=0), x.max(axis=0)))
     return surrogate, err[best, np.arange(n_g)], fit.degree[list(column)].astype(np.int64)
 
 
@@ -188,7 +199,8 @@ def _surrogate_estimates(
     cap = int(indices.max_surrogate_replicates)
     parts: list[list[_Parts | None]] = []  # per replicate, per gamma (None: not evaluated)
     base: list[NDArray[np.float64]] = []  # (with_noise, blocks, gamma) base rows, NaN: not
-    streams = iter(rng.spawn(cap))
+    streams = (rng.spawn(1)[0] for _ in iter(int, 1))  # children 0, 1, 2, ...: a gamma
+    # catching up after the others stopped adds replicates beyond any one gamma's count
     n_rep = np.zeros(n_gamma, dtype=np.int64)
     goal = np.zeros(n_gamma, dtype=np.int64)
     goal[list(range(n_gamma)) if columns is None else list(columns)] = \
