@@ -437,8 +437,8 @@ def test_the_array_steady_state_is_the_scalar_one():
         _, beta, *_ = ph.helix_geometry(r_i[k], eta[k], pitch[k])
         assert code[k] == ph.domain_code(mu_s[k], mu_0[k], eta[k], pitch[k], beta)
         want = ph.steady_efficiency(gamma[k], mu_s[k], mu_0[k], eta[k], r_i[k], pitch[k])
-        if code[k] == 0:
+        if code[k] != 1:  # a steady root: the line, rising or not, as steady_efficiency
             assert zeta[k] == pytest.approx(want, rel=1e-12, abs=1e-12)
         else:
-            assert np.isnan(zeta[k])
+            assert np.isnan(zeta[k]) and np.isnan(want)
     assert {0, 1, 2} <= set(code.tolist())  # every branch is exercised

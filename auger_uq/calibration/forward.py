@@ -10,7 +10,6 @@ calibration in the test suite.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -20,6 +19,7 @@ from auger_uq._base.status import Status
 from auger_uq.calibration.data import Measurements
 from auger_uq.model.batch import BatchOptions, solve_batch
 from auger_uq.model.params import Geometry, soil_preset
+from auger_uq.model.physics import steady_state_arrays
 from auger_uq.scenario.zeta_model import DomainPredicate, check_model_options
 
 
@@ -103,8 +103,8 @@ def steady_line(gamma: NDArray[np.float64], mu_bar: NDArray[np.float64],
                                                            NDArray[np.int64]]:
     """zeta_s of eq. prediction14 and the domain status, vectorised (broadcasting arrays).
 
-    The numpy form of :func:`auger_uq.model.physics.steady_efficiency` and
-    :func:`auger_uq.model.physics.domain_code`.
+    :func:`auger_uq.model.physics.steady_state_arrays` on the drill ``geometry``, with
+    zeta_s NaN outside the domain (a rising line too).
 
     Parameters
     ----------
@@ -132,21 +132,8 @@ def steady_line(gamma: NDArray[np.float64], mu_bar: NDArray[np.float64],
     Eqs. L1, areas, prediction11 and prediction14 of Feng et al. (2022).
     """
     geo = geometry or Geometry()
-    gamma, mu_bar, mu_0, eta = np.broadcast_arrays(*(np.asarray(a, dtype=float)
-                                                     for a in (gamma, mu_bar, mu_0, eta)))
-    rbar = geo.r_i + 0.5 * eta
-    beta = np.arctan(geo.pitch / (2.0 * math.pi * rbar))
-    s_o = geo.pitch * np.cos(beta) * eta
-    s_i = math.pi * geo.r_i**2
-    big_l = (mu_0 / mu_bar) * (1.0 + 2.0 * eta / (geo.pitch * np.cos(beta)))
-    status = np.where(~(big_l < 1.0), int(Status.NO_STEADY_ROOT),
-                      np.where(~(big_l < np.cos(beta) - mu_0 * np.sin(beta)),
-                               int(Status.RISING_LINE), int(Status.OK))).astype(np.int64)
-    with np.errstate(invalid="ignore"):
-        theta = np.arctan(mu_0) + np.arccos(-big_l / np.sqrt(1.0 + mu_0**2))
-        slope = -(s_o * np.cos(beta) / s_i) * (1.0 / np.tan(beta) + 1.0 / np.tan(theta))
-    zeta = np.where(status == 0, 1.0 + slope * (gamma - 1.0), np.nan)
-    return zeta, status
+    zeta, status = steady_state_arrays(gamma, mu_bar, mu_0, eta, geo.r_i, geo.pitch)
+    return np.where(status == Status.OK, zeta, np.nan), status
 
 
 @dataclass(frozen=True)

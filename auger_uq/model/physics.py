@@ -901,7 +901,7 @@ def steady_state_arrays(gamma: ArrayLike, mu_bar: ArrayLike, mu_0: ArrayLike, et
     The same formulas as :func:`helix_geometry`, :func:`steady_angle`,
     :func:`steady_efficiency` and :func:`domain_code` (which the compiled solvers call
     per sample), for the vectorised users: the domain predicate of a study, the steady
-    forward model of a calibration.
+    forward model of a calibration, the steady rung of the model ladder.
 
     Parameters
     ----------
@@ -917,7 +917,8 @@ def steady_state_arrays(gamma: ArrayLike, mu_bar: ArrayLike, mu_0: ArrayLike, et
     Returns
     -------
     zeta_s : ndarray
-        Eq. prediction14 [-]; NaN where the code is not 0.
+        Eq. prediction14 [-] where a steady root exists (codes 0 and 2, as
+        :func:`steady_efficiency`); NaN where the code is 1.
     code : ndarray of int64
         0 inside the domain, 1 no steady root (L >= 1), 2 a rising line.
 
@@ -938,7 +939,7 @@ def steady_state_arrays(gamma: ArrayLike, mu_bar: ArrayLike, mu_0: ArrayLike, et
         s_i = np.pi * r_i**2
         theta = np.arctan(mu_0) + np.arccos(-big_l / np.sqrt(1.0 + mu_0**2))
         slope = -(s_o * np.cos(beta) / s_i) * (1.0 / np.tan(beta) + 1.0 / np.tan(theta))
-    return np.where(code == 0, 1.0 + slope * (gamma - 1.0), np.nan), code
+    return np.where(code == 1, np.nan, 1.0 + slope * (gamma - 1.0)), code
 
 
 @register_jitable

@@ -11,9 +11,9 @@ from enum import IntEnum
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from auger_uq.model import physics as ph
 from auger_uq.model.batch import BatchOptions, solve_batch
 from auger_uq.model.params import Geometry, soil_preset
+from auger_uq.model.physics import steady_state_arrays
 from auger_uq.scenario.priors import default_priors
 from auger_uq.uq.distributions import UncertainInput
 
@@ -176,17 +176,12 @@ def default_prior_box(soil: str) -> PriorBox:
 
 def _steady_rung(x: NDArray[np.float64], gamma: NDArray[np.float64],
                  geometry: Geometry) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
-    """zeta_s and domain status per point (x columns: mu_s, mu_0, eta, I_0)."""
-    n = gamma.size
-    zeta = np.full(n, np.nan)
-    status = np.zeros(n, dtype=np.int64)
-    r_i, pitch = geometry.r_i, geometry.pitch
-    for k in range(n):
-        mu_s, mu_0, eta = x[k, 0], x[k, 1], x[k, 2]
-        _, beta, _, _, _, _ = ph.helix_geometry(r_i, eta, pitch)
-        status[k] = ph.domain_code(mu_s, mu_0, eta, pitch, beta)
-        zeta[k] = ph.steady_efficiency(gamma[k], mu_s, mu_0, eta, r_i, pitch)
-    return zeta, status
+    """zeta_s and domain status per point (x columns: mu_s, mu_0, eta, I_0).
+
+    zeta_s where a steady root exists (a rising line too), NaN where none does
+    (:func:`~auger_uq.model.physics.steady_state_arrays`).
+    """
+    return steady_state_arrays(gamma, x[:, 0], x[:, 1], x[:, 2], geometry.r_i, geometry.pitch)
 
 
 def _run_rung(rung: int, x: NDArray[np.float64], gamma: NDArray[np.float64], soil: str,
