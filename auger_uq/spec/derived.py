@@ -7,6 +7,8 @@ from pathlib import Path
 from typing import Any
 
 from auger_uq import __version__
+from auger_uq._base.provenance import CONVENTIONS, PROVENANCE_PACKAGES
+from auger_uq._base.provenance import provenance_attrs as provenance
 from auger_uq.model import physics as ph
 from auger_uq.model.batch import BatchOptions
 from auger_uq.model.params import REPOSE_ANGLE_DEG, Geometry, Soil, soil_preset
@@ -14,7 +16,6 @@ from auger_uq.scenario.priors import i_0_formula, scene_nominals, soil_priors, s
 from auger_uq.scenario.scene import USER_SOIL
 from auger_uq.scenario.zeta_model import DomainPredicate, ZetaModel
 from auger_uq.spec.study_file import BreakdownSpec, InputsSpec, SceneSpec, StudyConfig, UQSpec
-from auger_uq.uq.settings import package_versions
 
 
 def study_attrs(config: StudyConfig, settings: dict[str, Any]) -> dict[str, Any]:
@@ -27,21 +28,31 @@ def study_attrs(config: StudyConfig, settings: dict[str, Any]) -> dict[str, Any]
             "study_settings": json.dumps(settings, sort_keys=True)}
 
 
-def provenance_attrs(config: StudyConfig, settings: dict[str, Any]) -> dict[str, Any]:
-    """CF global attributes with the study file, its hash, seed and versions."""
-    attrs: dict[str, Any] = {
-        "Conventions": "CF-1.10",
-        **study_attrs(config, settings),
-        "title": config.title,
-        "source": f"auger_uq {__version__}; settings: {json.dumps(settings, sort_keys=True)}",
-        "history": f"created by auger_uq {__version__} from {Path(config.path).name}",
-        "study_text": config.text,
-        "study_sha256": config.sha256,
-        "seed": int(config.seed),
-        "auger_uq_version": __version__,
-        **package_versions(),
-    }
-    return attrs
+def provenance_attrs(config: StudyConfig, settings: dict[str, Any], *,
+                     history: str | None = None,
+                     packages: tuple[str, ...] = PROVENANCE_PACKAGES) -> dict[str, Any]:
+    """CF global attributes with the study file, its hash, seed and versions.
+
+    :func:`auger_uq._base.provenance.provenance_attrs` of the study file, after the
+    study's name, kind and settings (:func:`study_attrs`).
+
+    Parameters
+    ----------
+    config : StudyConfig
+        The study.
+    settings : dict
+        Its model settings (``study_settings`` and ``source``, as JSON).
+    history : str, optional
+        Global ``history``; default: which auger_uq made it from which file.
+    packages : tuple of str
+        Packages whose versions are recorded.
+    """
+    text = f"created by auger_uq {__version__} from {Path(config.path).name}"
+    return {"Conventions": CONVENTIONS, **study_attrs(config, settings), **provenance(
+        title=config.title,
+        source=f"auger_uq {__version__}; settings: {json.dumps(settings, sort_keys=True)}",
+        history=text if history is None else history, study_text=config.text,
+        study_sha256=config.sha256, seed=config.seed, packages=packages)}
 
 
 def soil_label(config: SceneSpec, soil: str | None = None) -> str:
