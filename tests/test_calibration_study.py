@@ -236,3 +236,14 @@ def test_posterior_predictive_in_blocks_equals_one_call(tmp_path):
         np.testing.assert_array_equal(one.status[key], blocks.status[key])
     zeta, _ = post.forward(draws)
     np.testing.assert_array_equal(one.model["point"], zeta)
+
+
+@pytest.mark.parametrize("value", ["1" + "0" * 400, "1e-320"])
+def test_a_truth_beyond_the_float_range_or_subnormal_is_one_line(tmp_path, value):
+    """[data] truth takes numbers by the study file's one rule (_base.values.is_number): an
+    integer beyond the float range or a subnormal is refused with one line, no traceback."""
+    study = _study(tmp_path, CSV, f"truth = {{mu_s = {value}}}")
+    code, err = _run(study, tmp_path / "o")
+    assert code == 2 and "Traceback" not in err and len(err.strip().splitlines()) == 1
+    assert err.strip().startswith(f"auger-uq run: error: {study}: [data] truth: must be a "
+                                  "table of the known true values of a synthetic study"), err

@@ -1,32 +1,29 @@
 """Study-file tables of the ``calibration`` kind.
 
-A leaf module (no imports from the package) so that :mod:`auger_uq.spec.study_file`
+It imports only from :mod:`auger_uq._base`, so that :mod:`auger_uq.spec.study_file`
 can extend its schema with it. Each entry is ``key -> (type, check, valid-range
 text)``, the layout of ``auger_uq.spec.study_file._TABLES``.
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from typing import Any
 
+from auger_uq._base.values import is_number
+
 CALIBRATION_KIND = "calibration"
-
-
-def _num(x: object) -> bool:
-    return isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x)
 
 
 CALIBRATION_TABLES: dict[str, dict[str, tuple]] = {
     "data": {
         "path": (str, lambda v: bool(v.strip()), "a CSV file path, relative to the study file"),
-        "truth": (dict, lambda v: len(v) > 0 and all(_num(x) for x in v.values()),
+        "truth": (dict, lambda v: len(v) > 0 and all(is_number(x) for x in v.values()),
                   "a table of the known true values of a synthetic study, NAME = number "
                   "(SI units)"),
     },
     "predict": {
-        "gamma": (list, lambda v: len(v) > 0 and all(_num(x) and x > 1 for x in v),
+        "gamma": (list, lambda v: len(v) > 0 and all(is_number(x) and x > 1 for x in v),
                   "a non-empty list of numbers > 1"),
     },
     "mcmc": {

@@ -14,17 +14,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
-from typing import Literal
+from typing import Literal, get_args
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from auger_uq._base.errors import InputError
 
-SoilName = Literal["I", "II"]
 FrictionLaw = Literal["mu_i", "constant"]
-FRICTION_LAWS: tuple[str, ...] = ("mu_i", "constant")
-SOIL_NAMES: tuple[str, ...] = ("I", "II")
+FRICTION_LAWS: tuple[str, ...] = get_args(FrictionLaw)
 MODEL_PARAMETERS: tuple[str, ...] = ("mu_s", "mu_0", "mu_2", "eta", "I_0", "rho", "n_band",
                                      "r_i", "r_o", "pitch")
 """Model parameters a design column (an uncertain input) may set: the :class:`Soil` fields
@@ -163,6 +161,12 @@ class Soil:
         return replace(self, **{k: v for k, v in changes.items() if v is not None})
 
 
+SOIL_FIELDS: tuple[str, ...] = ("rho", "mu_s", "mu_0", "mu_2", "eta", "I_0", "n_band", "psi")
+"""The :class:`Soil` fields, in the order datasets and reports list them."""
+SOLVER_SOIL_FIELDS: tuple[str, ...] = tuple(f for f in SOIL_FIELDS if f != "psi")
+"""The :class:`Soil` fields the solvers read (psi enters only the paper's I_0 formula)."""
+
+
 @dataclass(frozen=True)
 class SoilPreset:
     """A soil of the paper's Table 1, with what the paper says of how it was measured.
@@ -198,6 +202,12 @@ SOIL_PRESETS: dict[str, SoilPreset] = {p.name: p for p in (
                     psi=0.60), repose_deg=31.0, i_0_formula=0.267),
 )}
 """The soils of Table 1, one record each (a new preset is one more record)."""
+
+SOIL_NAMES: tuple[str, ...] = tuple(SOIL_PRESETS)
+"""The preset names ("I", "II")."""
+DEFAULT_SOIL = "II"
+"""The preset a user soil builds on when its [soil] table names no base, and a CSV row's
+soil when its cell is blank or not a preset."""
 
 SOILS: dict[str, Soil] = {k: p.soil for k, p in SOIL_PRESETS.items()}
 """Name -> Table 1 values (a view of :data:`SOIL_PRESETS`)."""

@@ -32,8 +32,9 @@ from auger_uq._base.atomic import OutputError, atomic_write, check_target, probe
 from auger_uq._base.inputs import CSV_MAX_BYTES, open_input
 from auger_uq._base.interrupt import MAX_SOLVES_PER_CALL, deferred_interrupt
 from auger_uq._base.status import STATUS_MEANINGS, Status
+from auger_uq._base.values import in_range
 from auger_uq.model.batch import BatchOptions, BatchResult, solve_batch
-from auger_uq.model.params import SOIL_NAMES, SOILS, Geometry, InputError
+from auger_uq.model.params import DEFAULT_SOIL, SOIL_NAMES, SOILS, Geometry, InputError
 from auger_uq.scenario.scene import (
     SENSIBLE,
     SOIL_RANGES,
@@ -79,7 +80,7 @@ def _range_of(col: str) -> tuple[object, str]:
         return (lambda v: v >= SENSIBLE["eta"][0] or v <= 0), sensible_text(col)
     if col in SENSIBLE:
         lo, hi, _ = SENSIBLE[col]
-        return (lambda v: lo <= v <= hi), sensible_text(col)
+        return in_range(lo, hi), sensible_text(col)
     return SOIL_RANGES[col]
 
 
@@ -300,10 +301,10 @@ def _columns(header: list[str], rows: list[dict[str, str]]
         gamma[k] = _parse(text)
         reason = "" if math.isfinite(gamma[k]) else (
             f"gamma: not a finite number, got {text!r} (valid: a number > 1)")
-        soils[k] = (r.get("soil") or "").strip() or "II"
+        soils[k] = (r.get("soil") or "").strip() or DEFAULT_SOIL
         if soils[k] not in SOIL_NAMES and not reason:
             reason = f"soil must be one of {list(SOIL_NAMES)}, got {soils[k]!r}"
-        preset = SOILS.get(soils[k], SOILS["II"])
+        preset = SOILS.get(soils[k], SOILS[DEFAULT_SOIL])
         for col in numeric:
             text = (r.get(col) or "").strip()
             if not text:
@@ -329,7 +330,7 @@ def _repose(values: dict[str, np.ndarray], k: int, mu_s_given: bool, soil: str) 
     if mu_s_given:
         given["mu_s"] = float(values["mu_s"][k])
     try:
-        user = resolve_soil(given, base=soil if soil in SOIL_NAMES else "II")
+        user = resolve_soil(given, base=soil if soil in SOIL_NAMES else DEFAULT_SOIL)
     except SceneError as err:
         return str(err)
     values["mu_s"][k] = user.soil.mu_s
@@ -342,7 +343,7 @@ def _scene_reason(values: dict[str, float], soil: str) -> str:
     try:
         geometry = resolve_drill({c: values[c] for c in DRILL_COLUMNS if c in values})
         resolve_soil({c: v for c, v in values.items() if c in SOIL_RANGES and c != "repose_deg"
-                      and math.isfinite(v)}, base=soil if soil in SOIL_NAMES else "II",
+                      and math.isfinite(v)}, base=soil if soil in SOIL_NAMES else DEFAULT_SOIL,
                      geometry=geometry, preset_key="soil")
     except SceneError as err:
         return str(err)

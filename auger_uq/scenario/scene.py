@@ -21,15 +21,13 @@ from dataclasses import dataclass
 
 from auger_uq.model.params import (
     REPOSE_ANGLE_DEG,
+    SOIL_FIELDS,
     SOIL_NAMES,
     Geometry,
     InputError,
     Soil,
     soil_preset,
 )
-
-SOIL_FIELDS: tuple[str, ...] = ("rho", "mu_s", "mu_0", "mu_2", "eta", "I_0", "n_band", "psi")
-"""Soil keys that are :class:`~auger_uq.model.params.Soil` fields."""
 
 SENSIBLE: dict[str, tuple[float, float, str]] = {  # (smallest, largest, unit)
     "rho": (1.0, 1e5, "kg/m^3"),

@@ -11,7 +11,15 @@ from auger_uq._base.provenance import CONVENTIONS, PROVENANCE_PACKAGES
 from auger_uq._base.provenance import provenance_attrs as provenance
 from auger_uq.model import physics as ph
 from auger_uq.model.batch import BatchOptions
-from auger_uq.model.params import REPOSE_ANGLE_DEG, Geometry, Soil, soil_preset
+from auger_uq.model.params import (
+    DEFAULT_SOIL,
+    REPOSE_ANGLE_DEG,
+    SOIL_FIELDS,
+    SOLVER_SOIL_FIELDS,
+    Geometry,
+    Soil,
+    soil_preset,
+)
 from auger_uq.scenario.priors import i_0_formula, scene_nominals, soil_priors, study_inputs
 from auger_uq.scenario.scene import USER_SOIL
 from auger_uq.scenario.zeta_model import DomainPredicate, ZetaModel
@@ -69,8 +77,15 @@ def soil_values(config: SceneSpec) -> tuple[tuple[str, float], ...]:
     """(field, value) of the user soil for :class:`ZetaModel` (``()`` for a preset)."""
     if config.user_soil is None:
         return ()
-    return tuple((f, float(getattr(config.user_soil, f)))
-                 for f in ("rho", "mu_s", "mu_0", "mu_2", "eta", "I_0", "n_band"))
+    return tuple((f, float(getattr(config.user_soil, f))) for f in SOLVER_SOIL_FIELDS)
+
+
+def base_soil(config: SceneSpec, soil: str | None = None) -> str:
+    """The preset a study's model builds on: for a [soil] table its ``base`` (else
+    :data:`~auger_uq.model.params.DEFAULT_SOIL`), else ``soil`` or the [model] soil."""
+    if config.user_soil is not None:
+        return config.soil_base or DEFAULT_SOIL
+    return soil or config.model.soil
 
 
 def zeta_model(config: UQSpec | BreakdownSpec, *, soil: str | None = None,
@@ -78,9 +93,8 @@ def zeta_model(config: UQSpec | BreakdownSpec, *, soil: str | None = None,
                output: str = "zeta", gamma: tuple[float, ...] | None = None) -> ZetaModel:
     """The :class:`ZetaModel` of a study's [model], [soil] and [drill] tables and inputs."""
     m = config.model
-    base = (config.soil_base or "II") if config.user_soil is not None else (soil or m.soil)
     return ZetaModel(parameters=tuple(config.inputs), gamma=tuple(gamma or config.gamma),
-                     soil=base, rpm=m.rpm, friction=m.friction,
+                     soil=base_soil(config, soil), rpm=m.rpm, friction=m.friction,
                      gravity=m.gravity if gravity is None else gravity, depth=m.depth,
                      options=BatchOptions(), output=output, geometry=config.geometry,
                      soil_values=soil_values(config))
@@ -106,8 +120,7 @@ def inputs_of(config: InputsSpec, soil: str | None = None):
 def scene_attrs(config: SceneSpec, soil: str) -> dict[str, str]:
     """Dataset attributes naming the soil and the drill a study ran on."""
     s, geo = soil_of(config, soil), config.geometry
-    values = ", ".join(f"{f} = {getattr(s, f):g}" for f in
-                       ("rho", "mu_s", "mu_0", "mu_2", "eta", "I_0", "n_band", "psi"))
+    values = ", ".join(f"{f} = {getattr(s, f):g}" for f in SOIL_FIELDS)
     if config.user_soil is not None:
         base = f", base Soil-{config.soil_base}" if config.soil_base else ""
         name = f"user soil ([soil] table{base}, repose angle {config.repose_deg:g} deg)"
@@ -128,6 +141,5 @@ def scene_attrs(config: SceneSpec, soil: str) -> dict[str, str]:
 
 def domain_of(config: InputsSpec, soil: str) -> DomainPredicate:
     """The domain rule of a study's inputs on its scene (``soil``: a preset or ``"user"``)."""
-    base = (config.soil_base or "II") if config.user_soil is not None else soil
-    return DomainPredicate(tuple(config.inputs), base, geometry=config.geometry,
+    return DomainPredicate(tuple(config.inputs), base_soil(config, soil), geometry=config.geometry,
                            soil_values=soil_values(config))

@@ -18,6 +18,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
+from auger_uq._base.values import in_range, is_number
+
 PLAN_KIND = "plan"
 RPM_LIMITS = (1.0, 1000.0)
 """Rotation rate [rev/min] of a plan grid (the batch solver's checked range)."""
@@ -31,13 +33,9 @@ CONF_LEVEL = 0.95
 """Level of the Clopper-Pearson interval of each probability."""
 
 
-def _num(x: object) -> bool:
-    return isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x)
-
-
 def _grid_list(lo: float, hi: float, unit: str) -> tuple[Any, str]:
     def ok(v: list) -> bool:
-        return (0 < len(v) <= GRID_MAX and all(_num(x) and lo <= x <= hi for x in v)
+        return (0 < len(v) <= GRID_MAX and all(is_number(x) and lo <= x <= hi for x in v)
                 and len({float(x) for x in v}) == len(v))
 
     return ok, (f"a list of at most {GRID_MAX} distinct numbers in [{lo:g}, {hi:g}] "
@@ -48,26 +46,22 @@ _RPM_OK, _RPM_TEXT = _grid_list(*RPM_LIMITS, "rev/min")
 _SPEED_OK, _SPEED_TEXT = _grid_list(*SPEED_LIMITS, "mm/min")
 
 
-def _in(lo: float, hi: float):
-    return lambda v: lo <= v <= hi
-
-
 PLAN_TABLES: dict[str, dict[str, tuple]] = {
     "plan": {
         "rpm": (list, _RPM_OK, _RPM_TEXT),
-        "rpm_min": (float, _in(*RPM_LIMITS), "in [1, 1000] rev/min"),
-        "rpm_max": (float, _in(*RPM_LIMITS), "in [1, 1000] rev/min"),
-        "rpm_n": (int, _in(2, GRID_MAX), f"an integer in [2, {GRID_MAX}]"),
+        "rpm_min": (float, in_range(*RPM_LIMITS), "in [1, 1000] rev/min"),
+        "rpm_max": (float, in_range(*RPM_LIMITS), "in [1, 1000] rev/min"),
+        "rpm_n": (int, in_range(2, GRID_MAX), f"an integer in [2, {GRID_MAX}]"),
         "speed": (list, _SPEED_OK, _SPEED_TEXT),
-        "speed_min": (float, _in(*SPEED_LIMITS), "in [0.1, 1e5] mm/min"),
-        "speed_max": (float, _in(*SPEED_LIMITS), "in [0.1, 1e5] mm/min"),
-        "speed_n": (int, _in(2, GRID_MAX), f"an integer in [2, {GRID_MAX}]"),
+        "speed_min": (float, in_range(*SPEED_LIMITS), "in [0.1, 1e5] mm/min"),
+        "speed_max": (float, in_range(*SPEED_LIMITS), "in [0.1, 1e5] mm/min"),
+        "speed_n": (int, in_range(2, GRID_MAX), f"an integer in [2, {GRID_MAX}]"),
         "zeta_min": (float, lambda v: 0.0 < v < 1.0, "in (0, 1)"),
         "probability": (float, lambda v: 0.5 <= v < 1.0, "in [0.5, 1)"),
         "torque_max": (float, lambda v: 0.0 < v <= 1e6, "in (0, 1e6] N m"),
         "time_max": (float, lambda v: 0.0 < v <= 1e7, "in (0, 1e7] min"),
-        "samples": (int, _in(50, 100_000), "an integer in [50, 100000]"),
-        "test_gammas": (list, lambda v: 0 < len(v) <= 50 and all(_num(x) and x > 1 for x in v)
+        "samples": (int, in_range(50, 100_000), "an integer in [50, 100000]"),
+        "test_gammas": (list, lambda v: 0 < len(v) <= 50 and all(is_number(x) and x > 1 for x in v)
                         and len({float(x) for x in v}) == len(v),
                         "a list of at most 50 distinct numbers > 1 (candidate test gammas, "
                         "with [posterior] only)"),

@@ -6,7 +6,6 @@ from __future__ import annotations
 import builtins
 import math
 import time
-from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -31,6 +30,7 @@ from auger_uq.scenario.ladder.rungs import (
     _Settings,
     default_prior_box,
 )
+from auger_uq.uq.evaluation import MapLike
 
 
 @dataclass(frozen=True)
@@ -271,7 +271,7 @@ def _reduce_bin(t: _CellTables, s: CalibrationSettings, box: PriorBox, b: int,
 
 
 def calibrate_error_model(settings: CalibrationSettings, *,
-                          map: Callable[..., Iterable] = builtins.map) -> ErrorModel:
+                          map: MapLike = builtins.map) -> ErrorModel:
     """Measure the error of every lower rung against the top rung over the prior box.
 
     Parameters
