@@ -63,8 +63,6 @@ def valid_result(zeta: ArrayLike, status: ArrayLike) -> np.ndarray:
     ndarray of bool
         True where the result may enter an index, a band or an error.
     """
-    import numpy as np
-
     return (np.asarray(status) == Status.OK) & np.isfinite(np.asarray(zeta, dtype=float))
 
 
@@ -76,16 +74,12 @@ def count_by_status(status: ArrayLike) -> np.ndarray:
     status : array_like of int
         Status codes (any shape), each in [0, N_STATUS).
     """
-    import numpy as np
-
     codes = np.asarray(status, dtype=np.int64).ravel()
     return np.bincount(codes, minlength=N_STATUS)[:N_STATUS].astype(np.int64)
 
 
 def flag_attrs() -> dict[str, object]:
     """CF ``flag_values`` / ``flag_meanings`` attributes for a status variable."""
-    import numpy as np
-
     codes = sorted(STATUS_MEANINGS)
     return {
         "flag_values": np.array(codes, dtype=np.int64),

@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from auger_uq._base.atomic import atomic_write
 from auger_uq._base.errors import StudyError
 
 REQUIRED_COLUMNS: tuple[str, ...] = ("gamma", "zeta")
@@ -270,8 +271,6 @@ def write_measurements(path: str | Path, data: Measurements, comments: list[str]
     Columns gamma and zeta, plus rpm, gravity, depth and sigma where they are not
     all equal to the given defaults (rpm, gravity and depth are always written).
     """
-    from auger_uq._base.atomic import atomic_write
-
     lines = [f"# {c}" for c in comments]
     cols = ["gamma", "zeta", "rpm", "gravity", "depth"]
     if np.isfinite(data.sigma).any():
