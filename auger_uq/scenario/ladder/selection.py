@@ -11,8 +11,8 @@ import xarray as xr
 from numpy.typing import ArrayLike, NDArray
 
 from auger_uq._base.status import Status, flag_attrs
-from auger_uq.model import physics as ph
 from auger_uq.model.params import Geometry, InputError, eta_fits_groove, soil_preset
+from auger_uq.model.physics import steady_state_arrays
 from auger_uq.scenario.ladder.error_model import ErrorModel
 from auger_uq.scenario.ladder.rungs import (
     PARAMETERS,
@@ -79,17 +79,12 @@ def _pre_status(x: NDArray[np.float64], soil: str) -> NDArray[np.int64]:
     """Per row: invalid_input, no_steady_root, rising_line or ok (gamma-independent)."""
     geo = Geometry()
     preset = soil_preset(soil)
-    out = np.zeros(x.shape[0], dtype=np.int64)
-    for k, (mu_s, mu_0, eta, i_0) in enumerate(x):
-        valid = (np.all(np.isfinite(x[k])) and mu_s > 0 and mu_0 > 0 and i_0 > 0
-                 and bool(eta_fits_groove(eta, geo.r_i, geo.r_o))
-                 and preset.mu_2 >= mu_s)
-        if not valid:
-            out[k] = Status.INVALID_INPUT
-            continue
-        _, beta, _, _, _, _ = ph.helix_geometry(geo.r_i, eta, geo.pitch)
-        out[k] = ph.domain_code(mu_s, mu_0, eta, geo.pitch, beta)
-    return out
+    mu_s, mu_0, eta, i_0 = x.T
+    with np.errstate(invalid="ignore"):
+        valid = (np.all(np.isfinite(x), axis=1) & (mu_s > 0) & (mu_0 > 0) & (i_0 > 0)
+                 & eta_fits_groove(eta, geo.r_i, geo.r_o) & (preset.mu_2 >= mu_s))
+    _, code = steady_state_arrays(1.0, mu_s, mu_0, eta, geo.r_i, geo.pitch)
+    return np.where(valid, code, int(Status.INVALID_INPUT)).astype(np.int64)
 
 
 def _select_points(xp: NDArray[np.float64], gp: NDArray[np.float64], model: ErrorModel,
