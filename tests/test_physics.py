@@ -7,6 +7,7 @@ integral (scipy quad, decimal arithmetic).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from decimal import Decimal, localcontext
 
@@ -14,6 +15,7 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 
+from auger_uq.model import params
 from auger_uq.model import physics as ph
 from auger_uq.model.params import SOIL_I, SOIL_II, Geometry, Soil
 
@@ -442,3 +444,14 @@ def test_the_array_steady_state_is_the_scalar_one():
         else:
             assert np.isnan(zeta[k]) and np.isnan(want)
     assert {0, 1, 2} <= set(code.tolist())  # every branch is exercised
+
+
+def test_the_soil_field_lists_are_the_soil_record():
+    """params.SOIL_FIELDS holds each Soil field once; the solvers' list drops psi only; every
+    preset name is a record of SOIL_PRESETS and the default soil is one of them."""
+    names = [f.name for f in dataclasses.fields(params.Soil)]
+    assert sorted(params.SOIL_FIELDS) == sorted(names) and len(set(params.SOIL_FIELDS)) == 8
+    assert params.SOLVER_SOIL_FIELDS == tuple(f for f in params.SOIL_FIELDS if f != "psi")
+    assert params.SOIL_NAMES == ("I", "II") == tuple(params.SOIL_PRESETS)
+    assert params.DEFAULT_SOIL in params.SOIL_NAMES
+    assert params.FRICTION_LAWS == ("mu_i", "constant")
