@@ -7,14 +7,23 @@ from pathlib import Path
 from typing import Any
 
 from auger_uq import __version__
+from auger_uq._base.provenance import CONVENTIONS, PROVENANCE_PACKAGES
+from auger_uq._base.provenance import provenance_attrs as provenance
 from auger_uq.model import physics as ph
 from auger_uq.model.batch import BatchOptions
-from auger_uq.model.params import REPOSE_ANGLE_DEG, Geometry, Soil, soil_preset
+from auger_uq.model.params import (
+    DEFAULT_SOIL,
+    REPOSE_ANGLE_DEG,
+    SOIL_FIELDS,
+    SOLVER_SOIL_FIELDS,
+    Geometry,
+    Soil,
+    soil_preset,
+)
 from auger_uq.scenario.priors import i_0_formula, scene_nominals, soil_priors, study_inputs
 from auger_uq.scenario.scene import USER_SOIL
 from auger_uq.scenario.zeta_model import DomainPredicate, ZetaModel
 from auger_uq.spec.study_file import BreakdownSpec, InputsSpec, SceneSpec, StudyConfig, UQSpec
-from auger_uq.uq.settings import package_versions
 
 
 def study_attrs(config: StudyConfig, settings: dict[str, Any]) -> dict[str, Any]:
@@ -27,21 +36,31 @@ def study_attrs(config: StudyConfig, settings: dict[str, Any]) -> dict[str, Any]
             "study_settings": json.dumps(settings, sort_keys=True)}
 
 
-def provenance_attrs(config: StudyConfig, settings: dict[str, Any]) -> dict[str, Any]:
-    """CF global attributes with the study file, its hash, seed and versions."""
-    attrs: dict[str, Any] = {
-        "Conventions": "CF-1.10",
-        **study_attrs(config, settings),
-        "title": config.title,
-        "source": f"auger_uq {__version__}; settings: {json.dumps(settings, sort_keys=True)}",
-        "history": f"created by auger_uq {__version__} from {Path(config.path).name}",
-        "study_text": config.text,
-        "study_sha256": config.sha256,
-        "seed": int(config.seed),
-        "auger_uq_version": __version__,
-        **package_versions(),
-    }
-    return attrs
+def provenance_attrs(config: StudyConfig, settings: dict[str, Any], *,
+                     history: str | None = None,
+                     packages: tuple[str, ...] = PROVENANCE_PACKAGES) -> dict[str, Any]:
+    """CF global attributes with the study file, its hash, seed and versions.
+
+    :func:`auger_uq._base.provenance.provenance_attrs` of the study file, after the
+    study's name, kind and settings (:func:`study_attrs`).
+
+    Parameters
+    ----------
+    config : StudyConfig
+        The study.
+    settings : dict
+        Its model settings (``study_settings`` and ``source``, as JSON).
+    history : str, optional
+        Global ``history``; default: which auger_uq made it from which file.
+    packages : tuple of str
+        Packages whose versions are recorded.
+    """
+    text = f"created by auger_uq {__version__} from {Path(config.path).name}"
+    return {"Conventions": CONVENTIONS, **study_attrs(config, settings), **provenance(
+        title=config.title,
+        source=f"auger_uq {__version__}; settings: {json.dumps(settings, sort_keys=True)}",
+        history=text if history is None else history, study_text=config.text,
+        study_sha256=config.sha256, seed=config.seed, packages=packages)}
 
 
 def soil_label(config: SceneSpec, soil: str | None = None) -> str:
@@ -58,8 +77,15 @@ def soil_values(config: SceneSpec) -> tuple[tuple[str, float], ...]:
     """(field, value) of the user soil for :class:`ZetaModel` (``()`` for a preset)."""
     if config.user_soil is None:
         return ()
-    return tuple((f, float(getattr(config.user_soil, f)))
-                 for f in ("rho", "mu_s", "mu_0", "mu_2", "eta", "I_0", "n_band"))
+    return tuple((f, float(getattr(config.user_soil, f))) for f in SOLVER_SOIL_FIELDS)
+
+
+def base_soil(config: SceneSpec, soil: str | None = None) -> str:
+    """The preset a study's model builds on: for a [soil] table its ``base`` (else
+    :data:`~auger_uq.model.params.DEFAULT_SOIL`), else ``soil`` or the [model] soil."""
+    if config.user_soil is not None:
+        return config.soil_base or DEFAULT_SOIL
+    return soil or config.model.soil
 
 
 def zeta_model(config: UQSpec | BreakdownSpec, *, soil: str | None = None,
@@ -67,9 +93,8 @@ def zeta_model(config: UQSpec | BreakdownSpec, *, soil: str | None = None,
                output: str = "zeta", gamma: tuple[float, ...] | None = None) -> ZetaModel:
     """The :class:`ZetaModel` of a study's [model], [soil] and [drill] tables and inputs."""
     m = config.model
-    base = (config.soil_base or "II") if config.user_soil is not None else (soil or m.soil)
     return ZetaModel(parameters=tuple(config.inputs), gamma=tuple(gamma or config.gamma),
-                     soil=base, rpm=m.rpm, friction=m.friction,
+                     soil=base_soil(config, soil), rpm=m.rpm, friction=m.friction,
                      gravity=m.gravity if gravity is None else gravity, depth=m.depth,
                      options=BatchOptions(), output=output, geometry=config.geometry,
                      soil_values=soil_values(config))
@@ -95,8 +120,7 @@ def inputs_of(config: InputsSpec, soil: str | None = None):
 def scene_attrs(config: SceneSpec, soil: str) -> dict[str, str]:
     """Dataset attributes naming the soil and the drill a study ran on."""
     s, geo = soil_of(config, soil), config.geometry
-    values = ", ".join(f"{f} = {getattr(s, f):g}" for f in
-                       ("rho", "mu_s", "mu_0", "mu_2", "eta", "I_0", "n_band", "psi"))
+    values = ", ".join(f"{f} = {getattr(s, f):g}" for f in SOIL_FIELDS)
     if config.user_soil is not None:
         base = f", base Soil-{config.soil_base}" if config.soil_base else ""
         name = f"user soil ([soil] table{base}, repose angle {config.repose_deg:g} deg)"
@@ -117,6 +141,5 @@ def scene_attrs(config: SceneSpec, soil: str) -> dict[str, str]:
 
 def domain_of(config: InputsSpec, soil: str) -> DomainPredicate:
     """The domain rule of a study's inputs on its scene (``soil``: a preset or ``"user"``)."""
-    base = (config.soil_base or "II") if config.user_soil is not None else soil
-    return DomainPredicate(tuple(config.inputs), base, geometry=config.geometry,
+    return DomainPredicate(tuple(config.inputs), base_soil(config, soil), geometry=config.geometry,
                            soil_values=soil_values(config))
