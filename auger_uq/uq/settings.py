@@ -7,9 +7,9 @@ import dataclasses
 import json
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from importlib.metadata import version
 from typing import Any
 
+from auger_uq._base.provenance import PROVENANCE_PACKAGES, package_versions  # noqa: F401 (re-exported)
 from auger_uq.uq.sobol import _check_power_of_two
 
 MOMENT_REPLICATES = 64
@@ -138,10 +138,3 @@ def _settings_json(obj: Any) -> str:
     return json.dumps(dataclasses.asdict(obj), sort_keys=True)
 
 
-PROVENANCE_PACKAGES: tuple[str, ...] = ("numpy", "scipy", "SALib", "chaospy", "xarray", "netCDF4")
-"""The packages whose versions every dataset records (besides auger_uq's own)."""
-
-
-def package_versions(packages: tuple[str, ...] = PROVENANCE_PACKAGES) -> dict[str, str]:
-    """``{"numpy_version": "2.4.6", ...}``: the installed versions, as dataset attributes."""
-    return {f"{package.lower()}_version": version(package) for package in packages}

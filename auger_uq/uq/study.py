@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import builtins
 import dataclasses
-import hashlib
 import json
 import math
 from collections.abc import Callable, Sequence
@@ -32,6 +31,7 @@ from numpy.typing import ArrayLike, NDArray
 from threadpoolctl import threadpool_limits
 
 from auger_uq import __version__
+from auger_uq._base.provenance import provenance_attrs
 from auger_uq._base.status import Status, flag_attrs, valid_result
 from auger_uq.uq.dataset import build_dataset
 from auger_uq.uq.dependent import (
@@ -62,7 +62,6 @@ from auger_uq.uq.settings import (
     Provenance,
     _settings_json,
     estimate_peak_bytes,
-    package_versions,
 )
 from auger_uq.uq.surrogate import (
     SURROGATE_TARGET_SHARE,
@@ -699,33 +698,26 @@ def _variable_attrs(truncated: bool, conf_level: float) -> dict[str, dict[str, A
 def _global_attrs(problem: _Problem, truncated: bool, noise: NoiseModel | None,
                   growth: list[dict[str, Any]], provenance: Provenance) -> dict[str, Any]:
     """Provenance, target, estimator and settings of the run."""
-    attrs: dict[str, Any] = {
-        "Conventions": "CF-1.10",
-        "title": provenance.title,
-        "source": f"auger_uq {__version__}; solver settings: "
+    history = (provenance.history if provenance.history is not None else
+               f"{datetime.now(UTC).isoformat(timespec='seconds')} created by auger_uq.uq.run_uq")
+    return provenance_attrs(
+        title=provenance.title,
+        source=f"auger_uq {__version__}; solver settings: "
         + json.dumps(dict(provenance.solver_settings), sort_keys=True, default=str),
-        "history": provenance.history
-        if provenance.history is not None
-        else f"{datetime.now(UTC).isoformat(timespec='seconds')} created by auger_uq.uq.run_uq",
-        "study_text": provenance.study_text,
-        "study_sha256": hashlib.sha256(provenance.study_text.encode("utf-8")).hexdigest(),
-        "seed": problem.seed,
-        "target": target_text(truncated),
-        "estimator": ("pick-freeze on all subsets with conditional draws by rejection "
-                      "(Kucherenko et al. 2012; Song et al. 2016)" if truncated else
-                      "pick-freeze on all subsets of a scrambled Sobol' design; S1/ST by SALib"),
-        "interval": interval_text(truncated, problem.indices.conf_level),
-        "validity_rule": VALIDITY_RULE,
-        "unreliable_rule": UNRELIABLE_RULE,
-        "index_settings": _settings_json(problem.indices),
-        "sobol_growth": json.dumps(growth),
-        "pce_settings": _settings_json(problem.pce),
-        "noise_model": "none" if noise is None else _settings_json(noise),
-        "max_loo_error": problem.pce.max_loo_error,
-        "auger_uq_version": __version__,
-        **package_versions(),
-    }
-    return attrs
+        history=history, study_text=provenance.study_text, seed=problem.seed, details={
+            "target": target_text(truncated),
+            "estimator": ("pick-freeze on all subsets with conditional draws by rejection "
+                          "(Kucherenko et al. 2012; Song et al. 2016)" if truncated else
+                          "pick-freeze on all subsets of a scrambled Sobol' design; S1/ST by "
+                          "SALib"),
+            "interval": interval_text(truncated, problem.indices.conf_level),
+            "validity_rule": VALIDITY_RULE,
+            "unreliable_rule": UNRELIABLE_RULE,
+            "index_settings": _settings_json(problem.indices),
+            "sobol_growth": json.dumps(growth),
+            "pce_settings": _settings_json(problem.pce),
+            "noise_model": "none" if noise is None else _settings_json(noise),
+            "max_loo_error": problem.pce.max_loo_error})
 
 
 def _assemble(problem: _Problem, lay: _Layout, target: _Target, sur: _SurrogatePart,
