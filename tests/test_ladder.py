@@ -214,7 +214,7 @@ def test_bad_arguments_raise(models):
 
 
 def test_ladder_study_dataset_round_trips_exactly(tmp_path):
-    from auger_uq.outputs.report import summarize_ladder
+    from auger_uq.outputs.tradeoffs_report import summarize_ladder
     from auger_uq.studies.tradeoffs import ladder_study
 
     ds, models = ladder_study(quick=True, soils=("II",))

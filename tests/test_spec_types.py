@@ -12,7 +12,7 @@ import dataclasses
 
 import pytest
 
-from auger_uq.run.pipeline import check_study, study_soils
+from auger_uq.run.pipeline import check_study
 from auger_uq.spec.study_file import (
     _TABLES,
     KIND_TABLES,
@@ -29,6 +29,7 @@ from auger_uq.spec.study_file import (
     parse_study,
     spec_tables,
 )
+from auger_uq.studies.checks import study_soils
 
 BASE = {"name", "kind", "title", "seed", "path", "text", "sha256",
         "workers", "scheduler", "chunk_size"}
@@ -38,7 +39,7 @@ SCENE = {"model", "user_soil", "repose_deg", "soil_base", "geometry"}
 
 EXPECTED_FIELDS: dict[str, set[str]] = {
     "uq": BASE | SCENE | {"gamma", "inputs", "priors", "noise", "sobol", "pce",
-                          "domain_treatment"},
+                          "domain_treatment", "keep_samples"},
     "sweep": BASE | SCENE | {"gamma", "noise", "soils", "rpms"},
     "transients": BASE | SCENE | {"gamma", "noise", "soils", "speeds_mm_per_min"},
     "breakdown": BASE | SCENE | {"gamma", "inputs", "priors", "sobol", "domain_treatment",

@@ -164,7 +164,7 @@ def test_cli_run_unwritable_output(tmp_path) -> None:
 
 
 def test_gamma_break_interpolates_the_first_crossing() -> None:
-    from auger_uq.studies.kinds import gamma_break
+    from auger_uq.studies.breakdown import gamma_break
 
     gamma = np.geomspace(2.0, 200.0, 41)
     gap = np.vstack([1e-3 * (gamma / 2.0), np.full(gamma.size, 1e-4)])

@@ -23,7 +23,7 @@ from auger_uq.model.params import SOIL_II, Drive
 from auger_uq.model.solver import solve
 from auger_uq.run.pipeline import run_study
 from auger_uq.spec.study_file import parse_study
-from auger_uq.studies.kinds import depth_to_line, gamma_break
+from auger_uq.studies.breakdown import depth_to_line, gamma_break
 from auger_uq.studies.sweeps import soil_columns, sweep_zeta_gamma
 from auger_uq.uq import load_dataset
 

@@ -8,11 +8,14 @@ the data determine, and where known true values lie; then the inputs and details
 from __future__ import annotations
 
 from collections.abc import Mapping
+from pathlib import Path
 from typing import Any
+
+import xarray as xr
 
 from auger_uq.calibration.checks import BOUND_MASS, BOUND_WIDTH, BoundHit, bound_sentence
 from auger_uq.calibration.posterior import IDENTIFIED_RATIO, UNIDENTIFIED_RATIO
-from auger_uq.outputs.report import StudyHeader, figures_section
+from auger_uq.outputs.report import StudyHeader, _fmt, figures_section
 
 
 def _g(x: float, name: str = "") -> str:
@@ -281,3 +284,37 @@ def calibration_report(attrs: Mapping[str, Any], s: dict[str, Any]) -> str:
               "per parameter of the stored draws (units in its comment line).", "",
               *figures_section(s.get("figures", []))]
     return "\n".join(lines)
+
+
+def readme_findings(s: dict[str, Any]) -> list[str]:
+    """A calibration's verdict per parameter, its convergence and its checks, as sentences."""
+    out = [f"- {s['finding']}"] if "finding" in s else []
+    conv = s.get("converged")
+    out.append(f"- sampling {'converged' if conv else 'did NOT converge'} after "
+               f"{s.get('n_steps', '?')} steps (largest R-hat {_fmt(s.get('r_hat_max'), '.3f')}, "
+               f"smallest bulk ESS {_fmt(s.get('ess_bulk_min'), '.0f')})")
+    params = s.get("parameters", {})
+    if params:
+        out.append("- what the data identify (90 % width against the prior's): " + ", ".join(
+            f"{name} {p.get('identified', '?')} ({_fmt(p.get('width_ratio'), '.2f')})"
+            for name, p in params.items()))
+    checks = s.get("checks")
+    if isinstance(checks, dict):
+        out.append("- checks: " + ", ".join(f"{k} {v}" for k, v in checks.items()))
+    return out
+
+
+# ---------------------------------------------------------------------------
+# The tradeoffs study: summary and report from its datasets (auger_uq.studies.tradeoffs)
+
+
+findings = readme_findings
+
+
+def load(path: str | Path) -> dict[str, Any]:
+    """The dataset's global attributes: what the report reads besides the summary."""
+    with xr.open_dataset(path) as root:
+        return dict(root.attrs)
+
+
+render = calibration_report

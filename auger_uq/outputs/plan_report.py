@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from auger_uq.outputs.report import figures_section
+from auger_uq.outputs.report import _fmt, figures_section
 
 
 def _num(x: float, fmt: str = ".3g") -> str:
@@ -214,3 +214,20 @@ def plan_report(ds: xr.Dataset, s: dict[str, Any]) -> str:
     lines += figures_section(s.get("figures", []))
     return "\n".join(lines)
 
+
+
+def findings(s: dict[str, Any]) -> list[str]:
+    """A plan's recommended drive (or why there is none), from its summary."""
+    r, b = s.get("recommended"), s.get("binding") or {}
+    target = f"P(zeta >= {s.get('zeta_min')}) >= {s.get('probability')}"
+    if not r:
+        return [f"- no drive on the grid reaches {target} within the limits; binding: "
+                f"{b.get('constraint', '?')} (see the report)"]
+    return [f"- drill at {r['rpm']:g} rpm and {r['speed']:g} mm/min for {target}: "
+            f"P = {_fmt(r['p_success'], '.3f')} (95 % lower bound "
+            f"{_fmt(r['p_success_lower'], '.3f')}), torque 95 % quantile "
+            f"{_fmt(r['torque_q95'], '.3g')} N m, {_fmt(r['drill_time'], '.3g')} min; what "
+            f"limits it: {b.get('constraint', '?')}"]
+
+
+render = plan_report

@@ -3,7 +3,7 @@
 Each report is a function of the study's saved dataset (``NAME.nc``, whose
 attributes say what ran: :class:`~auger_uq.outputs.report.StudyHeader`) and its
 ``NAME/summary.json``; :func:`rebuild_report` reads both and calls the kind's
-report function, so a report can be checked against, or remade from, the files
+``render``, so a report can be checked against, or remade from, the files
 (``tests/test_reports_from_datasets.py`` does that for every committed result).
 """
 
@@ -14,17 +14,7 @@ from pathlib import Path
 
 import xarray as xr
 
-from auger_uq.outputs import calibration_report, plan_report, report, uq_report
-from auger_uq.outputs.files import load_groups, soil_part
-
-
-def _uq(ds: xr.Dataset, s: dict) -> str:
-    if "soil" not in ds.dims:
-        return uq_report.uq_report(ds, s)
-    soils = [str(soil) for soil in ds.soil.values]
-    return uq_report.uq_soils_report(
-        {soil: soil_part(ds, soil) for soil in soils}, s,
-        {soil: [f for f in s["figures"] if f"_soil_{soil}." in f] for soil in soils})
+from auger_uq.spec import kinds as registry
 
 
 def rebuild_report(out_dir: str | Path, name: str) -> str:
@@ -40,19 +30,12 @@ def rebuild_report(out_dir: str | Path, name: str) -> str:
     Returns
     -------
     str
-        The report, as the study wrote it to ``NAME/report.md``.
+        The report, as the study wrote it to ``NAME/report.md``: its kind's ``render`` of
+        what its ``load`` reads from ``NAME.nc`` (:mod:`auger_uq.spec.kinds`).
     """
     out_dir = Path(out_dir)
     nc = out_dir / f"{name}.nc"
     s = json.loads((out_dir / name / "summary.json").read_text())
     with xr.open_dataset(nc) as root:
-        kind = str(root.attrs["study_kind"])
-        attrs = dict(root.attrs)
-    if kind == "calibration":
-        return calibration_report.calibration_report(attrs, s)
-    if kind == "tradeoffs":
-        return report.tradeoffs_report(load_groups(nc)[1], s)
-    ds = xr.load_dataset(nc)
-    make = {"uq": _uq, "sweep": report.sweep_report, "transients": report.transients_report,
-            "breakdown": report.breakdown_report, "plan": plan_report.plan_report}[kind]
-    return make(ds, s)
+        kind = registry.get(str(root.attrs["study_kind"]))
+    return kind.render(kind.load(nc), s)

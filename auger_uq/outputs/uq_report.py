@@ -18,6 +18,7 @@ import numpy as np
 import xarray as xr
 
 from auger_uq._base.atomic import write_text_atomic
+from auger_uq.outputs.files import soil_part
 from auger_uq.outputs.report import StudyHeader, figures_section, scene_lines, summarize_uq
 from auger_uq.outputs.table import Table, estimate_text, flag_reason, index_cell, number_text
 from auger_uq.scenario.scene import soil_title
@@ -532,3 +533,44 @@ def write_csvs(parts: dict[str, xr.Dataset], study_dir: Path) -> list[Path]:
             "# Mean and 5 / 50 / 95 % quantiles of zeta [-] over the prior conditioned on the "
             "model's domain (direct sample); gamma [-]", BANDS_CSV_HEADER, bands)),
     ]
+
+
+def readme_findings(s: dict[str, Any]) -> list[str]:
+    """The README lines of a uq study's summary (per soil with [model] soils)."""
+    out: list[str] = []
+    if "by_soil" in s:
+        for soil, part in s["by_soil"].items():
+            out.append(f"- **Soil-{soil}**")
+            out += ["  " + line for line in readme_findings(part)]
+    elif "model_only" not in s:
+        out.append("- (summary written by an older auger_uq: rerun the study)")
+    else:
+        gamma = s["gamma"]
+        out.append(f"- {s.get('finding', 'no finding recorded: rerun the study')}")
+        out.append("- Shapley ranking (model only; `~`: a tie, `~0`: not resolved from 0):")
+        for j in sorted({0, len(gamma) // 2, len(gamma) - 1}):
+            out.append(f"  - gamma {gamma[j]:.3g}: {s['model_only']['ranking'][j]}")
+        q = s.get("zeta_quantiles", {}).get("model")
+        if q:
+            out.append("- zeta, 5 / 50 / 95 % (model only): " + "; ".join(
+                f"gamma {g:.3g}: {q['5'][j]:.3f} / {q['50'][j]:.3f} / {q['95'][j]:.3f}"
+                for j, g in enumerate(gamma) if j in (0, len(gamma) - 1)))
+        if s["excluded_fraction"] > 0:
+            out.append(f"- prior mass outside the model's domain: "
+                       f"{s['excluded_fraction']:.3f} ± {s['excluded_fraction_conf']:.3f}")
+        out.append(f"- largest 95 % half-width of any index: {s['half_width_max']:.2g}")
+        flagged = ", ".join(f"{g:.3g}" for g in s["pce_flagged_gamma"]) or "none"
+        disagree = ", ".join(f"{g:.3g}" for g in s["methods_disagree_unflagged_gamma"]) or "none"
+        out.append(f"- PCE flagged (LOO above threshold) at gamma: {flagged}; direct and "
+                   f"surrogate disagree at an unflagged gamma: {disagree}")
+    return out
+
+
+def render(ds: xr.Dataset, summary: dict[str, Any]) -> str:
+    """``report.md`` of a uq dataset (one section per soil with a ``soil`` dimension)."""
+    if "soil" not in ds.dims:
+        return uq_report(ds, summary)
+    soils = [str(soil) for soil in ds.soil.values]
+    return uq_soils_report(
+        {soil: soil_part(ds, soil) for soil in soils}, summary,
+        {soil: [f for f in summary["figures"] if f"_soil_{soil}." in f] for soil in soils})

@@ -26,10 +26,10 @@ from __future__ import annotations
 import math
 import os
 import re
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from auger_uq.spec import kinds as registry
 from auger_uq.spec.study_file import (
     BreakdownSpec,
     CalibrationSpec,
@@ -112,9 +112,10 @@ def uq_sobol_bytes(config: UQSpec | BreakdownSpec, *, noise: bool, n_gamma: int)
     """
     from auger_uq.uq.study import estimate_peak_bytes
 
-    planned = estimate_peak_bytes(len(config.inputs), n_gamma, config.sobol.settings(), noise)
-    return _phase({"index_design": (planned, "[sobol] max_replicates"
-                                    if config.sobol.max_replicates else "[sobol] n_base")})
+    planned = estimate_peak_bytes(len(config.inputs), n_gamma, config.sobol, noise)
+    grows = config.sobol.max_replicates > config.sobol.replicates
+    return _phase({"index_design": (planned, "[sobol] max_replicates" if grows
+                                    else "[sobol] n_base")})
 
 
 def _n_terms(n_inputs: int, degree: int) -> int:
@@ -168,7 +169,7 @@ def uq_pce_bytes(method: str, max_degree: int, n_samples: int, n_inputs: int, n_
     })
 
 
-def _uq(config: UQSpec) -> MemoryEstimate:
+def uq_memory(config: UQSpec) -> MemoryEstimate:
     noise = config.noise.sigma > 0
     n_gamma = len(config.gamma)
     sobol = uq_sobol_bytes(config, noise=noise, n_gamma=n_gamma)
@@ -185,7 +186,7 @@ def _uq(config: UQSpec) -> MemoryEstimate:
                  _phase({"index_design": (kept, sobol.key), "other_soils_datasets": others}))
 
 
-def _breakdown(config: BreakdownSpec) -> MemoryEstimate:
+def breakdown_memory(config: BreakdownSpec) -> MemoryEstimate:
     return uq_sobol_bytes(config, noise=False, n_gamma=len(config.tolerances))
 
 
@@ -210,14 +211,14 @@ def _sweep_cells(n_gamma: int, n_soils: int, n_rpms: int) -> int:
     return n_gamma * n_soils * n_rpms * 2  # both friction laws
 
 
-def _sweep(config: SweepSpec) -> MemoryEstimate:
+def sweep_memory(config: SweepSpec) -> MemoryEstimate:
     """sweep: zeta(gamma) on the grid for every soil, rpm and friction law, and its figures."""
     cells = _sweep_cells(len(config.gamma), len(config.soils), len(config.rpms))
     return _phase({"sweep_grid": (cells * SWEEP_VARIABLES * 4 * F8, "[gamma] values"),
                    "figures": (FIGURES_BYTES, "[sweep] rpms")})
 
 
-def _transients(config: TransientsSpec) -> MemoryEstimate:
+def transients_memory(config: TransientsSpec) -> MemoryEstimate:
     """transients: one reference solve with profiles per speed (held one at a time), the
     profiles of every speed on the depth grid, the unify sweep, the figures."""
     speeds = len(config.speeds_mm_per_min)
@@ -236,7 +237,7 @@ TRADEOFFS_BYTES = {False: 300 * 2**20, True: 150 * 2**20}
 setting sizes an array); an allowance, not measured."""
 
 
-def _tradeoffs(config: TradeoffsSpec) -> MemoryEstimate:
+def tradeoffs_memory(config: TradeoffsSpec) -> MemoryEstimate:
     return _phase({"solver_benchmarks": (TRADEOFFS_BYTES[bool(config.quick)],
                                          "[tradeoffs] quick")})
 
@@ -270,7 +271,7 @@ def calibration_settings(config: CalibrationSpec) -> dict[str, int]:
             "grid": int(mcmc["grid_n"]), "predict": len(cal.get("predict", {}).get("gamma", []))}
 
 
-def _calibration(config: CalibrationSpec) -> MemoryEstimate:
+def calibration_memory(config: CalibrationSpec) -> MemoryEstimate:
     """calibration: the chain (emcee's, a copy at each convergence check, the InferenceData's),
     one step's likelihood (walkers x points solves), then the posterior predictive (draws x
     (points + grid + predict), :data:`CALIBRATION_PREDICTIVE_ARRAYS` arrays, computed in
@@ -290,7 +291,7 @@ def _calibration(config: CalibrationSpec) -> MemoryEstimate:
     return _peak(sampling, predicting)
 
 
-def _plan(config: StudyConfig) -> MemoryEstimate:
+def plan_memory(config: StudyConfig) -> MemoryEstimate:
     """plan: the design (rpm, speed, inputs) and ~8 arrays per (point, draw) (zeta, torque,
     status, their sorted copies for the quantiles, masks; auger_uq.studies.plan)."""
     plan = config.plan  # PlanSpec
@@ -298,10 +299,9 @@ def _plan(config: StudyConfig) -> MemoryEstimate:
     return _phase({"plan_samples": ((12 + len(config.inputs)) * rows * F8, "[plan] samples")})
 
 
-_KINDS: dict[str, Callable[[StudyConfig], MemoryEstimate]] = {
-    "uq": _uq, "breakdown": _breakdown, "sweep": _sweep, "transients": _transients,
-    "tradeoffs": _tradeoffs, "calibration": _calibration, "plan": _plan,
-}
+def baseline_memory(config: StudyConfig) -> MemoryEstimate:
+    """A kind without its own estimate: the interpreter and the package alone."""
+    return _phase({})
 
 
 def estimate_memory(config: StudyConfig, workers: int | None = None) -> MemoryEstimate:
@@ -320,7 +320,7 @@ def estimate_memory(config: StudyConfig, workers: int | None = None) -> MemoryEs
     MemoryEstimate
         ``total_bytes`` and the key that drives it.
     """
-    estimate = _KINDS[config.kind](config)
+    estimate = registry.get(config.kind).memory(config)
     n = config.workers if workers is None else workers
     if config.scheduler or n <= 1:
         return estimate

@@ -22,15 +22,11 @@ from pathlib import Path
 from typing import Any
 
 from auger_uq._base.atomic import write_text_atomic
-from auger_uq.model.params import InputError
-from auger_uq.outputs.files import summary_json
+from auger_uq.outputs.files import as_read_back, summary_json
 from auger_uq.outputs.html import GENERATOR as HTML_GENERATOR
 from auger_uq.outputs.html import write_index_html, write_report_html
-from auger_uq.spec.derived import (
-    inputs_of,
-    soil_of,
-)
-from auger_uq.spec.study_file import CalibrationSpec, InputsSpec, StudyConfig
+from auger_uq.spec import kinds as registry
+from auger_uq.spec.study_file import StudyConfig
 
 
 def _progress_map(inner: Callable[..., Iterable], desc: str, enabled: bool | None):
@@ -388,6 +384,27 @@ class StudyInterrupted(KeyboardInterrupt):
         self.summary = summary
 
 
+def produce(config: StudyConfig, out_dir: Path, mapper: Callable) -> dict[str, Any]:
+    """Compute a study with its kind (:mod:`auger_uq.spec.kinds`), save, draw, summarise.
+
+    The one epilogue of every kind: ``compute(spec, map)``; ``save`` to ``out_dir/NAME.nc``;
+    ``figures`` and ``files`` under ``out_dir/NAME/``; ``summarize`` (the figures recorded in
+    it); ``report.md`` from ``render`` of its ``view``; ``notify`` (warnings). Returns the
+    summary.
+    """
+    kind = registry.get(config.kind)
+    result = kind.compute(config, mapper)
+    kind.save(result, out_dir / f"{config.name}.nc")
+    figures = kind.figures(result, out_dir / config.name)
+    kind.files(result, out_dir / config.name)
+    summary = kind.summarize(result)
+    summary["figures"] = [str(p.relative_to(out_dir)) for p in figures]
+    write_text_atomic(out_dir / config.name / "report.md",
+                      kind.render(kind.view(result), as_read_back(summary)))
+    kind.notify(config, summary)
+    return summary
+
+
 def run_study(
     config: StudyConfig,
     out_dir: str | Path = "runs",
@@ -453,8 +470,6 @@ def run_study(
     from auger_uq.run.budget import check_memory
     from auger_uq.run.checkpoint import ChunkCheckpoint
     from auger_uq.run.publish import publish_set, recover_publications, sha256_file
-    from auger_uq.studies import kinds as studies
-
     check_study(config)
     out_dir = Path(out_dir)
     recover_publications(out_dir, config.name)  # what a killed run left, before the checks
@@ -476,8 +491,8 @@ def run_study(
             except OSError as err:
                 raise OutputError(f"--out: cannot write to {out_dir}: "
                                   f"{err.strerror or err}") from None
-            summary = studies.KINDS[config.kind](config, staging, _progress_map(
-                checkpoint, config.name, progress))
+            summary = produce(config, staging, _progress_map(checkpoint, config.name,
+                                                             progress))
         finally:
             close()
         summary["run_seconds"] = round(time.perf_counter() - t0, 1)
@@ -519,139 +534,13 @@ def run_study(
     return summary
 
 
-def _input_ranges(config: InputsSpec, soil: str, inputs):
-    """Valid range of each input's prior support (``scenario.priors.support_ranges``)."""
-    from auger_uq.scenario.priors import support_ranges
-
-    label = "the [soil] table" if config.user_soil is not None else f"Soil-{soil}"
-    return support_ranges(soil_of(config, soil), config.geometry, inputs, label)
-
-
-def _check_speeds(config: StudyConfig) -> None:
-    """A transients study's speeds must give gamma = omega b / (2 pi v) > 1 on its drill.
-
-    Raises
-    ------
-    StudyError
-        Naming ``[transients] speeds_mm_per_min`` and the fastest valid speed (the
-        solver's own message would name ``--gamma``).
-    """
-    from auger_uq.model.params import Geometry
-    from auger_uq.spec.study_file import StudyError, TransientsSpec
-
-    if not isinstance(config, TransientsSpec):
-        return
-    pitch = (config.geometry or Geometry()).pitch
-    fastest = config.model.rpm * pitch * 1e3  # mm/min at gamma = 1: v = rpm/60 * b
-    for v in config.speeds_mm_per_min:
-        if not v < fastest:
-            raise StudyError(f"{config.path}: [transients] speeds_mm_per_min: {v:g} mm/min "
-                             f"gives gamma = {fastest / v:.3g} <= 1 at [model] rpm "
-                             f"{config.model.rpm:g} on a pitch of {pitch:g} m (valid: speeds "
-                             f"below {fastest:g} mm/min, gamma > 1)")
-
-
-PRIOR_TAIL = 1e-9
-"""Probability left out at each end of a prior when its sampled range is checked: no design
-of the package draws 1e9 points."""
-
-
-def _check_sensible_support(where: str, item) -> None:
-    """Refuse a prior that samples a positive quantity beyond its sensible range.
-
-    The range sampled is the prior's ``PRIOR_TAIL`` and ``1 - PRIOR_TAIL`` quantiles; it
-    must lie in :data:`auger_uq.scenario.scene.SENSIBLE` (e.g. eta >= 1e-6 m): a
-    log-uniform eta from 1e-15 m spends most solves on layers thinner than a grain,
-    each at the solver's step budget (a study of 15 s did not end in 60 s), and one
-    from 1e-320 gives no finite index at all.
-
-    Raises
-    ------
-    StudyError
-        ``FILE: [priors.eta] samples [1e-15, 0.001] m ...: must lie in [1e-06, ...]``.
-    """
-    import numpy as np
-
-    from auger_uq.scenario.scene import SENSIBLE
-    from auger_uq.spec.study_file import StudyError
-
-    if item.name not in SENSIBLE:
-        return
-    s_lo, s_hi, unit = SENSIBLE[item.name]
-    q_lo, q_hi = (float(x) for x in item.distribution.ppf(np.array([PRIOR_TAIL,
-                                                                     1 - PRIOR_TAIL])))
-    if not (s_lo <= q_lo and q_hi <= s_hi):
-        top = "" if math.isinf(s_hi) else f" and at most {s_hi:g}"
-        raise StudyError(f"{where}: [priors.{item.name}] {item.distribution!r} samples "
-                         f"[{q_lo:.3g}, {q_hi:.3g}] {unit}: must be at least {s_lo:g}{top} "
-                         f"{unit} (the sensible range of {item.name}; beyond it solves stall "
-                         "or overflow)")
-
-
-def study_soils(config: StudyConfig) -> tuple[str, ...]:
-    """The soils whose priors a study samples (uq: [model] soils or soil; breakdown: [sweep]).
-
-    Only the kinds with uncertain inputs (:class:`~auger_uq.spec.study_file.InputsSpec`)
-    sample priors; the others sample none (``()``).
-    """
-    return config.preset_soils() if isinstance(config, InputsSpec) else ()
-
-
 def check_study(config: StudyConfig) -> None:
-    """Checks of a study that need the model: the [priors] tables, before anything runs.
-
-    Every prior must build (known ``dist``, its keys, ``lower < upper``, nominal in the
-    support) and its support must lie in the input's valid range for each soil the
-    study samples (mu_s in (0, mu_2], mu_0 > 0, eta in (0, groove depth), I_0 > 0),
-    so that no sample is invalid by construction. Samples outside the model's
-    *domain* are not an error: they get a status (see docs/model.md, the model's domain).
+    """Checks of a study that need the model, before anything runs: its kind's ``check``
+    (:mod:`auger_uq.spec.kinds`; by default :func:`auger_uq.studies.checks.check_priors`).
 
     Raises
     ------
     StudyError
-        ``FILE: [priors.NAME] ...`` naming the key and the valid range.
+        ``FILE: [table] ...`` naming the key and the valid range.
     """
-    from auger_uq.spec.study_file import StudyError
-
-    where = config.path
-    _check_speeds(config)
-    if isinstance(config, CalibrationSpec):  # the measurements file, [mcmc], [noise]
-        from auger_uq.studies.calibration import check_calibration
-
-        check_calibration(config)
-    if config.kind == "plan":  # the [posterior] file; with it, no [priors] to check
-        from auger_uq.studies.plan import check_plan
-
-        check_plan(config)
-        if config.plan.posterior:
-            return
-    if not isinstance(config, InputsSpec):  # no [priors]: nothing sampled
-        return
-    for name, table in config.priors.items():
-        if not isinstance(table, dict):
-            raise StudyError(f"{where}: [priors] {name}: must be a table such as "
-                             f"{{dist = \"uniform\", lower = ..., upper = ...}}, got {table!r}")
-    for soil in study_soils(config):
-        try:
-            inputs = inputs_of(config, soil)
-        except InputError as err:
-            raise StudyError(f"{where}: {str(err).splitlines()[0]}") from None
-        except (TypeError, ValueError) as err:  # a value of the wrong type deep in a table
-            raise StudyError(f"{where}: [priors] {str(err).splitlines()[0]}") from None
-        ranges = _input_ranges(config, soil, inputs)
-        for item in inputs:
-            if item.name not in config.priors or item.name not in ranges:
-                continue
-            lo, hi = item.distribution.support
-            # eta's open upper end is the one rule of the solvers (eta_fits_groove), which
-            # also rejects hi within rounding of a = r_o - r_i (0.0020000000000000018)
-            if not ranges[item.name].contains(lo, hi):
-                raise StudyError(
-                    f"{where}: [priors.{item.name}] support [{lo:g}, {hi:g}] of "
-                    f"{item.distribution!r}: must lie in {ranges[item.name].text}")
-            _check_sensible_support(where, item)
-        from auger_uq.studies.kinds import check_domain_mass
-
-        check_domain_mass(config, soil, inputs)
-
-
+    registry.get(config.kind).check(config)

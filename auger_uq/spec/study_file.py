@@ -19,10 +19,11 @@ import tomllib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
 from auger_uq._base.errors import StudyError
 from auger_uq.calibration.schema import (
+    CALIBRATION_KIND,
     CALIBRATION_TABLES,
     NOISE_KEYS,
     check_calibration_tables,
@@ -39,14 +40,11 @@ from auger_uq.scenario.scene import (
     resolve_soil,
     sensible_text,
 )
-from auger_uq.spec.plan import PLAN_TABLES, PlanConfig, check_plan_tables
+from auger_uq.spec import kinds as registry
+from auger_uq.spec.plan import PlanConfig, check_plan_tables
 from auger_uq.uq.pce import PCESettings
-from auger_uq.uq.study import IndexSettings
+from auger_uq.uq.settings import IndexSettings
 
-StudyKind = Literal["uq", "sweep", "transients", "breakdown", "tradeoffs", "calibration",
-                    "plan"]
-STUDY_KINDS: tuple[str, ...] = ("uq", "sweep", "transients", "breakdown", "tradeoffs",
-                                "calibration", "plan")
 UQ_INPUTS: tuple[str, ...] = DEFAULT_PRIOR_INPUTS
 """The default [inputs] names: the inputs with a default prior."""
 INPUT_NAMES: tuple[str, ...] = (*UQ_INPUTS, "rho", "mu_2", "n_band", "r_i", "r_o", "pitch")
@@ -131,36 +129,6 @@ class ModelConfig:
     gravity: float = 9.81
     rpm: float = 120.0
     depth: float = 1.0
-
-
-@dataclass(frozen=True)
-class SobolConfig:
-    """[sobol]: design size, replicates and intervals of the index estimators.
-
-    The defaults are those of :class:`auger_uq.uq.IndexSettings` (one place).
-    """
-
-    n_base: int = IndexSettings.n_base
-    replicates: int = IndexSettings.replicates
-    target_half_width: float = 0.0
-    """Add replicates per gamma until every half-width is at most this (0: no growth)."""
-    max_replicates: int = 0
-    """Cap of the growth (0: replicates)."""
-    conf_level: float = IndexSettings.conf_level
-    keep_samples: bool = True
-    surrogate_n_base: int = IndexSettings.surrogate_n_base
-    surrogate_replicates: int = IndexSettings.surrogate_replicates
-    max_surrogate_replicates: int = IndexSettings.max_surrogate_replicates
-
-    def settings(self) -> IndexSettings:
-        """The engine's settings."""
-        return IndexSettings(n_base=self.n_base, replicates=self.replicates,
-                             target_half_width=self.target_half_width or None,
-                             max_replicates=self.max_replicates or None,
-                             conf_level=self.conf_level,
-                             surrogate_n_base=self.surrogate_n_base,
-                             surrogate_replicates=self.surrogate_replicates,
-                             max_surrogate_replicates=self.max_surrogate_replicates)
 
 
 @dataclass(frozen=True)
@@ -271,7 +239,9 @@ class UQSpec(InputsSpec):
 
     gamma: tuple[float, ...] = field(default=DEFAULT_GAMMA, metadata=_from("gamma"))
     noise: NoiseConfig = field(default_factory=NoiseConfig, metadata=_from("noise"))
-    sobol: SobolConfig = field(default_factory=SobolConfig, metadata=_from("sobol"))
+    sobol: IndexSettings = field(default_factory=IndexSettings, metadata=_from("sobol"))
+    keep_samples: bool = field(default=True, metadata=_from("sobol"))
+    """[sobol] keep_samples: store the Saltelli design and its zeta in the dataset."""
     pce: PCEConfig = field(default_factory=PCEConfig, metadata=_from("pce"))
     domain_treatment: str = field(default="truncate", metadata=_from("domain"))
 
@@ -318,7 +288,7 @@ class BreakdownSpec(InputsSpec):
     """A ``breakdown`` study: where the steady line stops describing the drill."""
 
     gamma: tuple[float, ...] = field(default=DEFAULT_GAMMA, metadata=_from("gamma"))
-    sobol: SobolConfig = field(default_factory=SobolConfig, metadata=_from("sobol"))
+    sobol: IndexSettings = field(default_factory=IndexSettings, metadata=_from("sobol"))
     domain_treatment: str = field(default="truncate", metadata=_from("domain"))
     soils: tuple[str, ...] = field(default=DEFAULT_SWEEP_SOILS, metadata=_from("sweep"))
     gravities: tuple[float, ...] = field(default=(9.81, 3.71, 1.62), metadata=_from("sweep"))
@@ -356,18 +326,36 @@ class PlanSpec(InputsSpec):
     """[plan] and [posterior] (:func:`auger_uq.spec.plan.check_plan_tables`)."""
 
 
-SPEC_TYPES: dict[str, type[StudySpec]] = {
-    "uq": UQSpec, "sweep": SweepSpec, "transients": TransientsSpec,
-    "breakdown": BreakdownSpec, "tradeoffs": TradeoffsSpec, "calibration": CalibrationSpec,
-    "plan": PlanSpec,
-}
-"""The spec type :func:`parse_study` returns for each study kind."""
+SHARED_TABLES_FIRST: tuple[str, ...] = (
+    "study", "model", "gamma", "inputs", "priors", "noise", "sobol", "pce", "domain", "sweep")
+SHARED_TABLES_LAST: tuple[str, ...] = (*_SCENE_TABLES, "run")
+"""The tables every kind may read come first and last; a kind's own tables (its
+:attr:`~auger_uq.spec.kinds.Kind.tables`) between them, in registration order."""
 
-TABLE_ORDER: tuple[str, ...] = (
-    "study", "model", "gamma", "inputs", "priors", "noise", "sobol", "pce", "domain", "sweep",
-    "transients", "tradeoffs", "data", "predict", "mcmc", "plan", "posterior", *_SCENE_TABLES,
-    "run")
-"""Every study-file table, in the order the messages list a kind's tables."""
+
+def spec_types() -> dict[str, type[StudySpec]]:
+    """The spec type :func:`parse_study` returns for each registered study kind."""
+    return {name: kind.spec_type() for name, kind in registry.kinds().items()}
+
+
+def table_schemas() -> dict[str, dict[str, tuple]]:
+    """Every study-file table's schema (``key -> (type, check, valid text)``), in
+    :data:`TABLE_ORDER`: the shared tables and the registered kinds' own."""
+    out = {t: dict(_SHARED[t]) for t in SHARED_TABLES_FIRST}
+    names = registry.names()
+    out["study"]["kind"] = (str, lambda v: v in names, f"one of {list(names)}")
+    for kind in registry.kinds().values():
+        for table, keys in kind.table_schemas().items():
+            out[table] = {**out.get(table, {}), **keys}
+    out.update({t: dict(_SHARED[t]) for t in SHARED_TABLES_LAST})
+    return out
+
+
+def _extension_keys() -> dict[tuple[str, str], str]:
+    """(shared table, key) -> the kind that added the key (e.g. [noise] estimate)."""
+    return {(table, key): kind.name for kind in registry.kinds().values()
+            for table, keys in kind.table_schemas().items() if table in _SHARED
+            for key in keys}
 
 
 def spec_tables(spec_type: type[StudySpec]) -> tuple[str, ...]:
@@ -384,23 +372,34 @@ def spec_tables(spec_type: type[StudySpec]) -> tuple[str, ...]:
         The tables named by the fields' ``metadata["tables"]``, in :data:`TABLE_ORDER`.
     """
     read = {t for f in fields(spec_type) for t in f.metadata.get("tables", ())}
-    return tuple(t for t in TABLE_ORDER if t in read)
+    return tuple(t for t in table_schemas() if t in read)
 
 
-KIND_TABLES: dict[str, tuple[str, ...]] = {kind: spec_tables(cls)
-                                           for kind, cls in SPEC_TYPES.items()}
-"""The tables each study kind reads (its spec type's); any other table is refused (it would
-be ignored)."""
+def __getattr__(name: str) -> Any:
+    """The registry's views, computed when read (a kind registered later is in them):
+    ``STUDY_KINDS``, ``SPEC_TYPES``, ``TABLE_ORDER``, ``KIND_TABLES`` and ``_TABLES``."""
+    if name == "STUDY_KINDS":  # the registered kinds' names
+        return registry.names()
+    if name == "SPEC_TYPES":
+        return spec_types()
+    if name == "TABLE_ORDER":  # every table, in the order the messages list them
+        return tuple(table_schemas())
+    if name == "KIND_TABLES":  # the tables each kind reads; any other is refused
+        return {kind: spec_tables(cls) for kind, cls in spec_types().items()}
+    if name == "_TABLES":
+        return table_schemas()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-_TABLES: dict[str, dict[str, tuple]] = {
-    # table -> key -> (type, check, valid-range text)
+_SHARED: dict[str, dict[str, tuple]] = {
+    # table -> key -> (type, check, valid-range text); "kind" is set by table_schemas
+    # from the registry
     "study": {
         "name": (str, lambda v: v.isidentifier() and len(v) <= NAME_MAX
                  and len(v.encode("utf-8", "surrogatepass")) <= NAME_MAX_BYTES,
                  f"an identifier of at most {NAME_MAX} characters and {NAME_MAX_BYTES} "
                  "bytes in UTF-8"),
-        "kind": (str, lambda v: v in STUDY_KINDS, f"one of {list(STUDY_KINDS)}"),
+        "kind": (str, lambda v: False, "a registered kind"),  # see table_schemas
         "title": (str, lambda v: True, "a string"),
         "seed": (int, lambda v: 0 <= v <= SEED_MAX, "an integer in [0, 2^63 - 1]"),
     },
@@ -476,17 +475,6 @@ _TABLES: dict[str, dict[str, tuple]] = {
                        and len({float(x) for x in v}) == len(v),
                        "a list of distinct numbers in (0, 1)"),
     },
-    "transients": {
-        "speeds_mm_per_min": (list, lambda v: len(v) > 0
-                              and all(_num(x) and _in(*SPEED_RANGE)(x) for x in v)
-                              and len({float(x) for x in v}) == len(v),
-                              f"a list of distinct numbers in [{SPEED_RANGE[0]:g}, "
-                              f"{SPEED_RANGE[1]:g}] (mm/min)"),
-    },
-    "tradeoffs": {
-        "accuracy": (float, lambda v: 0 < v < 1, "in (0, 1)"),
-        "quick": (bool, lambda v: True, "true or false"),
-    },
     "soil": {
         "base": (str, lambda v: v in SOIL_NAMES, f"one of {list(SOIL_NAMES)}"),
         **{key: (float, ok, valid) for key, (ok, valid) in SOIL_RANGES.items()},
@@ -500,9 +488,25 @@ _TABLES: dict[str, dict[str, tuple]] = {
         "chunk_size": (int, lambda v: 1 <= v <= 100000, "an integer in [1, 100000]"),
     },
 }
-_TABLES.update(CALIBRATION_TABLES)  # calibration kind: [data], [predict], [mcmc]
-_TABLES.update(PLAN_TABLES)  # plan kind: [plan], [posterior]
-_TABLES["noise"] = {**_TABLES["noise"], **NOISE_KEYS}
+TRANSIENTS_TABLES: dict[str, dict[str, tuple]] = {
+    "transients": {
+        "speeds_mm_per_min": (list, lambda v: len(v) > 0
+                              and all(_num(x) and _in(*SPEED_RANGE)(x) for x in v)
+                              and len({float(x) for x in v}) == len(v),
+                              f"a list of distinct numbers in [{SPEED_RANGE[0]:g}, "
+                              f"{SPEED_RANGE[1]:g}] (mm/min)"),
+    },
+}
+"""The ``transients`` kind's table."""
+TRADEOFFS_TABLES: dict[str, dict[str, tuple]] = {
+    "tradeoffs": {
+        "accuracy": (float, lambda v: 0 < v < 1, "in (0, 1)"),
+        "quick": (bool, lambda v: True, "true or false"),
+    },
+}
+"""The ``tradeoffs`` kind's table."""
+CALIBRATION_KIND_TABLES: dict[str, dict[str, tuple]] = {**CALIBRATION_TABLES, "noise": NOISE_KEYS}
+"""The ``calibration`` kind's tables ([data], [predict], [mcmc]) and its [noise] keys."""
 
 
 def _num(x: object) -> bool:
@@ -527,8 +531,8 @@ def _scheduler_ok(v: str) -> bool:
     return True
 
 
-def _check(path: str, table: str, data: Mapping[str, Any]) -> dict[str, Any]:
-    schema = _TABLES[table]
+def _check(path: str, table: str, data: Mapping[str, Any],
+           schema: Mapping[str, tuple]) -> dict[str, Any]:
     if not isinstance(data, Mapping):
         raise StudyError(f"{path}: [{table}] must be a table")
     out: dict[str, Any] = {}
@@ -609,16 +613,19 @@ def parse_study(data: Mapping[str, Any], *, path: str = "<study>", text: str = "
     StudySpec
         An instance of the kind's spec type (:data:`SPEC_TYPES`), e.g. :class:`UQSpec`.
     """
+    schemas = table_schemas()
     for table in data:
-        if table not in _TABLES:
-            raise StudyError(f"{path}: [{table}]: unknown table (valid: {', '.join(_TABLES)})")
-    t = {name: _check(path, name, data.get(name, {})) for name in _TABLES}
+        if table not in schemas:
+            raise StudyError(f"{path}: [{table}]: unknown table (valid: {', '.join(schemas)})")
+    t = {name: _check(path, name, data.get(name, {}), schema)
+         for name, schema in schemas.items()}
     study = t["study"]
     for key in ("name", "kind"):
         if key not in study:
             raise StudyError(f"{path}: [study] {key}: missing (required: name, kind)")
-    spec_type = SPEC_TYPES[study["kind"]]
-    _check_kind_tables(path, study["kind"], data)
+    kind = registry.get(study["kind"])
+    spec_type = kind.spec_type()
+    _check_kind_tables(path, kind, data)
     kw: dict[str, Any] = {
         "name": study["name"], "kind": study["kind"], "title": study.get("title", study["name"]),
         "seed": study.get("seed", 0), "path": path, "text": text,
@@ -626,10 +633,10 @@ def parse_study(data: Mapping[str, Any], *, path: str = "<study>", text: str = "
         "model": ModelConfig(**{k: (tuple(v) if k == "soils" else v)
                                 for k, v in t["model"].items()}),
         "noise": _make(NoiseConfig, split_noise(t["noise"])[0]),
-        "sobol": _sobol_config(path, t["sobol"]),
         "pce": _pce_config(path, t["pce"]),
         "priors": dict(t["priors"]),
     }
+    kw.update(_sobol_fields(path, t["sobol"]))
     kw["gamma"] = _gamma_grid(path, t["gamma"])
     if "names" in t["inputs"]:
         kw["inputs"] = tuple(t["inputs"]["names"])
@@ -648,17 +655,10 @@ def parse_study(data: Mapping[str, Any], *, path: str = "<study>", text: str = "
         if key in sweep:
             conv = str if key == "soils" else float
             kw[key] = tuple(conv(x) for x in sweep[key])
-    if "speeds_mm_per_min" in t["transients"]:
-        kw["speeds_mm_per_min"] = tuple(float(x) for x in t["transients"]["speeds_mm_per_min"])
     kw.update(t["run"])
-    kw.update(t["tradeoffs"])
+    parse = kind.parser()
     try:
-        kw["calibration"] = check_calibration_tables(path, study["kind"], {
-            **{k: t[k] for k in ("data", "predict", "mcmc")}, "noise": split_noise(t["noise"])[1]})
-    except ValueError as err:
-        raise StudyError(str(err)) from None
-    try:
-        kw["plan"] = check_plan_tables(path, study["kind"], {**t, "model": data.get("model", {})})
+        kw.update(parse(path, t, data) if parse else _own_fields(kind, t))
     except ValueError as err:
         raise StudyError(str(err)) from None
     names = {f.name for f in fields(spec_type)}
@@ -666,24 +666,59 @@ def parse_study(data: Mapping[str, Any], *, path: str = "<study>", text: str = "
     return replace(spec, **_scene(path, data, t["soil"], t["drill"], spec))
 
 
-def _check_kind_tables(path: str, kind: str, data: Mapping[str, Any]) -> None:
-    """Refuse a table the study's kind does not read (:data:`KIND_TABLES`), and a [sweep] key.
+def _own_fields(kind: registry.Kind, t: Mapping[str, Mapping[str, Any]]) -> dict[str, Any]:
+    """The default ``parse`` of a kind: each key of its own tables is the spec field of that
+    name (a list becomes a tuple, of floats if it holds numbers)."""
+    out: dict[str, Any] = {}
+    for table in kind.table_schemas():
+        if table in _SHARED:
+            continue
+        for key, value in t[table].items():
+            if isinstance(value, list):
+                value = tuple(float(x) if isinstance(x, int | float) and not isinstance(x, bool)
+                              else x for x in value)
+            out[key] = value
+    return out
+
+
+def parse_calibration(path: str, t: Mapping[str, Mapping[str, Any]],
+                      data: Mapping[str, Any]) -> dict[str, Any]:
+    """The ``calibration`` kind's fields: [data], [predict], [mcmc] and the [noise] estimate
+    keys (:func:`~auger_uq.calibration.schema.check_calibration_tables`)."""
+    return {"calibration": check_calibration_tables(path, CALIBRATION_KIND, {
+        **{k: t[k] for k in ("data", "predict", "mcmc")}, "noise": split_noise(t["noise"])[1]})}
+
+
+def parse_plan(path: str, t: Mapping[str, Mapping[str, Any]],
+               data: Mapping[str, Any]) -> dict[str, Any]:
+    """The ``plan`` kind's fields: [plan] and [posterior]
+    (:func:`~auger_uq.spec.plan.check_plan_tables`)."""
+    return {"plan": check_plan_tables(path, "plan", {**t, "model": data.get("model", {})})}
+
+
+def _check_kind_tables(path: str, study_kind: registry.Kind, data: Mapping[str, Any]) -> None:
+    """Refuse a table the study's kind does not read (:data:`KIND_TABLES`), a [sweep] key
+    it does not read, and a key another kind added to a shared table.
 
     [sweep] is shared: its keys are fields of the spec types (``soils``, ``rpms``,
     ``gravities``, ``tolerances``) and a kind reads only those of its type.
     """
-    read = KIND_TABLES[kind]
+    kind, spec_type = study_kind.name, study_kind.spec_type()
+    read = spec_tables(spec_type)
     if kind in SCENE_REFUSED and any(t in data for t in _SCENE_TABLES):
         return  # refused with its reason by _scene
     for table in data:
         if table not in read:
             raise StudyError(f"{path}: [{table}]: not read by kind {kind!r}, it would be "
                              f"ignored (valid tables of {kind!r}: {', '.join(read)})")
-    keys = [f.name for f in fields(SPEC_TYPES[kind]) if "sweep" in f.metadata.get("tables", ())]
+    keys = [f.name for f in fields(spec_type) if "sweep" in f.metadata.get("tables", ())]
     for key in data.get("sweep", {}):
         if key not in keys:
             raise StudyError(f"{path}: [sweep] {key}: not read by kind {kind!r}, it would be "
                              f"ignored (valid keys of [sweep] for {kind!r}: {', '.join(keys)})")
+    for (table, key), owner in _extension_keys().items():
+        if owner != kind and key in data.get(table, {}):
+            raise StudyError(f"{path}: [{table}]: only for kind = '{owner}'")
 
 
 def _scene(path: str, data: Mapping[str, Any], soil_t: Mapping[str, Any],
@@ -736,18 +771,21 @@ def _make(cls, table: Mapping[str, Any]):
     return cls(**table)
 
 
-def _sobol_config(path: str, table: Mapping[str, Any]) -> SobolConfig:
-    sobol = SobolConfig(**table)
-    if sobol.max_replicates and sobol.max_replicates < sobol.replicates:
-        raise StudyError(f"{path}: [sobol] max_replicates: must be >= replicates = "
-                         f"{sobol.replicates}, got {sobol.max_replicates}")
-    if sobol.max_replicates and not sobol.target_half_width:
+def _sobol_fields(path: str, table: Mapping[str, Any]) -> dict[str, Any]:
+    """[sobol] parsed straight into the engine's :class:`~auger_uq.uq.IndexSettings`, whose
+    checks are the rules between keys; the study file adds its ranges per key
+    (:data:`_SHARED`), that ``max_replicates`` needs a ``target_half_width``, and
+    ``keep_samples`` (a spec field of its own: not an engine setting)."""
+    keys = {k: v for k, v in table.items() if k != "keep_samples"}
+    try:
+        settings = IndexSettings(**keys)
+    except ValueError as err:
+        key, _, problem = str(err).splitlines()[0].removeprefix("IndexSettings.").partition(
+            ": ")
+        raise StudyError(f"{path}: [sobol] {key}: {problem}") from None
+    if "max_replicates" in keys and "target_half_width" not in keys:
         raise StudyError(f"{path}: [sobol] target_half_width: required with max_replicates")
-    if sobol.max_surrogate_replicates < sobol.surrogate_replicates:
-        raise StudyError(f"{path}: [sobol] max_surrogate_replicates: must be >= "
-                         f"surrogate_replicates = {sobol.surrogate_replicates}, got "
-                         f"{sobol.max_surrogate_replicates}")
-    return sobol
+    return {"sobol": settings, "keep_samples": table.get("keep_samples", True)}
 
 
 def _pce_config(path: str, table: Mapping[str, Any]) -> PCEConfig:

@@ -1,6 +1,6 @@
 """The ``calibration`` study kind: posterior of the soil inputs from measured zeta(gamma).
 
-``run_calibration_kind(config, out_dir, mapper)`` reads the measurements
+:func:`compute` reads the measurements
 (once: their text is kept and stored), checks every data point lies in the
 model's domain for some prior draw, samples the posterior with emcee on the
 batch solver until the arviz targets are met (or the step budget), draws the
@@ -17,7 +17,9 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import sys
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -25,6 +27,7 @@ import numpy as np
 import xarray as xr
 from numpy.typing import NDArray
 
+from auger_uq._base.atomic import write_text_atomic
 from auger_uq.calibration import checks
 from auger_uq.calibration.data import DataError, Measurements, read_measurements
 from auger_uq.calibration.forward import BatchForward
@@ -43,7 +46,9 @@ from auger_uq.calibration.sampler import (
     sample_posterior,
     thin,
 )
+from auger_uq.outputs import calibration_figures
 from auger_uq.spec.study_file import CalibrationSpec, StudyError
+from auger_uq.studies.checks import check_priors
 from auger_uq.uq.settings import package_versions
 
 MCMC_DEFAULTS: dict[str, Any] = {"walkers": 16, "max_steps": 20_000, "check_every": 100,
@@ -477,7 +482,7 @@ def _check_numbers(o: Outcome) -> dict[str, Any]:
     }
 
 
-def summarize(o: Outcome) -> dict[str, Any]:
+def summarize_outcome(o: Outcome) -> dict[str, Any]:
     """The numbers of ``summary.json`` (quantiles and diagnostics of the stored draws)."""
     post, res, pred, predict = o.post, o.res, o.pred, o.predict
     qm = quantiles(pred.model["predict"]) if predict.size else np.empty((3, 0))
@@ -620,8 +625,6 @@ def dataset_attrs(config: CalibrationSpec, o: Outcome) -> dict[str, Any]:
 
 def _warn(config: CalibrationSpec, s: dict[str, Any]) -> None:
     """One stderr line per failed check: not converged, misfit, held by a prior bound."""
-    import sys
-
     c = s["checks"]
     if not c["converged"]:
         print(f"auger-uq: warning: {config.name}: not converged after {s['n_steps']} steps "
@@ -638,33 +641,65 @@ def _warn(config: CalibrationSpec, s: dict[str, Any]) -> None:
               f"{', '.join(c['at_prior_bound'])}", file=sys.stderr)
 
 
-def run_calibration_kind(config: CalibrationSpec, out_dir: Path, mapper: Callable
-                         ) -> dict[str, Any]:
-    """Posterior, posterior predictive, checks, figures and report of a calibration study.
+@dataclass(frozen=True)
+class CalibrationResult:
+    """A calibration's result: its spec, what :func:`analyse` found, the dataset's global
+    attributes (what its report reads besides the summary)."""
+
+    config: CalibrationSpec
+    outcome: Outcome
+    attrs: dict[str, Any]
+
+
+def check(config: CalibrationSpec) -> None:
+    """The measurements file, [mcmc] and [noise] (:func:`check_calibration`), then the
+    priors (:func:`auger_uq.studies.checks.check_priors`)."""
+    check_calibration(config)
+    check_priors(config)
+
+
+def compute(config: CalibrationSpec, mapper: Callable) -> CalibrationResult:
+    """Posterior, posterior predictive and checks of a calibration study.
 
     ``mapper`` is not used: each log-posterior call is one batch-solver call, which
     already spreads over the cores.
     """
-    from auger_uq._base.atomic import write_text_atomic
-    from auger_uq.outputs import calibration_figures as figures
-    from auger_uq.outputs import calibration_report as report
-    from auger_uq.outputs.files import as_read_back
-
     data = check_calibration(config)
     post = make_posterior(config, data)
     seeds = np.random.SeedSequence(config.seed).spawn(5)
     res, start = sample(config, post, seeds)
     o = analyse(config, post, res, start, seeds)
-    attrs = dataset_attrs(config, o)
-    save_inference_data(inference_data(config, o, attrs), out_dir / f"{config.name}.nc")
-    summary = summarize(o)
-    figs = figures.plot_calibration(o, out_dir / config.name)
-    summary["figures"] = [str(p.relative_to(out_dir)) for p in figs]
-    summary["targets"] = {"r_hat_max": mcmc_settings(config)["r_hat_max"],
-                          "ess_bulk_min": mcmc_settings(config)["ess_bulk_min"]}
-    write_text_atomic(out_dir / config.name / "posterior.csv",
-                      posterior_table(o, f"{config.name}.nc"))
-    write_text_atomic(out_dir / config.name / "report.md",
-                      report.calibration_report(attrs, as_read_back(summary)))
-    _warn(config, summary)
+    return CalibrationResult(config, o, dataset_attrs(config, o))
+
+
+def save(result: CalibrationResult, path: Path) -> Path:
+    """``NAME.nc`` in arviz's netCDF layout."""
+    return save_inference_data(inference_data(result.config, result.outcome, result.attrs),
+                               path)
+
+
+def figures(result: CalibrationResult, out_dir: Path) -> list[Path]:
+    """The calibration figures."""
+    return calibration_figures.plot_calibration(result.outcome, out_dir)
+
+
+def files(result: CalibrationResult, out_dir: Path) -> None:
+    """``NAME/posterior.csv``."""
+    write_text_atomic(out_dir / "posterior.csv",
+                      posterior_table(result.outcome, f"{result.config.name}.nc"))
+
+
+def summarize(result: CalibrationResult) -> dict[str, Any]:
+    """The summary, with the stop rule's targets."""
+    summary = summarize_outcome(result.outcome)
+    mcmc = mcmc_settings(result.config)
+    summary["targets"] = {"r_hat_max": mcmc["r_hat_max"], "ess_bulk_min": mcmc["ess_bulk_min"]}
     return summary
+
+
+def view(result: CalibrationResult) -> dict[str, Any]:
+    """What the report reads: the dataset's global attributes."""
+    return result.attrs
+
+
+notify = _warn

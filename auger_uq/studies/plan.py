@@ -32,6 +32,7 @@ binds (see there).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -47,10 +48,23 @@ from auger_uq._base.status import Status, flag_attrs, status_counts
 from auger_uq.calibration.posterior import SIGMA_NAME
 from auger_uq.model.batch import BatchOptions, solve_batch
 from auger_uq.model.params import MODEL_PARAMETERS, Geometry
+from auger_uq.outputs import plan_figures
+from auger_uq.outputs.files import save_netcdf
 from auger_uq.scenario.priors import LONG_NAMES, UNITS
-from auger_uq.spec.derived import provenance_attrs, scene_attrs, soil_label, soil_values
+from auger_uq.spec.derived import (
+    domain_of,
+    inputs_of,
+    provenance_attrs,
+    scene_attrs,
+    soil_label,
+    soil_values,
+)
 from auger_uq.spec.plan import CONF_LEVEL, PlanConfig
-from auger_uq.spec.study_file import PlanSpec, StudyError
+from auger_uq.spec.study_file import NoiseConfig, PlanSpec, StudyError
+from auger_uq.studies.checks import check_priors
+from auger_uq.studies.common import BATCH_SOLVER, DOMAIN_RULE
+from auger_uq.studies.preposterior import expected_spread
+from auger_uq.uq import TruncatedPrior
 
 BASE_QUANTILES = (0.05, 0.5, 0.95)
 """zeta quantile levels every plan stores (plus 1 - probability)."""
@@ -184,7 +198,6 @@ def _rig(attrs: dict) -> dict[str, Any]:
     import json
     import tomllib
 
-    from auger_uq.spec.study_file import NoiseConfig
 
     try:
         settings = json.loads(str(attrs.get("study_settings", "{}")))
@@ -236,8 +249,6 @@ def plan_draws(config: PlanSpec, rng: np.random.Generator
                       + "; its noise model is not applied",
             "posterior_ignored_variables": ", ".join(info["ignored"]) or "none",
             "posterior_soil": info["soil"]}
-    from auger_uq.spec.derived import domain_of, inputs_of
-    from auger_uq.uq import TruncatedPrior
 
     inputs = inputs_of(config)
     domain = domain_of(config, config.model.soil)
@@ -523,7 +534,6 @@ def _with_tradeoff(ds: xr.Dataset, plan: PlanConfig) -> xr.Dataset:
 
 def _plan_attrs(config: PlanSpec, info: dict[str, Any], names: tuple[str, ...],
                 n_solves: int) -> dict[str, Any]:
-    from auger_uq.studies.common import BATCH_SOLVER, DOMAIN_RULE
 
     plan, m = config.plan, config.model
     settings = {"soil": soil_label(config), "friction": m.friction, "gravity": m.gravity,
@@ -564,12 +574,25 @@ def summarize_plan(ds: xr.Dataset, plan: PlanConfig) -> dict[str, Any]:
     return out
 
 
-def run_plan_kind(config: PlanSpec, out_dir: Path, mapper: Callable) -> dict[str, Any]:
-    """The plan study: grid, estimates, recommendation; NAME.nc, figures, report."""
-    from auger_uq.outputs import plan_figures, plan_report
-    from auger_uq.outputs.files import save_netcdf
-    from auger_uq.studies.common import finish as _finish
+@dataclass(frozen=True)
+class PlanResult:
+    """A plan's dataset and its summary (computed before the candidates' ranking is added,
+    which its figures read too)."""
 
+    ds: xr.Dataset
+    summary: dict[str, Any]
+
+
+def check(config: PlanSpec) -> None:
+    """The [posterior] file (:func:`check_plan`); without one, the priors
+    (:func:`auger_uq.studies.checks.check_priors`)."""
+    check_plan(config)
+    if not config.plan.posterior:
+        check_priors(config)
+
+
+def compute(config: PlanSpec, mapper: Callable) -> PlanResult:
+    """The plan study: grid, estimates, recommendation (and the candidates' ranking)."""
     rng_draws = np.random.default_rng(config.seed)
     draws = plan_draws(config, rng_draws)
     samples = solve_grid(plan_model(config, draws[0]), config.plan, draws[1], mapper)
@@ -578,9 +601,27 @@ def run_plan_kind(config: PlanSpec, out_dir: Path, mapper: Callable) -> dict[str
     if config.plan.test_gammas:
         ds = with_preposterior(ds, config, draws, summary["recommended"], mapper)
         summary["next_measurement"] = summarize_preposterior(ds)
-    save_netcdf(ds, out_dir / f"{config.name}.nc")
-    figs = plan_figures.plot_plan(ds, summary, out_dir / config.name)
-    return _finish(config, out_dir, summary, figs, lambda s: plan_report.plan_report(ds, s))
+    return PlanResult(ds, summary)
+
+
+def save(result: PlanResult, path: Path) -> Path:
+    """``NAME.nc``."""
+    return save_netcdf(result.ds, path)
+
+
+def figures(result: PlanResult, out_dir: Path) -> list[Path]:
+    """The plan figures."""
+    return plan_figures.plot_plan(result.ds, result.summary, out_dir)
+
+
+def summarize(result: PlanResult) -> dict[str, Any]:
+    """The summary."""
+    return dict(result.summary)
+
+
+def view(result: PlanResult) -> xr.Dataset:
+    """What the report reads: the saved dataset."""
+    return result.ds
 
 
 PREPOSTERIOR_SIMULATIONS = 400
@@ -598,8 +639,6 @@ def with_preposterior(ds: xr.Dataset, config: PlanSpec, draws: tuple, rec: dict 
     point or at any candidate are left out (their count is recorded). Without a
     recommended point nothing is ranked (the variables are NaN, and the attribute says so).
     """
-    from auger_uq.studies.preposterior import expected_spread
-
     names, x, info = draws
     rig = info["_rig"]
     gam = np.asarray(config.plan.test_gammas)
@@ -645,9 +684,8 @@ def with_preposterior(ds: xr.Dataset, config: PlanSpec, draws: tuple, rec: dict 
 
 def replace_model(model: PlanModel, rig: dict[str, Any]) -> PlanModel:
     """``model`` at the calibration rig's gravity, depth and friction law."""
-    from dataclasses import replace
-
-    return replace(model, gravity=rig["gravity"], depth=rig["depth"], friction=rig["friction"])
+    return dataclasses.replace(model, gravity=rig["gravity"], depth=rig["depth"],
+                               friction=rig["friction"])
 
 
 def summarize_preposterior(ds: xr.Dataset) -> dict[str, Any]:

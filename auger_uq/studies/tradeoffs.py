@@ -1,11 +1,11 @@
 """Speed against accuracy: integrator work-precision, UQ accuracy against cost, the ladder.
 
 :func:`compute_tradeoffs` computes three datasets (and the calibrated error models
-of the ladder); the study kind ``tradeoffs`` (:func:`auger_uq.studies.kinds.run_tradeoffs_kind`)
+of the ladder); the study kind ``tradeoffs`` (:func:`compute`, run by the pipeline)
 writes them as the groups of ``NAME.nc``, draws one figure from each
 (:func:`auger_uq.outputs.plots.plot_tradeoffs`) and reports them
-(:func:`auger_uq.outputs.report.tradeoffs_report`). Every model solve goes through the study's
-``map`` (in-process, local workers or Dask, checkpointed chunk by chunk, so
+(:func:`auger_uq.outputs.tradeoffs_report.tradeoffs_report`). Every model solve goes
+through the study's ``map`` (in-process, local workers or Dask, checkpointed chunk by chunk, so
 ``--resume`` continues a killed run):
 
 1. ``work_precision`` (:func:`work_precision`): error in zeta against wall time
@@ -53,8 +53,7 @@ counts are in the datasets.
 Wall times are measurements: :data:`TIMING_VARIABLES` names the variables that
 change from run to run (in quick mode also the RK45 runs' ``n_rhs`` and ``reason``,
 stopped by a 0.3 s budget); every other number is fixed by the seed.
-``quick=True`` shrinks every design (tests, about 10 s of solves); the full run
-takes about 5 minutes on two idle cores, most of it RK45.
+``quick=True`` shrinks every design (for the tests).
 """
 
 from __future__ import annotations
@@ -69,6 +68,7 @@ import time
 import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numba
@@ -88,9 +88,14 @@ from auger_uq._base.status import (
 from auger_uq.model.batch import BatchOptions, solve_batch
 from auger_uq.model.params import SOILS, Drive
 from auger_uq.model.solver import SolverOptions, solve
+from auger_uq.outputs import plots
+from auger_uq.outputs.files import save_groups
+from auger_uq.outputs.tradeoffs_report import summarize_tradeoffs
 from auger_uq.scenario import ladder as ld
 from auger_uq.scenario.priors import UNITS, default_priors
 from auger_uq.scenario.zeta_model import ZetaModel
+from auger_uq.spec.derived import provenance_attrs
+from auger_uq.spec.study_file import TradeoffsSpec
 from auger_uq.uq import PCESettings, fit_pce, pce_design, saltelli_design, sobol_indices
 from auger_uq.uq.diagnostics import UNRELIABLE_RULE
 from auger_uq.uq.evaluation import MapLike, evaluate
@@ -991,3 +996,57 @@ def ladder_study(*, quick: bool = False, seed: int = 0, accuracy: float = 1e-3,
     ds = xr.Dataset(_build(_LADDER_VARIABLES, data), coords=_ladder_coords(em0, soils, sz),
                     attrs=attrs)
     return ds, models
+
+
+# ---------------------------------------------------------------------------
+# The study kind ``tradeoffs`` (registered in auger_uq.spec.kinds)
+
+
+@dataclass(frozen=True)
+class TradeoffsResult:
+    """The study's datasets by group (:data:`PARTS` and the calibrated error models
+    ``ladder_error_model_SOIL``), each with the study's provenance, and the root group."""
+
+    root: xr.Dataset
+    parts: dict[str, xr.Dataset]
+
+
+def compute(config: TradeoffsSpec, mapper: MapLike) -> TradeoffsResult:
+    """Speed against accuracy charts and the ladder of models, with their provenance.
+
+    ``NAME.nc`` holds one netCDF group per dataset, each with the solver it used; read
+    them with :func:`auger_uq.outputs.files.load_groups`.
+    """
+    settings = TradeoffSettings(seed=config.seed, accuracy=config.accuracy, quick=config.quick,
+                                chunk_size=config.chunk_size)
+    parts = compute_tradeoffs(settings, mapper)
+    run = {"accuracy": config.accuracy, "quick": config.quick}
+    for name, ds in parts.items():
+        solver = ds.attrs.get("solver", parts["ladder"].attrs["solver"])
+        ds.attrs = {**provenance_attrs(config, {**run, "dataset": name, "solver": solver}),
+                    **ds.attrs, "solver": solver}
+    solvers = {name: ds.attrs["solver"] for name, ds in parts.items()}
+    root = xr.Dataset(attrs={**provenance_attrs(config, {**run, "solver": solvers}),
+                             "groups": " ".join(parts),
+                             "solver": "; ".join(f"{k}: {v}" for k, v in solvers.items())})
+    return TradeoffsResult(root, parts)
+
+
+def save(result: TradeoffsResult, path: Path) -> Path:
+    """``NAME.nc``: the root group and one group per dataset."""
+    return save_groups(result.root, result.parts, path)
+
+
+def view(result: TradeoffsResult) -> dict[str, xr.Dataset]:
+    """What the report reads: the datasets by group."""
+    return result.parts
+
+
+def figures(result: TradeoffsResult, out_dir: Path) -> list[Path]:
+    """Work against precision, UQ accuracy against cost, the ladder."""
+    return plots.plot_tradeoffs(result.parts, out_dir)
+
+
+def summarize(result: TradeoffsResult) -> dict[str, Any]:
+    """The numbers of the three datasets a reader needs."""
+    return summarize_tradeoffs(result.parts)
