@@ -56,7 +56,7 @@ FIELD_TABLES: dict[str, set[str]] = {
     **{f: {"run"} for f in ("workers", "scheduler", "chunk_size")},
     "model": {"model"}, "user_soil": {"soil"}, "repose_deg": {"soil"}, "soil_base": {"soil"},
     "geometry": {"drill"}, "gamma": {"gamma"}, "inputs": {"inputs"}, "priors": {"priors"},
-    "noise": {"noise"}, "sobol": {"sobol"}, "pce": {"pce"}, "domain_treatment": {"domain"},
+    "noise": {"noise"}, "sobol": {"sobol"}, "keep_samples": {"sobol"}, "pce": {"pce"}, "domain_treatment": {"domain"},
     **{f: {"sweep"} for f in ("soils", "rpms", "gravities", "tolerances")},
     "speeds_mm_per_min": {"transients"}, "accuracy": {"tradeoffs"}, "quick": {"tradeoffs"},
     "calibration": {"data", "predict", "mcmc", "noise"},

@@ -118,7 +118,7 @@ def test_keep_samples_false_leaves_out_only_the_saltelli_samples(tmp_path) -> No
         ("[study]\nname='x'\nkind='uq'\n[sobol]\nmax_replicates=100\n",
          "[sobol] target_half_width: required with max_replicates"),
         ("[study]\nname='x'\nkind='uq'\n[sobol]\nreplicates=20\ntarget_half_width=0.02\n"
-         "max_replicates=15\n", "[sobol] max_replicates: must be >= replicates = 20"),
+         "max_replicates=15\n", "[sobol] max_replicates: must be an int >= replicates = 20"),
         ("[study]\nname='x'\nkind='uq'\n[sobol]\ntarget_half_width=2\n",
          "[sobol] target_half_width: must be in [1e-06, 1)"),
         ("[study]\nname='x'\nkind='uq'\n[sobol]\nreplicates=5\n",
