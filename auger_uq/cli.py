@@ -25,6 +25,8 @@ import sys
 from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING
 
+from auger_uq._base.atomic import OutputError
+from auger_uq._base.interrupt import install_sigterm, terminated
 from auger_uq.model.params import (
     FRICTION_LAWS,
     G_EARTH,
@@ -34,7 +36,14 @@ from auger_uq.model.params import (
     InputError,
     Soil,
 )
-from auger_uq.scenario.scene import DRILL_RANGES, SOIL_RANGES, resolve_drill, resolve_soil
+from auger_uq.scenario.scene import (
+    DRILL_RANGES,
+    SENSIBLE,
+    SOIL_RANGES,
+    resolve_drill,
+    resolve_soil,
+    sensible_text,
+)
 
 if TYPE_CHECKING:  # the solver imports numba, whose settings main() checks first
     from auger_uq.model.solver import Solution
@@ -121,8 +130,6 @@ def _number(valid: str) -> Callable[[str], float]:
 def _positive(key: str) -> Callable[[str], float]:
     """argparse ``type`` for a positive quantity in its sensible range
     (:data:`auger_uq.scenario.scene.SENSIBLE`)."""
-    from auger_uq.scenario.scene import SENSIBLE, sensible_text
-
     lo, hi, _ = SENSIBLE[key]
     finite = _number(sensible_text(key))
 
@@ -194,7 +201,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     import dataclasses
     import time
 
-    from auger_uq._base.atomic import OutputError
+    # imported here: the study machinery brings xarray and the UQ engine, which
+    # `auger-uq --help` and `auger-uq solve` do not need (a small fixed start cost)
     from auger_uq.run.budget import check_memory
     from auger_uq.run.pipeline import (
         StudyInterrupted,
@@ -486,8 +494,6 @@ def _quiet_stdout() -> None:
 
 def _run_handler(args: argparse.Namespace) -> int:
     """The subcommand's handler, its stdout flushed: write errors of stdout as statuses."""
-    from auger_uq._base.interrupt import terminated
-
     where = f"{PROG} {args.command}"
     try:
         rc = int(args.handler(args))
@@ -509,8 +515,6 @@ def _run_handler(args: argparse.Namespace) -> int:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``auger-uq``; returns the exit status (0 ok, 2 bad input, see the
     module's docstring)."""
-    from auger_uq._base.interrupt import install_sigterm
-
     parser = build_parser()
     command: str | None = None
     try:
@@ -529,8 +533,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(_input_error_line(command, err), file=sys.stderr)
         return 2
     except KeyboardInterrupt:  # Ctrl-C or SIGTERM before or after the work
-        from auger_uq._base.interrupt import terminated
-
         where = f"{PROG} {command}" if command else PROG
         print(f"{where}: interrupted before any result was written", file=sys.stderr)
         return 143 if terminated() else 130

@@ -33,7 +33,7 @@ STAGES: dict[str, tuple[tuple[str, str], ...]] = {
     "surrogate Monte Carlo": (("auger_uq/uq/surrogate.py", "_surrogate_estimates"),),
     "netCDF": (("auger_uq/outputs/files.py", "save_netcdf"),),
     "figures": (("auger_uq/outputs/plots.py", "plot_uq"),),
-    "report, CSV, HTML, index": (("auger_uq/studies/common.py", "finish"),
+    "report, CSV, HTML, index": (("auger_uq/outputs/uq_report.py", "render"),
                                  ("auger_uq/outputs/uq_report.py", "write_csvs"),
                                  ("auger_uq/outputs/html.py", "write_report_html"),
                                  ("auger_uq/outputs/report.py", "write_results_readme"),

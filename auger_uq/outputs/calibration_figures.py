@@ -9,6 +9,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from auger_uq.calibration.checks import correlation
+from auger_uq.calibration.posterior import IDENTIFIED_RATIO
 from auger_uq.outputs.plots import _plt, _save
 
 Outcome = Any
@@ -26,8 +28,6 @@ def _corner(o: Outcome, out_dir: Path) -> Path:
     combinations (principal directions, :mod:`auger_uq.calibration.checks`) as a note."""
     import corner
 
-    from auger_uq.calibration.checks import correlation
-    from auger_uq.calibration.posterior import IDENTIFIED_RATIO
 
     names, flat, prior = o.post.names, o.flat, o.prior
     factors = np.array([_scale(n)[0] for n in names])

@@ -11,6 +11,7 @@ import numpy as np
 import xarray as xr
 
 from auger_uq._base.atomic import atomic_write
+from auger_uq.uq import save_dataset
 
 
 def summary_json(summary: dict[str, Any]) -> str:
@@ -55,8 +56,6 @@ def _json_default(obj: Any) -> Any:
 
 def save_netcdf(ds: xr.Dataset, path: Path) -> Path:
     """Atomic netCDF write (the UQ engine's :func:`auger_uq.uq.save_dataset`)."""
-    from auger_uq.uq import save_dataset
-
     return save_dataset(ds, path)
 
 

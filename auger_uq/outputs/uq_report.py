@@ -8,6 +8,8 @@ them side by side, then one section per soil.
 
 from __future__ import annotations
 
+import csv
+import io
 import json
 import re
 import tomllib
@@ -505,9 +507,6 @@ def tidy_rows(parts: dict[str, xr.Dataset]) -> tuple[list[tuple], list[tuple]]:
 
 
 def _csv_text(comment: str, header: tuple[str, ...], rows: list[tuple]) -> str:
-    import csv
-    import io
-
     buf = io.StringIO()
     buf.write(comment + "\n")
     writer = csv.writer(buf, lineterminator="\n")

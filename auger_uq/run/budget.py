@@ -40,6 +40,7 @@ from auger_uq.spec.study_file import (
     TransientsSpec,
     UQSpec,
 )
+from auger_uq.uq.settings import MEMORY_LIMIT_BYTES, estimate_peak_bytes
 
 __all__ = [
     "BASELINE_BYTES",
@@ -110,8 +111,6 @@ def uq_sobol_bytes(config: UQSpec | BreakdownSpec, *, noise: bool, n_gamma: int)
     n_gamma : int
         Output columns (speed ratios, or tolerances for ``breakdown``).
     """
-    from auger_uq.uq.study import estimate_peak_bytes
-
     planned = estimate_peak_bytes(len(config.inputs), n_gamma, config.sobol, noise)
     grows = config.sobol.max_replicates > config.sobol.replicates
     return _phase({"index_design": (planned, "[sobol] max_replicates" if grows
@@ -254,6 +253,8 @@ def calibration_settings(config: CalibrationSpec) -> dict[str, int]:
     """Sizes of a calibration from its settings: walkers, steps, parameters, draws, data
     points (bounded by the measurements file's size: a row is at least 4 bytes, ``g,z``
     and a newline; the file is not read here), grid and predict points."""
+    # imported here: the calibration's study module brings emcee and arviz, which no other
+    # kind's estimate needs
     from auger_uq.studies.calibration import MCMC_DEFAULTS
 
     cal = config.calibration
@@ -384,8 +385,6 @@ def check_memory(config: StudyConfig, workers: int | None = None) -> MemoryEstim
         ``FILE: [sobol] n_base: the study needs about 75.3 GB of memory at its peak,
         23.1 GB are available (...)``.
     """
-    from auger_uq.uq.study import MEMORY_LIMIT_BYTES
-
     estimate = estimate_memory(config, workers)
     available = available_memory()
     if config.kind in ("uq", "breakdown"):  # the engine plans for at most 2 GiB

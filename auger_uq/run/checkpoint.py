@@ -42,6 +42,8 @@ from typing import Any
 import numpy as np
 
 from auger_uq import __version__
+from auger_uq._base.atomic import OutputError, write_text_atomic
+from auger_uq.model.params import InputError
 
 __all__ = ["ChunkCheckpoint", "chunk_key"]
 
@@ -131,8 +133,6 @@ class ChunkCheckpoint:
         return value if isinstance(value, int) else None
 
     def _check_chunk_size(self) -> None:
-        from auger_uq.model.params import InputError
-
         recorded = self.recorded_chunk_size()
         if recorded is not None and recorded != self.chunk_size and self.files():
             raise InputError(
@@ -192,8 +192,6 @@ class ChunkCheckpoint:
         arrays = {f"r{j}": np.asarray(p) for j, p in enumerate(parts)}
         arrays["key"] = np.array(key)
         arrays["is_tuple"] = np.array(isinstance(result, tuple))
-        from auger_uq._base.atomic import OutputError, write_text_atomic
-
         try:
             self.directory.mkdir(parents=True, exist_ok=True)
             if self.chunk_size is not None and not self._meta_written:

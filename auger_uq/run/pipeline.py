@@ -21,12 +21,17 @@ from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
 
-from auger_uq._base.atomic import write_text_atomic
+from auger_uq._base.atomic import OutputError, check_target, probe_directory, write_text_atomic
+from auger_uq._base.interrupt import BoundedCalls, deferred_interrupt
 from auger_uq.outputs.files import as_read_back, summary_json
 from auger_uq.outputs.html import GENERATOR as HTML_GENERATOR
 from auger_uq.outputs.html import write_index_html, write_report_html
+from auger_uq.outputs.report import write_results_readme
+from auger_uq.run import publish  # publish.publish_set: the tests interrupt it there
+from auger_uq.run.budget import check_memory
+from auger_uq.run.checkpoint import ChunkCheckpoint
 from auger_uq.spec import kinds as registry
-from auger_uq.spec.study_file import StudyConfig
+from auger_uq.spec.study_file import StudyConfig, StudyError, check_scheduler_address
 
 
 def _progress_map(inner: Callable[..., Iterable], desc: str, enabled: bool | None):
@@ -58,8 +63,6 @@ SCHEDULER_TIMEOUT_ENV = "AUGER_UQ_SCHEDULER_TIMEOUT"
 
 
 def _scheduler_timeout() -> float:
-    from auger_uq.spec.study_file import StudyError
-
     text = os.environ.get(SCHEDULER_TIMEOUT_ENV, "10")
     try:
         value = float(text)
@@ -88,8 +91,6 @@ def probe_scheduler(host: str, port: int, timeout: float, where: str, address: s
     import struct
     from concurrent.futures import ThreadPoolExecutor
     from concurrent.futures import TimeoutError as FutureTimeout
-
-    from auger_uq.spec.study_file import StudyError
 
     pool = ThreadPoolExecutor(max_workers=1)
     try:
@@ -160,9 +161,7 @@ def connect_dask(address: str, where: str = "--scheduler"):
         default), workers that cannot import auger_uq or run other versions of it,
         numpy or numba.
     """
-    from distributed import Client
-
-    from auger_uq.spec.study_file import StudyError, check_scheduler_address
+    from distributed import Client  # optional, and slow to import: only for a scheduler
 
     scheme, host, port = check_scheduler_address(address, where)
     timeout = _scheduler_timeout()
@@ -321,8 +320,6 @@ def check_outputs(config: StudyConfig, out_dir: str | Path, where: str = "--out"
     OutputError
         One line naming ``--out`` and the path.
     """
-    from auger_uq._base.atomic import OutputError, check_target, probe_directory
-
     if not str(out_dir).strip():
         raise OutputError(f"{where}: must be a directory path, got {str(out_dir)!r}")
     out_dir = Path(out_dir)
@@ -465,14 +462,9 @@ def run_study(
     """
     import shutil
 
-    from auger_uq._base.atomic import OutputError
-    from auger_uq._base.interrupt import BoundedCalls, deferred_interrupt
-    from auger_uq.run.budget import check_memory
-    from auger_uq.run.checkpoint import ChunkCheckpoint
-    from auger_uq.run.publish import publish_set, recover_publications, sha256_file
     check_study(config)
     out_dir = Path(out_dir)
-    recover_publications(out_dir, config.name)  # what a killed run left, before the checks
+    publish.recover_publications(out_dir, config.name)  # what a killed run left, first
     check_outputs(config, out_dir)
     estimate = check_memory(config, None if scheduler else workers)
     checkpoint = ChunkCheckpoint(checkpoint_dir(config, out_dir), resume=resume,
@@ -503,18 +495,16 @@ def run_study(
             summary["chunks_evaluated"] = checkpoint.evaluated
             summary["chunks_from_checkpoint"] = checkpoint.reused
         try:
-            summary["dataset_sha256"] = sha256_file(staging / f"{config.name}.nc")
+            summary["dataset_sha256"] = publish.sha256_file(staging / f"{config.name}.nc")
         except OSError as err:
             raise OutputError(f"cannot read {staging / config.name}.nc: "
                               f"{err.strerror or err}") from None
         write_text_atomic(staging / config.name / "summary.json",
                           summary_json(summary))
         write_report_html(staging / config.name)  # every kind's report.md, as one page
-        from auger_uq.outputs.report import write_results_readme
-
         with deferred_interrupt(raise_at_exit=False) as interrupts:
             check_outputs(config, out_dir)  # still safe after the work
-            publish_set(staging, out_dir, config.name)
+            publish.publish_set(staging, out_dir, config.name)
             write_results_readme(out_dir)
             write_index_html(out_dir)
             checkpoint.remove()

@@ -33,7 +33,9 @@ binds (see there).
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
+import tomllib
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -195,9 +197,6 @@ def read_posterior(config: PlanSpec) -> tuple[tuple[str, ...], NDArray[np.float6
 def _rig(attrs: dict) -> dict[str, Any]:
     """The calibration's rig conditions and noise model, from its dataset's attributes
     (``study_settings``; ``study_text`` [noise], with the [noise] defaults)."""
-    import json
-    import tomllib
-
 
     try:
         settings = json.loads(str(attrs.get("study_settings", "{}")))
