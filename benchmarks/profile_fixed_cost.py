@@ -32,7 +32,7 @@ STAGES: dict[str, tuple[tuple[str, str], ...]] = {
     "PCE fit": (("auger_uq/uq/pce.py", "fit_pce"),),
     "surrogate Monte Carlo": (("auger_uq/uq/surrogate.py", "_surrogate_estimates"),),
     "netCDF": (("auger_uq/outputs/files.py", "save_netcdf"),),
-    "figures": (("auger_uq/outputs/plots.py", "plot_uq"),),
+    "figures": (("auger_uq/outputs/uq_figures.py", "plot_uq"),),
     "report, CSV, HTML, index": (("auger_uq/outputs/uq_report.py", "render"),
                                  ("auger_uq/outputs/uq_report.py", "write_csvs"),
                                  ("auger_uq/outputs/html.py", "write_report_html"),

@@ -17,7 +17,11 @@ from pathlib import Path
 
 import xarray as xr
 
-from auger_uq.outputs import plots
+from auger_uq.outputs import (
+    breakdown_figures,
+    tradeoffs_figures,
+    uq_figures,
+)
 from auger_uq.outputs.files import load_groups
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -28,14 +32,14 @@ def redraw(name: str, results: Path = ROOT / "results") -> list[Path]:
     path, out = results / f"{name}.nc", results / name
     root = xr.load_dataset(path)
     if "groups" in root.attrs:  # the tradeoffs study: one group per dataset
-        return plots.plot_tradeoffs(load_groups(path)[1], out)
+        return tradeoffs_figures.plot_tradeoffs(load_groups(path)[1], out)
     if "gap_quantile" in root:
-        return plots.plot_breakdown(root, out)
+        return breakdown_figures.plot_breakdown(root, out)
     if "soil" in root.dims:  # a uq study over several soils: one set of figures per soil
-        return [p for soil in root.soil.values for p in plots.plot_uq(
+        return [p for soil in root.soil.values for p in uq_figures.plot_uq(
             root.sel(soil=soil, drop=True), out, suffix=f"_soil_{soil}")]
     if "shapley" in root:
-        return plots.plot_uq(root, out)
+        return uq_figures.plot_uq(root, out)
     raise SystemExit(f"{path}: not a uq, breakdown or tradeoffs dataset")
 
 

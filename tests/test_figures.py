@@ -14,7 +14,14 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from auger_uq.outputs import plots
+from auger_uq.outputs import (
+    breakdown_figures,
+    plots,
+    sweep_figures,
+    tradeoffs_figures,
+    transients_figures,
+    uq_figures,
+)
 from auger_uq.outputs.files import load_groups
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -168,14 +175,14 @@ def _unify_sweep(ds: xr.Dataset) -> xr.Dataset:
 
 def test_the_sweep_figures_clip_nothing_and_cover_nothing(drawn, tmp_path: Path) -> None:
     ds = xr.load_dataset(RESULTS / "paper_zeta_gamma.nc")
-    plots.plot_zeta_gamma(ds, tmp_path)
+    sweep_figures.plot_zeta_gamma(ds, tmp_path)
     plots.plot_unify(ds, tmp_path)
     _assert_clean(drawn, {"zeta_gamma.png", "unify.png"})
 
 
 def test_the_transients_figures_clip_nothing_and_cover_nothing(drawn, tmp_path: Path) -> None:
     ds = xr.load_dataset(RESULTS / "paper_transients.nc")
-    plots.plot_profiles(ds, tmp_path)
+    transients_figures.plot_profiles(ds, tmp_path)
     plots.plot_unify(_unify_sweep(ds), tmp_path)
     _assert_clean(drawn, {"profiles.png", "unify.png"})
 
@@ -190,19 +197,19 @@ def test_the_uq_figures_clip_nothing_and_cover_nothing(drawn, tmp_path: Path, na
     ds = xr.load_dataset(RESULTS / f"{name}.nc")
     if soil is not None:
         ds = ds.sel(soil=soil, drop=True)
-    plots.plot_uq(ds, tmp_path)
+    uq_figures.plot_uq(ds, tmp_path)
     stems = {"shapley_stacked", "indices", "zeta_bands", "domain_map", "pce_loo_error"}
     _assert_clean(drawn, {f"{s}.png" for s in stems})
 
 
 def test_the_breakdown_figure_clips_nothing_and_covers_nothing(drawn, tmp_path: Path) -> None:
-    plots.plot_breakdown(xr.load_dataset(RESULTS / "steady_breakdown.nc"), tmp_path)
+    breakdown_figures.plot_breakdown(xr.load_dataset(RESULTS / "steady_breakdown.nc"), tmp_path)
     _assert_clean(drawn, {"breakdown.png"})
 
 
 def test_the_tradeoffs_figures_clip_nothing_and_cover_nothing(drawn, tmp_path: Path) -> None:
     _, parts = load_groups(RESULTS / "tradeoffs.nc")
-    plots.plot_tradeoffs(parts, tmp_path)
+    tradeoffs_figures.plot_tradeoffs(parts, tmp_path)
     _assert_clean(drawn, {"work_precision.png", "uq_accuracy_cost.png", "ladder.png"})
 
 
@@ -247,7 +254,7 @@ def _curves(ax) -> dict[str, tuple[np.ndarray, np.ndarray, str]]:
 def test_zeta_gamma_is_linear_from_gamma_1_solid_only_where_the_rig_drills(drawn,
                                                                            tmp_path: Path) -> None:
     ds = xr.load_dataset(RESULTS / "paper_zeta_gamma.nc")
-    plots.plot_zeta_gamma(ds, tmp_path)
+    sweep_figures.plot_zeta_gamma(ds, tmp_path)
     axes = drawn["zeta_gamma.png"].axes
     assert len(axes) == 2
     gamma = ds.gamma.values
@@ -300,14 +307,14 @@ def test_the_steady_values_of_the_profiles_are_the_papers_closed_forms() -> None
 def test_the_profiles_show_the_first_50_mm_on_log_depth_and_the_steady_values(
         drawn, tmp_path: Path) -> None:
     ds = xr.load_dataset(RESULTS / "paper_transients.nc")
-    plots.plot_profiles(ds, tmp_path)
+    transients_figures.plot_profiles(ds, tmp_path)
     fig = drawn["profiles.png"]
     labelled = {ax.get_ylabel(): ax for ax in fig.axes if ax.get_ylabel()}
     assert set(labelled) == {r"$u_i/v$ [-]", r"$u_s/v$ [-]", r"$\tan\theta$ [-]",
                              r"$\zeta(h) = h_i/h$ [-]", r"$P$ [kPa]", r"$F_r$ [N]",
                              r"$T$ [N m]"}
     for ax in labelled.values():
-        assert ax.get_xscale() == "log" and ax.get_xlim()[1] == plots.EARLY_DEPTH_MM
+        assert ax.get_xscale() == "log" and ax.get_xlim()[1] == transients_figures.EARLY_DEPTH_MM
         assert "$h$ [mm]" in ax.get_xlabel()
         (lin,) = [a for a in ax.get_shared_y_axes().get_siblings(ax) if a is not ax]
         assert lin.get_xscale() == "linear" and lin.get_xlim() == (0.0, 1000.0)

@@ -476,7 +476,7 @@ def test_ctrl_c_after_the_dataset_was_staged_writes_nothing_and_keeps_checkpoint
         tmp_path, monkeypatch):
     out = tmp_path / "out"
     study = tiny(tmp_path)
-    _interrupting(monkeypatch, "outputs.plots.plot_uq")  # after NAME.nc was written (staged)
+    _interrupting(monkeypatch, "outputs.uq_figures.plot_uq")  # after NAME.nc was written (staged)
     rc, _, err = cli("run", study, "--out", out, "--no-progress")
     assert rc == 130 and len(err.splitlines()) == 1, err
     assert "interrupted: tiny not written" in err and "--resume" in err

@@ -14,7 +14,7 @@ import xarray as xr
 from auger_uq._base.status import Status, valid_result
 from auger_uq.model.params import Drive, Geometry, Soil, soil_preset
 from auger_uq.model.solver import solve
-from auger_uq.outputs import plots
+from auger_uq.outputs import breakdown_figures
 from auger_uq.outputs.breakdown_report import summarize_breakdown as summarize
 from auger_uq.scenario.zeta_model import ZetaModel
 from auger_uq.spec.derived import domain_of, inputs_of, provenance_attrs, zeta_model
@@ -301,4 +301,4 @@ INDEX_LONG_NAMES = {
 
 def figures(ds: xr.Dataset, out_dir: Path) -> list[Path]:
     """The breakdown figures."""
-    return plots.plot_breakdown(ds, out_dir)
+    return breakdown_figures.plot_breakdown(ds, out_dir)

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-from auger_uq.outputs import plots
+from auger_uq.outputs import plots, sweep_figures
 from auger_uq.outputs.sweep_report import summarize_sweep as summarize
 from auger_uq.spec.derived import provenance_attrs
 from auger_uq.spec.study_file import SweepSpec
@@ -32,4 +32,4 @@ def compute(config: SweepSpec, mapper: Callable) -> xr.Dataset:
 
 def figures(ds: xr.Dataset, out_dir: Path) -> list[Path]:
     """zeta against gamma per soil, and the unified collapse."""
-    return plots.plot_zeta_gamma(ds, out_dir) + plots.plot_unify(ds, out_dir)
+    return sweep_figures.plot_zeta_gamma(ds, out_dir) + plots.plot_unify(ds, out_dir)

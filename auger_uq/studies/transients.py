@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from auger_uq.outputs import plots
+from auger_uq.outputs import plots, transients_figures
 from auger_uq.outputs.files import save_netcdf
 from auger_uq.outputs.transients_report import summarize_transients
 from auger_uq.spec.derived import provenance_attrs, scene_attrs
@@ -62,7 +62,8 @@ def view(result: TransientsResult) -> xr.Dataset:
 
 def figures(result: TransientsResult, out_dir: Path) -> list[Path]:
     """The profiles and the unified collapse."""
-    return plots.plot_profiles(result.ds, out_dir) + plots.plot_unify(result.sweep, out_dir)
+    return (transients_figures.plot_profiles(result.ds, out_dir)
+            + plots.plot_unify(result.sweep, out_dir))
 
 
 def summarize(result: TransientsResult) -> dict[str, Any]:

@@ -14,7 +14,7 @@ import numpy as np
 import xarray as xr
 
 from auger_uq import __version__
-from auger_uq.outputs import plots, uq_report
+from auger_uq.outputs import uq_figures, uq_report
 from auger_uq.outputs.files import concat_soils, save_netcdf, soil_part
 from auger_uq.scenario.scene import soil_title
 from auger_uq.scenario.zeta_model import ZetaModel
@@ -100,9 +100,9 @@ def save(result: UQResult, path: Path) -> Path:
 def figures(result: UQResult, out_dir: Path) -> list[Path]:
     """The uq figures (per soil, suffixed ``_soil_SOIL``, with [model] soils)."""
     if not result.by_soil:
-        return plots.plot_uq(result.ds, out_dir)
+        return uq_figures.plot_uq(result.ds, out_dir)
     return [p for soil, part in result.parts.items()
-            for p in plots.plot_uq(part, out_dir, suffix=f"_soil_{soil}")]
+            for p in uq_figures.plot_uq(part, out_dir, suffix=f"_soil_{soil}")]
 
 
 def files(result: UQResult, out_dir: Path) -> None:

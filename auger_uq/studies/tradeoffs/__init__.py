@@ -3,7 +3,7 @@
 :func:`compute_tradeoffs` computes three datasets (and the calibrated error models
 of the ladder); the study kind ``tradeoffs`` (:func:`compute`, run by the pipeline)
 writes them as the groups of ``NAME.nc``, draws one figure from each
-(:func:`auger_uq.outputs.plots.plot_tradeoffs`) and reports them
+(:func:`auger_uq.outputs.tradeoffs_figures.plot_tradeoffs`) and reports them
 (:func:`auger_uq.outputs.tradeoffs_report.tradeoffs_report`). Every model solve goes
 through the study's ``map`` (in-process, local workers or Dask, checkpointed chunk by chunk, so
 ``--resume`` continues a killed run):
@@ -66,7 +66,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from auger_uq.outputs import plots
+from auger_uq.outputs import tradeoffs_figures
 from auger_uq.outputs.files import save_groups
 from auger_uq.outputs.tradeoffs_report import summarize_tradeoffs
 from auger_uq.spec.derived import provenance_attrs
@@ -197,7 +197,7 @@ def view(result: TradeoffsResult) -> dict[str, xr.Dataset]:
 
 def figures(result: TradeoffsResult, out_dir: Path) -> list[Path]:
     """Work against precision, UQ accuracy against cost, the ladder."""
-    return plots.plot_tradeoffs(result.parts, out_dir)
+    return tradeoffs_figures.plot_tradeoffs(result.parts, out_dir)
 
 
 def summarize(result: TradeoffsResult) -> dict[str, Any]:
