@@ -7,10 +7,10 @@ batch solver until the arviz targets are met (or the step budget), draws the
 posterior predictive at the data points, on a gamma grid and at the
 ``[predict] gamma`` list (in blocks of draws), runs the checks of
 :mod:`auger_uq.calibration.checks` (posterior predictive check, prior bounds,
-principal directions, known truth) and writes ``out_dir/NAME.nc`` (arviz's
-netCDF layout: groups posterior, posterior_predictive, observed_data,
-sample_stats, prior), the figures, the report, ``NAME/posterior.csv`` and the
-summary.
+principal directions, known truth). Its :func:`save` writes ``NAME.nc`` in arviz's
+netCDF layout (groups posterior, posterior_predictive, observed_data, sample_stats,
+prior) and :func:`files` ``NAME/posterior.csv``; the pipeline
+(:func:`auger_uq.run.pipeline.produce`) calls them with the figures, summary and report.
 """
 
 from __future__ import annotations

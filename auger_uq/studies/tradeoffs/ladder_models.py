@@ -265,7 +265,7 @@ def ladder_study(*, quick: bool = False, seed: int = 0, accuracy: float = 1e-3,
     dataset : xarray.Dataset
         Error model per soil (dims soil, rung_index, gamma_bin, split_bin), cost per
         rung, and the validation: rung per point, actual and estimated error per
-        gamma, measured times (:func:`auger_uq.outputs.report.summarize_ladder` reads it).
+        gamma, measured times (:func:`auger_uq.outputs.tradeoffs_report.summarize_ladder` reads it).
     models : list of ErrorModel
         The calibrated error model of each soil.
     """
