@@ -54,8 +54,7 @@ from auger_uq.uq.settings import package_versions
 MCMC_DEFAULTS: dict[str, Any] = {"walkers": 16, "max_steps": 20_000, "check_every": 100,
                                  "r_hat_max": 1.01, "ess_bulk_min": 400.0, "draws": 2000,
                                  "grid_n": 30}
-"""Defaults of the ``[mcmc]`` table (benchmarks/bench_calibration.py ``speed`` compares them
-with the former 32 walkers, checks every 250 steps, prior-draw start)."""
+"""Defaults of the ``[mcmc]`` table (``benchmarks/bench_calibration.py speed`` times them)."""
 
 N_PRIOR_DRAWS = 4000
 POOL_PER_WALKER = 8

@@ -99,7 +99,7 @@ class TradeoffSettings:
     accuracy : float
         Accuracy needed in zeta for the ladder [-], in (0, 1).
     quick : bool
-        Small designs for tests (about 10 s of solves).
+        Small designs (for the tests).
     chunk_size : int
         Design rows per model call of the UQ designs.
 
