@@ -1,4 +1,9 @@
-"""Figures of the studies (matplotlib, written to PNG; nothing is shown on screen)."""
+"""What the kinds' figures share (matplotlib, written to PNG; nothing is shown on screen):
+the backend, the atomic save, the rig's range, the steady line, the unified collapse.
+
+Each kind's figures are in its own module (``uq_figures``, ``sweep_figures``, ...); they
+call :func:`_save` and :func:`_plt` through this module.
+"""
 
 from __future__ import annotations
 

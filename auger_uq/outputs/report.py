@@ -1,8 +1,10 @@
-"""Reports: the numbers a reader needs, in markdown, from the datasets.
+"""What the reports of every kind share: the header read from a dataset's attributes,
+number formats, the figures section and captions, and ``DIR/README.md``.
 
-Each study writes ``NAME/report.md`` and ``NAME/summary.json``;
-:func:`write_results_readme` collects every summary under an output directory
-into its ``README.md``, so the findings can be read without running anything.
+Each kind's summary and report are in its own module (``uq_report``, ``sweep_report``,
+``transients_report``, ``breakdown_report``, ``tradeoffs_report``, ``calibration_report``,
+``plan_report``); :func:`write_results_readme` collects every summary under an output
+directory into its ``README.md`` with each kind's ``findings`` (:mod:`auger_uq.spec.kinds`).
 """
 
 from __future__ import annotations
