@@ -99,11 +99,11 @@ def test_the_registry_is_the_only_source_of_the_kinds(toy_kind) -> None:
 
 
 def test_the_builtin_kinds_resolve_every_operation() -> None:
+    """Every reference of the built-in registrations imports (a typo in one would only
+    show when a study of that kind runs)."""
     for kind in registry.kinds().values():
         assert issubclass(kind.spec_type(), StudySpec), kind.name
         for op in registry.OPERATIONS:
-            if op in ("compute", "save", "figures", "files", "summarize", "view", "notify"):
-                continue  # these import the kind's study code (emcee, ...): checked by runs
             assert callable(kind.op(op)), (kind.name, op)
 
 
