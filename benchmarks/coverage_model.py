@@ -33,13 +33,12 @@ import json
 import statistics
 import sys
 import time
-import tomllib
 from pathlib import Path
 
 import numpy as np
 from scipy import stats
 
-from auger_uq.spec.study_file import PCEConfig, SobolConfig
+from auger_uq.spec.study_file import load_study
 from auger_uq.testing import COVERAGE_GAMMA, COVERAGE_REFERENCE, coverage_hits, coverage_run
 from auger_uq.uq import IndexSettings, PCESettings
 
@@ -60,9 +59,8 @@ NAMES = ("S1", "ST", "shapley")
 
 def committed_settings() -> tuple[IndexSettings, PCESettings]:
     """[sobol] and [pce] of studies/sobol_soil_II.toml, as the engine's settings."""
-    data = tomllib.loads((ROOT / "studies" / "sobol_soil_II.toml").read_text())
-    sobol = {k: v for k, v in data["sobol"].items() if k != "keep_samples"}
-    return SobolConfig(**sobol).settings(), PCEConfig(**data["pce"]).settings()
+    config = load_study(ROOT / "studies" / "sobol_soil_II.toml")
+    return config.sobol, config.pce.settings()
 
 
 def write_reference() -> None:

@@ -44,6 +44,7 @@ import numpy as np
 from auger_uq import __version__
 from auger_uq._base.atomic import OutputError, write_text_atomic
 from auger_uq.model.params import InputError
+from auger_uq.uq.evaluation import MapLike
 
 __all__ = ["ChunkCheckpoint", "chunk_key"]
 
@@ -112,7 +113,7 @@ class ChunkCheckpoint:
     """
 
     def __init__(self, directory: str | os.PathLike[str],
-                 map: Callable[..., Iterable] = builtins.map, *, resume: bool = False,
+                 map: MapLike = builtins.map, *, resume: bool = False,
                  chunk_size: int | None = None) -> None:
         self.directory = Path(directory)
         self.inner = map

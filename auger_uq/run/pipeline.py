@@ -17,7 +17,6 @@ import socket
 import sys
 import tempfile
 import time
-from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
 
@@ -32,9 +31,10 @@ from auger_uq.run.budget import check_memory
 from auger_uq.run.checkpoint import ChunkCheckpoint
 from auger_uq.spec import kinds as registry
 from auger_uq.spec.study_file import StudyConfig, StudyError, check_scheduler_address
+from auger_uq.uq.evaluation import MapLike
 
 
-def _progress_map(inner: Callable[..., Iterable], desc: str, enabled: bool | None):
+def _progress_map(inner: MapLike, desc: str, enabled: bool | None):
     """Wrap a map-like callable with a tqdm bar over chunks on a terminal; elsewhere (a log,
     a pipe) one line per stage on stderr, unless ``enabled`` is False."""
 
@@ -200,7 +200,7 @@ def _versions() -> dict[str, str]:
     return {p: version(p) for p in ("auger_uq", "numpy", "numba")}
 
 
-def dask_map(client, window: int | None = None) -> Callable[..., Iterable]:
+def dask_map(client, window: int | None = None) -> MapLike:
     """``map(func, chunks)`` on a Dask cluster, streaming, results in order.
 
     At most ``window`` chunks are in flight (default: four per worker thread of
@@ -381,7 +381,7 @@ class StudyInterrupted(KeyboardInterrupt):
         self.summary = summary
 
 
-def produce(config: StudyConfig, out_dir: Path, mapper: Callable) -> dict[str, Any]:
+def produce(config: StudyConfig, out_dir: Path, mapper: MapLike) -> dict[str, Any]:
     """Compute a study with its kind (:mod:`auger_uq.spec.kinds`), save, draw, summarise.
 
     The one epilogue of every kind: ``compute(spec, map)``; ``save`` to ``out_dir/NAME.nc``;

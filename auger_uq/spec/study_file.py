@@ -14,14 +14,17 @@ from __future__ import annotations
 import hashlib
 import math
 import re
-import sys
 import tomllib
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
 from auger_uq._base.errors import StudyError
+from auger_uq._base.inputs import STUDY_MAX_BYTES, read_input
+from auger_uq._base.values import in_range as _in
+from auger_uq._base.values import is_number as _num
+from auger_uq._base.values import is_subnormal as _subnormal
 from auger_uq.calibration.schema import (
     CALIBRATION_KIND,
     CALIBRATION_TABLES,
@@ -112,10 +115,6 @@ def _short(value: object, width: int = 60) -> str:
     """``repr(value)``, cut to ``width`` characters (a 400-digit number stays one short line)."""
     text = repr(value)
     return text if len(text) <= width else f"{text[:width - 20]}...{text[-12:]}"
-
-
-def _in(lo: float, hi: float) -> Callable[[float], bool]:
-    return lambda v: lo <= v <= hi
 
 
 @dataclass(frozen=True)
@@ -513,20 +512,6 @@ CALIBRATION_KIND_TABLES: dict[str, dict[str, tuple]] = {**CALIBRATION_TABLES, "n
 """The ``calibration`` kind's tables ([data], [predict], [mcmc]) and its [noise] keys."""
 
 
-def _num(x: object) -> bool:
-    """A finite number that is not subnormal (1e-320 passes "> 0" and divides by zero)."""
-    if not isinstance(x, int | float) or isinstance(x, bool):
-        return False
-    try:
-        return math.isfinite(x) and not _subnormal(x)
-    except OverflowError:  # an integer beyond the float range
-        return False
-
-
-def _subnormal(x: float) -> bool:
-    return 0 < abs(x) < sys.float_info.min
-
-
 def _scheduler_ok(v: str) -> bool:
     try:
         check_scheduler_address(v, "")
@@ -585,8 +570,6 @@ def load_study(path: str | Path) -> StudyConfig:
         :data:`~auger_uq._base.inputs.STUDY_MAX_BYTES`, a NUL byte, malformed TOML,
         unknown tables or keys, wrong types, out-of-range or inconsistent values.
     """
-    from auger_uq._base.inputs import STUDY_MAX_BYTES, read_input
-
     path = str(path)
     try:  # a regular file of at most 1 MiB, without NUL bytes, read once
         raw = read_input(path, f"{path}: cannot read study file:", STUDY_MAX_BYTES,

@@ -28,6 +28,7 @@ import xarray as xr
 from numpy.typing import NDArray
 
 from auger_uq._base.atomic import write_text_atomic
+from auger_uq._base.provenance import PROVENANCE_PACKAGES
 from auger_uq.calibration import checks
 from auger_uq.calibration.data import DataError, Measurements, read_measurements
 from auger_uq.calibration.forward import BatchForward
@@ -49,7 +50,6 @@ from auger_uq.calibration.sampler import (
 from auger_uq.outputs import calibration_figures
 from auger_uq.spec.study_file import CalibrationSpec, StudyError
 from auger_uq.studies.checks import check_priors
-from auger_uq.uq.settings import package_versions
 
 MCMC_DEFAULTS: dict[str, Any] = {"walkers": 16, "max_steps": 20_000, "check_every": 100,
                                  "r_hat_max": 1.01, "ess_bulk_min": 400.0, "draws": 2000,
@@ -157,12 +157,11 @@ def check_calibration(config: CalibrationSpec) -> Measurements:
 
 def make_posterior(config: CalibrationSpec, data: Measurements) -> LogPosterior:
     """The log-posterior of a study for ``data`` (batch solver at the data's conditions)."""
-    from auger_uq.spec.derived import domain_of, inputs_of, soil_values
+    from auger_uq.spec.derived import base_soil, domain_of, inputs_of, soil_values
 
     names = tuple(config.inputs)
     m = config.model
-    base = (config.soil_base or "II") if config.user_soil is not None else m.soil
-    forward = BatchForward.at(data, names, soil=base, friction=m.friction,
+    forward = BatchForward.at(data, names, soil=base_soil(config), friction=m.friction,
                               geometry=config.geometry, soil_values=soil_values(config))
     return LogPosterior(inputs_of(config), data, forward, noise_spec(config),
                         domain_of(config, m.soil))
@@ -596,9 +595,10 @@ def dataset_attrs(config: CalibrationSpec, o: Outcome) -> dict[str, Any]:
                      "solver": "auger_uq.model.batch (Radau IIA, per-sample error control)",
                      "sampler": "emcee EnsembleSampler, DEMove 0.8 + DESnookerMove 0.2",
                      "walkers": mc["walkers"], "data_file": _data_file_as_written(config)}
-    attrs = provenance_attrs(config, settings_attr)
+    attrs = provenance_attrs(config, settings_attr,
+                             history=f"auger_uq {__version__}: calibration study {config.name}",
+                             packages=(*PROVENANCE_PACKAGES, "emcee", "arviz"))
     attrs.update({
-        "history": f"auger_uq {__version__}: calibration study {config.name}",
         "converged": int(res.converged), "n_steps": res.n_steps, "n_burn": res.n_burn,
         "thinning": "posterior: the second half of the run thinned to at most "
                     f"{mc['draws']} draws", "targets": f"R-hat <= {mc['r_hat_max']}, "
@@ -618,7 +618,6 @@ def dataset_attrs(config: CalibrationSpec, o: Outcome) -> dict[str, Any]:
     })
     if o.truth:
         attrs["truth"] = json.dumps(o.truth)
-    attrs.update(package_versions(("emcee", "arviz")))
     return attrs
 
 

@@ -54,6 +54,7 @@ from auger_uq.outputs import plan_figures
 from auger_uq.outputs.files import save_netcdf
 from auger_uq.scenario.priors import LONG_NAMES, UNITS
 from auger_uq.spec.derived import (
+    base_soil,
     domain_of,
     inputs_of,
     provenance_attrs,
@@ -433,9 +434,9 @@ def tradeoff(ds: xr.Dataset, plan: PlanConfig) -> tuple[NDArray, NDArray]:
 def plan_model(config: PlanSpec, names: tuple[str, ...]) -> PlanModel:
     """The :class:`PlanModel` of a study's [model], [soil] and [drill] tables."""
     m = config.model
-    base = (config.soil_base or "II") if config.user_soil is not None else m.soil
-    return PlanModel(parameters=names, soil=base, friction=m.friction, gravity=m.gravity,
-                     depth=m.depth, geometry=config.geometry, soil_values=soil_values(config))
+    return PlanModel(parameters=names, soil=base_soil(config), friction=m.friction,
+                     gravity=m.gravity, depth=m.depth, geometry=config.geometry,
+                     soil_values=soil_values(config))
 
 
 def solve_grid(model: PlanModel, plan: PlanConfig, draws: NDArray[np.float64],

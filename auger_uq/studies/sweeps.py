@@ -14,9 +14,9 @@ import xarray as xr
 
 from auger_uq._base.status import flag_attrs
 from auger_uq.model.batch import solve_batch
-from auger_uq.model.params import G_EARTH, Geometry, Soil, soil_preset
+from auger_uq.model.params import G_EARTH, SOLVER_SOIL_FIELDS, Geometry, Soil, soil_preset
 
-SOIL_COLUMNS: tuple[str, ...] = ("rho", "mu_s", "mu_0", "mu_2", "eta", "I_0", "n_band")
+SOIL_COLUMNS: tuple[str, ...] = SOLVER_SOIL_FIELDS
 """The :class:`Soil` fields the batch solver reads (psi enters only the priors)."""
 
 
