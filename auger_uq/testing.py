@@ -11,6 +11,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Sequence
 from pathlib import Path
@@ -215,3 +216,17 @@ def coverage_hits(ds: xr.Dataset, reference: dict[str, list[float]]) -> dict[str
     return {k: np.abs(direct[k].values - np.asarray(reference[k])) <= np.hypot(
         direct[f"{k}_conf"].values, np.asarray(reference[f"{k}_conf"]))
         for k in ("S1", "ST", "shapley")}
+
+
+COVERAGE_SMALL = (IndexSettings(n_base=16, replicates=40, surrogate_n_base=256),
+                  PCESettings(degrees=tuple(range(1, 7)), n_samples=256))
+"""The small size of the model coverage case: 40 replicates of 16 base samples (640 blocks,
+the smallest design a committed study starts with), a PCE on 256 points, nothing grown."""
+
+
+def coverage_hits_of(seed: int, indices: IndexSettings = COVERAGE_SMALL[0],
+                     pce: PCESettings = COVERAGE_SMALL[1]) -> dict[str, NDArray]:
+    """:func:`coverage_hits` of the run of ``seed`` against :data:`COVERAGE_REFERENCE`
+    (picklable, for a process pool)."""
+    return coverage_hits(coverage_run(seed, indices, pce),
+                         json.loads(COVERAGE_REFERENCE.read_text()))

@@ -8,14 +8,18 @@ reference's own half-width, holds the reference value (:func:`auger_uq.testing.c
 
 Sizes:
 
-* ``small``: 10 replicates of 16 base samples (2560 solves), a PCE on 256 points of degree
-  <= 6, nothing grown; the same settings as ``tests/test_uq_dependent.py``'s model coverage
-  test.
+* ``small``: 40 replicates of 16 base samples (640 blocks, 10240 solves), a PCE on 256
+  points of degree <= 6, nothing grown: the smallest design a committed study starts with,
+  and the settings of ``tests/test_uq_dependent.py``'s model coverage test.
+* ``tiny``: 10 replicates of 16 base samples (160 blocks), otherwise as ``small``: too few
+  blocks for the domain edge's rare large residuals (they are missing from some runs, whose
+  estimate and half-width then shrink together), measured to undercover.
 * ``committed``: the [sobol] and [pce] tables of ``studies/sobol_soil_II.toml`` as they
   are (its target half-width, growth of the replicates and of the PCE design included).
 
 Run from the repository root::
 
+    python benchmarks/coverage_model.py --size tiny --reps 100
     python benchmarks/coverage_model.py --size small --reps 100
     python benchmarks/coverage_model.py --size committed --reps 100
     python benchmarks/coverage_model.py --reference      # rewrite the reference (~15 min)
@@ -39,13 +43,21 @@ import numpy as np
 from scipy import stats
 
 from auger_uq.spec.study_file import load_study
-from auger_uq.testing import COVERAGE_GAMMA, COVERAGE_REFERENCE, coverage_hits, coverage_run
+from auger_uq.testing import (
+    COVERAGE_GAMMA,
+    COVERAGE_REFERENCE,
+    COVERAGE_SMALL,
+    coverage_hits,
+    coverage_run,
+)
 from auger_uq.uq import IndexSettings, PCESettings
 
 ROOT = Path(__file__).resolve().parents[1]
-SMALL = (IndexSettings(n_base=16, replicates=10, surrogate_n_base=256),
-         PCESettings(degrees=tuple(range(1, 7)), n_samples=256))
+SMALL = COVERAGE_SMALL
 """The small size: nothing grown."""
+
+TINY = (IndexSettings(n_base=16, replicates=10, surrogate_n_base=256), SMALL[1])
+"""A quarter of the small size's blocks."""
 
 REFERENCE = (IndexSettings(n_base=256, replicates=40, target_half_width=0.002,
                            max_replicates=400, surrogate_n_base=16384,
@@ -115,14 +127,15 @@ def measure(indices: IndexSettings, pce: PCESettings, reps: int, first_seed: int
 
 def main(argv: list[str]) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--size", choices=("small", "committed"), default="small")
+    parser.add_argument("--size", choices=("tiny", "small", "committed"), default="small")
     parser.add_argument("--reps", type=int, default=100)
     parser.add_argument("--reference", action="store_true", help="rewrite the reference")
     args = parser.parse_args(argv)
     if args.reference:
         write_reference()
         return 0
-    measure(*(SMALL if args.size == "small" else committed_settings()), args.reps)
+    sizes = {"tiny": lambda: TINY, "small": lambda: SMALL, "committed": committed_settings}
+    measure(*sizes[args.size](), args.reps)
     return 0
 
 

@@ -427,3 +427,22 @@ def test_control_variate_shared_coefficient_keeps_a_sum():
     assert float(np.sum(theta_m - alpha * (theta_s - big))) == pytest.approx(1.0, abs=1e-12)
     with pytest.raises(ValueError, match="at least 3"):
         control_variate(zm[:2], zs[:2], np.zeros(3))
+
+
+@pytest.mark.slow
+def test_model_interval_coverage_with_the_control_variate_on_the_truncated_prior():
+    """Soil-II at gamma 16.5, the default priors truncated to the domain (dependent inputs),
+    run_uq with the PCE as control variate: from 40 replicates of 16 base samples every S1,
+    ST and Shapley interval covers the 0.0014 reference in 90-99 % of 100 repetitions
+    (benchmarks/coverage_model.py measures the same at the committed study's size, and
+    shows 10 replicates undercovering)."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    from auger_uq.testing import coverage_hits_of
+
+    with ProcessPoolExecutor(max_workers=2) as pool:
+        runs = list(pool.map(coverage_hits_of, range(100)))
+    cover = {k: np.mean([r[k] for r in runs], axis=0) for k in ("S1", "ST", "shapley")}
+    print("coverage of run_uq's 95 % intervals on the model:", cover)  # pytest -s
+    for k, c in cover.items():
+        assert np.all((0.90 <= c) & (c <= 0.99)), (k, c)

@@ -104,7 +104,7 @@ class _Layout:
 
 def _per_replicate(
     reps: _Replicates, g: int, n_rep: int, lay: _Layout, centre: float,
-    values: _Replicates | None = None,
+    values: _Replicates | None = None, cache: dict | None = None,
 ) -> _Parts:
     """The parts of every index of each replicate at gamma ``g``.
 
@@ -112,32 +112,47 @@ def _per_replicate(
     validity still comes from ``reps`` (the surrogate on the direct design).
     The noise-free indices use the half of each block that keeps the noise
     (a subset design over the model inputs alone); the noise's own indices of
-    zeta are 0.
+    zeta are 0. ``cache`` (keyed by replicate and gamma) keeps each replicate's parts for
+    the next call: a replicate's outputs do not change once solved.
     """
+    parts = _Parts(np.full((n_rep, len(INDICES), lay.n_w, lay.d), np.nan),
+                   np.ones((n_rep, 1, lay.n_w, 1)), np.zeros((n_rep, 1, lay.n_w, 1)), 0)
+    for r in range(n_rep):
+        one = None if cache is None else cache.get((r, g))
+        if one is None:
+            one = _parts_of_replicate(reps, r, g, lay, centre, values)
+            if cache is not None:
+                cache[(r, g)] = one
+        parts.num[r], parts.den[r], parts.n[r], lost = one
+        parts.dropped += lost
+    return parts
+
+
+def _parts_of_replicate(
+    reps: _Replicates, r: int, g: int, lay: _Layout, centre: float,
+    values: _Replicates | None,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], int]:
+    """Numerators (index, with_noise, d), denominators and blocks (1, with_noise, 1) and
+    the rows dropped, of replicate ``r`` at gamma ``g`` (see :func:`_per_replicate`)."""
     src = reps if values is None else values
     d, noise_col, inputs, independent = lay.d, lay.noise_col, list(lay.inputs), lay.independent
     k = d if noise_col is None else d - 1
+    num = np.full((len(INDICES), lay.n_w, d), np.nan)
+    den, nb = np.ones((1, lay.n_w, 1)), np.zeros((1, lay.n_w, 1))
+    z = src.zeta[r][:, g]
+    ok = valid_result(reps.zeta[r][:, g], reps.status[r][:, g]) & np.isfinite(z)
+    if noise_col is None:
+        num[:, 0], den[0, 0], nb[0, 0], lost = _indices_of_replicate(z, ok, d, inputs,
+                                                                     independent, centre)
+        return num, den, nb, lost
     model_inputs = [inp for j, inp in enumerate(inputs) if j != noise_col]
-    parts = _Parts(np.full((n_rep, len(INDICES), lay.n_w, d), np.nan),
-                   np.ones((n_rep, 1, lay.n_w, 1)), np.zeros((n_rep, 1, lay.n_w, 1)), 0)
-    for r in range(n_rep):
-        z = src.zeta[r][:, g]
-        ok = valid_result(reps.zeta[r][:, g], reps.status[r][:, g]) & np.isfinite(z)
-        if noise_col is None:
-            num, den, nb, lost = _indices_of_replicate(z, ok, d, inputs, independent, centre)
-            parts.num[r, :, 0], parts.den[r, 0, 0], parts.n[r, 0, 0] = num, den, nb
-            parts.dropped += lost
-            continue
-        keep = (np.arange(z.size) % (1 << d)) >= (1 << k)  # masks with the noise bit
-        num, den, nb, lost = _indices_of_replicate(z[keep], ok[keep], k, model_inputs,
-                                                   independent, centre)
-        parts.num[r, :, 0, :k], parts.den[r, 0, 0], parts.n[r, 0, 0] = num, den, nb
-        parts.num[r, :, 0, noise_col] = 0.0
-        num, den, nb, lost_obs = _indices_of_replicate(src.zeta_obs[r][:, g], ok, d, inputs,
-                                                       independent, centre)
-        parts.num[r, :, 1], parts.den[r, 0, 1], parts.n[r, 0, 1] = num, den, nb
-        parts.dropped += max(lost, lost_obs)
-    return parts
+    keep = (np.arange(z.size) % (1 << d)) >= (1 << k)  # masks with the noise bit
+    num[:, 0, :k], den[0, 0], nb[0, 0], lost = _indices_of_replicate(
+        z[keep], ok[keep], k, model_inputs, independent, centre)
+    num[:, 0, noise_col] = 0.0
+    num[:, 1], den[0, 1], nb[0, 1], lost_obs = _indices_of_replicate(
+        src.zeta_obs[r][:, g], ok, d, inputs, independent, centre)
+    return num, den, nb, max(lost, lost_obs)
 
 
 @dataclass
@@ -155,7 +170,7 @@ class _Direct:
 def _direct(
     reps: _Replicates, sur_on_reps: _Replicates, n_rep: NDArray[np.int64], lay: _Layout,
     big: tuple[NDArray[np.float64], NDArray[np.float64]], use_cv: NDArray[np.bool_],
-    centre: NDArray[np.float64],
+    centre: NDArray[np.float64], caches: tuple[dict, dict] | None = None,
 ) -> _Direct:
     """Per gamma: the plain pooled estimate, and the control-variate estimate where ``use_cv``.
 
@@ -166,6 +181,8 @@ def _direct(
     the model's index whatever the surrogate, never less precise than the
     plain estimate (to O(1/R)), and as precise as the surrogate is close to
     the model.
+    ``caches``: the model's and the surrogate's per-replicate parts (:func:`_per_replicate`)
+    kept between calls.
     """
     n_gamma, conf_level = n_rep.size, lay.conf_level
     shape = (len(INDICES), lay.n_w, n_gamma, lay.d)
@@ -173,7 +190,8 @@ def _direct(
                   np.full(shape, np.nan), np.zeros(n_gamma, dtype=np.int64),
                   np.full(shape, np.nan))
     for g in range(n_gamma):
-        model_p = _per_replicate(reps, g, int(n_rep[g]), lay, float(centre[g]))
+        model_p = _per_replicate(reps, g, int(n_rep[g]), lay, float(centre[g]),
+                                 cache=None if caches is None else caches[0])
         out.dropped[g] = model_p.dropped
         theta_m, z_m = model_p.pooled()
         out.plain[:, :, g], out.plain_half[:, :, g] = theta_m, z_half_width(z_m, conf_level)
@@ -181,7 +199,8 @@ def _direct(
             out.est[:, :, g], out.half[:, :, g] = out.plain[:, :, g], out.plain_half[:, :, g]
             continue
         theta_s, z_s = _per_replicate(reps, g, int(n_rep[g]), lay, float(centre[g]),
-                                      values=sur_on_reps).pooled()
+                                      values=sur_on_reps,
+                                      cache=None if caches is None else caches[1]).pooled()
         for i in range(len(INDICES)):  # the Shapley effects share one alpha: they sum to 1
             alpha, out.half[i, :, g] = control_variate(
                 z_m[:, i], z_s[:, i], big[1][i, :, g], conf_level,

@@ -450,6 +450,7 @@ class _DirectDesign:
         self.on_sur = _Replicates([], [], [], [])
         self.streams = rng_design.spawn(int(indices.max_replicates))  # type: ignore[arg-type]
         self.n_rep = np.full(lay.n_gamma, indices.replicates, dtype=np.int64)
+        self.caches: tuple[dict, dict] = ({}, {})  # per-replicate parts: model, surrogate
         for _ in range(indices.replicates):
             self._new()
         problem.solve(self.reps, {r: list(range(lay.n_gamma))
@@ -481,6 +482,7 @@ class _DirectDesign:
     def use(self, sur: _SurrogatePart) -> None:
         """A new surrogate: its values on every replicate's rows."""
         self.sur = sur
+        self.caches[1].clear()
         for r in range(len(self.on_sur.designs)):
             self._surrogate_values(r)
 
@@ -488,7 +490,7 @@ class _DirectDesign:
         """The direct estimates at the replicates so far (``big``: the surrogate's own
         estimates and half-widths; zeros leave the control variate's residual part)."""
         return _direct(self.reps, self.on_sur, self.n_rep, self.lay, big, sur.degree >= 0,
-                       sur.centre)
+                       sur.centre, self.caches)
 
     def wanted(self, est: _Direct, target: float | None) -> NDArray[np.int64]:
         """Replicates per gamma predicted to bring every half-width to ``target``."""
