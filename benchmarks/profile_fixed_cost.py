@@ -31,6 +31,7 @@ STAGES: dict[str, tuple[tuple[str, str], ...]] = {
     "batch solver (the model)": (("auger_uq/model/batch.py", "solve_batch"),),
     "PCE fit": (("auger_uq/uq/pce.py", "fit_pce"),),
     "surrogate Monte Carlo": (("auger_uq/uq/surrogate.py", "_surrogate_estimates"),),
+    "direct estimators": (("auger_uq/uq/direct.py", "_direct"),),
     "netCDF": (("auger_uq/outputs/files.py", "save_netcdf"),),
     "figures": (("auger_uq/outputs/uq_figures.py", "plot_uq"),),
     "report, CSV, HTML, index": (("auger_uq/outputs/uq_report.py", "render"),
