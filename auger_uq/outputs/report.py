@@ -22,7 +22,6 @@ from auger_uq._base.atomic import write_text_atomic
 from auger_uq.outputs.plan_figures import PLAN_FIGURE_CAPTIONS
 from auger_uq.outputs.table import number_text
 from auger_uq.spec import kinds as registry
-from auger_uq.uq.indices import INDEX_NAMES
 
 
 @dataclass(frozen=True)
@@ -91,72 +90,6 @@ def ranking_text(names: list[str], value: np.ndarray, half: np.ndarray) -> str:
         tie = abs(float(value[prev]) - float(value[cur])) <= float(half[prev] + half[cur])
         text += (" ~ " if tie else " > ") + names[cur]
     return text
-
-
-def summarize_uq(ds: xr.Dataset) -> dict[str, Any]:
-    """The numbers of a UQ dataset a reader needs (all read from the dataset).
-
-    Per gamma: every index with its half-width, the interaction share, the noise's
-    share, the 90 % band widths; plus the domain, the cross-check and the cost (the
-    rankings are added by :func:`auger_uq.outputs.uq_report.summarize`).
-    """
-    gamma = ds.gamma.values
-    params = [str(p) for p in ds.parameter.values]
-    model_params = [p for p in params if p != "noise"]
-    direct = ds.sel(uq_method="sobol")
-    out: dict[str, Any] = {"gamma": [float(g) for g in gamma], "target": ds.attrs.get("target"),
-                           "interval": ds.attrs.get("interval")}
-    for noise in ds.with_noise.values:
-        sub = direct.sel(with_noise=noise)
-        key = "with_noise" if noise else "model_only"
-        names = params if noise else model_params
-        out[key] = {  # the rankings: uq_report.summarize, which knows the flags
-            **{f"{idx}{suffix}": {p: [round(float(v), 4) for v in
-                                      sub[f"{idx}{suffix}"].sel(parameter=p).values]
-                                  for p in names}
-               for idx in INDEX_NAMES for suffix in ("", "_conf")},
-            "interaction_share": [round(1.0 - float(v), 4) for v in
-                                  sub.S1.sel(parameter=names).sum("parameter").values],
-        }
-    if True in ds.with_noise.values and "noise" in params:
-        out["noise_shapley_by_gamma"] = out["with_noise"]["shapley"]["noise"]
-    q = direct.zeta_quantile
-    out["band_width_90"] = {("prediction" if noise else "confidence"): [
-        round(float(v), 4) for v in (q.sel(with_noise=noise, quantile=0.95)
-                                     - q.sel(with_noise=noise, quantile=0.05)).values]
-        for noise in ds.with_noise.values}
-    out["zeta_mean"] = [round(float(v), 4) for v in
-                        direct.zeta_mean.sel(with_noise=False).values]
-    out["pce_loo_error"] = [float(f"{v:.3g}") for v in
-                            ds.pce_loo_error.sel(with_noise=False).values]
-    out["pce_degree"] = [int(v) for v in ds.pce_degree.sel(with_noise=False).values]
-    dis = ds.methods_disagree.any(("with_noise", "parameter")).values
-    out["methods_disagree_gamma"] = [float(g) for g, d in zip(gamma, dis, strict=True) if d]
-    loo_bad = ~(ds.pce_loo_error.values <= float(ds.attrs["max_loo_error"])).all(axis=0)
-    out["pce_flagged_gamma"] = [float(g) for g, b in zip(gamma, loo_bad, strict=True) if b]
-    out["methods_disagree_unflagged_gamma"] = [g for g in out["methods_disagree_gamma"]
-                                               if g not in out["pce_flagged_gamma"]]
-    out["methods_disagree_detail"] = _disagreements(ds, out["methods_disagree_unflagged_gamma"])
-    out["control_variate"] = [bool(v) for v in ds.control_variate.values]
-    half = xr.concat([direct.S1_conf, direct.ST_conf, direct.shapley_conf], "index")
-    out["half_width_max"] = float(half.max())
-    out["half_width_max_by_gamma"] = [round(float(v), 4) for v in
-                                      half.max(("index", "with_noise", "parameter")).values]
-    out["replicates"] = [int(v) for v in ds.sobol_replicates.values]
-    out["n_base"] = json.loads(ds.attrs.get("index_settings", "{}")).get("n_base")
-    out["target_half_width"] = json.loads(ds.attrs.get("index_settings", "{}")).get(
-        "target_half_width")
-    out["n_evaluations"] = {str(m): int(v) for m, v in zip(ds.uq_method.values,
-                                                           ds.n_evaluations.values, strict=True)}
-    out["n_solves"] = {str(m): int(v) for m, v in zip(ds.uq_method.values,
-                                                      ds.n_solves.values, strict=True)}
-    out["n_failed"] = {str(m): int(ds.n_failed.sel(uq_method=m).sum())
-                       for m in ds.uq_method.values}
-    out["excluded_fraction"] = round(float(ds.excluded_fraction[0]), 4)
-    out["excluded_fraction_conf"] = round(float(ds.excluded_fraction_conf[0]), 4)
-    out["validity_ST"] = {p: round(float(ds.validity_ST.sel(parameter=p)[0]), 3)
-                          for p in params}
-    return out
 
 
 FIGURE_CAPTIONS: dict[str, str] = {
@@ -229,25 +162,6 @@ def figure_lines(figures: list[str]) -> list[str]:
 def figures_section(figures: list[str]) -> list[str]:
     """The ``## Figures`` section of a report: every figure with its caption."""
     return ["## Figures", "", *(figure_lines(figures) or ["(none)"]), ""]
-
-
-def _disagreements(ds: xr.Dataset, gammas: list[float]) -> list[str]:
-    """Each index where direct and surrogate differ beyond their joint interval + 0.01."""
-    out = []
-    for g in gammas:
-        at = ds.sel(gamma=g)
-        for noise in at.with_noise.values:
-            row = at.sel(with_noise=noise)
-            for k in INDEX_NAMES:
-                for p in row.parameter.values:
-                    d, s_ = (row[k].sel(uq_method=m, parameter=p) for m in ("sobol", "pce"))
-                    hd, hs = (row[f"{k}_conf"].sel(uq_method=m, parameter=p)
-                              for m in ("sobol", "pce"))
-                    if abs(float(d - s_)) > float(np.hypot(hd, hs)) + 0.01:
-                        out.append(f"gamma {g:.3g}{' (with noise)' if noise else ''}: {k} of "
-                                   f"{p}, direct {float(d):.3f} +- {float(hd):.3f}, PCE "
-                                   f"{float(s_):.3f} +- {float(hs):.3f}")
-    return out
 
 
 def scene_lines(ds: xr.Dataset) -> list[str]:
