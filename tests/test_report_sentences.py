@@ -103,6 +103,28 @@ def test_the_half_widths_have_two_significant_digits(tiny):
     assert "± 0.00 " not in text and "± 0.00 |" not in text
 
 
+def test_a_target_not_met_is_said_at_the_gammas_above_it(tiny):
+    ds, s = tiny
+    direct = ds.sel(uq_method="sobol")
+    largest = {float(g): max(float(direct[f"{i}_conf"].sel(gamma=g).max())
+                             for i in ("S1", "ST", "shapley")) for g in ds.gamma.values}
+    settings = json.loads(ds.attrs["index_settings"])
+    # a target between the smallest and the largest of the gammas' largest half-widths
+    target = float(np.mean(sorted(largest.values())[:2]))
+    above = [g for g, hw in largest.items() if hw > target]
+    assert 0 < len(above) < len(largest)
+    changed = ds.copy(deep=True)
+    changed.attrs["index_settings"] = json.dumps({**settings, "target_half_width": target})
+    text = uq_report.uq_report(changed, uq_report.summarize(changed))
+    line = next(ln for ln in text.splitlines() if ln.startswith(f"Target {target:g} not met"))
+    named = [float(x) for x in line.split("gamma ")[1].split(":")[0].split(";")[0].split(", ")]
+    assert named == pytest.approx(above, rel=5e-3)
+    assert uq_report.summarize(changed)["target_unmet_gamma"] == pytest.approx(above)
+    met = ds.copy(deep=True)
+    met.attrs["index_settings"] = json.dumps({**settings, "target_half_width": 1.0})
+    assert "not met" not in uq_report.uq_report(met, uq_report.summarize(met))
+
+
 def _shows_data(ax) -> bool:
     """Some artist of ``ax`` draws something visible: a polygon of non-zero area, a segment
     of non-zero length, a marker or a scatter point at a finite place, a bar."""

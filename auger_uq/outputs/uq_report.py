@@ -339,6 +339,9 @@ def _cost_section(ds: xr.Dataset, h: str) -> list[str]:
     direct = _direct(ds)
 
     points = "pce_points" in ds
+    largest = {g: max(float(direct[f"{i}_conf"].sel(gamma=g).max()) for i in INDEX_NAMES)
+               for g, _ in _gamma_rows(ds)}
+    unmet = [g for g, hw in largest.items() if target and not hw <= target]
 
     def cell(g: Any, c: Any) -> str:
         if c == "rep":
@@ -347,7 +350,7 @@ def _cost_section(ds: xr.Dataset, h: str) -> list[str]:
             return "n/a" if per is None else str(per[g])
         if c == "pce":
             return str(int(ds.pce_points.sel(gamma=g)))
-        return f"{max(float(direct[f'{i}_conf'].sel(gamma=g).max()) for i in ('S1', 'ST', 'shapley')):.2g}"  # noqa: E501
+        return f"{largest[g]:.2g}"
 
     cols = [("rep", "replicates"), *([("solves", "direct solves")] if per else []),
             *([("pce", "PCE points")] if points else []), ("hw", "largest half-width")]
@@ -363,7 +366,24 @@ def _cost_section(ds: xr.Dataset, h: str) -> list[str]:
                "doubled first where the replicates still needed would cost more solves, up to "
                f"{pce_settings.get('max_samples')} points" if grows else "")
             + f". Model solves: {solves['sobol']} (direct), {solves['pce']} (PCE design).", "",
-            *Table("gamma", _gamma_rows(ds), cols, cell).markdown(), ""]
+            *Table("gamma", _gamma_rows(ds), cols, cell).markdown(), "",
+            *([_unmet_line(ds, target, unmet, settings.get("max_replicates")), ""]
+              if unmet else [])]
+
+
+def _unmet_line(ds: xr.Dataset, target: float, unmet: list[float], cap: Any) -> str:
+    """The sentence that names each gamma whose largest half-width is above the target."""
+    capped = [g for g in unmet if int(ds.sobol_replicates.sel(gamma=g)) == cap]
+    where = ", ".join(f"{g:.3g}" for g in unmet)
+    if capped == unmet:
+        why = f": the replicates stopped at the {cap} allowed ([sobol] max_replicates)"
+    elif capped:
+        why = (f" (at gamma {', '.join(f'{g:.3g}' for g in capped)} the replicates stopped "
+               f"at the {cap} allowed, [sobol] max_replicates)")
+    else:
+        why = ""
+    return (f"Target {target:g} not met at gamma {where}{why}; the half-widths there are "
+            "as printed, wider than asked.")
 
 
 def _domain_section(ds: xr.Dataset, h: str) -> list[str]:
@@ -519,6 +539,10 @@ def _summary_numbers(ds: xr.Dataset) -> dict[str, Any]:
     out["half_width_max_by_gamma"] = [round(float(v), 4) for v in
                                       half.max(("index", "with_noise", "parameter")).values]
     out["replicates"] = [int(v) for v in ds.sobol_replicates.values]
+    target = json.loads(ds.attrs.get("index_settings", "{}")).get("target_half_width")
+    out["target_unmet_gamma"] = [
+        float(g) for g, hw in zip(gamma, half.max(("index", "with_noise", "parameter")).values,
+                                  strict=True) if target and not hw <= target]
     out["n_base"] = json.loads(ds.attrs.get("index_settings", "{}")).get("n_base")
     out["target_half_width"] = json.loads(ds.attrs.get("index_settings", "{}")).get(
         "target_half_width")
