@@ -21,7 +21,7 @@ Run from the repository root::
 
     python benchmarks/coverage_model.py --size tiny --reps 100
     python benchmarks/coverage_model.py --size small --reps 100
-    python benchmarks/coverage_model.py --size committed --reps 100
+    python benchmarks/coverage_model.py --size committed --reps 100 --workers 2
     python benchmarks/coverage_model.py --reference      # rewrite the reference (~15 min)
 
 It prints, per index and input, the coverage with its binomial 95 % range for a true 95 %
@@ -37,6 +37,7 @@ import json
 import statistics
 import sys
 import time
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -93,23 +94,35 @@ def write_reference() -> None:
           f"largest half-width {max(max(out[f'{k}_conf']) for k in NAMES):.2g}")
 
 
-def measure(indices: IndexSettings, pce: PCESettings, reps: int, first_seed: int = 0) -> None:
-    """Print the coverage table of ``reps`` runs (seeds ``first_seed + r``)."""
+def one_run(seed: int, indices: IndexSettings, pce: PCESettings) -> dict:
+    """One repetition: its wall time, solves, estimates, half-widths and hits (picklable)."""
     ref = json.loads(COVERAGE_REFERENCE.read_text())
-    hits = {k: [] for k in NAMES}
-    est = {k: [] for k in NAMES}
-    half = {k: [] for k in NAMES}
-    seconds, solves = [], []
-    for r in range(reps):
-        t0 = time.perf_counter()
-        ds = coverage_run(first_seed + r, indices, pce)
-        seconds.append(time.perf_counter() - t0)
-        solves.append(int(ds.n_solves.sum()))
-        direct = ds.sel(uq_method="sobol", with_noise=False).isel(gamma=0)
-        for k, h in coverage_hits(ds, ref).items():
-            hits[k].append(h)
-            est[k].append(direct[k].values)
-            half[k].append(direct[f"{k}_conf"].values)
+    t0 = time.perf_counter()
+    ds = coverage_run(seed, indices, pce)
+    seconds = time.perf_counter() - t0
+    direct = ds.sel(uq_method="sobol", with_noise=False).isel(gamma=0)
+    return {"seconds": seconds, "solves": int(ds.n_solves.sum()),
+            "hits": coverage_hits(ds, ref),
+            "est": {k: direct[k].values for k in NAMES},
+            "half": {k: direct[f"{k}_conf"].values for k in NAMES}}
+
+
+def measure(indices: IndexSettings, pce: PCESettings, reps: int, first_seed: int = 0,
+            workers: int = 1) -> None:
+    """Print the coverage table of ``reps`` runs (seeds ``first_seed + r``), ``workers``
+    processes at once (the wall time per run is then that of a loaded machine)."""
+    ref = json.loads(COVERAGE_REFERENCE.read_text())
+    seeds = range(first_seed, first_seed + reps)
+    if workers > 1:
+        with ProcessPoolExecutor(workers) as pool:
+            runs = list(pool.map(one_run, seeds, [indices] * reps, [pce] * reps))
+    else:
+        runs = [one_run(s, indices, pce) for s in seeds]
+    hits = {k: [r["hits"][k] for r in runs] for k in NAMES}
+    est = {k: [r["est"][k] for r in runs] for k in NAMES}
+    half = {k: [r["half"][k] for r in runs] for k in NAMES}
+    seconds = [r["seconds"] for r in runs]
+    solves = [r["solves"] for r in runs]
     lo, hi = (stats.binom.ppf(q, reps, 0.95) / reps for q in (0.025, 0.975))
     print(f"{reps} repetitions; a true 95 % interval covers in [{lo:.2f}, {hi:.2f}] of them "
           f"(binomial 95 %); median {statistics.median(solves)} solves, "
@@ -130,12 +143,13 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--size", choices=("tiny", "small", "committed"), default="small")
     parser.add_argument("--reps", type=int, default=100)
     parser.add_argument("--reference", action="store_true", help="rewrite the reference")
+    parser.add_argument("--workers", type=int, default=1, help="processes at once")
     args = parser.parse_args(argv)
     if args.reference:
         write_reference()
         return 0
     sizes = {"tiny": lambda: TINY, "small": lambda: SMALL, "committed": committed_settings}
-    measure(*sizes[args.size](), args.reps)
+    measure(*sizes[args.size](), args.reps, workers=args.workers)
     return 0
 
 
