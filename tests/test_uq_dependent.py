@@ -35,6 +35,7 @@ from auger_uq.uq.dependent import (
     control_variate,
     pooled_ratio,
     replicate_estimates,
+    salib_numerators,
     z_half_width,
 )
 from auger_uq.uq.distributions import UncertainInput, Uniform
@@ -240,6 +241,27 @@ def test_independent_case_reduces_to_salib():
     assert np.all(np.abs(m - s) <= np.hypot(hm, hs) + 1e-3)
     truth = ishigami_truth()
     assert np.all(np.abs(s[0] - truth["S1"]) <= hs[0] + 2e-3)
+
+
+def test_salib_pooled_over_small_replicates_is_unbiased():
+    """SALib's S1 and ST pooled as numerators over 1000 replicates of 8 base samples hold
+    Ishigami's exact indices in their intervals; the mean of the replicates' own ratios (what
+    the engine did before) is biased by O(1/8) and misses them."""
+    prior, truth = ishigami_prior(), ishigami_truth()
+    num, den, blocks, ratios = [], [], [], []
+    for r_rng in np.random.default_rng(1).spawn(1000):
+        y = ishigami(subset_design(prior, 8, r_rng))
+        num.append(np.stack(salib_numerators(y, 3, 3.5)))
+        e = subset_indices(y, 3, 3.5)
+        den.append(e.variance[0])
+        blocks.append(e.n_blocks)
+        ratios.append(np.stack([a[0] for a in salib_indices(y, list(prior.inputs), 3)]))
+    theta, z = pooled_ratio(np.array(num), np.array(den)[:, None, None], np.array(blocks, float))
+    half = z_half_width(z)
+    exact = np.stack([truth["S1"], truth["ST"]])
+    assert np.all(np.abs(theta - exact) <= half), (theta, half)
+    mean, mean_half = t_interval(np.array(ratios))
+    assert np.any(np.abs(mean - exact) > 2 * mean_half), (mean, mean_half)
 
 
 def test_pooled_ratio_is_the_ratio_of_sums():

@@ -92,6 +92,7 @@ __all__ = [
     "TruncatedPrior",
     "replicate_estimates",
     "salib_indices",
+    "salib_numerators",
     "shapley_weights",
     "subset_design",
     "subset_indices",
@@ -498,6 +499,50 @@ def salib_indices(
                                   seed=0)
         s1[o], st[o] = res["S1"], res["ST"]
     return s1, st
+
+
+def salib_numerators(
+    y: NDArray[np.float64], d: int, centre: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The numerators of SALib's S1 (Saltelli 2010) and ST (Jansen) on one replicate's
+    Saltelli rows, to pool over replicates as a ratio of sums.
+
+    SALib's ``first_order`` and ``total_order`` (:mod:`SALib.analyze.sobol`) divide
+    ``mean(f_B (f_AB_i - f_A))`` and ``mean((f_A - f_AB_i)^2) / 2`` by the replicate's own
+    sample variance; the quotient times that variance is the numerator, whose mean over
+    replicates is unbiased for V_i and E[Var(Y | X_~i)]. A mean of the per-replicate
+    ratios is not: its bias is O(1/n) per replicate of n base samples (about 3 % at n =
+    16 on a skewed output) and does not fall with more replicates. The output is shifted
+    by ``centre`` (a constant, not the replicate's mean as ``SALib.analyze.sobol.analyze``
+    uses, which would bias the first-order numerator by O(1/n)).
+
+    Parameters
+    ----------
+    y : ndarray, shape (n * 2^d,)
+        One output on a subset design (:func:`subset_design` layout) [output units].
+    d : int
+        Inputs.
+    centre : float
+        Constant subtracted from every output [output units].
+
+    Returns
+    -------
+    first, total : ndarray, shape (d,)
+        Numerators [output units^2]; NaN where the output is not finite or constant.
+    """
+    from SALib.analyze.sobol import first_order, total_order
+
+    y = np.asarray(y, dtype=float)
+    full = (1 << d) - 1
+    order = [full, *[full ^ (1 << i) for i in range(d)], 0]
+    blocks = y.reshape(-1, 1 << d)[:, order] - centre  # (n, d + 2): A, AB_1..AB_d, B
+    a, b = blocks[:, 0], blocks[:, d + 1]
+    var = float(np.var(np.r_[a, b]))
+    if not np.all(np.isfinite(blocks)) or not var > np.finfo(float).eps:
+        return np.full(d, np.nan), np.full(d, np.nan)
+    first = np.array([first_order(a, blocks[:, 1 + i], b) for i in range(d)])
+    total = np.array([total_order(a, blocks[:, 1 + i], b) for i in range(d)])
+    return first * var, total * var
 
 
 def t_interval(

@@ -16,7 +16,7 @@ from auger_uq.uq.dependent import (
     TruncatedPrior,
     control_variate,
     pooled_ratio,
-    salib_indices,
+    salib_numerators,
     subset_design,
     subset_indices,
     z_half_width,
@@ -47,7 +47,9 @@ def _indices_of_replicate(
 
     Blocks with an invalid row are dropped (recorded: inside the analytic
     domain a failed solve is rare, see ``n_failed``). With independent inputs
-    S1 and ST are SALib's ratios (numerator = ratio, denominator 1, weight 1).
+    S1 and ST are SALib's estimators as numerators
+    (:func:`~auger_uq.uq.dependent.salib_numerators`), pooled over the replicates like
+    the others (a mean of small replicates' ratios is biased by O(1/n)).
     """
     blocks = y.reshape(-1, 1 << d)
     good = ok.reshape(-1, 1 << d).all(axis=1)
@@ -58,8 +60,9 @@ def _indices_of_replicate(
     est = subset_indices(yb, d, centre)
     if not independent:
         return est.numerator[:, 0], float(est.variance[0]), est.n_blocks, lost
-    s1, st = (a[0] for a in salib_indices(yb, inputs, d))
-    return np.stack([s1, st, est.shapley[0]]), 1.0, 1, lost  # in the order of INDICES
+    s1, st = salib_numerators(yb, d, float(centre))
+    return (np.stack([s1, st, est.numerator[2, 0]]), float(est.variance[0]), est.n_blocks,
+            lost)  # in the order of INDICES
 
 
 @dataclass
