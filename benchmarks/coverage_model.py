@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import multiprocessing
 import statistics
 import sys
 import time
@@ -114,7 +115,7 @@ def measure(indices: IndexSettings, pce: PCESettings, reps: int, first_seed: int
     ref = json.loads(COVERAGE_REFERENCE.read_text())
     seeds = range(first_seed, first_seed + reps)
     if workers > 1:
-        with ProcessPoolExecutor(workers) as pool:
+        with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
             runs = list(pool.map(one_run, seeds, [indices] * reps, [pce] * reps))
     else:
         runs = [one_run(s, indices, pce) for s in seeds]

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import multiprocessing
 from pathlib import Path
 
 import numpy as np
@@ -462,7 +463,10 @@ def test_model_interval_coverage_with_the_control_variate_on_the_truncated_prior
 
     from auger_uq.testing import coverage_hits_of
 
-    with ProcessPoolExecutor(max_workers=2) as pool:
+    # spawned workers: a fork of a process that has used OpenMP (the suite's earlier tests)
+    # is terminated by GNU OpenMP
+    spawn = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=2, mp_context=spawn) as pool:
         runs = list(pool.map(coverage_hits_of, range(100)))
     cover = {k: np.mean([r[k] for r in runs], axis=0) for k in ("S1", "ST", "shapley")}
     print("coverage of run_uq's 95 % intervals on the model:", cover)  # pytest -s
