@@ -35,7 +35,7 @@ from auger_uq.uq.dependent import (
     control_variate,
     pooled_ratio,
     replicate_estimates,
-    salib_numerators,
+    salib_numerator,
     z_half_width,
 )
 from auger_uq.uq.distributions import UncertainInput, Uniform
@@ -251,7 +251,8 @@ def test_salib_pooled_over_small_replicates_is_unbiased():
     num, den, blocks, ratios = [], [], [], []
     for r_rng in np.random.default_rng(1).spawn(1000):
         y = ishigami(subset_design(prior, 8, r_rng))
-        num.append(np.stack(salib_numerators(y, 3, 3.5)))
+        num.append(np.stack([salib_numerator(y, 3, 3.5, f)
+                             for f in ("first_order", "total_order")]))
         e = subset_indices(y, 3, 3.5)
         den.append(e.variance[0])
         blocks.append(e.n_blocks)

@@ -92,7 +92,7 @@ __all__ = [
     "TruncatedPrior",
     "replicate_estimates",
     "salib_indices",
-    "salib_numerators",
+    "salib_numerator",
     "shapley_weights",
     "subset_design",
     "subset_indices",
@@ -313,6 +313,14 @@ class IndexEstimates:
     numerator: NDArray[np.float64]
     n_blocks: int
 
+    TERMS = ("S1", "ST", "shapley")
+    """The estimates, in the order of :attr:`numerator`."""
+
+    def numerator_of(self, term: str) -> NDArray[np.float64]:
+        """The numerator (output, d) of estimate ``term`` (one of :attr:`TERMS`) [output
+        units^2]."""
+        return self.numerator[self.TERMS.index(term)]
+
 
 def subset_indices(
     y: NDArray[np.float64], d: int, centre: NDArray[np.float64] | float | None = None
@@ -501,20 +509,21 @@ def salib_indices(
     return s1, st
 
 
-def salib_numerators(
-    y: NDArray[np.float64], d: int, centre: float
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """The numerators of SALib's S1 (Saltelli 2010) and ST (Jansen) on one replicate's
-    Saltelli rows, to pool over replicates as a ratio of sums.
+def salib_numerator(
+    y: NDArray[np.float64], d: int, centre: float, estimator: str
+) -> NDArray[np.float64]:
+    """The numerator of one of SALib's estimators on one replicate's Saltelli rows, to pool
+    over replicates as a ratio of sums.
 
-    SALib's ``first_order`` and ``total_order`` (:mod:`SALib.analyze.sobol`) divide
-    ``mean(f_B (f_AB_i - f_A))`` and ``mean((f_A - f_AB_i)^2) / 2`` by the replicate's own
-    sample variance; the quotient times that variance is the numerator, whose mean over
-    replicates is unbiased for V_i and E[Var(Y | X_~i)]. A mean of the per-replicate
-    ratios is not: its bias is O(1/n) per replicate of n base samples (about 3 % at n =
-    16 on a skewed output) and does not fall with more replicates. The output is shifted
-    by ``centre`` (a constant, not the replicate's mean as ``SALib.analyze.sobol.analyze``
-    uses, which would bias the first-order numerator by O(1/n)).
+    ``estimator`` is ``first_order`` (Saltelli 2010) or ``total_order`` (Jansen) of
+    :mod:`SALib.analyze.sobol`: they divide ``mean(f_B (f_AB_i - f_A))`` and ``mean((f_A -
+    f_AB_i)^2) / 2`` by the replicate's own sample variance; the quotient times that
+    variance is the numerator, whose mean over replicates is unbiased for V_i and
+    E[Var(Y | X_~i)]. A mean of the per-replicate ratios is not: its bias is O(1/n) per
+    replicate of n base samples and does not fall with more replicates. The output is
+    shifted by ``centre`` (a constant, not the replicate's mean as
+    ``SALib.analyze.sobol.analyze`` uses, which would bias the first-order numerator by
+    O(1/n)).
 
     Parameters
     ----------
@@ -524,13 +533,15 @@ def salib_numerators(
         Inputs.
     centre : float
         Constant subtracted from every output [output units].
+    estimator : str
+        ``first_order`` or ``total_order``.
 
     Returns
     -------
-    first, total : ndarray, shape (d,)
+    ndarray, shape (d,)
         Numerators [output units^2]; NaN where the output is not finite or constant.
     """
-    from SALib.analyze.sobol import first_order, total_order
+    from SALib.analyze import sobol as salib_sobol
 
     y = np.asarray(y, dtype=float)
     full = (1 << d) - 1
@@ -539,10 +550,9 @@ def salib_numerators(
     a, b = blocks[:, 0], blocks[:, d + 1]
     var = float(np.var(np.r_[a, b]))
     if not np.all(np.isfinite(blocks)) or not var > np.finfo(float).eps:
-        return np.full(d, np.nan), np.full(d, np.nan)
-    first = np.array([first_order(a, blocks[:, 1 + i], b) for i in range(d)])
-    total = np.array([total_order(a, blocks[:, 1 + i], b) for i in range(d)])
-    return first * var, total * var
+        return np.full(d, np.nan)
+    f = getattr(salib_sobol, estimator)
+    return np.array([f(a, blocks[:, 1 + i], b) for i in range(d)]) * var
 
 
 def t_interval(

@@ -16,7 +16,7 @@ from auger_uq.uq.dependent import (
     TruncatedPrior,
     control_variate,
     pooled_ratio,
-    salib_numerators,
+    salib_numerator,
     subset_design,
     subset_indices,
     z_half_width,
@@ -48,7 +48,8 @@ def _indices_of_replicate(
     Blocks with an invalid row are dropped (recorded: inside the analytic
     domain a failed solve is rare, see ``n_failed``). With independent inputs
     S1 and ST are SALib's estimators as numerators
-    (:func:`~auger_uq.uq.dependent.salib_numerators`), pooled over the replicates like
+    (:func:`~auger_uq.uq.dependent.salib_numerator`, as
+    :data:`~auger_uq.uq.indices.INDICES` names them), pooled over the replicates like
     the others (a mean of small replicates' ratios is biased by O(1/n)).
     """
     blocks = y.reshape(-1, 1 << d)
@@ -58,11 +59,10 @@ def _indices_of_replicate(
         return np.full((len(INDICES), d), np.nan), np.nan, 0, lost
     yb = blocks[good].reshape(-1)
     est = subset_indices(yb, d, centre)
-    if not independent:
-        return est.numerator[:, 0], float(est.variance[0]), est.n_blocks, lost
-    s1, st = salib_numerators(yb, d, float(centre))
-    return (np.stack([s1, st, est.numerator[2, 0]]), float(est.variance[0]), est.n_blocks,
-            lost)  # in the order of INDICES
+    num = np.stack([salib_numerator(yb, d, float(centre), ix.classical)
+                    if independent and ix.classical else est.numerator_of(ix.subset_term)[0]
+                    for ix in INDICES])
+    return num, float(est.variance[0]), est.n_blocks, lost
 
 
 @dataclass

@@ -3,7 +3,9 @@
 The engine keeps each index's estimates at its position in :data:`INDICES` (arrays of
 shape ``(len(INDICES), ...)``); the dataset schema (:mod:`auger_uq.uq.dataset`), the
 variables' comments, the reports, the CSV export and the figures all loop over this table,
-so a new index is one row here plus its estimator.
+and the direct estimator calls the estimator each row names (its term of the all-subset
+estimator, SALib's estimator where nothing is excluded). A new index is one row here, plus
+its term in :func:`auger_uq.uq.dependent.subset_indices` where it needs a new one.
 
 References
 ----------
@@ -36,6 +38,13 @@ class SensitivityIndex:
         What it estimates; followed by the target's description when ``names_target``.
     comment_box : str
         What is added where nothing is excluded (the classical estimator used then).
+    subset_term : str
+        Its estimator on the all-subset pick-freeze design: the attribute of
+        :class:`~auger_uq.uq.dependent.IndexEstimates` whose numerator it is (Kucherenko,
+        Tarantola & Annoni 2012; Song, Nelson & Staum 2016).
+    classical : str or None
+        Where nothing is excluded, the estimator of :mod:`SALib.analyze.sobol` used instead
+        (``first_order``, ``total_order``); None: the subset estimator everywhere.
     names_target : bool
         The comment ends with the study's target.
     """
@@ -44,6 +53,8 @@ class SensitivityIndex:
     long_name: str
     comment_target: str
     comment_box: str = ""
+    subset_term: str = ""
+    classical: str | None = None
     names_target: bool = True
 
     def comment(self, target: str, truncated: bool) -> str:
@@ -55,13 +66,13 @@ class SensitivityIndex:
 INDICES: tuple[SensitivityIndex, ...] = (
     SensitivityIndex("S1", "full first-order Sobol' index of zeta on the study's target",
                      "full first-order index Var(E[zeta | X_i]) / Var(zeta) on ",
-                     "; SALib (Saltelli 2010) on the Saltelli rows"),
+                     "; SALib (Saltelli 2010) on the Saltelli rows", "S1", "first_order"),
     SensitivityIndex("ST", "independent total Sobol' index of zeta on the study's target",
                      "independent total index E[Var(zeta | X_~i)] / Var(zeta) on ",
-                     "; SALib (Jansen) on the Saltelli rows"),
+                     "; SALib (Jansen) on the Saltelli rows", "ST", "total_order"),
     SensitivityIndex("shapley", "Shapley effect of zeta on the study's target",
                      "Shapley effect (Owen 2014; Song et al. 2016), all permutations; sums "
-                     "to 1 over parameter", names_target=False),
+                     "to 1 over parameter", subset_term="shapley", names_target=False),
 )
 """The indices, in the order of the engine's arrays."""
 
