@@ -95,9 +95,9 @@ def write_reference() -> None:
           f"largest half-width {max(max(out[f'{k}_conf']) for k in NAMES):.2g}")
 
 
-def one_run(seed: int, indices: IndexSettings, pce: PCESettings) -> dict:
-    """One repetition: its wall time, solves, estimates, half-widths and hits (picklable)."""
-    ref = json.loads(COVERAGE_REFERENCE.read_text())
+def one_run(seed: int, indices: IndexSettings, pce: PCESettings, ref: dict) -> dict:
+    """One repetition against the reference ``ref``: its wall time, solves, estimates,
+    half-widths and hits (picklable)."""
     t0 = time.perf_counter()
     ds = coverage_run(seed, indices, pce)
     seconds = time.perf_counter() - t0
@@ -116,9 +116,9 @@ def measure(indices: IndexSettings, pce: PCESettings, reps: int, first_seed: int
     seeds = range(first_seed, first_seed + reps)
     if workers > 1:
         with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-            runs = list(pool.map(one_run, seeds, [indices] * reps, [pce] * reps))
+            runs = list(pool.map(one_run, seeds, [indices] * reps, [pce] * reps, [ref] * reps))
     else:
-        runs = [one_run(s, indices, pce) for s in seeds]
+        runs = [one_run(s, indices, pce, ref) for s in seeds]
     hits = {k: [r["hits"][k] for r in runs] for k in NAMES}
     est = {k: [r["est"][k] for r in runs] for k in NAMES}
     half = {k: [r["half"][k] for r in runs] for k in NAMES}

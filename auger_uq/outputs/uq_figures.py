@@ -60,12 +60,16 @@ def _shapley_stacked(ds: xr.Dataset, out_dir: Path, suffix: str) -> Path:
         ax.set_ylim(0.0, max(1.0, float(np.nan_to_num(np.clip(sh, 0, None)).sum(axis=0).max())))
         ax.set_xlabel(r"speed ratio $\gamma$")
         ax.set_ylabel("Shapley effect (stacked)")
-        ax.set_title(r"$\zeta_\mathrm{obs}$ (with noise)" if noise else
-                     r"$\zeta$ (model only)", fontsize=10)
+        ax.set_title(_output_title(noise), fontsize=10)
     axes[0, -1].legend(fontsize=8, loc="center left", bbox_to_anchor=(1.0, 0.5))
     fig.tight_layout()
     return plots._save(fig, out_dir / f"shapley_stacked{suffix}.png")
 
+
+
+def _output_title(noise: bool) -> str:
+    """A panel's output: zeta_obs with the noise, zeta without."""
+    return r"$\zeta_\mathrm{obs}$ (with noise)" if noise else r"$\zeta$ (model only)"
 
 
 def _indices_figure(ds: xr.Dataset, out_dir: Path, suffix: str) -> Path:
@@ -100,8 +104,7 @@ def _indices_figure(ds: xr.Dataset, out_dir: Path, suffix: str) -> Path:
             ax.set_ylabel({"shapley": "Shapley effect", "S1": r"full first-order $S_1$",
                            "ST": r"independent total $S_T$"}[idx])
             if row == 0:
-                ax.set_title((r"$\zeta_\mathrm{obs}$ (with noise)" if noise else
-                              r"$\zeta$ (model only)")
+                ax.set_title(_output_title(noise)
                              + "\nlines: direct, 95 % band; dotted: PCE; flagged values "
                                "not drawn", fontsize=9)
         axes[-1, col].set_xlabel(r"speed ratio $\gamma$")

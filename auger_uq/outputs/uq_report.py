@@ -331,17 +331,32 @@ def _solves_per_gamma(ds: xr.Dataset, n_base: int | None) -> dict[float, int] | 
     return per if sum(per.values()) == int(ds.n_solves.sel(uq_method="sobol")) else None
 
 
+def _largest_half_width(ds: xr.Dataset) -> xr.DataArray:
+    """The direct estimator's largest half-width of any index, input and output, per gamma."""
+    direct = _direct(ds)
+    half = xr.concat([direct[f"{idx}_conf"] for idx in INDEX_NAMES], "index")
+    return half.max(("index", "with_noise", "parameter"))
+
+
+def _target_unmet(ds: xr.Dataset) -> list[float]:
+    """The gammas whose largest half-width is above ``[sobol] target_half_width`` (none
+    without a target)."""
+    target = json.loads(str(ds.attrs.get("index_settings", "{}"))).get("target_half_width")
+    if not target:
+        return []
+    largest = _largest_half_width(ds)
+    return [float(g) for g, hw in zip(ds.gamma.values, largest.values, strict=True)
+            if not hw <= target]
+
+
 def _cost_section(ds: xr.Dataset, h: str) -> list[str]:
     settings = json.loads(str(ds.attrs.get("index_settings", "{}")))
     n_base = settings.get("n_base")
     target = settings.get("target_half_width")
     per = _solves_per_gamma(ds, n_base)
-    direct = _direct(ds)
-
     points = "pce_points" in ds
-    largest = {g: max(float(direct[f"{i}_conf"].sel(gamma=g).max()) for i in INDEX_NAMES)
-               for g, _ in _gamma_rows(ds)}
-    unmet = [g for g, hw in largest.items() if target and not hw <= target]
+    largest = _largest_half_width(ds)
+    unmet = _target_unmet(ds)
 
     def cell(g: Any, c: Any) -> str:
         if c == "rep":
@@ -350,7 +365,7 @@ def _cost_section(ds: xr.Dataset, h: str) -> list[str]:
             return "n/a" if per is None else str(per[g])
         if c == "pce":
             return str(int(ds.pce_points.sel(gamma=g)))
-        return f"{largest[g]:.2g}"
+        return f"{float(largest.sel(gamma=g)):.2g}"
 
     cols = [("rep", "replicates"), *([("solves", "direct solves")] if per else []),
             *([("pce", "PCE points")] if points else []), ("hw", "largest half-width")]
@@ -534,18 +549,14 @@ def _summary_numbers(ds: xr.Dataset) -> dict[str, Any]:
                                                if g not in out["pce_flagged_gamma"]]
     out["methods_disagree_detail"] = _disagreements(ds, out["methods_disagree_unflagged_gamma"])
     out["control_variate"] = [bool(v) for v in ds.control_variate.values]
-    half = xr.concat([direct[f"{idx}_conf"] for idx in INDEX_NAMES], "index")
-    out["half_width_max"] = float(half.max())
-    out["half_width_max_by_gamma"] = [round(float(v), 4) for v in
-                                      half.max(("index", "with_noise", "parameter")).values]
+    largest = _largest_half_width(ds)
+    out["half_width_max"] = float(largest.max())
+    out["half_width_max_by_gamma"] = [round(float(v), 4) for v in largest.values]
     out["replicates"] = [int(v) for v in ds.sobol_replicates.values]
-    target = json.loads(ds.attrs.get("index_settings", "{}")).get("target_half_width")
-    out["target_unmet_gamma"] = [
-        float(g) for g, hw in zip(gamma, half.max(("index", "with_noise", "parameter")).values,
-                                  strict=True) if target and not hw <= target]
-    out["n_base"] = json.loads(ds.attrs.get("index_settings", "{}")).get("n_base")
-    out["target_half_width"] = json.loads(ds.attrs.get("index_settings", "{}")).get(
-        "target_half_width")
+    out["target_unmet_gamma"] = _target_unmet(ds)
+    settings = json.loads(ds.attrs.get("index_settings", "{}"))
+    out["n_base"] = settings.get("n_base")
+    out["target_half_width"] = settings.get("target_half_width")
     out["n_evaluations"] = {str(m): int(v) for m, v in zip(ds.uq_method.values,
                                                            ds.n_evaluations.values, strict=True)}
     out["n_solves"] = {str(m): int(v) for m, v in zip(ds.uq_method.values,

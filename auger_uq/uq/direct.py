@@ -40,8 +40,7 @@ class _Replicates:
 
 
 def _indices_of_replicate(
-    y: NDArray[np.float64], ok: NDArray[np.bool_], d: int, inputs: Sequence[UncertainInput],
-    independent: bool, centre: float,
+    y: NDArray[np.float64], ok: NDArray[np.bool_], d: int, independent: bool, centre: float,
 ) -> tuple[NDArray[np.float64], float, int, int]:
     """Numerators (index, d), denominator and blocks of one output of one replicate; dropped.
 
@@ -138,23 +137,22 @@ def _parts_of_replicate(
     """Numerators (index, with_noise, d), denominators and blocks (1, with_noise, 1) and
     the rows dropped, of replicate ``r`` at gamma ``g`` (see :func:`_per_replicate`)."""
     src = reps if values is None else values
-    d, noise_col, inputs, independent = lay.d, lay.noise_col, list(lay.inputs), lay.independent
+    d, noise_col, independent = lay.d, lay.noise_col, lay.independent
     k = d if noise_col is None else d - 1
     num = np.full((len(INDICES), lay.n_w, d), np.nan)
     den, nb = np.ones((1, lay.n_w, 1)), np.zeros((1, lay.n_w, 1))
     z = src.zeta[r][:, g]
     ok = valid_result(reps.zeta[r][:, g], reps.status[r][:, g]) & np.isfinite(z)
     if noise_col is None:
-        num[:, 0], den[0, 0], nb[0, 0], lost = _indices_of_replicate(z, ok, d, inputs,
+        num[:, 0], den[0, 0], nb[0, 0], lost = _indices_of_replicate(z, ok, d,
                                                                      independent, centre)
         return num, den, nb, lost
-    model_inputs = [inp for j, inp in enumerate(inputs) if j != noise_col]
     keep = (np.arange(z.size) % (1 << d)) >= (1 << k)  # masks with the noise bit
     num[:, 0, :k], den[0, 0], nb[0, 0], lost = _indices_of_replicate(
-        z[keep], ok[keep], k, model_inputs, independent, centre)
+        z[keep], ok[keep], k, independent, centre)
     num[:, 0, noise_col] = 0.0
     num[:, 1], den[0, 1], nb[0, 1], lost_obs = _indices_of_replicate(
-        src.zeta_obs[r][:, g], ok, d, inputs, independent, centre)
+        src.zeta_obs[r][:, g], ok, d, independent, centre)
     return num, den, nb, max(lost, lost_obs)
 
 
