@@ -334,3 +334,62 @@ def test_surrogate_scale_is_chosen_by_the_exact_loo_error_in_zeta():
     y, status = sur(x)
     np.testing.assert_allclose(y, zeta, rtol=1e-3, atol=1e-9)
     assert not status.any()
+
+
+class _RootOfMargin:
+    """The toy's surrogate coordinates: mu_0 replaced by s = sqrt(margin to the edge)."""
+
+    replaces = (1,)
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        out = np.array(x, dtype=float, copy=True)
+        margin = MU_0_EDGE - x[:, 1] - 0.2 * (x[:, 0] - 0.5)
+        out[:, 1] = np.sqrt(np.maximum(margin, 0.0))
+        return out
+
+
+def _edge_model(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """zeta = 0.3 + s + 0.5 s^2 mu_s + 10 eta s, s = sqrt(margin): infinitely steep at the
+    domain's edge in mu_0 (a polynomial in mu_0 fits it poorly), a cubic in s."""
+    s = _RootOfMargin()(x)[:, 1]
+    zeta = (0.3 + s + 0.5 * s**2 * x[:, 0] + 10.0 * x[:, 2] * s)[:, None] * np.ones(GAMMA.size)
+    status = np.where(Mu0Domain()(x)[:, None], 0, 2) * np.ones((1, GAMMA.size), dtype=int)
+    return zeta, status
+
+
+def test_surrogate_coordinates_make_a_better_control_variate_of_the_same_quantities() -> None:
+    """A PCE fitted in coordinates where the model is a polynomial (the toy's sqrt of the
+    margin to the domain's edge) has a LOO error at round-off, the control variate then
+    leaves nothing in the half-widths but the surrogate's own Monte Carlo, and both runs
+    estimate the same indices (they agree within their intervals): the coordinates change
+    the surrogate, not the quantity estimated."""
+    pce = PCESettings(degrees=(1, 2, 3), n_samples=256, transforms=("identity",))
+    # the surrogate's own Monte Carlo is made large: it is the part a control variate keeps
+    indices = dataclasses.replace(INDICES, surrogate_replicates=200, max_surrogate_replicates=200)
+    plain = run(model=_edge_model, pce=pce, indices=indices)
+    adapted = run(model=_edge_model, pce=pce, indices=indices,
+                  surrogate_coordinates=_RootOfMargin())
+    loo_plain = plain.pce_loo_error.sel(with_noise=False).values
+    loo_adapted = adapted.pce_loo_error.sel(with_noise=False).values
+    assert np.all(loo_adapted < 1e-12) and np.all(loo_plain > 1e-4)
+    for name in ("S1", "ST", "shapley"):
+        a = adapted.sel(uq_method="sobol", with_noise=False)
+        p = plain.sel(uq_method="sobol", with_noise=False)
+        gap = np.abs(a[name] - p[name]).values
+        assert np.all(gap <= np.hypot(a[f"{name}_conf"], p[f"{name}_conf"]).values + 1e-12)
+        # an exact surrogate leaves only its own Monte Carlo in the half-width; the
+        # surrogate in the inputs leaves a residual part on top (the largest entries)
+        own = {k: d[f"{name}_conf"].sel(uq_method="pce", with_noise=False).values
+               for k, d in (("a", adapted), ("p", plain))}
+        np.testing.assert_allclose(a[f"{name}_conf"].values, own["a"], rtol=0.1, atol=1e-5)
+        assert np.max(p[f"{name}_conf"].values / np.maximum(own["p"], 1e-4)) > 1.2
+    # the surrogate's own estimates (on its Monte Carlo) match the direct ones closely
+    a = adapted.sel(with_noise=False)
+    assert np.all(np.abs(a.ST.sel(uq_method="pce") - a.ST.sel(uq_method="sobol")).values
+                  <= 3 * a.ST_conf.sel(uq_method="sobol").values + 1e-3)
+
+
+def test_surrogate_coordinates_need_regression() -> None:
+    with pytest.raises(ValueError, match="surrogate_coordinates: need pce.method 'regression'"):
+        run_uq(toy_model, INPUTS, GAMMA, seed=0, domain=None, surrogate_coordinates=_RootOfMargin(),
+               pce=PCESettings(method="projection", degrees=(1, 2)))

@@ -199,3 +199,51 @@ class DomainPredicate:
 
     def __call__(self, x: NDArray[np.float64]) -> NDArray[np.bool_]:
         return self.code(x) == 0
+
+
+@dataclass(frozen=True)
+class SteadySlopeCoordinates:
+    """Design rows with mu_0 replaced by the steady line's slope magnitude: the coordinates
+    of a study's PCE surrogate under ``[pce] coordinates = "steady_slope"``.
+
+    The steady line is zeta_s = 1 - s (gamma - 1) (eq. prediction14), with
+    s = (s_o cos(beta) / s_i)(cot(beta) + cot(theta_s)) > 0 inside the domain and s -> 0 at
+    its edge (the line stops falling). At large gamma zeta rises steeply toward that edge
+    (most of the prior collects little, rows near the edge much), and a polynomial in
+    mu_0 fits the rise poorly; in (mu_s, s, eta, I_0) it is smooth. Measured on
+    sobol_soil_II's PCE design at gamma = 100 (12 288 points fitted, 4 096 held out, degree
+    10): held-out error 8.7e-4 of Var(zeta) against 1.7e-2 in the inputs
+    (``scripts/surrogate_coordinates.py``). s does not depend on gamma, so one map serves
+    every output column. Rows outside the domain (no steady root) get s = 0, the edge.
+
+    Parameters
+    ----------
+    domain : DomainPredicate
+        The study's domain rule: its parameter names (mu_0 among them) and the soil and
+        drill values of the parameters that are not design columns.
+    """
+
+    domain: DomainPredicate
+
+    def __post_init__(self) -> None:
+        if "mu_0" not in self.domain.parameters:
+            raise ValueError("SteadySlopeCoordinates: mu_0 must be a design column, got "
+                             f"{list(self.domain.parameters)}")
+
+    @property
+    def replaces(self) -> tuple[int, ...]:
+        """The design column this map changes: that of mu_0."""
+        return (self.domain.parameters.index("mu_0"),)
+
+    def slope(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
+        """s = (1 - zeta_s) / (gamma - 1) per row [-]; 0 where no steady root exists."""
+        v = self.domain.values(x)
+        zeta_s, _ = steady_state_arrays(2.0, v["mu_s"], v["mu_0"], v["eta"], v["r_i"],
+                                        v["pitch"])
+        s = 1.0 - zeta_s
+        return np.where(np.isfinite(s), s, 0.0)
+
+    def __call__(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
+        out = np.array(x, dtype=float, copy=True)
+        out[:, self.replaces[0]] = self.slope(out)
+        return out

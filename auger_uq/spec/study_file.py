@@ -130,6 +130,10 @@ class ModelConfig:
     depth: float = 1.0
 
 
+PCE_COORDINATES: tuple[str, ...] = ("inputs", "steady_slope")
+"""The values of [pce] coordinates."""
+
+
 @dataclass(frozen=True)
 class PCEConfig:
     """[pce]: polynomial chaos settings, as the study file writes them.
@@ -148,6 +152,9 @@ class PCEConfig:
     """Indices of a PCE whose relative LOO error exceeds this are flagged unreliable."""
     max_samples: int = 0
     """Cap of the regression design when [sobol] target_half_width grows it (0: no growth)."""
+    coordinates: str = "inputs"
+    """The surrogate's coordinates: "inputs", or "steady_slope" (mu_0 replaced by the
+    steady line's slope, :class:`~auger_uq.scenario.zeta_model.SteadySlopeCoordinates`)."""
 
     def settings(self) -> PCESettings:
         """The engine's settings (raises ValueError naming the field it refuses)."""
@@ -458,6 +465,8 @@ _SHARED: dict[str, dict[str, tuple]] = {
         "n_samples": (int, lambda v: True, "an integer"),
         "max_loo_error": (float, lambda v: True, "a number"),
         "max_samples": (int, lambda v: True, "an integer"),
+        "coordinates": (str, lambda v: v in PCE_COORDINATES,
+                        f"one of {list(PCE_COORDINATES)}"),
     },
     "domain": {
         "treatment": (str, lambda v: v in DOMAIN_TREATMENTS,
@@ -631,6 +640,10 @@ def parse_study(data: Mapping[str, Any], *, path: str = "<study>", text: str = "
         if key not in kw.get("inputs", UQ_INPUTS):
             raise StudyError(f"{path}: [priors] {key}: not an uncertain input of this study "
                              f"(valid: {', '.join(kw.get('inputs', UQ_INPUTS))})")
+    if (kw["pce"].coordinates == "steady_slope"
+            and ("mu_0" not in kw.get("inputs", UQ_INPUTS) or kw["pce"].method != "regression")):
+        raise StudyError(f"{path}: [pce] coordinates: 'steady_slope' needs mu_0 among the "
+                         "[inputs] names and method = 'regression' (or use 'inputs')")
     for key in kw.get("inputs", ()):
         if key not in UQ_INPUTS and key not in t["priors"]:
             raise StudyError(f"{path}: [priors.{key}]: missing: {key} is an uncertain input "

@@ -17,7 +17,7 @@ from auger_uq import __version__
 from auger_uq.outputs import uq_figures, uq_report
 from auger_uq.outputs.files import concat_soils, save_netcdf, soil_part
 from auger_uq.scenario.scene import soil_title
-from auger_uq.scenario.zeta_model import ZetaModel
+from auger_uq.scenario.zeta_model import SteadySlopeCoordinates, ZetaModel
 from auger_uq.spec.derived import domain_of, inputs_of, scene_attrs, soil_label, study_attrs
 from auger_uq.spec.derived import zeta_model as zeta_model_of
 from auger_uq.spec.study_file import UQSpec
@@ -36,19 +36,24 @@ def _uq_one_soil(config: UQSpec, soil: str, mapper: Callable, seed: int) -> xr.D
     inputs = inputs_of(config, soil)
     model = zeta_model_of(config, soil=soil)
     settings = model_settings(config, soil=soil)
+    domain = domain_of(config, soil)
+    coordinates = (SteadySlopeCoordinates(domain) if config.pce.coordinates == "steady_slope"
+                   else None)
     ds = run_uq(
         model, inputs, config.gamma, seed=seed, indices=config.sobol,
         pce=config.pce.settings(),
         noise=NoiseModel(sigma=config.noise.sigma, form=config.noise.form)
         if config.noise.sigma > 0 else None,
-        domain=domain_of(config, soil), map=mapper,
+        domain=domain, map=mapper,
         chunk_size=config.chunk_size,
         provenance=Provenance(title=config.title, study_text=config.text,
                               solver_settings=settings,
                               history=f"auger_uq {__version__}: study {config.name}"),
         restrict=functools.partial(_at_gamma_columns, model),
         output_floor=0.0,  # zeta is a mass fraction: the surrogate never predicts below 0
+        surrogate_coordinates=coordinates,
     )
+    ds.attrs["pce_coordinates"] = config.pce.coordinates
     ds.attrs["domain_rule"] = DOMAIN_RULE
     ds.attrs.update(study_attrs(config, settings))
     ds.attrs.update(scene_attrs(config, soil))

@@ -159,6 +159,7 @@ def run_uq(
     provenance: Provenance = Provenance(),  # noqa: B008
     restrict: Callable[[tuple[int, ...]], Model] | None = None,
     output_floor: float = -np.inf,
+    surrogate_coordinates: Callable[[NDArray[np.float64]], NDArray[np.float64]] | None = None,
 ) -> xr.Dataset:
     """Indices, moments and bands of ``model`` over ``inputs`` on the model's domain.
 
@@ -198,6 +199,12 @@ def run_uq(
         The smallest value the model's output takes [units of the output] (0 for zeta,
         a mass fraction); the surrogate's predictions are raised to it, which only
         brings them closer to the model. Default: no floor.
+    surrogate_coordinates : callable, optional
+        ``surrogate_coordinates(x) -> x'`` of the same shape, with an attribute
+        ``replaces`` (the columns it changes): the PCE is fitted in ``x'`` (regression only).
+        It serves the control variate and the PCE's own estimates, which stay estimates
+        of the model over ``inputs``; the direct estimator does not see it. None: the
+        inputs themselves.
 
     Returns
     -------
@@ -214,8 +221,11 @@ def run_uq(
     gamma_arr = _validate(inputs, seed, noise, gamma)
     if not isinstance(indices, IndexSettings):
         raise ValueError(f"indices: must be an IndexSettings, got {indices!r}")
+    if surrogate_coordinates is not None and pce.method != "regression":
+        raise ValueError("surrogate_coordinates: need pce.method 'regression', got "
+                         f"{pce.method!r}")
     problem = _Problem(model, restrict, map, chunk_size, domain, indices, pce, int(seed),
-                       float(output_floor))
+                       float(output_floor), surrogate_coordinates)
     with threadpool_limits(limits=1, user_api="blas"):
         return _run_uq(problem, inputs, gamma_arr, noise, provenance)
 
@@ -233,6 +243,7 @@ class _Problem:
     pce: PCESettings
     seed: int
     output_floor: float = -np.inf
+    coordinates: Callable[[NDArray[np.float64]], NDArray[np.float64]] | None = None
 
     def solve(self, reps: _Replicates, todo: dict[int, list[int]], lay: _Layout) -> None:
         """:func:`_solve_replicates` of the model (in place)."""
@@ -322,7 +333,8 @@ def _fitted(problem: _Problem, inputs: Sequence[UncertainInput], lay: _Layout,
     xp, wp, ev_p = design
     surrogate, fit_error, fit_degree = _fit_surrogate(xp, ev_p.zeta, ev_p.valid, inputs,
                                                       problem.pce, wp, rng_fit,
-                                                      problem.output_floor)
+                                                      problem.output_floor,
+                                                      problem.coordinates)
     centre = previous.centre if previous is not None else np.array(
         [np.mean(ev_p.zeta[ev_p.valid[:, g], g]) if ev_p.valid[:, g].any() else 0.0
          for g in range(lay.n_gamma)])  # an independent pilot mean

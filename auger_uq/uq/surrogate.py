@@ -25,7 +25,7 @@ from auger_uq.uq.direct import (
     _Replicates,
     _solve_replicates,
 )
-from auger_uq.uq.distributions import UncertainInput
+from auger_uq.uq.distributions import UncertainInput, Uniform
 from auger_uq.uq.indices import INDICES
 from auger_uq.uq.noise import NoiseModel
 from auger_uq.uq.pce import QUANTILES, PCESettings, fit_pce
@@ -67,6 +67,8 @@ class _Surrogate:
     columns: tuple[int, ...] | None = None  # evaluate only these outputs (None: all)
     floor: float = -np.inf
     box: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None  # the design's range
+    coordinates: Callable[[NDArray[np.float64]], NDArray[np.float64]] | None = None
+    """Input rows -> the coordinates the PCE was fitted in (None: the inputs themselves)."""
 
     @property
     def log_columns(self) -> tuple[int, ...]:
@@ -79,6 +81,8 @@ class _Surrogate:
 
     def __call__(self, x: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
         cols = range(len(self.transform)) if self.columns is None else self.columns
+        if self.coordinates is not None:
+            x = self.coordinates(x)
         if self.box is not None:  # a polynomial is not extrapolated (exp of one explodes)
             x = np.clip(x, *self.box)
         y = self.fit.predict(x, [self.column[g] for g in cols])
@@ -118,10 +122,28 @@ def _zeta_scale_loo(loo_residual: NDArray[np.float64], degree: NDArray[np.int64]
     return out
 
 
+def _coordinate_inputs(x: NDArray[np.float64], inputs: Sequence[UncertainInput],
+                       replaces: Sequence[int]) -> list[UncertainInput]:
+    """The inputs of a fit in adapted coordinates: each replaced column becomes a uniform
+    input over the design's range of it (its Legendre basis; a regression needs no more),
+    the others keep their own distribution and basis."""
+    out = list(inputs)
+    for j in replaces:
+        lo, hi = float(np.min(x[:, j])), float(np.max(x[:, j]))
+        if not hi > lo:
+            raise ValueError(f"surrogate coordinates: column {j} takes one value "
+                             f"({lo:.6g}) on the whole design")
+        out[j] = UncertainInput(f"{inputs[j].name}_coordinate", "1", 0.5 * (lo + hi),
+                                Uniform(lo, hi), f"adapted coordinate in place of "
+                                f"{inputs[j].name}")
+    return out
+
+
 def _fit_surrogate(
     x: NDArray[np.float64], zeta: NDArray[np.float64], valid: NDArray[np.bool_],
     inputs: Sequence[UncertainInput], pce: PCESettings, weights: NDArray[np.float64],
     rng: np.random.Generator, floor: float = -np.inf,
+    coordinates: Callable[[NDArray[np.float64]], NDArray[np.float64]] | None = None,
 ) -> tuple[_Surrogate, NDArray[np.float64], NDArray[np.int64]]:
     """The surrogate per gamma: a PCE of zeta, sqrt zeta or log zeta, whichever predicts
     zeta best.
@@ -137,9 +159,22 @@ def _fit_surrogate(
     every node). The predictions are raised to ``floor``, the model's smallest value
     (zeta >= 0), so that no band of the surrogate lies where the model cannot. Returned:
     the surrogate, its LOO error per gamma (relative to Var(zeta)) and the chosen degrees.
+
+    ``coordinates`` (regression only): the PCE is fitted in ``coordinates(x)`` instead of
+    ``x``, its attribute ``replaces`` naming the columns it changes (a uniform basis over
+    the design's range of each, :func:`_coordinate_inputs`); the surrogate maps every row it
+    is given the same way. A coordinate in which zeta is smoother (the steady line's slope
+    in place of mu_0 at large gamma, where zeta rises steeply toward the domain's edge)
+    leaves a smaller residual, which is all a control variate needs.
     """
     settings = dataclasses.replace(pce, n_bootstrap=0)
     n_g = zeta.shape[1]
+    if coordinates is not None:
+        if pce.method == "projection":
+            raise ValueError("surrogate coordinates: need pce.method 'regression' (the "
+                             "quadrature nodes are in the inputs)")
+        x = coordinates(x)
+        inputs = _coordinate_inputs(x, inputs, tuple(getattr(coordinates, "replaces", ())))
     if pce.method == "projection":
         fit = _zeroed(fit_pce(x, np.where(valid, zeta, 0.0), list(inputs), settings,
                               weights=weights, valid=valid, seed=rng))
@@ -162,7 +197,7 @@ def _fit_surrogate(
     best = np.argmin(err, axis=0)  # first listed wins ties (inf everywhere: the first)
     column = tuple(int(b) * n_g + g for g, b in enumerate(best))
     surrogate = _Surrogate(fit, tuple(names[int(b)] for b in best), column, floor=floor,
-                           box=(x.min(axis=0), x.max(axis=0)))
+                           box=(x.min(axis=0), x.max(axis=0)), coordinates=coordinates)
     return surrogate, err[best, np.arange(n_g)], fit.degree[list(column)].astype(np.int64)
 
 
