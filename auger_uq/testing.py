@@ -23,7 +23,7 @@ from numpy.typing import NDArray
 from SALib.test_functions import Ishigami
 
 from auger_uq.scenario.priors import study_inputs
-from auger_uq.scenario.zeta_model import DomainPredicate, ZetaModel
+from auger_uq.scenario.zeta_model import DomainPredicate, SteadySlopeCoordinates, ZetaModel
 from auger_uq.uq import IndexSettings, PCESettings, run_uq
 from auger_uq.uq.distributions import UncertainInput, Uniform
 
@@ -198,14 +198,17 @@ COVERAGE_REFERENCE = Path(__file__).resolve().parents[1] / "tests" / "data" / (
 
 
 def coverage_run(seed: int, indices: IndexSettings, pce: PCESettings,
-                 gamma: float = COVERAGE_GAMMA) -> xr.Dataset:
+                 gamma: float = COVERAGE_GAMMA, coordinates: str = "inputs") -> xr.Dataset:
     """One run of :func:`auger_uq.uq.run_uq` on the model coverage case (see
-    :data:`COVERAGE_GAMMA`), as a study of it would run it (zeta floored at 0)."""
+    :data:`COVERAGE_GAMMA`), as a study of it would run it (zeta floored at 0);
+    ``coordinates``: the surrogate's, as ``[pce] coordinates``."""
     names = ("mu_s", "mu_0", "eta", "I_0")
     model = ZetaModel(parameters=names, gamma=(float(gamma),), soil="II")
+    domain = DomainPredicate(names, "II")
     return run_uq(model, study_inputs("II", names), [float(gamma)], seed=seed, noise=None,
-                  domain=DomainPredicate(names, "II"), indices=indices, pce=pce,
-                  chunk_size=4096, output_floor=0.0)
+                  domain=domain, indices=indices, pce=pce, chunk_size=4096, output_floor=0.0,
+                  surrogate_coordinates=(SteadySlopeCoordinates(domain)
+                                         if coordinates == "steady_slope" else None))
 
 
 def coverage_hits(ds: xr.Dataset, reference: dict[str, list[float]]) -> dict[str, NDArray]:
@@ -225,8 +228,9 @@ the smallest design a committed study starts with), a PCE on 256 points, nothing
 
 
 def coverage_hits_of(seed: int, indices: IndexSettings = COVERAGE_SMALL[0],
-                     pce: PCESettings = COVERAGE_SMALL[1]) -> dict[str, NDArray]:
+                     pce: PCESettings = COVERAGE_SMALL[1],
+                     coordinates: str = "inputs") -> dict[str, NDArray]:
     """:func:`coverage_hits` of the run of ``seed`` against :data:`COVERAGE_REFERENCE`
     (picklable, for a process pool)."""
-    return coverage_hits(coverage_run(seed, indices, pce),
+    return coverage_hits(coverage_run(seed, indices, pce, coordinates=coordinates),
                          json.loads(COVERAGE_REFERENCE.read_text()))

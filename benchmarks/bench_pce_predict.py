@@ -17,6 +17,7 @@ import time
 
 import numba
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from auger_uq.scenario.priors import default_priors
 from auger_uq.uq.pce import PCESettings, fit_pce
@@ -76,6 +77,21 @@ def main(n_rows: int = 1 << 20, degree: int = 10, n_out: int = 3, rounds: int = 
     print(f"bilinear (BLAS), with the basis: median {m_new:.3f} s "
           f"({n_rows / m_new / 1e6:.2f} M rows/s)")
     print(f"ratio baseline / project: {m_old / m_new:.1f}x; max relative difference {diff:.1e}")
+    # the blocks of rows on threads, BLAS on one thread as in run_uq: 1 thread against all
+    threads = numba.get_num_threads()
+    times: dict[int, list[float]] = {1: [], threads: []}
+    outs: dict[int, np.ndarray] = {}
+    with threadpool_limits(limits=1, user_api="blas"):
+        for _ in range(rounds):
+            for n in times:
+                numba.set_num_threads(n)
+                t0 = time.perf_counter()
+                outs[n] = fit.predict(x)
+                times[n].append(time.perf_counter() - t0)
+    numba.set_num_threads(threads)
+    one, many = (float(np.median(times[n])) for n in (1, threads))
+    print(f"blocks on 1 thread: median {one:.3f} s; on {threads}: median {many:.3f} s; ratio "
+          f"{one / many:.2f}x; identical bits: {np.array_equal(outs[1], outs[threads])}")
 
 
 if __name__ == "__main__":

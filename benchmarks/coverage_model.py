@@ -20,6 +20,7 @@ Sizes:
 Run from the repository root::
 
     python benchmarks/coverage_model.py --size tiny --reps 100
+    python benchmarks/coverage_model.py --size tiny --reps 100 --coordinates steady_slope
     python benchmarks/coverage_model.py --size small --reps 100
     python benchmarks/coverage_model.py --size committed --reps 100 --workers 2
     python benchmarks/coverage_model.py --reference      # rewrite the reference (~15 min)
@@ -71,10 +72,11 @@ REFERENCE_SEED = 1000
 NAMES = ("S1", "ST", "shapley")
 
 
-def committed_settings() -> tuple[IndexSettings, PCESettings]:
-    """[sobol] and [pce] of studies/sobol_soil_II.toml, as the engine's settings."""
+def committed_settings() -> tuple[IndexSettings, PCESettings, str]:
+    """[sobol] and [pce] of studies/sobol_soil_II.toml, as the engine's settings, and its
+    surrogate's coordinates."""
     config = load_study(ROOT / "studies" / "sobol_soil_II.toml")
-    return config.sobol, config.pce.settings()
+    return config.sobol, config.pce.settings(), config.pce.coordinates
 
 
 def write_reference() -> None:
@@ -95,11 +97,12 @@ def write_reference() -> None:
           f"largest half-width {max(max(out[f'{k}_conf']) for k in NAMES):.2g}")
 
 
-def one_run(seed: int, indices: IndexSettings, pce: PCESettings, ref: dict) -> dict:
+def one_run(seed: int, indices: IndexSettings, pce: PCESettings, ref: dict,
+            coordinates: str = "inputs") -> dict:
     """One repetition against the reference ``ref``: its wall time, solves, estimates,
     half-widths and hits (picklable)."""
     t0 = time.perf_counter()
-    ds = coverage_run(seed, indices, pce)
+    ds = coverage_run(seed, indices, pce, coordinates=coordinates)
     seconds = time.perf_counter() - t0
     direct = ds.sel(uq_method="sobol", with_noise=False).isel(gamma=0)
     return {"seconds": seconds, "solves": int(ds.n_solves.sum()),
@@ -109,22 +112,24 @@ def one_run(seed: int, indices: IndexSettings, pce: PCESettings, ref: dict) -> d
 
 
 def measure(indices: IndexSettings, pce: PCESettings, reps: int, first_seed: int = 0,
-            workers: int = 1) -> None:
+            workers: int = 1, coordinates: str = "inputs") -> None:
     """Print the coverage table of ``reps`` runs (seeds ``first_seed + r``), ``workers``
     processes at once (the wall time per run is then that of a loaded machine)."""
     ref = json.loads(COVERAGE_REFERENCE.read_text())
     seeds = range(first_seed, first_seed + reps)
     if workers > 1:
         with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-            runs = list(pool.map(one_run, seeds, [indices] * reps, [pce] * reps, [ref] * reps))
+            runs = list(pool.map(one_run, seeds, [indices] * reps, [pce] * reps, [ref] * reps,
+                                 [coordinates] * reps))
     else:
-        runs = [one_run(s, indices, pce, ref) for s in seeds]
+        runs = [one_run(s, indices, pce, ref, coordinates) for s in seeds]
     hits = {k: [r["hits"][k] for r in runs] for k in NAMES}
     est = {k: [r["est"][k] for r in runs] for k in NAMES}
     half = {k: [r["half"][k] for r in runs] for k in NAMES}
     seconds = [r["seconds"] for r in runs]
     solves = [r["solves"] for r in runs]
     lo, hi = (stats.binom.ppf(q, reps, 0.95) / reps for q in (0.025, 0.975))
+    print(f"surrogate coordinates: {coordinates}")
     print(f"{reps} repetitions; a true 95 % interval covers in [{lo:.2f}, {hi:.2f}] of them "
           f"(binomial 95 %); median {statistics.median(solves)} solves, "
           f"{statistics.median(seconds):.2f} s per run")
@@ -145,12 +150,17 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--reps", type=int, default=100)
     parser.add_argument("--reference", action="store_true", help="rewrite the reference")
     parser.add_argument("--workers", type=int, default=1, help="processes at once")
+    parser.add_argument("--coordinates", choices=("inputs", "steady_slope"), default=None,
+                        help="the surrogate's (default: inputs; committed: the study's)")
     args = parser.parse_args(argv)
     if args.reference:
         write_reference()
         return 0
-    sizes = {"tiny": lambda: TINY, "small": lambda: SMALL, "committed": committed_settings}
-    measure(*sizes[args.size](), args.reps, workers=args.workers)
+    sizes = {"tiny": lambda: (*TINY, "inputs"), "small": lambda: (*SMALL, "inputs"),
+             "committed": committed_settings}
+    indices, pce, coordinates = sizes[args.size]()
+    measure(indices, pce, args.reps, workers=args.workers,
+            coordinates=args.coordinates or coordinates)
     return 0
 
 

@@ -125,6 +125,19 @@ def test_a_target_not_met_is_said_at_the_gammas_above_it(tiny):
     assert "not met" not in uq_report.uq_report(met, uq_report.summarize(met))
 
 
+def test_the_surrogates_coordinates_are_said_where_they_are_not_the_inputs(tiny):
+    """A dataset whose PCE was fitted in the steady-slope coordinates says so in the
+    cross-check section; one fitted in the inputs says nothing of coordinates."""
+    ds, s = tiny
+    assert ds.attrs["pce_coordinates"] == "inputs"
+    assert "coordinates" not in uq_report.uq_report(ds, s)
+    changed = ds.copy(deep=True)
+    changed.attrs["pce_coordinates"] = "steady_slope"
+    text = uq_report.uq_report(changed, uq_report.summarize(changed))
+    section = text.split("Direct against surrogate")[1].split("\n#")[0]
+    assert "mu_0 replaced by the steady line's slope s = (1 - zeta_s)/(gamma - 1)" in section
+
+
 def _shows_data(ax) -> bool:
     """Some artist of ``ax`` draws something visible: a polygon of non-zero area, a segment
     of non-zero length, a marker or a scatter point at a finite place, a bar."""

@@ -279,3 +279,31 @@ def test_the_unify_figure_clips_no_point() -> None:
     assert x_lo < float(min(x.min() for x, _ in points.values())) and x_hi >= 1.0 and y_hi >= 1.0
     old_hidden = sum(int((x < -0.6).sum()) for x, _ in points.values())
     assert old_hidden > 0  # the case the fixed limits got wrong is in the data
+
+
+def test_the_results_readme_copies_every_committed_benchmark_output(tmp_path) -> None:
+    """Beside the repository's results/, the README ends with each benchmark output whole
+    under the command that wrote it (a file without its command is left out); another
+    output directory gets no Benchmarks section. The committed README holds every committed
+    output, line for line."""
+    from auger_uq.outputs.report import benchmark_outputs, write_results_readme
+
+    for out in ("results", "runs"):
+        (tmp_path / out / "s").mkdir(parents=True)
+        (tmp_path / out / "s" / "summary.json").write_text('{"study": "s", "kind": "x"}')
+    bench = tmp_path / "benchmarks" / "results"
+    bench.mkdir(parents=True)
+    (bench / "a.txt").write_text("$ python benchmarks/a.py --n 3\nmedian 1.5 s; ratio 2.0x\n")
+    (bench / "b.txt").write_text("no command line\nratio 9.9x\n")
+    text = write_results_readme(tmp_path / "results").read_text()
+    section = text.split("## Benchmarks")[1]
+    assert "### `python benchmarks/a.py --n 3`" in section
+    assert "median 1.5 s; ratio 2.0x" in section and "9.9x" not in text
+    assert "## Benchmarks" not in write_results_readme(tmp_path / "runs").read_text()
+    committed = benchmark_outputs(ROOT / "results")
+    names = sorted(p.name for p in (ROOT / "benchmarks" / "results").glob("*.txt"))
+    assert [name for name, _, _ in committed] == names  # every file starts with its command
+    readme = (ROOT / "results" / "README.md").read_text()
+    for _, command, body in committed:
+        assert "\n".join(["```text", *body, "```"]) in readme, command
+        assert f"### `{command}`" in readme, command

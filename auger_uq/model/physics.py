@@ -894,6 +894,42 @@ def steady_efficiency(
     return 1.0 + steady_slope(theta_s, beta, s_o, s_i) * (gamma - 1.0)
 
 
+def _domain_terms(mu_bar: np.ndarray, mu_0: np.ndarray, eta: np.ndarray, r_i: np.ndarray,
+                  pitch: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """beta (eq. L1), L and the domain code on broadcast float arrays (no steady line)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        beta = np.arctan(pitch / (2.0 * np.pi * (r_i + 0.5 * eta)))
+        big_l = (mu_0 / mu_bar) * (1.0 + 2.0 * eta / (pitch * np.cos(beta)))
+        rising = ~(big_l < np.cos(beta) - mu_0 * np.sin(beta))
+    code = np.zeros(big_l.shape, dtype=np.int64)
+    code[rising] = 2
+    code[~(big_l < 1.0)] = 1
+    return beta, big_l, code
+
+
+def domain_code_arrays(mu_bar: ArrayLike, mu_0: ArrayLike, eta: ArrayLike, r_i: ArrayLike,
+                       pitch: ArrayLike) -> np.ndarray:
+    """The domain code of :func:`steady_state_arrays` alone (no steady line computed).
+
+    Parameters
+    ----------
+    mu_bar, mu_0 : array_like
+        Steady and wall friction coefficients [-].
+    eta : array_like
+        Layer thickness [m].
+    r_i, pitch : array_like
+        Tube radius and pitch [m].
+
+    Returns
+    -------
+    ndarray of int64
+        0 inside the domain, 1 no steady root (L >= 1), 2 a rising line.
+    """
+    arrays = np.broadcast_arrays(*(np.asarray(a, dtype=float)
+                                   for a in (mu_bar, mu_0, eta, r_i, pitch)))
+    return _domain_terms(*arrays)[2]
+
+
 def steady_state_arrays(gamma: ArrayLike, mu_bar: ArrayLike, mu_0: ArrayLike, eta: ArrayLike,
                         r_i: ArrayLike, pitch: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     """The steady line zeta_s and the domain code on numpy arrays (broadcast together).
@@ -928,13 +964,8 @@ def steady_state_arrays(gamma: ArrayLike, mu_bar: ArrayLike, mu_0: ArrayLike, et
     """
     gamma, mu_bar, mu_0, eta, r_i, pitch = np.broadcast_arrays(
         *(np.asarray(a, dtype=float) for a in (gamma, mu_bar, mu_0, eta, r_i, pitch)))
+    beta, big_l, code = _domain_terms(mu_bar, mu_0, eta, r_i, pitch)
     with np.errstate(divide="ignore", invalid="ignore"):
-        beta = np.arctan(pitch / (2.0 * np.pi * (r_i + 0.5 * eta)))
-        big_l = (mu_0 / mu_bar) * (1.0 + 2.0 * eta / (pitch * np.cos(beta)))
-        rising = ~(big_l < np.cos(beta) - mu_0 * np.sin(beta))
-        code = np.zeros(big_l.shape, dtype=np.int64)
-        code[rising] = 2
-        code[~(big_l < 1.0)] = 1
         s_o = pitch * np.cos(beta) * eta
         s_i = np.pi * r_i**2
         theta = np.arctan(mu_0) + np.arccos(-big_l / np.sqrt(1.0 + mu_0**2))

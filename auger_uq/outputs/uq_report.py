@@ -298,6 +298,19 @@ def _bands_section(ds: xr.Dataset, h: str) -> list[str]:
             *Table("gamma", _gamma_rows(ds), cols, cell).markdown(), ""]
 
 
+COORDINATES_SENTENCE: dict[str, str] = {
+    "steady_slope": (" It is fitted in the coordinates (mu_s, s, eta, I_0), mu_0 replaced by "
+                     "the steady line's slope s = (1 - zeta_s)/(gamma - 1), in which zeta is "
+                     "smooth up to the domain's edge ([pce] coordinates = \"steady_slope\")."),
+}
+"""What the report says of a surrogate fitted in other coordinates than the inputs."""
+
+
+def _coordinates_sentence(ds: xr.Dataset) -> str:
+    """The sentence on the surrogate's coordinates (none for the inputs themselves)."""
+    return COORDINATES_SENTENCE.get(str(ds.attrs.get("pce_coordinates", "inputs")), "")
+
+
 def _cross_check_section(ds: xr.Dataset, h: str) -> list[str]:
     loo = ds.pce_loo_error.sel(with_noise=False)
     limit = float(ds.attrs["max_loo_error"])
@@ -310,7 +323,8 @@ def _cross_check_section(ds: xr.Dataset, h: str) -> list[str]:
     lines = [f"{h} Direct against surrogate", "",
              "The polynomial-chaos surrogate (PCE) is fitted on the same target; its indices "
              "are a cross-check, and it serves as a control variate of the direct estimator "
-             f"(unbiased whatever its error). Its validation error limit is {limit:g}.", "",
+             f"(unbiased whatever its error). Its validation error limit is {limit:g}."
+             + _coordinates_sentence(ds), "",
              *table.markdown(), "",
              "PCE flagged (error above the limit; its indices are not results there): "
              + (", ".join(f"gamma {g:.3g}" for g in flagged) or "none") + ".",

@@ -26,7 +26,7 @@ from auger_uq.model.params import (
     geometry_is_valid,
     soil_preset,
 )
-from auger_uq.model.physics import steady_state_arrays
+from auger_uq.model.physics import domain_code_arrays, steady_state_arrays
 
 
 def check_model_options(parameters: tuple[str, ...], friction: str) -> None:
@@ -191,7 +191,7 @@ class DomainPredicate:
         """Status code per row: 0 inside, 1 no steady root, 2 rising line, 4 invalid input."""
         v = self.values(x)
         eta, pitch = v["eta"], v["pitch"]
-        _, out = steady_state_arrays(1.0, v["mu_s"], v["mu_0"], eta, v["r_i"], pitch)
+        out = domain_code_arrays(v["mu_s"], v["mu_0"], eta, v["r_i"], pitch)
         fits = geometry_is_valid(v["r_i"], v["r_o"], pitch) & eta_fits_groove(eta, v["r_i"],
                                                                               v["r_o"])
         out[~fits] = 4
@@ -213,7 +213,7 @@ class SteadySlopeCoordinates:
     mu_0 fits the rise poorly; in (mu_s, s, eta, I_0) it is smooth. Measured on
     sobol_soil_II's PCE design at gamma = 100 (12 288 points fitted, 4 096 held out, degree
     10): held-out error 8.7e-4 of Var(zeta) against 1.7e-2 in the inputs
-    (``scripts/surrogate_coordinates.py``). s does not depend on gamma, so one map serves
+    (``benchmarks/surrogate_coordinates.py``). s does not depend on gamma, so one map serves
     every output column. Rows outside the domain (no steady root) get s = 0, the edge.
 
     Parameters

@@ -49,6 +49,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any, Literal, get_args
 
@@ -479,7 +480,7 @@ PREDICT_CHUNK_ROWS = 1 << 12
 """Rows per block of :func:`_bilinear_sum` (its work arrays stay in cache, ~1 MB)."""
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _half_products(phi, index, first):  # pragma: no cover - compiled
     """``prod_j phi[first + j, row, index[m, j]]``, shape (rows, len(index))."""
     n = phi.shape[1]
@@ -516,7 +517,9 @@ def _bilinear_sum(x: NDArray[np.float64], basis: OrthonormalBasis, alpha: NDArra
     multi-indices), ``R`` likewise and ``C_o`` the coefficients arranged by
     (left, right). Matrix products (BLAS) do the work, block by block of
     rows: for 4 inputs at degree 10, 2 x 66 x 66 flops per row instead of
-    5 x 1001 term by term (benchmarks/bench_pce_predict.py).
+    5 x 1001 term by term (benchmarks/bench_pce_predict.py). The blocks run on
+    ``numba.get_num_threads()`` threads (BLAS itself on one, as the fits): a row's
+    value is computed the same way whichever thread takes its block.
     """
     n, k = x.shape
     k1 = k // 2
@@ -524,7 +527,8 @@ def _bilinear_sum(x: NDArray[np.float64], basis: OrthonormalBasis, alpha: NDArra
     c = np.zeros((coef.shape[0], left.shape[0], right.shape[0]))
     c[:, l_of, r_of] = coef
     out = np.empty((n, coef.shape[0]))
-    for start in range(0, n, PREDICT_CHUNK_ROWS):
+
+    def block(start: int) -> None:
         rows = slice(start, min(n, start + PREDICT_CHUNK_ROWS))
         t = (x[rows] - basis.centre) / basis.scale
         phi = np.stack([chebyshev.chebvander(t[:, d], cf.shape[1] - 1) @ cf.T
@@ -533,6 +537,15 @@ def _bilinear_sum(x: NDArray[np.float64], basis: OrthonormalBasis, alpha: NDArra
         rq = _half_products(phi, right, k1)
         for o in range(coef.shape[0]):
             out[rows, o] = np.einsum("ij,ij->i", lq @ c[o], rq)
+
+    starts = range(0, n, PREDICT_CHUNK_ROWS)
+    threads = min(numba.get_num_threads(), len(starts))
+    if threads > 1:  # blocks of rows on threads: each block's bits do not depend on it
+        with ThreadPoolExecutor(threads) as pool:
+            list(pool.map(block, starts))
+    else:
+        for start in starts:
+            block(start)
     return out
 
 

@@ -12,7 +12,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from auger_uq._base.status import Status, flag_attrs
 from auger_uq.model.params import Geometry, InputError, eta_fits_groove, soil_preset
-from auger_uq.model.physics import steady_state_arrays
+from auger_uq.model.physics import domain_code_arrays
 from auger_uq.scenario.ladder.error_model import ErrorModel
 from auger_uq.scenario.ladder.rungs import (
     PARAMETERS,
@@ -83,7 +83,7 @@ def _pre_status(x: NDArray[np.float64], soil: str) -> NDArray[np.int64]:
     with np.errstate(invalid="ignore"):
         valid = (np.all(np.isfinite(x), axis=1) & (mu_s > 0) & (mu_0 > 0) & (i_0 > 0)
                  & eta_fits_groove(eta, geo.r_i, geo.r_o) & (preset.mu_2 >= mu_s))
-    _, code = steady_state_arrays(1.0, mu_s, mu_0, eta, geo.r_i, geo.pitch)
+    code = domain_code_arrays(mu_s, mu_0, eta, geo.r_i, geo.pitch)
     return np.where(valid, code, int(Status.INVALID_INPUT)).astype(np.int64)
 
 
