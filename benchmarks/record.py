@@ -21,9 +21,7 @@ ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"
 
 RUNS: dict[str, tuple[str, ...]] = {
-    "bench_solver": ("bench_solver.py",),
-    "bench_solver_tail": ("bench_solver.py", "--tail-profile-only"),
-    "bench_solver_cache": ("bench_solver.py", "--cache-only"),
+    "bench_solver": ("bench_solver.py",),  # with its tail profile and compile-cache check
     "bench_pce_predict": ("bench_pce_predict.py",),
     "bench_ladder": ("bench_ladder.py",),
     "profile_fixed_cost_quick": ("profile_fixed_cost.py", "studies/quick.toml"),

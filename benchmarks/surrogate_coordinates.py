@@ -37,7 +37,7 @@ def held_out_error(x: np.ndarray, z: np.ndarray, n_fit: int, inputs: list, degre
     """Relative held-out mean-square error in zeta of a PCE of ``scale(zeta)``."""
     forward, inverse = SCALES[scale]
     fit = fit_pce(x[:n_fit], forward(z[:n_fit]), inputs,
-                  PCESettings(degrees=(degree,), n_samples=n_fit, n_bootstrap=0,
+                  PCESettings(degrees=(degree,), n_samples=n_fit, n_bootstrap=0, sampling="random",
                               n_surrogate_samples=2))
     box = (x[:n_fit].min(axis=0), x[:n_fit].max(axis=0))
     pred = np.maximum(inverse(fit.predict(np.clip(x[n_fit:], *box))[:, 0]), 0.0)

@@ -212,7 +212,8 @@ class SteadySlopeCoordinates:
     (most of the prior collects little, rows near the edge much), and a polynomial in
     mu_0 fits the rise poorly; in (mu_s, s, eta, I_0) it is smooth. Measured on
     sobol_soil_II's PCE design at gamma = 100 (12 288 points fitted, 4 096 held out, degree
-    10): held-out error 8.7e-4 of Var(zeta) against 1.7e-2 in the inputs
+    10, the best of zeta, sqrt zeta and log zeta): held-out error 1.1e-3 of Var(zeta) against
+    6.7e-3 in the inputs, 4.2e-4 against 2.5e-3 at gamma = 54.9, about the same at 30.1
     (``benchmarks/surrogate_coordinates.py``). s does not depend on gamma, so one map serves
     every output column. Rows outside the domain (no steady root) get s = 0, the edge.
 
