@@ -24,7 +24,7 @@ from SALib.test_functions import Ishigami
 
 from auger_uq.scenario.priors import study_inputs
 from auger_uq.scenario.zeta_model import DomainPredicate, SteadySlopeCoordinates, ZetaModel
-from auger_uq.uq import IndexSettings, PCESettings, run_uq
+from auger_uq.uq import IndexSettings, PCESettings, SurrogateOptions, run_uq
 from auger_uq.uq.distributions import UncertainInput, Uniform
 
 ISHIGAMI_A, ISHIGAMI_B = 7.0, 0.1
@@ -206,9 +206,10 @@ def coverage_run(seed: int, indices: IndexSettings, pce: PCESettings,
     model = ZetaModel(parameters=names, gamma=(float(gamma),), soil="II")
     domain = DomainPredicate(names, "II")
     return run_uq(model, study_inputs("II", names), [float(gamma)], seed=seed, noise=None,
-                  domain=domain, indices=indices, pce=pce, chunk_size=4096, output_floor=0.0,
-                  surrogate_coordinates=(SteadySlopeCoordinates(domain)
-                                         if coordinates == "steady_slope" else None))
+                  domain=domain, indices=indices, pce=pce, chunk_size=4096,
+                  surrogate=SurrogateOptions(floor=0.0, coordinates=(
+                      SteadySlopeCoordinates(domain) if coordinates == "steady_slope"
+                      else None)))
 
 
 def coverage_hits(ds: xr.Dataset, reference: dict[str, list[float]]) -> dict[str, NDArray]:

@@ -20,6 +20,7 @@ from auger_uq.uq import (
     NoiseModel,
     PCESettings,
     Provenance,
+    SurrogateOptions,
     UncertainInput,
     Uniform,
     load_dataset,
@@ -368,7 +369,7 @@ def test_surrogate_coordinates_make_a_better_control_variate_of_the_same_quantit
     indices = dataclasses.replace(INDICES, surrogate_replicates=200, max_surrogate_replicates=200)
     plain = run(model=_edge_model, pce=pce, indices=indices)
     adapted = run(model=_edge_model, pce=pce, indices=indices,
-                  surrogate_coordinates=_RootOfMargin())
+                  surrogate=SurrogateOptions(coordinates=_RootOfMargin()))
     loo_plain = plain.pce_loo_error.sel(with_noise=False).values
     loo_adapted = adapted.pce_loo_error.sel(with_noise=False).values
     assert np.all(loo_adapted < 1e-12) and np.all(loo_plain > 1e-4)
@@ -390,6 +391,7 @@ def test_surrogate_coordinates_make_a_better_control_variate_of_the_same_quantit
 
 
 def test_surrogate_coordinates_need_regression() -> None:
-    with pytest.raises(ValueError, match="surrogate_coordinates: need pce.method 'regression'"):
-        run_uq(toy_model, INPUTS, GAMMA, seed=0, domain=None, surrogate_coordinates=_RootOfMargin(),
+    with pytest.raises(ValueError, match="surrogate.coordinates: need pce.method 'regression'"):
+        run_uq(toy_model, INPUTS, GAMMA, seed=0, domain=None,
+               surrogate=SurrogateOptions(coordinates=_RootOfMargin()),
                pce=PCESettings(method="projection", degrees=(1, 2)))

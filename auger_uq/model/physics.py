@@ -936,8 +936,9 @@ def steady_state_arrays(gamma: ArrayLike, mu_bar: ArrayLike, mu_0: ArrayLike, et
 
     The same formulas as :func:`helix_geometry`, :func:`steady_angle`,
     :func:`steady_efficiency` and :func:`domain_code` (which the compiled solvers call
-    per sample), for the vectorised users: the domain predicate of a study, the steady
-    forward model of a calibration, the steady rung of the model ladder.
+    per sample), for the vectorised users: the steady forward model of a calibration,
+    the steady rung of the model ladder, a surrogate's steady-slope coordinates (the
+    domain predicate of a study needs only the code, :func:`domain_code_arrays`).
 
     Parameters
     ----------

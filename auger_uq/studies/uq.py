@@ -22,7 +22,7 @@ from auger_uq.spec.derived import domain_of, inputs_of, scene_attrs, soil_label,
 from auger_uq.spec.derived import zeta_model as zeta_model_of
 from auger_uq.spec.study_file import UQSpec
 from auger_uq.studies.common import DOMAIN_RULE, model_settings, nominal_lines
-from auger_uq.uq import NoiseModel, Provenance, run_uq
+from auger_uq.uq import NoiseModel, Provenance, SurrogateOptions, run_uq
 
 SALTELLI_SAMPLE_VARIABLES: tuple[str, ...] = ("sobol_design", "sobol_zeta", "sobol_status")
 
@@ -50,8 +50,8 @@ def _uq_one_soil(config: UQSpec, soil: str, mapper: Callable, seed: int) -> xr.D
                               solver_settings=settings,
                               history=f"auger_uq {__version__}: study {config.name}"),
         restrict=functools.partial(_at_gamma_columns, model),
-        output_floor=0.0,  # zeta is a mass fraction: the surrogate never predicts below 0
-        surrogate_coordinates=coordinates,
+        # zeta is a mass fraction: the surrogate never predicts below 0
+        surrogate=SurrogateOptions(floor=0.0, coordinates=coordinates),
     )
     ds.attrs["pce_coordinates"] = config.pce.coordinates
     ds.attrs["domain_rule"] = DOMAIN_RULE

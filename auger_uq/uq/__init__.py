@@ -33,8 +33,9 @@ Diagnostics (:mod:`.diagnostics`)
     ``flag_unreliable``, ``methods_disagree``.
 Study and dataset (:mod:`.study`, :mod:`.dataset`)
     ``run_uq(model, inputs, gamma, *, seed, indices, pce, noise, domain, map,
-    chunk_size, provenance, restrict) -> xarray.Dataset``; ``IndexSettings``;
-    ``Provenance``; ``save_dataset(ds, path)``, ``load_dataset(path)``;
+    chunk_size, provenance, restrict, surrogate) -> xarray.Dataset``; ``IndexSettings``;
+    ``Provenance``; ``SurrogateOptions`` (the output's floor, the PCE's coordinates);
+    ``save_dataset(ds, path)``, ``load_dataset(path)``;
     the schema ``VARIABLES``.
 
 Layout convention: every design and output array is (sample, parameter) or
@@ -71,6 +72,7 @@ from auger_uq.uq.noise import NoiseModel, noise_input
 from auger_uq.uq.pce import PCEResult, PCESettings, fit_pce, pce_design
 from auger_uq.uq.sobol import SobolResult, SobolSettings, saltelli_design, sobol_indices
 from auger_uq.uq.study import IndexSettings, Provenance, run_uq
+from auger_uq.uq.surrogate import SurrogateOptions
 
 __all__ = [
     "VARIABLES",
@@ -89,6 +91,7 @@ __all__ = [
     "Provenance",
     "SobolResult",
     "SobolSettings",
+    "SurrogateOptions",
     "TruncatedPrior",
     "TruncatedNormal",
     "UncertainInput",

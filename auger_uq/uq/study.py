@@ -66,6 +66,7 @@ from auger_uq.uq.settings import (
 from auger_uq.uq.surrogate import (
     SURROGATE_TARGET_SHARE,
     TRANSFORM_CODES,
+    SurrogateOptions,
     _fit_surrogate,
     _Surrogate,
     _surrogate_estimates,
@@ -158,8 +159,7 @@ def run_uq(
     chunk_size: int = 256,
     provenance: Provenance = Provenance(),  # noqa: B008
     restrict: Callable[[tuple[int, ...]], Model] | None = None,
-    output_floor: float = -np.inf,
-    surrogate_coordinates: Callable[[NDArray[np.float64]], NDArray[np.float64]] | None = None,
+    surrogate: SurrogateOptions = SurrogateOptions(),  # noqa: B008 (frozen dataclass)
 ) -> xr.Dataset:
     """Indices, moments and bands of ``model`` over ``inputs`` on the model's domain.
 
@@ -195,16 +195,9 @@ def run_uq(
     restrict : callable, optional
         ``restrict(columns) -> model`` evaluated only at ``gamma[columns]``,
         used when replicates are added at some gammas only.
-    output_floor : float
-        The smallest value the model's output takes [units of the output] (0 for zeta,
-        a mass fraction); the surrogate's predictions are raised to it, which only
-        brings them closer to the model. Default: no floor.
-    surrogate_coordinates : callable, optional
-        ``surrogate_coordinates(x) -> x'`` of the same shape, with an attribute
-        ``replaces`` (the columns it changes): the PCE is fitted in ``x'`` (regression only).
-        It serves the control variate and the PCE's own estimates, which stay estimates
-        of the model over ``inputs``; the direct estimator does not see it. None: the
-        inputs themselves.
+    surrogate : SurrogateOptions
+        The output's floor and the coordinates the PCE is fitted in
+        (:class:`~auger_uq.uq.surrogate.SurrogateOptions`). Default: no floor, the inputs.
 
     Returns
     -------
@@ -221,11 +214,11 @@ def run_uq(
     gamma_arr = _validate(inputs, seed, noise, gamma)
     if not isinstance(indices, IndexSettings):
         raise ValueError(f"indices: must be an IndexSettings, got {indices!r}")
-    if surrogate_coordinates is not None and pce.method != "regression":
-        raise ValueError("surrogate_coordinates: need pce.method 'regression', got "
+    if surrogate.coordinates is not None and pce.method != "regression":
+        raise ValueError("surrogate.coordinates: need pce.method 'regression', got "
                          f"{pce.method!r}")
     problem = _Problem(model, restrict, map, chunk_size, domain, indices, pce, int(seed),
-                       float(output_floor), surrogate_coordinates)
+                       float(surrogate.floor), surrogate.coordinates)
     with threadpool_limits(limits=1, user_api="blas"):
         return _run_uq(problem, inputs, gamma_arr, noise, provenance)
 

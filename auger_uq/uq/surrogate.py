@@ -48,6 +48,27 @@ TRANSFORM_CODES: dict[str, int] = {"identity": 0, "sqrt": 1, "log": 2}
 
 
 @dataclass(frozen=True)
+class SurrogateOptions:
+    """What a study knows of its output that the PCE surrogate may use.
+
+    Parameters
+    ----------
+    floor : float
+        The smallest value the model's output takes [units of the output] (0 for zeta, a
+        mass fraction); the surrogate's predictions are raised to it, which only brings
+        them closer to the model. Default: no floor.
+    coordinates : callable, optional
+        ``coordinates(x) -> x'`` of the same shape, with an attribute ``replaces`` (the
+        columns it changes): the PCE is fitted in ``x'`` (regression only). It serves the
+        control variate and the PCE's own estimates, which stay estimates of the model
+        over the inputs; the direct estimator does not see it. None: the inputs themselves.
+    """
+
+    floor: float = -np.inf
+    coordinates: Callable[[NDArray[np.float64]], NDArray[np.float64]] | None = None
+
+
+@dataclass(frozen=True)
 class _Surrogate:
     """A fitted PCE as a model: ``x -> (prediction, status 0)``.
 
