@@ -352,14 +352,12 @@ def _largest_half_width(ds: xr.Dataset) -> xr.DataArray:
     return half.max(("index", "with_noise", "parameter"))
 
 
-def _target_unmet(ds: xr.Dataset) -> list[float]:
-    """The gammas whose largest half-width is above ``[sobol] target_half_width`` (none
-    without a target)."""
-    target = json.loads(str(ds.attrs.get("index_settings", "{}"))).get("target_half_width")
+def _target_unmet(largest: xr.DataArray, target: float | None) -> list[float]:
+    """The gammas whose largest half-width (:func:`_largest_half_width`) is above
+    ``[sobol] target_half_width`` (none without a target)."""
     if not target:
         return []
-    largest = _largest_half_width(ds)
-    return [float(g) for g, hw in zip(ds.gamma.values, largest.values, strict=True)
+    return [float(g) for g, hw in zip(largest.gamma.values, largest.values, strict=True)
             if not hw <= target]
 
 
@@ -370,7 +368,7 @@ def _cost_section(ds: xr.Dataset, h: str) -> list[str]:
     per = _solves_per_gamma(ds, n_base)
     points = "pce_points" in ds
     largest = _largest_half_width(ds)
-    unmet = _target_unmet(ds)
+    unmet = _target_unmet(largest, target)
 
     def cell(g: Any, c: Any) -> str:
         if c == "rep":
@@ -567,8 +565,8 @@ def _summary_numbers(ds: xr.Dataset) -> dict[str, Any]:
     out["half_width_max"] = float(largest.max())
     out["half_width_max_by_gamma"] = [round(float(v), 4) for v in largest.values]
     out["replicates"] = [int(v) for v in ds.sobol_replicates.values]
-    out["target_unmet_gamma"] = _target_unmet(ds)
     settings = json.loads(ds.attrs.get("index_settings", "{}"))
+    out["target_unmet_gamma"] = _target_unmet(largest, settings.get("target_half_width"))
     out["n_base"] = settings.get("n_base")
     out["target_half_width"] = settings.get("target_half_width")
     out["n_evaluations"] = {str(m): int(v) for m, v in zip(ds.uq_method.values,

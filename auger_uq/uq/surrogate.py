@@ -190,12 +190,9 @@ def _fit_surrogate(
     """
     settings = dataclasses.replace(pce, n_bootstrap=0)
     n_g = zeta.shape[1]
-    if coordinates is not None:
-        if pce.method == "projection":
-            raise ValueError("surrogate coordinates: need pce.method 'regression' (the "
-                             "quadrature nodes are in the inputs)")
+    if coordinates is not None:  # regression only (run_uq refuses projection with them)
         x = coordinates(x)
-        inputs = _coordinate_inputs(x, inputs, tuple(getattr(coordinates, "replaces", ())))
+        inputs = _coordinate_inputs(x, inputs, coordinates.replaces)  # type: ignore[attr-defined]
     if pce.method == "projection":
         fit = _zeroed(fit_pce(x, np.where(valid, zeta, 0.0), list(inputs), settings,
                               weights=weights, valid=valid, seed=rng))
